@@ -1,0 +1,290 @@
+//! Command line (DESIGN.md §5). Two stages, as ripgrep: clap parses raw
+//! arguments, then they are checked against the scenario before any work
+//! starts. Everything here returns `anyhow`; the exit code comes from the
+//! library error inside it.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use stereoservo::Error;
+use stereoservo::model::kinematics;
+use stereoservo::record::csv::TimeseriesCsv;
+use stereoservo::record::summary::summary_json;
+use stereoservo::record::write_atomic;
+use stereoservo::scenario::Scenario;
+use stereoservo::sim::{self, Analytic};
+use stereoservo::vision::camera::{NotSeen, project_stereo};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "stereoservo",
+    version,
+    about = "Stereo visual-servo simulator for multi-robot containment control"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run a scenario closed-loop and write summary.json and timeseries.csv.
+    Run(RunArgs),
+    /// Validate a scenario and print the graph analysis and containment weights.
+    Check(CheckArgs),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Measure {
+    /// Rendered stereo frames and feature extraction (not in this build yet).
+    Rendered,
+    /// Exact pinhole projection of the marker centres.
+    Analytic,
+}
+
+#[derive(Debug, Args)]
+struct RunArgs {
+    /// Scenario file, or the name of a built-in scenario.
+    #[arg(long, default_value = "paper")]
+    scenario: String,
+    /// How followers measure their neighbours.
+    #[arg(long, value_enum, default_value_t = Measure::Analytic)]
+    measure: Measure,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Override the scenario's duration, s.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Std of Gaussian jitter on every measured centroid, px ([noise] centroid_sigma_px).
+    #[arg(long, value_name = "P")]
+    noise_px: Option<f64>,
+    /// Turn the RBF term off (ablation).
+    #[arg(long)]
+    no_rbf: bool,
+    /// Print nothing but errors.
+    #[arg(long)]
+    quiet: bool,
+}
+
+impl Default for RunArgs {
+    fn default() -> Self {
+        Self {
+            scenario: "paper".into(),
+            measure: Measure::Analytic,
+            out: PathBuf::from("out"),
+            duration: None,
+            seed: None,
+            noise_px: None,
+            no_rbf: false,
+            quiet: false,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+struct CheckArgs {
+    /// Scenario file, or the name of a built-in scenario.
+    #[arg(long, default_value = "paper")]
+    scenario: String,
+}
+
+/// Runs the command line; returns the process exit code.
+pub fn main() -> i32 {
+    let cli = Cli::parse();
+    let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
+        Command::Run(args) => run(args),
+        Command::Check(args) => check(args),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            err.downcast_ref::<Error>().map_or(1, Error::exit_code)
+        }
+    }
+}
+
+fn bad_input(message: String) -> anyhow::Error {
+    Error::Unsupported(message).into()
+}
+
+/// Stage two of the configuration: the scenario with the command line's
+/// overrides, checked.
+fn configured_scenario(args: &RunArgs) -> Result<Scenario> {
+    let mut scenario = Scenario::load(&args.scenario)?;
+    if let Some(d) = args.duration {
+        scenario.set_duration(d)?;
+    }
+    if let Some(seed) = args.seed {
+        scenario.seed = seed;
+    }
+    if let Some(p) = args.noise_px {
+        if !(p.is_finite() && p >= 0.0) {
+            return Err(bad_input(format!("--noise-px must be a finite number ≥ 0, got {p}")));
+        }
+        scenario.noise.centroid_sigma_px = p;
+    }
+    if args.no_rbf {
+        scenario.controller.use_rbf = false;
+    }
+    match args.measure {
+        Measure::Rendered => Err(bad_input(
+            "--measure rendered is not implemented in this build yet (the wgpu renderer comes next); \
+             use --measure analytic"
+                .into(),
+        )),
+        Measure::Analytic if scenario.noise.pixel_sigma > 0.0 => Err(bad_input(format!(
+            "[noise] pixel_sigma = {} acts on rendered images, which --measure analytic has none of; \
+             set it to 0 or use centroid_sigma_px / --noise-px",
+            scenario.noise.pixel_sigma
+        ))),
+        Measure::Analytic => Ok(scenario),
+    }
+}
+
+fn run(args: RunArgs) -> Result<()> {
+    let scenario = configured_scenario(&args)?;
+    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let summary_path = args.out.join("summary.json");
+    // A summary left by an earlier run must not pass for this one's.
+    match std::fs::remove_file(&summary_path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(Error::io(&summary_path, e).into()),
+        _ => {}
+    }
+    let mut csv = TimeseriesCsv::create(&args.out.join("timeseries.csv"), &scenario)?;
+    let mut measurement = Analytic::new(scenario.seed);
+    use stereoservo::sim::Measurement as _;
+    if !args.quiet {
+        eprintln!(
+            "running `{}`: {} followers, {} leaders, {} s at dt = {} s, camera {} Hz, measure {}",
+            scenario.name,
+            scenario.followers.len(),
+            scenario.leaders.len(),
+            scenario.duration,
+            scenario.dt,
+            scenario.camera_rate_hz,
+            measurement.name()
+        );
+    }
+    let result = sim::run(&scenario, &mut measurement, &mut csv);
+    // The time series up to a failure is still worth having.
+    csv.finish()?;
+    let report = result?;
+    let summary = summary_json(&scenario, &report);
+    write_atomic(&summary_path, |w| {
+        serde_json::to_writer_pretty(&mut *w, &summary)?;
+        writeln!(w)
+    })?;
+    if !args.quiet {
+        print_report(&report, &args.out);
+    }
+    Ok(())
+}
+
+fn print_report(report: &sim::RunReport, out: &Path) {
+    println!(
+        "{:<6} {:>14} {:>12} {:>12} {:>10} {:>6}",
+        "robot", "containment mm", "hull entry s", "final |e| px", "σ px", "lost"
+    );
+    for f in &report.followers {
+        println!(
+            "{:<6} {:>14.4} {:>12} {:>12.4} {:>10.3} {:>6}",
+            f.id,
+            f.final_containment_error_m * 1e3,
+            f.hull_entry_time_s.map_or("never".into(), |t| format!("{t:.3}")),
+            f.final_image_error_px,
+            f.final_sigma_px,
+            f.lost_measurements
+        );
+    }
+    let t = &report.timing;
+    println!(
+        "{} control steps, {} camera frames in {:.3} s wall ({:.1}× real time); outputs in {}",
+        t.control_steps,
+        t.camera_frames,
+        t.wall_s,
+        t.realtime_factor,
+        out.display()
+    );
+}
+
+fn check(args: CheckArgs) -> Result<()> {
+    let sc = Scenario::load(&args.scenario).with_context(|| format!("checking {}", args.scenario))?;
+    let m = sc.followers.len();
+    println!(
+        "scenario `{}` is valid: {} followers, {} leaders, {} edges",
+        sc.name,
+        m,
+        sc.leaders.len(),
+        (0..m).map(|i| sc.graph.neighbours(i).count()).sum::<usize>()
+    );
+    println!("\ninteraction graph (follower ← what it observes, weight a_ij):");
+    for (i, f) in sc.followers.iter().enumerate() {
+        let seen: Vec<String> = sc
+            .graph
+            .neighbours(i)
+            .map(|(j, w)| format!("{} ({w})", sc.robot_id(j)))
+            .collect();
+        println!("  {:<6} ← {}", f.id, seen.join(", "));
+    }
+    let (l1, _) = sc.graph.partition();
+    let eig = l1.complex_eigenvalues();
+    let min_re = eig.iter().map(|c| c.re).fold(f64::INFINITY, f64::min);
+    println!(
+        "\nL1 ({m}×{m}) eigenvalue real parts ≥ {min_re:.4} > 0: every follower has a leader path (Lemma 1){}",
+        if l1 == l1.transpose() {
+            "; L1 is symmetric positive definite"
+        } else {
+            ""
+        }
+    );
+    let w = sc.graph.containment_weights();
+    let leader_ids: Vec<&str> = sc.leaders.iter().map(|l| l.id.as_str()).collect();
+    println!("\ncontainment weights −L1⁻¹L2 (rows sum to 1):");
+    println!(
+        "  {:<6} {}",
+        "",
+        leader_ids.iter().map(|id| format!("{id:>9}")).collect::<String>()
+    );
+    for (i, f) in sc.followers.iter().enumerate() {
+        let row: String = (0..sc.leaders.len()).map(|j| format!("{:>9.5}", w[(i, j)])).collect();
+        println!("  {:<6} {row}", f.id);
+    }
+    let md = sc.desired_features();
+    println!(
+        "\ndesired features m_d = (x1, y, σ) = ({:.3}, {:.3}, {:.3}) px",
+        md[0], md[1], md[2]
+    );
+    println!("\nat t = 0 (exact projection of the marker centres):");
+    let stereo = sc.stereo();
+    for (i, f) in sc.followers.iter().enumerate() {
+        let cam = kinematics::left_camera_pose(&sc.arm, &sc.mount, &f.base, &f.q0);
+        for (j, _) in sc.graph.neighbours(i) {
+            let p = if j < m {
+                kinematics::tip(&sc.arm, &sc.followers[j].base, &sc.followers[j].q0)
+            } else {
+                sc.leaders[j - m].trajectory.tip(0.0)
+            };
+            let p = nalgebra::Vector3::new(p[0], p[1], sc.marker.height);
+            let status = match project_stereo(&sc.intrinsics, &stereo, &cam, &p) {
+                Ok(o) => format!(
+                    "u_L = {:7.2}, u_R = {:7.2}, v = {:7.2}, σ = {:6.2} px",
+                    o.x1 + sc.intrinsics.cx,
+                    o.x2 + sc.intrinsics.cx,
+                    o.y + sc.intrinsics.cy,
+                    o.sigma()
+                ),
+                Err(NotSeen::Behind) => "NOT SEEN: behind the camera".into(),
+                Err(NotSeen::OutOfView) => "NOT SEEN: out of view".into(),
+            };
+            println!("  {:<6} sees {:<6} {status}", f.id, sc.robot_id(j));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,68 @@
+//! The library's one error type.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong, with the data to say where.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The scenario is not valid TOML or does not match the schema (unknown
+    /// key, wrong type). `message` carries toml's line, column and excerpt.
+    #[error("{file}: {message}")]
+    ScenarioSyntax { file: String, message: String },
+
+    /// The scenario parses but describes something impossible.
+    #[error("{file}{}: {message}", line.map(|l| format!(":{l}")).unwrap_or_default())]
+    ScenarioInvalid {
+        file: String,
+        /// 1-based line of the offending entry, where known.
+        line: Option<usize>,
+        message: String,
+    },
+
+    /// `--scenario` names neither a file nor a built-in scenario.
+    #[error("no scenario file or built-in scenario named `{0}` (built-ins: {builtins})", builtins = crate::scenario::BUILTIN_NAMES.join(", "))]
+    UnknownScenario(String),
+
+    /// A valid request this build cannot serve yet or in this combination.
+    #[error("{0}")]
+    Unsupported(String),
+
+    /// A NaN or infinity appeared in the simulation state.
+    #[error("{robot} at t = {t:.4} s: {quantity} is not finite ({value:?})")]
+    NonFinite {
+        robot: String,
+        t: f64,
+        quantity: &'static str,
+        value: Vec<f64>,
+    },
+
+    /// Reading or writing a file failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+impl Error {
+    /// Process exit code: 2 for bad input, 1 for a runtime failure.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::ScenarioSyntax { .. }
+            | Error::ScenarioInvalid { .. }
+            | Error::UnknownScenario(_)
+            | Error::Unsupported(_) => 2,
+            Error::NonFinite { .. } | Error::Io { .. } => 1,
+        }
+    }
+
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -1,0 +1,107 @@
+//! timeseries.csv: one row per camera frame.
+//!
+//! Columns: `t`, then for each follower `F_q1, F_q2` (rad), `F_dq1, F_dq2`
+//! (rad/s), `F_tau1, F_tau2` (N·m), `F_x, F_y` (tip, m), `F_e_x1, F_e_y,
+//! F_e_sigma` (e = m_d − m, px), `F_sigma` (σ of the target point, px),
+//! `F_containment_error` (m), then for each leader `L_x, L_y` (tip, m).
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::scenario::Scenario;
+use crate::sim::{Sample, SampleSink};
+
+/// Streams samples into `timeseries.csv.partial`; [`TimeseriesCsv::finish`]
+/// renames it to its final name.
+pub struct TimeseriesCsv {
+    path: PathBuf,
+    tmp: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl TimeseriesCsv {
+    pub fn create(path: &Path, scenario: &Scenario) -> Result<Self> {
+        let tmp = path.with_extension("csv.partial");
+        let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        let mut out = BufWriter::new(file);
+        let mut header = vec!["t".to_string()];
+        for f in &scenario.followers {
+            for col in [
+                "q1",
+                "q2",
+                "dq1",
+                "dq2",
+                "tau1",
+                "tau2",
+                "x",
+                "y",
+                "e_x1",
+                "e_y",
+                "e_sigma",
+                "sigma",
+                "containment_error",
+            ] {
+                header.push(format!("{}_{col}", f.id));
+            }
+        }
+        for l in &scenario.leaders {
+            header.push(format!("{}_x", l.id));
+            header.push(format!("{}_y", l.id));
+        }
+        writeln!(out, "{}", header.join(",")).map_err(|e| Error::io(&tmp, e))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            tmp,
+            out,
+        })
+    }
+
+    /// Flushes and gives the file its final name.
+    pub fn finish(self) -> Result<()> {
+        let Self { path, tmp, out } = self;
+        let file = out.into_inner().map_err(|e| Error::io(&tmp, e.into_error()))?;
+        file.sync_all().map_err(|e| Error::io(&tmp, e))?;
+        std::fs::rename(&tmp, &path).map_err(|e| Error::io(&path, e))
+    }
+}
+
+impl SampleSink for TimeseriesCsv {
+    fn sample(&mut self, s: &Sample) -> Result<()> {
+        let mut row = String::with_capacity(64 * (1 + s.followers.len()));
+        row.push_str(&fmt(s.t));
+        for f in s.followers {
+            for v in [
+                f.q[0],
+                f.q[1],
+                f.qdot[0],
+                f.qdot[1],
+                f.tau[0],
+                f.tau[1],
+                f.tip[0],
+                f.tip[1],
+                f.e[0],
+                f.e[1],
+                f.e[2],
+                f.m[2],
+                f.containment_error,
+            ] {
+                row.push(',');
+                row.push_str(&fmt(v));
+            }
+        }
+        for p in s.leader_tips {
+            row.push(',');
+            row.push_str(&fmt(p[0]));
+            row.push(',');
+            row.push_str(&fmt(p[1]));
+        }
+        writeln!(self.out, "{row}").map_err(|e| Error::io(&self.tmp, e))
+    }
+}
+
+/// Shortest representation that round-trips; NaN as an empty cell.
+fn fmt(v: f64) -> String {
+    if v.is_finite() { format!("{v}") } else { String::new() }
+}

@@ -1,0 +1,869 @@
+//! Scenario files: raw TOML (serde, unknown keys refused) → a validated
+//! [`Scenario`] that the simulation can run without further checks.
+//!
+//! The embedded `paper` scenario (`scenarios/paper.toml`) is the default
+//! and the schema's reference: every key's default is its value there.
+
+use std::path::Path;
+
+use nalgebra::Vector2;
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::error::{Error, Result};
+use crate::model::control::{ControllerParams, RbfInput};
+use crate::model::dynamics::PlantParams;
+use crate::model::graph::{Edge, Graph, GraphError};
+use crate::model::kinematics::{ArmGeometry, ElbowBranch, StereoMount, tip};
+use crate::model::leaders::LeaderTrajectory;
+use crate::model::rbf::RbfParams;
+use crate::model::stereo::{Damping, StereoParams};
+use crate::vision::camera::Intrinsics;
+use crate::vision::noise::NoiseParams;
+
+/// The built-in scenarios, by name.
+pub const BUILTIN_NAMES: &[&str] = &["paper"];
+
+/// Source text of the built-in scenario `name`.
+pub fn builtin_source(name: &str) -> Option<&'static str> {
+    match name {
+        "paper" => Some(include_str!("../scenarios/paper.toml")),
+        _ => None,
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Raw configuration: exactly the file's shape.
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct RawScenario {
+    name: String,
+    duration: f64,
+    dt: f64,
+    seed: u64,
+    arm: RawArm,
+    camera: RawCamera,
+    marker: RawMarker,
+    plant: RawPlant,
+    controller: RawController,
+    noise: RawNoise,
+    leader: Vec<RawLeader>,
+    follower: Vec<RawFollower>,
+    edge: Vec<RawEdge>,
+}
+
+impl Default for RawScenario {
+    fn default() -> Self {
+        Self {
+            name: "unnamed".into(),
+            duration: 20.0,
+            dt: 0.001,
+            seed: 0,
+            arm: RawArm::default(),
+            camera: RawCamera::default(),
+            marker: RawMarker::default(),
+            plant: RawPlant::default(),
+            controller: RawController::default(),
+            noise: RawNoise::default(),
+            leader: Vec::new(),
+            follower: Vec::new(),
+            edge: Vec::new(),
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct RawArm {
+    l1: f64,
+    l2: f64,
+}
+
+impl Default for RawArm {
+    fn default() -> Self {
+        let a = ArmGeometry::default();
+        Self { l1: a.l1, l2: a.l2 }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct RawCamera {
+    width: u32,
+    height: u32,
+    focal_px: f64,
+    /// Principal point; default the image centre.
+    cx: Option<f64>,
+    cy: Option<f64>,
+    near: f64,
+    baseline: f64,
+    mount_behind_tip: f64,
+    mount_height: f64,
+    rate_hz: f64,
+}
+
+impl Default for RawCamera {
+    fn default() -> Self {
+        let i = Intrinsics::default();
+        let m = StereoMount::default();
+        Self {
+            width: i.width,
+            height: i.height,
+            focal_px: i.focal_px,
+            cx: None,
+            cy: None,
+            near: i.near,
+            baseline: m.baseline,
+            mount_behind_tip: m.behind_tip,
+            mount_height: m.height,
+            rate_hz: 100.0,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct RawMarker {
+    radius: f64,
+    height: f64,
+}
+
+impl Default for RawMarker {
+    fn default() -> Self {
+        let m = MarkerParams::default();
+        Self {
+            radius: m.radius,
+            height: m.height,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct RawPlant {
+    inertia_scale: f64,
+    viscous: f64,
+    coulomb: f64,
+    coulomb_smoothing: f64,
+    disturbance_amplitude: [f64; 2],
+    disturbance_omega: [f64; 2],
+}
+
+impl Default for RawPlant {
+    fn default() -> Self {
+        let p = PlantParams::default();
+        Self {
+            inertia_scale: p.inertia_scale,
+            viscous: p.viscous,
+            coulomb: p.coulomb,
+            coulomb_smoothing: p.coulomb_smoothing,
+            disturbance_amplitude: p.disturbance_amplitude.into(),
+            disturbance_omega: p.disturbance_omega.into(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+enum RawRbfInput {
+    Q,
+    Qdot,
+    QdotR,
+    QddotR,
+}
+
+/// What the controller uses between camera frames.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BetweenFrames {
+    /// Keep the last frame's target features (zero-order hold). Default.
+    #[default]
+    Hold,
+    /// Integrate ṁ = J q̇ + J_o V_o from the last frame (10).
+    Predict,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct RawController {
+    lambda: f64,
+    kv: f64,
+    gamma: f64,
+    eta: f64,
+    rbf: bool,
+    rbf_nodes: usize,
+    rbf_width: f64,
+    rbf_centre_span: [f64; 2],
+    rbf_inputs: Vec<RawRbfInput>,
+    damping_threshold: f64,
+    damping_max: f64,
+    accel_filter_s: f64,
+    between_frames: BetweenFrames,
+    lost_hold_s: f64,
+}
+
+impl Default for RawController {
+    fn default() -> Self {
+        let c = ControllerParams::default();
+        Self {
+            lambda: c.lambda,
+            kv: c.kv,
+            gamma: c.gamma,
+            eta: c.rbf.eta,
+            rbf: c.use_rbf,
+            rbf_nodes: c.rbf.nodes,
+            rbf_width: c.rbf.width,
+            rbf_centre_span: c.rbf.centre_span,
+            rbf_inputs: vec![RawRbfInput::Q, RawRbfInput::Qdot],
+            damping_threshold: c.damping.threshold,
+            damping_max: c.damping.max,
+            accel_filter_s: c.accel_filter_s,
+            between_frames: BetweenFrames::Hold,
+            lost_hold_s: 0.5,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+struct RawNoise {
+    pixel_sigma: f64,
+    centroid_sigma_px: f64,
+    drop_prob: f64,
+    latency_frames: u32,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+enum RawElbow {
+    Up,
+    Down,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLeader {
+    id: Spanned<String>,
+    base: [f64; 2],
+    tip0: [f64; 2],
+    #[serde(default = "default_elbow")]
+    elbow: RawElbow,
+    #[serde(default = "default_amplitude")]
+    amplitude: [f64; 2],
+    #[serde(default = "default_omega")]
+    omega: [f64; 2],
+    #[serde(default)]
+    phase: [f64; 2],
+}
+
+fn default_elbow() -> RawElbow {
+    RawElbow::Up
+}
+fn default_amplitude() -> [f64; 2] {
+    [0.03, 0.04]
+}
+fn default_omega() -> [f64; 2] {
+    [0.30, 0.15]
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFollower {
+    id: Spanned<String>,
+    tip0: [f64; 2],
+    q0_deg: [f64; 2],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawEdge {
+    from: Spanned<String>,
+    to: Spanned<String>,
+    #[serde(default = "default_weight")]
+    weight: f64,
+}
+
+fn default_weight() -> f64 {
+    1.0
+}
+
+// ---------------------------------------------------------------------------
+// Validated scenario.
+
+/// The marker every robot carries on a post at its tip.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarkerParams {
+    /// Sphere radius r, m. Default 0.008.
+    pub radius: f64,
+    /// Height h of the sphere centre above the arm plane, m (h < z_L).
+    /// Default 0.03.
+    pub height: f64,
+}
+
+impl Default for MarkerParams {
+    fn default() -> Self {
+        Self {
+            radius: 0.008,
+            height: 0.03,
+        }
+    }
+}
+
+/// A dynamic leader.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Leader {
+    pub id: String,
+    pub trajectory: LeaderTrajectory,
+}
+
+/// A follower: base derived as tip0 − FK(q0) (DESIGN.md §3).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Follower {
+    pub id: String,
+    pub base: Vector2<f64>,
+    pub q0: Vector2<f64>,
+}
+
+/// A scenario that has passed every check.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub name: String,
+    /// Simulated time, s.
+    pub duration: f64,
+    /// Control period and RK4 step, s.
+    pub dt: f64,
+    pub seed: u64,
+    pub arm: ArmGeometry,
+    pub intrinsics: Intrinsics,
+    pub mount: StereoMount,
+    /// Camera frames per second.
+    pub camera_rate_hz: f64,
+    pub marker: MarkerParams,
+    pub plant: PlantParams,
+    pub controller: ControllerParams,
+    pub between_frames: BetweenFrames,
+    /// How long a lost neighbour's last measurement is kept, s.
+    pub lost_hold_s: f64,
+    pub noise: NoiseParams,
+    /// Followers are robots 0..m, leaders m..n (the paper's numbering).
+    pub followers: Vec<Follower>,
+    pub leaders: Vec<Leader>,
+    pub graph: Graph,
+}
+
+/// Upper bounds that keep a typo from asking for days of work or memory.
+const MAX_CONTROL_STEPS: f64 = 1e9;
+const MAX_IMAGE_SIDE: u32 = 8192;
+const MAX_ROBOTS: usize = 4096;
+const MAX_RBF_NODES: usize = 4096;
+
+impl Scenario {
+    /// The embedded `paper` scenario.
+    pub fn paper() -> Self {
+        Self::from_builtin("paper").expect("the embedded paper scenario is valid")
+    }
+
+    pub fn from_builtin(name: &str) -> Result<Self> {
+        let src = builtin_source(name).ok_or_else(|| Error::UnknownScenario(name.into()))?;
+        Self::from_toml(src, &format!("<built-in {name}>"))
+    }
+
+    /// Loads `spec`: a path to a TOML file, or the name of a built-in.
+    pub fn load(spec: &str) -> Result<Self> {
+        let path = Path::new(spec);
+        if path.is_file() {
+            let src = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+            Self::from_toml(&src, &path.display().to_string())
+        } else if builtin_source(spec).is_some() {
+            Self::from_builtin(spec)
+        } else {
+            Err(Error::UnknownScenario(spec.into()))
+        }
+    }
+
+    /// Parses and validates TOML source; `file` names it in errors.
+    pub fn from_toml(src: &str, file: &str) -> Result<Self> {
+        let raw: RawScenario = toml::from_str(src).map_err(|e| Error::ScenarioSyntax {
+            file: file.into(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        Validator { src, file }.validate(raw)
+    }
+
+    /// Replaces the duration (`--duration`), with the checks that depend on it.
+    pub fn set_duration(&mut self, duration: f64) -> Result<()> {
+        let invalid = |message: String| Error::ScenarioInvalid {
+            file: "--duration".into(),
+            line: None,
+            message,
+        };
+        if !(duration.is_finite() && duration >= self.dt) {
+            return Err(invalid(format!(
+                "must be a finite number ≥ dt ({} s), got {duration}",
+                self.dt
+            )));
+        }
+        if duration / self.dt > MAX_CONTROL_STEPS {
+            return Err(invalid(format!(
+                "{duration} s is more than {MAX_CONTROL_STEPS:.0e} control steps"
+            )));
+        }
+        for l in &self.leaders {
+            if let Some(message) = leader_reach_error(&self.arm, &l.trajectory, duration, &l.id) {
+                return Err(invalid(message));
+            }
+        }
+        self.duration = duration;
+        Ok(())
+    }
+
+    /// The true focal length and baseline of the rig.
+    pub fn stereo(&self) -> StereoParams {
+        StereoParams {
+            focal_px: self.intrinsics.focal_px,
+            baseline: self.mount.baseline,
+        }
+    }
+
+    pub fn robot_count(&self) -> usize {
+        self.followers.len() + self.leaders.len()
+    }
+
+    /// Id of robot `index` (followers first, then leaders).
+    pub fn robot_id(&self, index: usize) -> &str {
+        let m = self.followers.len();
+        if index < m {
+            &self.followers[index].id
+        } else {
+            &self.leaders[index - m].id
+        }
+    }
+
+    /// Control steps in the run.
+    pub fn control_steps(&self) -> usize {
+        (self.duration / self.dt).round() as usize
+    }
+
+    /// Desired features m_d = (f (h − z_L)/Z_d, 0, f B/Z_d) of the
+    /// follower's own marker in its own left camera (DESIGN.md §2).
+    pub fn desired_features(&self) -> nalgebra::Vector3<f64> {
+        let f = self.intrinsics.focal_px;
+        let zd = self.mount.behind_tip;
+        nalgebra::Vector3::new(
+            f * (self.marker.height - self.mount.height) / zd,
+            0.0,
+            f * self.mount.baseline / zd,
+        )
+    }
+}
+
+struct Validator<'a> {
+    src: &'a str,
+    file: &'a str,
+}
+
+impl Validator<'_> {
+    fn err(&self, line: Option<usize>, message: impl Into<String>) -> Error {
+        Error::ScenarioInvalid {
+            file: self.file.into(),
+            line,
+            message: message.into(),
+        }
+    }
+
+    fn line_of<T>(&self, s: &Spanned<T>) -> Option<usize> {
+        let offset = s.span().start.min(self.src.len());
+        Some(self.src[..offset].matches('\n').count() + 1)
+    }
+
+    fn finite(&self, key: &str, values: &[f64]) -> Result<()> {
+        match values.iter().find(|v| !v.is_finite()) {
+            Some(v) => Err(self.err(None, format!("`{key}` must be a finite number, got {v}"))),
+            None => Ok(()),
+        }
+    }
+
+    fn positive(&self, key: &str, v: f64) -> Result<()> {
+        self.finite(key, &[v])?;
+        if v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.err(None, format!("`{key}` must be > 0, got {v}")))
+        }
+    }
+
+    fn non_negative(&self, key: &str, v: f64) -> Result<()> {
+        self.finite(key, &[v])?;
+        if v >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.err(None, format!("`{key}` must be ≥ 0, got {v}")))
+        }
+    }
+
+    fn validate(&self, raw: RawScenario) -> Result<Scenario> {
+        // Time.
+        self.positive("duration", raw.duration)?;
+        self.positive("dt", raw.dt)?;
+        if raw.dt > raw.duration {
+            return Err(self.err(None, format!("`dt` ({}) exceeds `duration` ({})", raw.dt, raw.duration)));
+        }
+        if raw.duration / raw.dt > MAX_CONTROL_STEPS {
+            return Err(self.err(
+                None,
+                format!(
+                    "`duration`/`dt` = {:.3e} control steps; at most {MAX_CONTROL_STEPS:.0e} are allowed",
+                    raw.duration / raw.dt
+                ),
+            ));
+        }
+
+        // Arm.
+        self.positive("arm.l1", raw.arm.l1)?;
+        self.positive("arm.l2", raw.arm.l2)?;
+        let arm = ArmGeometry {
+            l1: raw.arm.l1,
+            l2: raw.arm.l2,
+        };
+
+        // Camera and marker.
+        let c = &raw.camera;
+        for (key, side) in [("camera.width", c.width), ("camera.height", c.height)] {
+            if side == 0 || side > MAX_IMAGE_SIDE {
+                return Err(self.err(None, format!("`{key}` must be in 1..={MAX_IMAGE_SIDE} px, got {side}")));
+            }
+        }
+        self.positive("camera.focal_px", c.focal_px)?;
+        self.positive("camera.near", c.near)?;
+        self.positive("camera.baseline", c.baseline)?;
+        self.positive("camera.mount_behind_tip", c.mount_behind_tip)?;
+        self.finite("camera.mount_height", &[c.mount_height])?;
+        self.positive("camera.rate_hz", c.rate_hz)?;
+        if c.mount_behind_tip >= arm.l2 {
+            return Err(self.err(
+                None,
+                format!(
+                    "`camera.mount_behind_tip` ({} m) must be shorter than link 2 (`arm.l2` = {} m): the mast stands on link 2",
+                    c.mount_behind_tip, arm.l2
+                ),
+            ));
+        }
+        if c.rate_hz * raw.dt > 1.0 + 1e-9 {
+            return Err(self.err(
+                None,
+                format!(
+                    "`camera.rate_hz` ({} Hz) exceeds the control rate 1/dt ({} Hz)",
+                    c.rate_hz,
+                    1.0 / raw.dt
+                ),
+            ));
+        }
+        let mut intrinsics = Intrinsics::centred(c.width, c.height, c.focal_px);
+        intrinsics.near = c.near;
+        if let Some(cx) = c.cx {
+            self.finite("camera.cx", &[cx])?;
+            intrinsics.cx = cx;
+        }
+        if let Some(cy) = c.cy {
+            self.finite("camera.cy", &[cy])?;
+            intrinsics.cy = cy;
+        }
+        let mount = StereoMount {
+            behind_tip: c.mount_behind_tip,
+            height: c.mount_height,
+            baseline: c.baseline,
+        };
+        self.positive("marker.radius", raw.marker.radius)?;
+        self.finite("marker.height", &[raw.marker.height])?;
+        if raw.marker.height >= mount.height {
+            return Err(self.err(
+                None,
+                format!(
+                    "`marker.height` ({} m) must be below `camera.mount_height` ({} m): the cameras look down on the markers",
+                    raw.marker.height, mount.height
+                ),
+            ));
+        }
+        let marker = MarkerParams {
+            radius: raw.marker.radius,
+            height: raw.marker.height,
+        };
+
+        // Plant.
+        let p = &raw.plant;
+        self.positive("plant.inertia_scale", p.inertia_scale)?;
+        self.non_negative("plant.viscous", p.viscous)?;
+        self.non_negative("plant.coulomb", p.coulomb)?;
+        self.positive("plant.coulomb_smoothing", p.coulomb_smoothing)?;
+        self.finite("plant.disturbance_amplitude", &p.disturbance_amplitude)?;
+        self.finite("plant.disturbance_omega", &p.disturbance_omega)?;
+        let plant = PlantParams {
+            inertia_scale: p.inertia_scale,
+            viscous: p.viscous,
+            coulomb: p.coulomb,
+            coulomb_smoothing: p.coulomb_smoothing,
+            disturbance_amplitude: p.disturbance_amplitude.into(),
+            disturbance_omega: p.disturbance_omega.into(),
+        };
+
+        // Controller.
+        let k = &raw.controller;
+        self.positive("controller.lambda", k.lambda)?;
+        self.positive("controller.kv", k.kv)?;
+        self.positive("controller.gamma", k.gamma)?;
+        self.non_negative("controller.eta", k.eta)?;
+        self.positive("controller.rbf_width", k.rbf_width)?;
+        self.finite("controller.rbf_centre_span", &k.rbf_centre_span)?;
+        self.non_negative("controller.damping_threshold", k.damping_threshold)?;
+        self.non_negative("controller.damping_max", k.damping_max)?;
+        self.non_negative("controller.accel_filter_s", k.accel_filter_s)?;
+        self.non_negative("controller.lost_hold_s", k.lost_hold_s)?;
+        if k.rbf_nodes == 0 || k.rbf_nodes > MAX_RBF_NODES {
+            return Err(self.err(
+                None,
+                format!(
+                    "`controller.rbf_nodes` must be in 1..={MAX_RBF_NODES}, got {}",
+                    k.rbf_nodes
+                ),
+            ));
+        }
+        if k.rbf_inputs.is_empty() {
+            return Err(self.err(None, "`controller.rbf_inputs` must name at least one input"));
+        }
+        let controller = ControllerParams {
+            lambda: k.lambda,
+            kv: k.kv,
+            gamma: k.gamma,
+            rbf: RbfParams {
+                nodes: k.rbf_nodes,
+                width: k.rbf_width,
+                centre_span: k.rbf_centre_span,
+                eta: k.eta,
+            },
+            rbf_inputs: k
+                .rbf_inputs
+                .iter()
+                .map(|i| match i {
+                    RawRbfInput::Q => RbfInput::JointOffset,
+                    RawRbfInput::Qdot => RbfInput::JointVelocity,
+                    RawRbfInput::QdotR => RbfInput::ReferenceVelocity,
+                    RawRbfInput::QddotR => RbfInput::ReferenceAcceleration,
+                })
+                .collect(),
+            use_rbf: k.rbf,
+            damping: Damping {
+                threshold: k.damping_threshold,
+                max: k.damping_max,
+            },
+            accel_filter_s: k.accel_filter_s,
+        };
+
+        // Noise.
+        let n = &raw.noise;
+        self.non_negative("noise.pixel_sigma", n.pixel_sigma)?;
+        self.non_negative("noise.centroid_sigma_px", n.centroid_sigma_px)?;
+        self.finite("noise.drop_prob", &[n.drop_prob])?;
+        if !(0.0..1.0).contains(&n.drop_prob) {
+            return Err(self.err(
+                None,
+                format!("`noise.drop_prob` must be in [0, 1), got {}", n.drop_prob),
+            ));
+        }
+        if n.latency_frames > 1000 {
+            return Err(self.err(
+                None,
+                format!("`noise.latency_frames` must be at most 1000, got {}", n.latency_frames),
+            ));
+        }
+        let noise = NoiseParams {
+            pixel_sigma: n.pixel_sigma,
+            centroid_sigma_px: n.centroid_sigma_px,
+            drop_prob: n.drop_prob,
+            latency_frames: n.latency_frames,
+        };
+
+        // Robots.
+        if raw.follower.is_empty() {
+            return Err(self.err(None, "the scenario has no [[follower]]"));
+        }
+        if raw.leader.is_empty() {
+            return Err(self.err(None, "the scenario has no [[leader]]: containment needs at least one"));
+        }
+        if raw.follower.len() + raw.leader.len() > MAX_ROBOTS {
+            return Err(self.err(
+                None,
+                format!(
+                    "{} robots; at most {MAX_ROBOTS} are allowed",
+                    raw.follower.len() + raw.leader.len()
+                ),
+            ));
+        }
+        let mut ids: Vec<(&Spanned<String>, &str)> = Vec::new();
+        for f in &raw.follower {
+            ids.push((&f.id, "follower"));
+        }
+        for l in &raw.leader {
+            ids.push((&l.id, "leader"));
+        }
+        for (k, (id, kind)) in ids.iter().enumerate() {
+            let name = id.get_ref();
+            if name.trim().is_empty() || name.chars().any(|c| c.is_control()) {
+                return Err(self.err(
+                    self.line_of(id),
+                    format!("{kind} id {name:?} must be a non-empty printable name"),
+                ));
+            }
+            if let Some((first, _)) = ids[..k].iter().find(|(other, _)| other.get_ref() == name) {
+                return Err(self.err(
+                    self.line_of(id),
+                    format!(
+                        "duplicate id `{name}` (first used on line {})",
+                        self.line_of(first).unwrap_or(0)
+                    ),
+                ));
+            }
+        }
+
+        let mut followers = Vec::with_capacity(raw.follower.len());
+        for f in &raw.follower {
+            let id = f.id.get_ref();
+            self.finite(&format!("follower {id}: tip0"), &f.tip0)?;
+            self.finite(&format!("follower {id}: q0_deg"), &f.q0_deg)?;
+            let q0 = Vector2::new(f.q0_deg[0].to_radians(), f.q0_deg[1].to_radians());
+            let tip0 = Vector2::from(f.tip0);
+            let base = tip0 - tip(&arm, &Vector2::zeros(), &q0);
+            followers.push(Follower {
+                id: id.clone(),
+                base,
+                q0,
+            });
+        }
+
+        let mut leaders = Vec::with_capacity(raw.leader.len());
+        for l in &raw.leader {
+            let id = l.id.get_ref();
+            for (key, v) in [
+                ("base", &l.base),
+                ("tip0", &l.tip0),
+                ("amplitude", &l.amplitude),
+                ("omega", &l.omega),
+                ("phase", &l.phase),
+            ] {
+                self.finite(&format!("leader {id}: {key}"), v)?;
+            }
+            let trajectory = LeaderTrajectory {
+                base: l.base.into(),
+                tip0: l.tip0.into(),
+                amplitude: l.amplitude.into(),
+                omega: l.omega.into(),
+                phase: l.phase.into(),
+                elbow: match l.elbow {
+                    RawElbow::Up => ElbowBranch::Up,
+                    RawElbow::Down => ElbowBranch::Down,
+                },
+            };
+            if let Some(message) = leader_reach_error(&arm, &trajectory, raw.duration, id) {
+                return Err(self.err(self.line_of(&l.id), message));
+            }
+            leaders.push(Leader {
+                id: id.clone(),
+                trajectory,
+            });
+        }
+
+        // Graph: indices follow the paper, followers first.
+        let index_of = |name: &str| ids.iter().position(|(id, _)| id.get_ref() == name);
+        let mut edges = Vec::with_capacity(raw.edge.len());
+        for (k, e) in raw.edge.iter().enumerate() {
+            let label = format!("edge {} ({} → {})", k + 1, e.from.get_ref(), e.to.get_ref());
+            let from = index_of(e.from.get_ref()).ok_or_else(|| {
+                self.err(
+                    self.line_of(&e.from),
+                    format!("{label}: unknown id `{}`", e.from.get_ref()),
+                )
+            })?;
+            let to = index_of(e.to.get_ref())
+                .ok_or_else(|| self.err(self.line_of(&e.to), format!("{label}: unknown id `{}`", e.to.get_ref())))?;
+            edges.push(Edge {
+                from,
+                to,
+                weight: e.weight,
+            });
+        }
+        let graph = Graph::new(followers.len(), leaders.len(), &edges).map_err(|g| {
+            let edge_label = |k: usize| {
+                let e = &raw.edge[k];
+                format!("edge {} ({} → {})", k + 1, e.from.get_ref(), e.to.get_ref())
+            };
+            let edge_line = |k: usize| self.line_of(&raw.edge[k].from);
+            match g {
+                GraphError::OutOfRange { edge } => self.err(edge_line(edge), format!("{}: unknown id", edge_label(edge))),
+                GraphError::SelfEdge { edge, .. } => {
+                    self.err(edge_line(edge), format!("{}: a robot cannot observe itself", edge_label(edge)))
+                }
+                GraphError::LeaderObserves { edge, .. } => self.err(
+                    edge_line(edge),
+                    format!(
+                        "{}: `to` is a leader; leaders observe no one, so an edge may only end at a follower",
+                        edge_label(edge)
+                    ),
+                ),
+                GraphError::BadWeight { edge, weight } => self.err(
+                    edge_line(edge),
+                    format!("{}: weight must be finite and > 0, got {weight}", edge_label(edge)),
+                ),
+                GraphError::Duplicate { edge, first } => self.err(
+                    edge_line(edge),
+                    format!("{}: repeats {}", edge_label(edge), edge_label(first)),
+                ),
+                GraphError::NoLeaderPath { follower } => self.err(
+                    self.line_of(&raw.follower[follower].id),
+                    format!(
+                        "follower {} has no directed path from any leader, so its containment target is undefined (Lemma 1)",
+                        raw.follower[follower].id.get_ref()
+                    ),
+                ),
+            }
+        })?;
+
+        Ok(Scenario {
+            name: raw.name,
+            duration: raw.duration,
+            dt: raw.dt,
+            seed: raw.seed,
+            arm,
+            intrinsics,
+            mount,
+            camera_rate_hz: c.rate_hz,
+            marker,
+            plant,
+            controller,
+            between_frames: k.between_frames,
+            lost_hold_s: k.lost_hold_s,
+            noise,
+            followers,
+            leaders,
+            graph,
+        })
+    }
+}
+
+/// Checks that a leader's tip stays inside the arm's reach over the run, on
+/// a grid fine enough for the trajectory's frequencies; the message says
+/// where and when it leaves.
+fn leader_reach_error(arm: &ArmGeometry, trajectory: &LeaderTrajectory, duration: f64, id: &str) -> Option<String> {
+    let omega_max = trajectory.omega.abs().max();
+    // 64 samples per period of the fastest axis, at least 1000 in all.
+    let samples = ((duration * omega_max / std::f64::consts::TAU * 64.0).ceil() as usize).clamp(1000, 1_000_000);
+    (0..=samples).find_map(|k| {
+        let t = duration * k as f64 / samples as f64;
+        trajectory.joint_angles(arm, t).err().map(|u| {
+            let p = trajectory.tip(t);
+            format!(
+                "leader {id}: tip ({:.4}, {:.4}) at t = {t:.3} s is {:.4} m from its base, outside the arm's reach [{:.4}, {:.4}] m",
+                p[0], p[1], u.distance, u.min, u.max
+            )
+        })
+    })
+}

@@ -1,0 +1,829 @@
+//! The closed loop: RK4 plants at the control rate, measurements at the
+//! camera rate through the [`Measurement`] seam, the containment
+//! controllers of section 4 in between.
+//!
+//! One control step is made of named stages, in this order:
+//! 1. `camera_frame` — when a frame is due: snapshot the world, ask the
+//!    measurement what every follower sees, pass it through the sensor
+//!    models (frame drops, latency), update each follower's neighbour
+//!    tracks and its target point (6)–(7);
+//! 2. `predict_targets` — between frames, hold the target features or
+//!    integrate (10), as the scenario says;
+//! 3. `control` — the torque (18) of every follower;
+//! 4. `bookkeeping` — containment, hull and Theorem 1 statistics;
+//! 5. `integrate` — one RK4 step of every true plant.
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use nalgebra::{Vector2, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{Error, Result};
+use crate::model::control::{ControlTerms, FollowerController, TargetFeedback};
+use crate::model::dynamics::{NominalDynamics, Plant};
+use crate::model::hull::{convex_hull, hull_contains};
+use crate::model::kinematics::{self, CameraPose};
+use crate::model::stereo::{
+    self, StereoObservation, features_of_point, image_jacobian, object_jacobian, robot_jacobian, triangulate,
+};
+use crate::scenario::{BetweenFrames, Scenario};
+use crate::vision::camera::{NotSeen, project_stereo};
+use crate::vision::noise::jitter_observation;
+
+// ---------------------------------------------------------------------------
+// The measurement seam.
+
+/// One robot as the world has it at a camera frame (true state).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotState {
+    pub base: Vector2<f64>,
+    /// Joint angles (leaders: by inverse kinematics), rad.
+    pub q: Vector2<f64>,
+    /// Marker centre in the world, m.
+    pub marker: Vector3<f64>,
+    /// Marker velocity in the world, m/s.
+    pub marker_velocity: Vector3<f64>,
+}
+
+/// The true world at a camera frame: what a measurement may look at.
+#[derive(Debug, Clone)]
+pub struct WorldSnapshot {
+    /// Simulated time, s.
+    pub t: f64,
+    /// Every robot, followers first (the paper's numbering).
+    pub robots: Vec<RobotState>,
+    /// Left camera pose of each follower.
+    pub cameras: Vec<CameraPose>,
+}
+
+/// What follower i's stereo pair yields of one neighbour at one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NeighbourMeasurement {
+    /// Observed robot index.
+    pub robot: usize,
+    /// (x1, x2, y), or why the neighbour was not seen.
+    pub observation: Result<StereoObservation, NotSeen>,
+    /// The neighbour's velocity in the follower's left camera frame, m/s
+    /// (V_o^C of (5) for that neighbour).
+    pub velocity_cam: Vector3<f64>,
+}
+
+/// Everything measured at one camera frame: per follower, one entry per
+/// neighbour in the graph's order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasurementSet {
+    /// Time the frame was taken, s.
+    pub t: f64,
+    pub followers: Vec<Vec<NeighbourMeasurement>>,
+}
+
+/// The adapter that rendered the frames (none for analytic measurement).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct AdapterInfo {
+    pub name: String,
+    pub backend: String,
+}
+
+/// How followers learn where their neighbours are.
+pub trait Measurement {
+    /// The `--measure` name of this implementation.
+    fn name(&self) -> &'static str;
+    /// Measures every follower's neighbours at one camera frame.
+    fn measure(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<MeasurementSet>;
+    /// The GPU adapter, if this measurement renders.
+    fn adapter(&self) -> Option<AdapterInfo> {
+        None
+    }
+    /// Frames rendered so far.
+    fn frames_rendered(&self) -> usize {
+        0
+    }
+}
+
+/// Exact pinhole projection of each marker centre into both cameras, with
+/// field-of-view and behind-camera checks, plus optional centroid jitter
+/// (`[noise] centroid_sigma_px`). The target velocity is exact.
+pub struct Analytic {
+    rng: ChaCha8Rng,
+}
+
+impl Analytic {
+    pub fn new(seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(1);
+        Self { rng }
+    }
+}
+
+impl Measurement for Analytic {
+    fn name(&self) -> &'static str {
+        "analytic"
+    }
+
+    fn measure(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<MeasurementSet> {
+        let stereo = scenario.stereo();
+        let sigma = scenario.noise.centroid_sigma_px;
+        let followers = (0..scenario.followers.len())
+            .map(|i| {
+                let cam = &world.cameras[i];
+                scenario
+                    .graph
+                    .neighbours(i)
+                    .map(|(j, _)| {
+                        let r = &world.robots[j];
+                        NeighbourMeasurement {
+                            robot: j,
+                            observation: project_stereo(&scenario.intrinsics, &stereo, cam, &r.marker)
+                                .map(|o| jitter_observation(&o, sigma, &mut self.rng)),
+                            velocity_cam: cam.rotate_to_camera(&r.marker_velocity),
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        Ok(MeasurementSet { t: world.t, followers })
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Events and results.
+
+/// Something a user wants to know happened, with its time.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Event {
+    /// Simulated time, s.
+    pub t: f64,
+    /// Follower the event concerns.
+    pub follower: String,
+    pub kind: EventKind,
+    /// Human-readable detail.
+    pub detail: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// A neighbour was not seen at a frame after being seen.
+    NeighbourLost,
+    /// A lost neighbour was seen again.
+    NeighbourRecovered,
+    /// A lost neighbour was held past `lost_hold_s` and dropped from the
+    /// target point (weights renormalised over the rest).
+    NeighbourDropped,
+    /// The follower has no neighbour left and holds still.
+    NoTarget,
+    /// The damped pseudo-inverse switched on.
+    DampingOn,
+    /// ... and off again.
+    DampingOff,
+    /// A camera frame of this follower was lost (`[noise] drop_prob`).
+    FrameDropped,
+}
+
+/// Per-follower results of a run (the `followers` entries of summary.json).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FollowerReport {
+    pub id: String,
+    /// Tip at the end of the run, m.
+    pub final_position: [f64; 2],
+    /// −(L1⁻¹L2 ⊗ I) x_L at the end of the run, m.
+    pub containment_target: [f64; 2],
+    pub final_containment_error_m: f64,
+    /// Time after which the tip stays inside the leaders' hull to the end;
+    /// `None` if it is outside at the end.
+    pub hull_entry_time_s: Option<f64>,
+    /// ‖e‖ at the final frame, px.
+    pub final_image_error_px: f64,
+    /// max ‖e‖ over the run, px.
+    pub max_image_error_px: f64,
+    /// RMS of ‖e‖ over the second half of the run, px.
+    pub rms_image_error_last_half_px: f64,
+    /// σ of the target point at the final frame, px.
+    pub final_sigma_px: f64,
+    /// Neighbour observations missing at camera frames (not in view,
+    /// behind the camera, or in a dropped frame).
+    pub lost_measurements: usize,
+    /// Camera frames of this follower lost to `drop_prob`.
+    pub dropped_frames: usize,
+    /// Control steps with the damped pseudo-inverse active.
+    pub damped_steps: usize,
+    /// Theorem 1 with W* = 0: ∫ξ²‖s‖²dt ≤ γ²∫‖ω‖²dt + s(0)ᵀM(q(0))s(0),
+    /// ξ² = 2K_v, from the simulated ω.
+    pub l2_gain: L2GainCheck,
+    /// ‖Ŵ‖ at the end.
+    pub final_rbf_weight_norm: f64,
+}
+
+/// Both sides of the L2-gain inequality of Theorem 1.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct L2GainCheck {
+    /// ∫ 2K_v ‖s‖² dt.
+    pub lhs: f64,
+    /// γ² ∫ ‖ω‖² dt + s(0)ᵀ M(q(0)) s(0).
+    pub rhs: f64,
+}
+
+/// Wall-clock figures.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Timing {
+    pub wall_s: f64,
+    pub control_steps: usize,
+    pub camera_frames: usize,
+    pub frames_rendered: usize,
+    /// Simulated seconds per wall-clock second.
+    pub realtime_factor: f64,
+}
+
+/// Everything a run produced besides its time series.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunReport {
+    pub followers: Vec<FollowerReport>,
+    pub events: Vec<Event>,
+    pub timing: Timing,
+    pub adapter: Option<AdapterInfo>,
+    pub measure: &'static str,
+}
+
+/// One row of the time series, taken at every camera frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample<'a> {
+    pub t: f64,
+    pub followers: &'a [FollowerSample],
+    /// Leader tips, m.
+    pub leader_tips: &'a [Vector2<f64>],
+}
+
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FollowerSample {
+    pub q: Vector2<f64>,
+    pub qdot: Vector2<f64>,
+    pub tau: Vector2<f64>,
+    pub tip: Vector2<f64>,
+    /// e = m_d − m, px.
+    pub e: Vector3<f64>,
+    /// m of the target point, px (NaN while no target is known).
+    pub m: Vector3<f64>,
+    pub s: Vector2<f64>,
+    /// ‖tip − containment target‖, m.
+    pub containment_error: f64,
+    pub rbf_weight_norm: f64,
+}
+
+/// Receives the time series as the run goes.
+pub trait SampleSink {
+    fn sample(&mut self, sample: &Sample) -> Result<()>;
+}
+
+impl SampleSink for Vec<(f64, Vec<FollowerSample>)> {
+    fn sample(&mut self, sample: &Sample) -> Result<()> {
+        self.push((sample.t, sample.followers.to_vec()));
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------
+// The loop.
+
+/// A neighbour as follower i tracks it.
+#[derive(Debug, Clone)]
+struct Track {
+    robot: usize,
+    weight: f64,
+    /// Last observation, its velocity and when it was taken.
+    last: Option<(StereoObservation, Vector3<f64>, f64)>,
+    /// Whether the neighbour is currently unseen (and since when).
+    lost_since: Option<f64>,
+    dropped: bool,
+}
+
+/// The target point of one follower as the controller holds it.
+#[derive(Debug, Clone, Copy)]
+struct Target {
+    m: Vector3<f64>,
+    velocity: Vector3<f64>,
+}
+
+struct FollowerRun {
+    q: Vector2<f64>,
+    qdot: Vector2<f64>,
+    controller: FollowerController,
+    tracks: Vec<Track>,
+    target: Option<Target>,
+    terms: Option<ControlTerms>,
+    was_damped: bool,
+    had_target: bool,
+    // Statistics.
+    max_e: f64,
+    sum_e2_last_half: f64,
+    frames_last_half: usize,
+    lost: usize,
+    dropped_frames: usize,
+    damped_steps: usize,
+    last_outside_t: Option<f64>,
+    inside_now: bool,
+    l2_lhs: f64,
+    l2_omega: f64,
+    l2_s0: Option<f64>,
+}
+
+/// Runs a scenario to the end.
+pub fn run(scenario: &Scenario, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<RunReport> {
+    Simulation::new(scenario).run(measurement, sink)
+}
+
+/// The state of a run in progress.
+pub struct Simulation<'s> {
+    scenario: &'s Scenario,
+    model: NominalDynamics,
+    plant: Plant,
+    m_d: Vector3<f64>,
+    weights: nalgebra::DMatrix<f64>,
+    followers: Vec<FollowerRun>,
+    leader_q: Vec<Vector2<f64>>,
+    pending: VecDeque<MeasurementSet>,
+    drop_rng: ChaCha8Rng,
+    events: Vec<Event>,
+    camera_frames: usize,
+}
+
+impl<'s> Simulation<'s> {
+    pub fn new(scenario: &'s Scenario) -> Self {
+        let followers = scenario
+            .followers
+            .iter()
+            .enumerate()
+            .map(|(i, f)| FollowerRun {
+                q: f.q0,
+                qdot: Vector2::zeros(),
+                controller: FollowerController::new(scenario.controller.clone(), f.q0),
+                tracks: scenario
+                    .graph
+                    .neighbours(i)
+                    .map(|(robot, weight)| Track {
+                        robot,
+                        weight,
+                        last: None,
+                        lost_since: None,
+                        dropped: false,
+                    })
+                    .collect(),
+                target: None,
+                terms: None,
+                was_damped: false,
+                had_target: false,
+                max_e: 0.0,
+                sum_e2_last_half: 0.0,
+                frames_last_half: 0,
+                lost: 0,
+                dropped_frames: 0,
+                damped_steps: 0,
+                last_outside_t: None,
+                inside_now: false,
+                l2_lhs: 0.0,
+                l2_omega: 0.0,
+                l2_s0: None,
+            })
+            .collect();
+        let leader_q = scenario
+            .leaders
+            .iter()
+            .map(|l| l.trajectory.joint_angles(&scenario.arm, 0.0).unwrap_or_default())
+            .collect();
+        let mut drop_rng = ChaCha8Rng::seed_from_u64(scenario.seed);
+        drop_rng.set_stream(2);
+        Self {
+            scenario,
+            model: NominalDynamics,
+            plant: Plant { params: scenario.plant },
+            m_d: scenario.desired_features(),
+            weights: scenario.graph.containment_weights(),
+            followers,
+            leader_q,
+            pending: VecDeque::new(),
+            drop_rng,
+            events: Vec::new(),
+            camera_frames: 0,
+        }
+    }
+
+    /// Runs to `scenario.duration`, then takes one last frame at the final
+    /// time for the final image errors.
+    pub fn run(mut self, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<RunReport> {
+        let sc = self.scenario;
+        let started = Instant::now();
+        let steps = sc.control_steps();
+        let mut next_frame = 0usize;
+        for k in 0..=steps {
+            let t = k as f64 * sc.dt;
+            let frame_due = next_frame as f64 / sc.camera_rate_hz <= t + 1e-6 * sc.dt;
+            if frame_due {
+                next_frame += 1;
+                self.camera_frame(t, measurement)?;
+            } else {
+                self.predict_targets();
+            }
+            if k == steps {
+                if frame_due {
+                    self.sample(t, sink)?;
+                }
+                break;
+            }
+            self.control(t)?;
+            self.bookkeeping(t, k);
+            if frame_due {
+                self.sample(t, sink)?;
+            }
+            self.integrate(t)?;
+        }
+        let wall_s = started.elapsed().as_secs_f64();
+        Ok(self.report(measurement, steps, wall_s))
+    }
+
+    fn leader_tips(&self, t: f64) -> Vec<Vector2<f64>> {
+        self.scenario.leaders.iter().map(|l| l.trajectory.tip(t)).collect()
+    }
+
+    fn snapshot(&mut self, t: f64) -> WorldSnapshot {
+        let sc = self.scenario;
+        let h = sc.marker.height;
+        let mut robots = Vec::with_capacity(sc.robot_count());
+        let mut cameras = Vec::with_capacity(sc.followers.len());
+        for (f, run) in sc.followers.iter().zip(&self.followers) {
+            let p = kinematics::tip(&sc.arm, &f.base, &run.q);
+            let v = kinematics::tip_velocity(&sc.arm, &run.q, &run.qdot);
+            robots.push(RobotState {
+                base: f.base,
+                q: run.q,
+                marker: Vector3::new(p[0], p[1], h),
+                marker_velocity: Vector3::new(v[0], v[1], 0.0),
+            });
+            cameras.push(kinematics::left_camera_pose(&sc.arm, &sc.mount, &f.base, &run.q));
+        }
+        for (l, q) in sc.leaders.iter().zip(self.leader_q.iter_mut()) {
+            // The trajectory was checked against the arm's reach at
+            // validation; between those samples keep the last solution.
+            if let Ok(new_q) = l.trajectory.joint_angles(&sc.arm, t) {
+                *q = new_q;
+            }
+            let p = l.trajectory.tip(t);
+            let v = l.trajectory.tip_velocity(t);
+            robots.push(RobotState {
+                base: l.trajectory.base,
+                q: *q,
+                marker: Vector3::new(p[0], p[1], h),
+                marker_velocity: Vector3::new(v[0], v[1], 0.0),
+            });
+        }
+        WorldSnapshot { t, robots, cameras }
+    }
+
+    /// Stage 1: measure, apply frame drops and latency, update tracks and
+    /// target points.
+    fn camera_frame(&mut self, t: f64, measurement: &mut dyn Measurement) -> Result<()> {
+        let world = self.snapshot(t);
+        let set = measurement.measure(self.scenario, &world)?;
+        self.camera_frames += 1;
+        self.pending.push_back(set);
+        if self.pending.len() <= self.scenario.noise.latency_frames as usize {
+            return Ok(());
+        }
+        let set = self.pending.pop_front().expect("a set was just queued");
+        for i in 0..self.followers.len() {
+            if self.scenario.noise.drop_prob > 0.0 && self.drop_rng.random::<f64>() < self.scenario.noise.drop_prob {
+                let f = &mut self.followers[i];
+                f.dropped_frames += 1;
+                f.lost += f.tracks.len();
+                self.events.push(Event {
+                    t,
+                    follower: self.scenario.followers[i].id.clone(),
+                    kind: EventKind::FrameDropped,
+                    detail: format!("frame of t = {:.3} s lost", set.t),
+                });
+                continue;
+            }
+            self.update_tracks(i, t, &set.followers[i]);
+            self.update_target(i, t);
+        }
+        Ok(())
+    }
+
+    fn update_tracks(&mut self, i: usize, t: f64, seen: &[NeighbourMeasurement]) {
+        let sc = self.scenario;
+        let id = &sc.followers[i].id;
+        let f = &mut self.followers[i];
+        for (track, nm) in f.tracks.iter_mut().zip(seen) {
+            debug_assert_eq!(track.robot, nm.robot);
+            let name = sc.robot_id(track.robot);
+            match nm.observation {
+                Ok(obs) => {
+                    if track.lost_since.take().is_some() {
+                        self.events.push(Event {
+                            t,
+                            follower: id.clone(),
+                            kind: EventKind::NeighbourRecovered,
+                            detail: format!("{name} seen again"),
+                        });
+                    }
+                    track.dropped = false;
+                    track.last = Some((obs, nm.velocity_cam, t));
+                }
+                Err(why) => {
+                    f.lost += 1;
+                    if track.lost_since.is_none() {
+                        track.lost_since = Some(t);
+                        self.events.push(Event {
+                            t,
+                            follower: id.clone(),
+                            kind: EventKind::NeighbourLost,
+                            detail: format!(
+                                "{name} {}",
+                                match why {
+                                    NotSeen::Behind => "is behind the camera",
+                                    NotSeen::OutOfView => "is out of view",
+                                }
+                            ),
+                        });
+                    }
+                    let since = track.lost_since.expect("set above");
+                    if !track.dropped && t - since > sc.lost_hold_s {
+                        track.dropped = true;
+                        self.events.push(Event {
+                            t,
+                            follower: id.clone(),
+                            kind: EventKind::NeighbourDropped,
+                            detail: format!("{name} lost for {:.3} s, dropped from the target point", t - since),
+                        });
+                    }
+                }
+            }
+        }
+    }
+
+    /// (6)–(7): the target point from the current tracks, triangulated with
+    /// the controller's f and B.
+    fn update_target(&mut self, i: usize, t: f64) {
+        let stereo = self.scenario.stereo();
+        let f = &mut self.followers[i];
+        let usable = || {
+            f.tracks
+                .iter()
+                .filter(|tr| !tr.dropped)
+                .filter_map(|tr| tr.last.map(|(obs, v, _)| (tr.weight, obs, v)))
+        };
+        let point = stereo::target_point(usable().map(|(w, obs, _)| (w, triangulate(&stereo, &obs.features()))));
+        let velocity = stereo::target_point(usable().map(|(w, _, v)| (w, v)));
+        f.target = match (point, velocity) {
+            (Some(c), Some(v)) => Some(Target {
+                m: features_of_point(&stereo, &c),
+                velocity: v,
+            }),
+            _ => None,
+        };
+        let has = f.target.is_some();
+        if f.had_target && !has {
+            self.events.push(Event {
+                t,
+                follower: self.scenario.followers[i].id.clone(),
+                kind: EventKind::NoTarget,
+                detail: "no neighbour left in view: holding still".into(),
+            });
+        }
+        f.had_target = has;
+    }
+
+    /// Stage 2: between frames, hold or predict the target features.
+    fn predict_targets(&mut self) {
+        if self.scenario.between_frames != BetweenFrames::Predict {
+            return;
+        }
+        let sc = self.scenario;
+        let stereo = sc.stereo();
+        for f in &mut self.followers {
+            if let Some(target) = &mut f.target {
+                let j = robot_jacobian(
+                    &image_jacobian(&stereo, &target.m),
+                    &kinematics::camera_twist_jacobian(&sc.arm, &sc.mount, &f.q),
+                );
+                let mdot = j * f.qdot + object_jacobian(&stereo, &target.m) * target.velocity;
+                target.m += mdot * sc.dt;
+            }
+        }
+    }
+
+    /// Stage 3: the torque (18) of every follower.
+    fn control(&mut self, t: f64) -> Result<()> {
+        let sc = self.scenario;
+        let stereo = sc.stereo();
+        for (i, f) in self.followers.iter_mut().enumerate() {
+            let feedback = f.target.map(|target| TargetFeedback {
+                m: target.m,
+                robot_jacobian: robot_jacobian(
+                    &image_jacobian(&stereo, &target.m),
+                    &kinematics::camera_twist_jacobian(&sc.arm, &sc.mount, &f.q),
+                ),
+                object_jacobian: object_jacobian(&stereo, &target.m),
+                target_velocity: target.velocity,
+            });
+            let terms = f
+                .controller
+                .step(&self.model, &f.q, &f.qdot, &self.m_d, feedback.as_ref(), sc.dt);
+            check_finite(&sc.followers[i].id, t, "torque τ", terms.tau.as_slice())?;
+            if terms.damped != f.was_damped {
+                self.events.push(Event {
+                    t,
+                    follower: sc.followers[i].id.clone(),
+                    kind: if terms.damped {
+                        EventKind::DampingOn
+                    } else {
+                        EventKind::DampingOff
+                    },
+                    detail: format!("smallest singular value of J_i = {:.3} px/rad", terms.s_min),
+                });
+                f.was_damped = terms.damped;
+            }
+            f.terms = Some(terms);
+        }
+        Ok(())
+    }
+
+    /// Stage 4: statistics (image error, hull membership, Theorem 1).
+    fn bookkeeping(&mut self, t: f64, step: usize) {
+        let sc = self.scenario;
+        let hull = convex_hull(&self.leader_tips(t));
+        let half = step >= sc.control_steps() / 2;
+        let gamma2 = sc.controller.gamma * sc.controller.gamma;
+        let kv = sc.controller.kv;
+        for (spec, f) in sc.followers.iter().zip(self.followers.iter_mut()) {
+            let terms = f.terms.as_ref().expect("control ran this step");
+            if f.target.is_some() {
+                let e = terms.e.norm();
+                f.max_e = f.max_e.max(e);
+                if half {
+                    f.sum_e2_last_half += e * e;
+                    f.frames_last_half += 1;
+                }
+            }
+            if terms.damped {
+                f.damped_steps += 1;
+            }
+            let tip = kinematics::tip(&sc.arm, &spec.base, &f.q);
+            f.inside_now = hull_contains(&hull, &tip);
+            if !f.inside_now {
+                f.last_outside_t = Some(t);
+            }
+            // ω = (M − M̂) q̈_r + (C − Ĉ) q̇_r + (G − Ĝ) + d + τ_d (Theorem 1).
+            let omega = (self.plant.mass_matrix(&f.q) - self.model.mass_matrix(&f.q)) * terms.qddot_r
+                + (self.plant.coriolis(&f.q, &f.qdot) - self.model.coriolis(&f.q, &f.qdot)) * terms.qdot_r
+                + (self.plant.gravity(&f.q) - self.model.gravity(&f.q))
+                + self.plant.friction(&f.qdot)
+                + self.plant.disturbance(t);
+            f.l2_lhs += 2.0 * kv * terms.s.norm_squared() * sc.dt;
+            f.l2_omega += gamma2 * omega.norm_squared() * sc.dt;
+            if f.l2_s0.is_none() {
+                f.l2_s0 = Some((terms.s.transpose() * self.plant.mass_matrix(&f.q) * terms.s)[0]);
+            }
+        }
+    }
+
+    /// Stage 5: one RK4 step of every true plant, τ held.
+    fn integrate(&mut self, t: f64) -> Result<()> {
+        let sc = self.scenario;
+        for (spec, f) in sc.followers.iter().zip(self.followers.iter_mut()) {
+            let tau = f.terms.as_ref().expect("control ran this step").tau;
+            let (q, qdot) = self.plant.rk4_step(t, sc.dt, &f.q, &f.qdot, &tau);
+            check_finite(&spec.id, t + sc.dt, "joint angles q", q.as_slice())?;
+            check_finite(&spec.id, t + sc.dt, "joint velocities q̇", qdot.as_slice())?;
+            f.q = q;
+            f.qdot = qdot;
+        }
+        Ok(())
+    }
+
+    fn sample(&self, t: f64, sink: &mut dyn SampleSink) -> Result<()> {
+        let sc = self.scenario;
+        let leader_tips = self.leader_tips(t);
+        let targets = self.containment_targets(&leader_tips);
+        let followers: Vec<FollowerSample> = sc
+            .followers
+            .iter()
+            .zip(&self.followers)
+            .zip(&targets)
+            .map(|((spec, f), target)| {
+                let tip = kinematics::tip(&sc.arm, &spec.base, &f.q);
+                let terms = f.terms.as_ref();
+                let m = f.target.map_or(Vector3::repeat(f64::NAN), |t| t.m);
+                FollowerSample {
+                    q: f.q,
+                    qdot: f.qdot,
+                    tau: terms.map_or(Vector2::zeros(), |c| c.tau),
+                    tip,
+                    e: if f.target.is_some() {
+                        self.m_d - m
+                    } else {
+                        Vector3::zeros()
+                    },
+                    m,
+                    s: terms.map_or(Vector2::zeros(), |c| c.s),
+                    containment_error: (tip - target).norm(),
+                    rbf_weight_norm: f.controller.network().weight_norm(),
+                }
+            })
+            .collect();
+        sink.sample(&Sample {
+            t,
+            followers: &followers,
+            leader_tips: &leader_tips,
+        })
+    }
+
+    /// x_F* = −(L1⁻¹L2 ⊗ I) x_L (Lemma 1).
+    fn containment_targets(&self, leader_tips: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
+        (0..self.followers.len())
+            .map(|i| {
+                leader_tips
+                    .iter()
+                    .enumerate()
+                    .map(|(j, p)| self.weights[(i, j)] * p)
+                    .sum()
+            })
+            .collect()
+    }
+
+    fn report(self, measurement: &dyn Measurement, steps: usize, wall_s: f64) -> RunReport {
+        let sc = self.scenario;
+        let leader_tips = self.leader_tips(sc.duration);
+        let targets = self.containment_targets(&leader_tips);
+        let followers = sc
+            .followers
+            .iter()
+            .zip(&self.followers)
+            .zip(&targets)
+            .map(|((spec, f), target)| {
+                let tip = kinematics::tip(&sc.arm, &spec.base, &f.q);
+                let (final_e, final_sigma) = match f.target {
+                    Some(t) => ((self.m_d - t.m).norm(), t.m[2]),
+                    None => (f64::NAN, f64::NAN),
+                };
+                FollowerReport {
+                    id: spec.id.clone(),
+                    final_position: tip.into(),
+                    containment_target: (*target).into(),
+                    final_containment_error_m: (tip - target).norm(),
+                    hull_entry_time_s: if f.inside_now {
+                        Some(f.last_outside_t.map_or(0.0, |t| t + sc.dt))
+                    } else {
+                        None
+                    },
+                    final_image_error_px: final_e,
+                    max_image_error_px: f.max_e.max(if final_e.is_finite() { final_e } else { 0.0 }),
+                    rms_image_error_last_half_px: if f.frames_last_half > 0 {
+                        (f.sum_e2_last_half / f.frames_last_half as f64).sqrt()
+                    } else {
+                        f64::NAN
+                    },
+                    final_sigma_px: final_sigma,
+                    lost_measurements: f.lost,
+                    dropped_frames: f.dropped_frames,
+                    damped_steps: f.damped_steps,
+                    l2_gain: L2GainCheck {
+                        lhs: f.l2_lhs,
+                        rhs: f.l2_omega + f.l2_s0.unwrap_or(0.0),
+                    },
+                    final_rbf_weight_norm: f.controller.network().weight_norm(),
+                }
+            })
+            .collect();
+        RunReport {
+            followers,
+            events: self.events,
+            timing: Timing {
+                wall_s,
+                control_steps: steps,
+                camera_frames: self.camera_frames,
+                frames_rendered: measurement.frames_rendered(),
+                realtime_factor: if wall_s > 0.0 {
+                    sc.duration / wall_s
+                } else {
+                    f64::INFINITY
+                },
+            },
+            adapter: measurement.adapter(),
+            measure: measurement.name(),
+        }
+    }
+}
+
+fn check_finite(robot: &str, t: f64, quantity: &'static str, values: &[f64]) -> Result<()> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::NonFinite {
+            robot: robot.into(),
+            t,
+            quantity,
+            value: values.to_vec(),
+        })
+    }
+}
