@@ -14,7 +14,7 @@ use stereoservo::record::csv::TimeseriesCsv;
 use stereoservo::record::summary::summary_json;
 use stereoservo::record::write_atomic;
 use stereoservo::scenario::Scenario;
-use stereoservo::sim::{self, Analytic};
+use stereoservo::sim::{self, Analytic, Measurement};
 use stereoservo::vision::camera::{NotSeen, project_stereo};
 
 #[derive(Debug, Parser)]
@@ -159,7 +159,6 @@ fn run(args: RunArgs) -> Result<()> {
     }
     let mut csv = TimeseriesCsv::create(&args.out.join("timeseries.csv"), &scenario)?;
     let mut measurement = Analytic::new(scenario.seed);
-    use stereoservo::sim::Measurement as _;
     if !args.quiet {
         eprintln!(
             "running `{}`: {} followers, {} leaders, {} s at dt = {} s, camera {} Hz, measure {}",

@@ -216,13 +216,20 @@ pub struct FollowerReport {
     pub final_rbf_weight_norm: f64,
 }
 
-/// Both sides of the L2-gain inequality of Theorem 1.
+/// Both sides of the L2-gain inequality of Theorem 1, and the Lyapunov
+/// balance behind it.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct L2GainCheck {
     /// ∫ 2K_v ‖s‖² dt.
     pub lhs: f64,
     /// γ² ∫ ‖ω‖² dt + s(0)ᵀ M(q(0)) s(0).
     pub rhs: f64,
+    /// V(T) − V(0) for V = ½ sᵀ M s + ‖Ŵ‖²/(2η) of (20) with W* = 0.
+    pub lyapunov_change: f64,
+    /// ∫ V̇ dt with V̇ = −(K_v + 1/(2γ²)) ‖s‖² − sᵀ ω, as (22) gives it with
+    /// W* = 0 (the Ŵ terms cancel under (17)); equal to `lyapunov_change`
+    /// up to discretisation.
+    pub lyapunov_rate_integral: f64,
 }
 
 /// Wall-clock figures.
@@ -326,6 +333,13 @@ struct FollowerRun {
     l2_lhs: f64,
     l2_omega: f64,
     l2_s0: Option<f64>,
+    /// V at the first and the latest step, V̇ at the latest step, ∫ V̇ dt.
+    v_first: Option<f64>,
+    v_last: f64,
+    v_dot_last: Option<f64>,
+    v_dot_integral: f64,
+    /// ‖Ŵ‖² before this step's adaptation.
+    w_norm2_before: f64,
 }
 
 /// Runs a scenario to the end.
@@ -384,6 +398,11 @@ impl<'s> Simulation<'s> {
                 l2_lhs: 0.0,
                 l2_omega: 0.0,
                 l2_s0: None,
+                v_first: None,
+                v_last: 0.0,
+                v_dot_last: None,
+                v_dot_integral: 0.0,
+                w_norm2_before: 0.0,
             })
             .collect();
         let leader_q = scenario
@@ -679,11 +698,22 @@ impl<'s> Simulation<'s> {
                 + (self.plant.gravity(&f.q) - self.model.gravity(&f.q))
                 + self.plant.friction(&f.qdot)
                 + self.plant.disturbance(t);
-            f.l2_lhs += 2.0 * kv * terms.s.norm_squared() * sc.dt;
+            let s = &terms.s;
+            let s_m_s = (s.transpose() * self.plant.mass_matrix(&f.q) * s)[0];
+            f.l2_lhs += 2.0 * kv * s.norm_squared() * sc.dt;
             f.l2_omega += gamma2 * omega.norm_squared() * sc.dt;
-            if f.l2_s0.is_none() {
-                f.l2_s0 = Some((terms.s.transpose() * self.plant.mass_matrix(&f.q) * terms.s)[0]);
+            f.l2_s0.get_or_insert(s_m_s);
+            // Lyapunov balance of (20)–(22), trapezoidal in time.
+            let eta = sc.controller.rbf.eta;
+            let w_term = if eta > 0.0 { f.w_norm2_before / (2.0 * eta) } else { 0.0 };
+            f.v_last = 0.5 * s_m_s + w_term;
+            f.v_first.get_or_insert(f.v_last);
+            let v_dot = -(kv + 0.5 / gamma2) * s.norm_squared() - s.dot(&omega);
+            if let Some(prev) = f.v_dot_last {
+                f.v_dot_integral += 0.5 * (prev + v_dot) * sc.dt;
             }
+            f.v_dot_last = Some(v_dot);
+            f.w_norm2_before = f.controller.network().weight_norm().powi(2);
         }
     }
 
@@ -790,6 +820,8 @@ impl<'s> Simulation<'s> {
                     l2_gain: L2GainCheck {
                         lhs: f.l2_lhs,
                         rhs: f.l2_omega + f.l2_s0.unwrap_or(0.0),
+                        lyapunov_change: f.v_last - f.v_first.unwrap_or(0.0),
+                        lyapunov_rate_integral: f.v_dot_integral,
                     },
                     final_rbf_weight_norm: f.controller.network().weight_norm(),
                 }

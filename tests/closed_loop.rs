@@ -1,0 +1,142 @@
+//! The paper's closed loop with analytic (exact-projection) measurements.
+
+use nalgebra::Vector2;
+use stereoservo::Scenario;
+use stereoservo::model::dynamics::PlantParams;
+use stereoservo::sim::{self, Analytic, FollowerSample, RunReport};
+
+fn run(scenario: &Scenario) -> (RunReport, Vec<(f64, Vec<FollowerSample>)>) {
+    let mut series = Vec::new();
+    let report = sim::run(scenario, &mut Analytic::new(scenario.seed), &mut series).expect("run succeeds");
+    (report, series)
+}
+
+#[test]
+fn paper_followers_enter_the_hull_by_10_s_and_end_within_1_mm() {
+    let (report, _) = run(&Scenario::paper());
+    for f in &report.followers {
+        println!(
+            "{}: containment error {:.4} mm, hull entry {:?} s, final |e| {:.4} px",
+            f.id,
+            f.final_containment_error_m * 1e3,
+            f.hull_entry_time_s,
+            f.final_image_error_px
+        );
+        let entry = f
+            .hull_entry_time_s
+            .unwrap_or_else(|| panic!("{} ends outside the hull", f.id));
+        assert!(entry <= 10.0, "{} enters the hull at {entry} s", f.id);
+        assert!(
+            f.final_containment_error_m <= 1e-3,
+            "{}: {} m",
+            f.id,
+            f.final_containment_error_m
+        );
+        assert!(
+            (f.final_sigma_px - 80.0).abs() < 1.0,
+            "{}: σ = {}",
+            f.id,
+            f.final_sigma_px
+        );
+    }
+}
+
+#[test]
+fn paper_keeps_every_graph_edge_in_view_for_the_whole_run() {
+    let (report, _) = run(&Scenario::paper());
+    assert_eq!(report.timing.camera_frames, 2001);
+    for f in &report.followers {
+        assert_eq!(f.lost_measurements, 0, "{} lost a neighbour", f.id);
+    }
+    assert!(report.events.is_empty(), "{:?}", report.events);
+}
+
+#[test]
+fn static_leaders_with_an_exact_model_converge_to_within_0_05_mm() {
+    let mut sc = Scenario::paper();
+    sc.plant = PlantParams::exact();
+    for l in &mut sc.leaders {
+        l.trajectory.amplitude = Vector2::zeros();
+    }
+    let (report, _) = run(&sc);
+    for f in &report.followers {
+        println!("{}: {:.6} mm", f.id, f.final_containment_error_m * 1e3);
+        assert!(
+            f.final_containment_error_m <= 5e-5,
+            "{}: {} m",
+            f.id,
+            f.final_containment_error_m
+        );
+    }
+}
+
+#[test]
+fn rbf_term_reduces_the_image_error_under_model_error_and_disturbance() {
+    let with = run(&Scenario::paper()).0;
+    let mut sc = Scenario::paper();
+    sc.controller.use_rbf = false;
+    let without = run(&sc).0;
+    for (a, b) in with.followers.iter().zip(&without.followers) {
+        println!(
+            "{}: RMS |e| over the last 10 s {:.4} px with RBF, {:.4} px without; containment {:.4} vs {:.4} mm",
+            a.id,
+            a.rms_image_error_last_half_px,
+            b.rms_image_error_last_half_px,
+            a.final_containment_error_m * 1e3,
+            b.final_containment_error_m * 1e3
+        );
+        assert!(
+            a.rms_image_error_last_half_px < 0.5 * b.rms_image_error_last_half_px,
+            "{}: {} vs {}",
+            a.id,
+            a.rms_image_error_last_half_px,
+            b.rms_image_error_last_half_px
+        );
+    }
+}
+
+/// Theorem 1 with W* = 0 (so ε = ω): ∫ξ²‖s‖² ≤ γ²∫‖ω‖² + s(0)ᵀM s(0) for
+/// ξ² = 2K_v, in the ideal case (exact measurement at every control step).
+///
+/// The proof integrates V̇ of (22); the simulation is discrete (RK4 with τ
+/// held over a step, q̈_r by backward difference, Euler adaptation), so
+/// V(T) − V(0) = ∫V̇ dt + δ with a discretisation residual δ. The bound then
+/// reads lhs ≤ rhs + 2|δ|: that is the tolerance, and the test also checks
+/// that δ is a discretisation error, halving when dt halves.
+#[test]
+fn theorem_1_l2_gain_bound_holds_in_the_ideal_case() {
+    let ideal = |dt: f64| {
+        let mut sc = Scenario::paper();
+        sc.dt = dt;
+        sc.camera_rate_hz = 1.0 / dt;
+        run(&sc).0
+    };
+    let coarse = ideal(0.001);
+    let fine = ideal(0.0005);
+    for (f, g) in coarse.followers.iter().zip(&fine.followers) {
+        let c = f.l2_gain;
+        let delta = c.lyapunov_change - c.lyapunov_rate_integral;
+        let delta_fine = g.l2_gain.lyapunov_change - g.l2_gain.lyapunov_rate_integral;
+        println!(
+            "{}: ∫ξ²‖s‖² = {:.6} ≤ γ²∫‖ω‖² + s(0)ᵀMs(0) = {:.6}; ΔV = {:.6}, ∫V̇ = {:.6}, δ = {delta:.2e} (dt/2: {delta_fine:.2e})",
+            f.id, c.lhs, c.rhs, c.lyapunov_change, c.lyapunov_rate_integral
+        );
+        assert!(
+            c.lhs <= c.rhs + 2.0 * delta.abs(),
+            "{}: {} > {} + 2·{}",
+            f.id,
+            c.lhs,
+            c.rhs,
+            delta.abs()
+        );
+        let ratio = delta / delta_fine;
+        assert!(
+            (1.6..=2.4).contains(&ratio),
+            "{}: δ does not shrink like dt (ratio {ratio})",
+            f.id
+        );
+        // δ is small against the energy dissipated (≤ 6 % at dt = 1 ms, F3,
+        // whose transient is the smallest): the balance (22) holds.
+        assert!(delta.abs() < 0.1 * c.lhs, "{}: δ = {delta}", f.id);
+    }
+}
