@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use stereoservo::Error;
@@ -214,7 +214,7 @@ fn print_report(report: &sim::RunReport, out: &Path) {
 }
 
 fn check(args: CheckArgs) -> Result<()> {
-    let sc = Scenario::load(&args.scenario).with_context(|| format!("checking {}", args.scenario))?;
+    let sc = Scenario::load(&args.scenario)?;
     let m = sc.followers.len();
     println!(
         "scenario `{}` is valid: {} followers, {} leaders, {} edges",

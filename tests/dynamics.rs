@@ -109,7 +109,7 @@ fn inverse_kinematics_recovers_the_tip_on_the_requested_branch() {
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     for _ in 0..CASES {
         let r = rng.random_range((arm.l1 - arm.l2).abs() + 1e-3..arm.l1 + arm.l2 - 1e-3);
-        let phi: f64 = rng.random_range(-3.14..3.14);
+        let phi: f64 = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
         let target = base + r * Vector2::new(phi.cos(), phi.sin());
         for branch in [ElbowBranch::Up, ElbowBranch::Down] {
             let q = inverse_kinematics(&arm, &base, &target, branch).expect("reachable");

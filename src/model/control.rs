@@ -38,7 +38,10 @@ pub struct ControllerParams {
     pub rbf_inputs: Vec<RbfInput>,
     /// Whether Ŵᵀ Ψ is applied and adapted (off for ablations). Default on.
     pub use_rbf: bool,
-    /// Damping of J⁺ near singular configurations.
+    /// Damping of J⁺ near singular configurations. Default threshold and
+    /// λ_max 20 px/rad: with the paper's rig, s_min(J_i) at m_d is about
+    /// 100–155 px/rad for |q2| in 90°–150° and falls below 20 px/rad only
+    /// for |q2| < 10° (the stretched arm, where depth cannot be changed).
     pub damping: Damping,
     /// Time constant of the first-order filter on the backward difference
     /// that estimates q̈_r, s; 0 takes the raw backward difference.
@@ -56,8 +59,8 @@ impl Default for ControllerParams {
             rbf_inputs: vec![RbfInput::JointOffset, RbfInput::JointVelocity],
             use_rbf: true,
             damping: Damping {
-                threshold: 50.0,
-                max: 50.0,
+                threshold: 20.0,
+                max: 20.0,
             },
             accel_filter_s: 0.0,
         }

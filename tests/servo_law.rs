@@ -1,0 +1,194 @@
+//! The servo law's conventions, the damped pseudo-inverse, the RBF network,
+//! the hull test and the analytic measurement's view checks.
+
+use nalgebra::{DVector, Matrix3x2, Vector2, Vector3};
+use stereoservo::Scenario;
+use stereoservo::model::control::{ControllerParams, FollowerController, TargetFeedback};
+use stereoservo::model::dynamics::NominalDynamics;
+use stereoservo::model::hull::{convex_hull, hull_contains, signed_distance_to_hull};
+use stereoservo::model::kinematics::{camera_twist_jacobian, left_camera_pose, tip};
+use stereoservo::model::rbf::{RbfNetwork, RbfParams};
+use stereoservo::model::stereo::{
+    Damping, damped_pseudo_inverse, features_of_point, image_jacobian, object_jacobian, robot_jacobian,
+};
+use stereoservo::sim::{self, Analytic, EventKind};
+use stereoservo::vision::camera::{Intrinsics, NotSeen, project_stereo};
+
+#[test]
+fn desired_features_put_the_target_point_on_the_own_tip() {
+    let sc = Scenario::paper();
+    let md = sc.desired_features();
+    assert!((md - Vector3::new(-120.0, 0.0, 80.0)).norm() < 1e-12);
+    // The follower's own marker, seen from its own left camera, has m = m_d.
+    let f = &sc.followers[0];
+    let pose = left_camera_pose(&sc.arm, &sc.mount, &f.base, &f.q0);
+    let p = tip(&sc.arm, &f.base, &f.q0);
+    let m = features_of_point(
+        &sc.stereo(),
+        &pose.to_camera(&Vector3::new(p[0], p[1], sc.marker.height)),
+    );
+    assert!((m - md).norm() < 1e-9, "{m:?}");
+}
+
+#[test]
+fn error_is_desired_minus_measured_and_the_reference_velocity_reduces_it() {
+    // e = m_d − m; on s = 0 the features move as ṁ = J q̇_r = Λ e (static
+    // target), so ė = −Λ e: the error shrinks.
+    let sc = Scenario::paper();
+    let p = sc.stereo();
+    let q = Vector2::new(1.2, 2.0);
+    let md = sc.desired_features();
+    // A target at σ = 96 px, 30 px off-row, at the markers' height.
+    let sigma = 96.0;
+    let m = Vector3::new(sigma * (sc.marker.height - sc.mount.height) / p.baseline, 30.0, sigma);
+    let j = robot_jacobian(&image_jacobian(&p, &m), &camera_twist_jacobian(&sc.arm, &sc.mount, &q));
+    let feedback = TargetFeedback {
+        m,
+        robot_jacobian: j,
+        object_jacobian: object_jacobian(&p, &m),
+        target_velocity: Vector3::zeros(),
+    };
+    let mut c = FollowerController::new(ControllerParams::default(), q);
+    let terms = c.step(&NominalDynamics, &q, &Vector2::zeros(), &md, Some(&feedback), 1e-3);
+    assert_eq!(terms.e, md - m);
+    let mdot = j * terms.qdot_r;
+    assert!((mdot - ControllerParams::default().lambda * terms.e).norm() < 1e-6 * terms.e.norm());
+    assert!(terms.e.dot(&(-mdot)) < 0.0);
+    // s = q̇ − q̇_r.
+    assert_eq!(terms.s, -terms.qdot_r);
+}
+
+#[test]
+fn pseudo_inverse_is_exact_when_well_conditioned_and_damped_near_singularity() {
+    let damping = Damping {
+        threshold: 20.0,
+        max: 20.0,
+    };
+    let j = Matrix3x2::new(300.0, 10.0, -50.0, 200.0, 20.0, 40.0);
+    let pi = damped_pseudo_inverse(&j, &damping);
+    assert!(!pi.damped());
+    assert!((pi.pinv * j - nalgebra::Matrix2::identity()).abs().max() < 1e-12);
+    // Rank one: undamped it would blow up; damped it stays bounded.
+    let j = Matrix3x2::new(300.0, 300.0 + 1e-9, -50.0, -50.0, 20.0, 20.0);
+    let pi = damped_pseudo_inverse(&j, &damping);
+    assert!(pi.damped() && pi.s_min < 1e-6);
+    assert!(pi.pinv.iter().all(|v| v.is_finite() && v.abs() < 1.0));
+}
+
+#[test]
+fn rbf_adaptation_learns_a_constant_unknown_term() {
+    // M ṡ = −k s + Ŵᵀ Ψ − ω with a constant ω: the law (17) drives Ŵᵀ Ψ → ω
+    // and s → 0 (unit M, fixed input).
+    let mut net = RbfNetwork::new(RbfParams::default());
+    let input = DVector::from_vec(vec![0.1, -0.2, 0.0, 0.0]);
+    let psi = net.basis(&input);
+    assert_eq!(psi.len(), 7);
+    assert!(psi.iter().all(|&v| v > 0.0 && v <= 1.0));
+    let omega = Vector2::new(2.0, -1.0);
+    let (k, dt) = (5.0, 1e-3);
+    let mut s = Vector2::zeros();
+    for _ in 0..20_000 {
+        let sdot = -k * s + net.output(&psi) - omega;
+        net.adapt(&psi, &s, dt);
+        s += sdot * dt;
+    }
+    assert!((net.output(&psi) - omega).norm() < 1e-3, "{:?}", net.output(&psi));
+    assert!(s.norm() < 1e-3);
+}
+
+#[test]
+fn rbf_centres_span_the_configured_range() {
+    let p = RbfParams::default();
+    let centres: Vec<f64> = (0..p.nodes).map(|k| p.centre(k)).collect();
+    assert_eq!(centres, vec![-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5]);
+}
+
+#[test]
+fn hull_contains_its_interior_and_boundary_only() {
+    let pts = [
+        Vector2::new(0.66, 0.38),
+        Vector2::new(0.56, 0.28),
+        Vector2::new(0.56, 0.48),
+        Vector2::new(0.6, 0.38),
+    ];
+    let hull = convex_hull(&pts);
+    assert_eq!(hull.len(), 3, "the interior point is not a vertex");
+    assert!(hull_contains(&hull, &Vector2::new(0.6, 0.38)));
+    assert!(hull_contains(&hull, &Vector2::new(0.56, 0.38)));
+    assert!(!hull_contains(&hull, &Vector2::new(0.55, 0.38)));
+    assert!((signed_distance_to_hull(&hull, &Vector2::new(0.50, 0.38)) + 0.06).abs() < 1e-12);
+    // Degenerate hulls: a segment and a point.
+    let seg = convex_hull(&[Vector2::new(0.0, 0.0), Vector2::new(1.0, 0.0)]);
+    assert!(hull_contains(&seg, &Vector2::new(0.5, 0.0)));
+    assert!(!hull_contains(&seg, &Vector2::new(0.5, 0.1)));
+}
+
+#[test]
+fn projection_refuses_points_behind_or_outside_the_image() {
+    let sc = Scenario::paper();
+    let f = &sc.followers[0];
+    let pose = left_camera_pose(&sc.arm, &sc.mount, &f.base, &f.q0);
+    let behind = pose.origin - 0.5 * pose.cam_from_world.row(2).transpose();
+    assert_eq!(
+        project_stereo(&sc.intrinsics, &sc.stereo(), &pose, &behind),
+        Err(NotSeen::Behind)
+    );
+    let aside =
+        pose.origin + 0.3 * pose.cam_from_world.row(2).transpose() + 0.5 * pose.cam_from_world.row(1).transpose();
+    assert_eq!(
+        project_stereo(&sc.intrinsics, &sc.stereo(), &pose, &aside),
+        Err(NotSeen::OutOfView)
+    );
+    let ahead = pose.origin + 0.3 * pose.cam_from_world.row(2).transpose();
+    let obs = project_stereo(&sc.intrinsics, &sc.stereo(), &pose, &ahead).unwrap();
+    assert!(obs.x1.abs() < 1e-9 && obs.y.abs() < 1e-9 && (obs.sigma() - 80.0).abs() < 1e-9);
+    // Pixel extents: u ∈ [−0.5, W − 0.5].
+    let i = Intrinsics::centred(640, 480, 400.0);
+    assert!(i.contains(-319.999, 0.0) && !i.contains(-320.001, 0.0) && i.contains(0.0, 239.999));
+}
+
+#[test]
+fn a_neighbour_out_of_view_is_a_counted_lost_measurement_never_a_nan() {
+    // A 300-row image: F1's view of F2 (row offset −160 px at t = 0) is lost.
+    let mut sc = Scenario::paper();
+    sc.intrinsics = Intrinsics::centred(640, 300, 400.0);
+    sc.duration = 3.0;
+    let mut series = Vec::new();
+    let report = sim::run(&sc, &mut Analytic::new(0), &mut series).expect("the run survives");
+    let f1 = &report.followers[0];
+    assert!(f1.lost_measurements > 0);
+    let lost: Vec<_> = report.events.iter().filter(|e| e.follower == "F1").collect();
+    assert!(
+        lost.iter()
+            .any(|e| e.kind == EventKind::NeighbourLost && e.detail.contains("F2")),
+        "{lost:?}"
+    );
+    for (_, samples) in &series {
+        for s in samples {
+            assert!(s.q.iter().chain(s.tau.iter()).chain(s.e.iter()).all(|v| v.is_finite()));
+        }
+    }
+    assert!(f1.final_position.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn a_follower_that_sees_nobody_holds_still() {
+    // A 50×50 image with a long focal length sees almost nothing: every
+    // neighbour is lost; the followers hold position instead of diverging.
+    let mut sc = Scenario::paper();
+    sc.intrinsics = Intrinsics::centred(50, 50, 400.0);
+    sc.duration = 2.0;
+    sc.plant.disturbance_amplitude = Vector2::zeros();
+    let mut series = Vec::new();
+    let report = sim::run(&sc, &mut Analytic::new(0), &mut series).expect("the run survives");
+    for (k, f) in report.followers.iter().enumerate() {
+        assert!(f.final_image_error_px.is_nan(), "{} should have no target", f.id);
+        let start = sc.followers[k].q0;
+        let end = series.last().unwrap().1[k].q;
+        assert!(
+            (end - start).norm() < 0.05,
+            "{} drifted from {start:?} to {end:?}",
+            f.id
+        );
+    }
+}
