@@ -509,6 +509,16 @@ impl Validator<'_> {
         if raw.dt > raw.duration {
             return Err(self.err(None, format!("`dt` ({}) exceeds `duration` ({})", raw.dt, raw.duration)));
         }
+        let steps = raw.duration / raw.dt;
+        if (steps - steps.round()).abs() > 1e-6 * steps.max(1.0) {
+            return Err(self.err(
+                None,
+                format!(
+                    "`duration` ({} s) must be a whole number of `dt` steps ({} s)",
+                    raw.duration, raw.dt
+                ),
+            ));
+        }
         if raw.duration / raw.dt > MAX_CONTROL_STEPS {
             return Err(self.err(
                 None,

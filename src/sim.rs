@@ -165,7 +165,7 @@ pub struct Event {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EventKind {
-    /// A neighbour was not seen at a frame after being seen.
+    /// A neighbour was not seen (the first frame of a loss).
     NeighbourLost,
     /// A lost neighbour was seen again.
     NeighbourRecovered,
@@ -178,7 +178,8 @@ pub enum EventKind {
     DampingOn,
     /// ... and off again.
     DampingOff,
-    /// A camera frame of this follower was lost (`[noise] drop_prob`).
+    /// A camera frame of this follower was lost (`[noise] drop_prob`);
+    /// the controller keeps what it had, the tracks are left as they were.
     FrameDropped,
 }
 
@@ -328,7 +329,8 @@ struct FollowerRun {
     lost: usize,
     dropped_frames: usize,
     damped_steps: usize,
-    last_outside_t: Option<f64>,
+    /// Last control step at which the tip was outside the leaders' hull.
+    last_outside_step: Option<usize>,
     inside_now: bool,
     l2_lhs: f64,
     l2_omega: f64,
@@ -393,7 +395,7 @@ impl<'s> Simulation<'s> {
                 lost: 0,
                 dropped_frames: 0,
                 damped_steps: 0,
-                last_outside_t: None,
+                last_outside_step: None,
                 inside_now: false,
                 l2_lhs: 0.0,
                 l2_omega: 0.0,
@@ -408,7 +410,11 @@ impl<'s> Simulation<'s> {
         let leader_q = scenario
             .leaders
             .iter()
-            .map(|l| l.trajectory.joint_angles(&scenario.arm, 0.0).unwrap_or_default())
+            .map(|l| {
+                l.trajectory
+                    .joint_angles(&scenario.arm, 0.0)
+                    .expect("validation checked the leaders' reach at t = 0")
+            })
             .collect();
         let mut drop_rng = ChaCha8Rng::seed_from_u64(scenario.seed);
         drop_rng.set_stream(2);
@@ -690,7 +696,7 @@ impl<'s> Simulation<'s> {
             let tip = kinematics::tip(&sc.arm, &spec.base, &f.q);
             f.inside_now = hull_contains(&hull, &tip);
             if !f.inside_now {
-                f.last_outside_t = Some(t);
+                f.last_outside_step = Some(step);
             }
             // ω = (M − M̂) q̈_r + (C − Ĉ) q̇_r + (G − Ĝ) + d + τ_d (Theorem 1).
             let omega = (self.plant.mass_matrix(&f.q) - self.model.mass_matrix(&f.q)) * terms.qddot_r
@@ -802,7 +808,7 @@ impl<'s> Simulation<'s> {
                     containment_target: (*target).into(),
                     final_containment_error_m: (tip - target).norm(),
                     hull_entry_time_s: if f.inside_now {
-                        Some(f.last_outside_t.map_or(0.0, |t| t + sc.dt))
+                        Some(f.last_outside_step.map_or(0.0, |k| (k + 1) as f64 * sc.dt))
                     } else {
                         None
                     },

@@ -42,6 +42,8 @@ pub struct Graph {
     leaders: usize,
     /// A = (a_ij), n × n; row i lists what i observes.
     adjacency: DMatrix<f64>,
+    /// Row i of A as a list of (j, a_ij), in increasing j.
+    neighbours: Vec<Vec<(usize, f64)>>,
 }
 
 impl Graph {
@@ -77,10 +79,19 @@ impl Graph {
             first_edge[(e.to, e.from)] = k;
             adjacency[(e.to, e.from)] = e.weight;
         }
+        let neighbours = (0..followers)
+            .map(|i| {
+                (0..n)
+                    .map(|j| (j, adjacency[(i, j)]))
+                    .filter(|&(_, w)| w > 0.0)
+                    .collect()
+            })
+            .collect();
         let graph = Self {
             followers,
             leaders,
             adjacency,
+            neighbours,
         };
         if let Some(follower) = graph.first_without_leader_path() {
             return Err(GraphError::NoLeaderPath { follower });
@@ -101,11 +112,10 @@ impl Graph {
         self.adjacency[(i, j)]
     }
 
-    /// The robots follower `i` observes, with their weights a_ij.
+    /// The robots follower `i` observes, with their weights a_ij, in
+    /// increasing robot index.
     pub fn neighbours(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
-        (0..self.followers + self.leaders)
-            .map(move |j| (j, self.adjacency[(i, j)]))
-            .filter(|&(_, w)| w > 0.0)
+        self.neighbours[i].iter().copied()
     }
 
     pub fn adjacency(&self) -> &DMatrix<f64> {
@@ -150,10 +160,16 @@ impl Graph {
         for &l in &queue {
             reached[l] = true;
         }
+        let mut observers: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for (i, row) in self.neighbours.iter().enumerate() {
+            for &(j, _) in row {
+                observers[j].push(i);
+            }
+        }
         while let Some(j) = queue.pop() {
-            for (i, r) in reached.iter_mut().enumerate().take(self.followers) {
-                if !*r && self.adjacency[(i, j)] > 0.0 {
-                    *r = true;
+            for &i in &observers[j] {
+                if !reached[i] {
+                    reached[i] = true;
                     queue.push(i);
                 }
             }
