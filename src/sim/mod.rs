@@ -13,6 +13,16 @@
 //! 4. `bookkeeping` — containment, hull and Theorem 1 statistics;
 //! 5. `integrate` — one RK4 step of every true plant.
 
+mod measurement;
+mod report;
+
+pub use measurement::{
+    AdapterInfo, Analytic, Measurement, MeasurementSet, NeighbourMeasurement, RobotState, WorldSnapshot,
+};
+pub use report::{
+    Event, EventKind, FollowerReport, FollowerSample, L2GainCheck, RunReport, Sample, SampleSink, Timing,
+};
+
 use std::collections::VecDeque;
 use std::time::Instant;
 
@@ -24,275 +34,12 @@ use crate::error::{Error, Result};
 use crate::model::control::{ControlTerms, FollowerController, TargetFeedback};
 use crate::model::dynamics::{NominalDynamics, Plant};
 use crate::model::hull::{convex_hull, hull_contains};
-use crate::model::kinematics::{self, CameraPose};
+use crate::model::kinematics;
 use crate::model::stereo::{
     self, StereoObservation, features_of_point, image_jacobian, object_jacobian, robot_jacobian, triangulate,
 };
 use crate::scenario::{BetweenFrames, Scenario};
-use crate::vision::camera::{NotSeen, project_stereo};
-use crate::vision::noise::jitter_observation;
-
-// ---------------------------------------------------------------------------
-// The measurement seam.
-
-/// One robot as the world has it at a camera frame (true state).
-#[derive(Debug, Clone, PartialEq)]
-pub struct RobotState {
-    pub base: Vector2<f64>,
-    /// Joint angles (leaders: by inverse kinematics), rad.
-    pub q: Vector2<f64>,
-    /// Marker centre in the world, m.
-    pub marker: Vector3<f64>,
-    /// Marker velocity in the world, m/s.
-    pub marker_velocity: Vector3<f64>,
-}
-
-/// The true world at a camera frame: what a measurement may look at.
-#[derive(Debug, Clone)]
-pub struct WorldSnapshot {
-    /// Simulated time, s.
-    pub t: f64,
-    /// Every robot, followers first (the paper's numbering).
-    pub robots: Vec<RobotState>,
-    /// Left camera pose of each follower.
-    pub cameras: Vec<CameraPose>,
-}
-
-/// What follower i's stereo pair yields of one neighbour at one frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NeighbourMeasurement {
-    /// Observed robot index.
-    pub robot: usize,
-    /// (x1, x2, y), or why the neighbour was not seen.
-    pub observation: Result<StereoObservation, NotSeen>,
-    /// The neighbour's velocity in the follower's left camera frame, m/s
-    /// (V_o^C of (5) for that neighbour).
-    pub velocity_cam: Vector3<f64>,
-}
-
-/// Everything measured at one camera frame: per follower, one entry per
-/// neighbour in the graph's order.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MeasurementSet {
-    /// Time the frame was taken, s.
-    pub t: f64,
-    pub followers: Vec<Vec<NeighbourMeasurement>>,
-}
-
-/// The adapter that rendered the frames (none for analytic measurement).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct AdapterInfo {
-    pub name: String,
-    pub backend: String,
-}
-
-/// How followers learn where their neighbours are.
-pub trait Measurement {
-    /// The `--measure` name of this implementation.
-    fn name(&self) -> &'static str;
-    /// Measures every follower's neighbours at one camera frame.
-    fn measure(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<MeasurementSet>;
-    /// The GPU adapter, if this measurement renders.
-    fn adapter(&self) -> Option<AdapterInfo> {
-        None
-    }
-    /// Frames rendered so far.
-    fn frames_rendered(&self) -> usize {
-        0
-    }
-}
-
-/// Exact pinhole projection of each marker centre into both cameras, with
-/// field-of-view and behind-camera checks, plus optional centroid jitter
-/// (`[noise] centroid_sigma_px`). The target velocity is exact.
-pub struct Analytic {
-    rng: ChaCha8Rng,
-}
-
-impl Analytic {
-    pub fn new(seed: u64) -> Self {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(1);
-        Self { rng }
-    }
-}
-
-impl Measurement for Analytic {
-    fn name(&self) -> &'static str {
-        "analytic"
-    }
-
-    fn measure(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<MeasurementSet> {
-        let stereo = scenario.stereo();
-        let sigma = scenario.noise.centroid_sigma_px;
-        let followers = (0..scenario.followers.len())
-            .map(|i| {
-                let cam = &world.cameras[i];
-                scenario
-                    .graph
-                    .neighbours(i)
-                    .map(|(j, _)| {
-                        let r = &world.robots[j];
-                        NeighbourMeasurement {
-                            robot: j,
-                            observation: project_stereo(&scenario.intrinsics, &stereo, cam, &r.marker)
-                                .map(|o| jitter_observation(&o, sigma, &mut self.rng)),
-                            velocity_cam: cam.rotate_to_camera(&r.marker_velocity),
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
-        Ok(MeasurementSet { t: world.t, followers })
-    }
-}
-
-// ---------------------------------------------------------------------------
-// Events and results.
-
-/// Something a user wants to know happened, with its time.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct Event {
-    /// Simulated time, s.
-    pub t: f64,
-    /// Follower the event concerns.
-    pub follower: String,
-    pub kind: EventKind,
-    /// Human-readable detail.
-    pub detail: String,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EventKind {
-    /// A neighbour was not seen (the first frame of a loss).
-    NeighbourLost,
-    /// A lost neighbour was seen again.
-    NeighbourRecovered,
-    /// A lost neighbour was held past `lost_hold_s` and dropped from the
-    /// target point (weights renormalised over the rest).
-    NeighbourDropped,
-    /// The follower has no neighbour left and holds still.
-    NoTarget,
-    /// The damped pseudo-inverse switched on.
-    DampingOn,
-    /// ... and off again.
-    DampingOff,
-    /// A camera frame of this follower was lost (`[noise] drop_prob`);
-    /// the controller keeps what it had, the tracks are left as they were.
-    FrameDropped,
-}
-
-/// Per-follower results of a run (the `followers` entries of summary.json).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct FollowerReport {
-    pub id: String,
-    /// Tip at the end of the run, m.
-    pub final_position: [f64; 2],
-    /// −(L1⁻¹L2 ⊗ I) x_L at the end of the run, m.
-    pub containment_target: [f64; 2],
-    pub final_containment_error_m: f64,
-    /// Time after which the tip stays inside the leaders' hull to the end;
-    /// `None` if it is outside at the end.
-    pub hull_entry_time_s: Option<f64>,
-    /// ‖e‖ at the final frame, px.
-    pub final_image_error_px: f64,
-    /// max ‖e‖ over the run, px.
-    pub max_image_error_px: f64,
-    /// RMS of ‖e‖ over the second half of the run, px.
-    pub rms_image_error_last_half_px: f64,
-    /// σ of the target point at the final frame, px.
-    pub final_sigma_px: f64,
-    /// Neighbour observations missing at camera frames (not in view,
-    /// behind the camera, or in a dropped frame).
-    pub lost_measurements: usize,
-    /// Camera frames of this follower lost to `drop_prob`.
-    pub dropped_frames: usize,
-    /// Control steps with the damped pseudo-inverse active.
-    pub damped_steps: usize,
-    /// Theorem 1 with W* = 0: ∫ξ²‖s‖²dt ≤ γ²∫‖ω‖²dt + s(0)ᵀM(q(0))s(0),
-    /// ξ² = 2K_v, from the simulated ω.
-    pub l2_gain: L2GainCheck,
-    /// ‖Ŵ‖ at the end.
-    pub final_rbf_weight_norm: f64,
-}
-
-/// Both sides of the L2-gain inequality of Theorem 1, and the Lyapunov
-/// balance behind it.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct L2GainCheck {
-    /// ∫ 2K_v ‖s‖² dt.
-    pub lhs: f64,
-    /// γ² ∫ ‖ω‖² dt + s(0)ᵀ M(q(0)) s(0).
-    pub rhs: f64,
-    /// V(T) − V(0) for V = ½ sᵀ M s + ‖Ŵ‖²/(2η) of (20) with W* = 0.
-    pub lyapunov_change: f64,
-    /// ∫ V̇ dt with V̇ = −(K_v + 1/(2γ²)) ‖s‖² − sᵀ ω, as (22) gives it with
-    /// W* = 0 (the Ŵ terms cancel under (17)); equal to `lyapunov_change`
-    /// up to discretisation.
-    pub lyapunov_rate_integral: f64,
-}
-
-/// Wall-clock figures.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct Timing {
-    pub wall_s: f64,
-    pub control_steps: usize,
-    pub camera_frames: usize,
-    pub frames_rendered: usize,
-    /// Simulated seconds per wall-clock second.
-    pub realtime_factor: f64,
-}
-
-/// Everything a run produced besides its time series.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunReport {
-    pub followers: Vec<FollowerReport>,
-    pub events: Vec<Event>,
-    pub timing: Timing,
-    pub adapter: Option<AdapterInfo>,
-    pub measure: &'static str,
-}
-
-/// One row of the time series, taken at every camera frame.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Sample<'a> {
-    pub t: f64,
-    pub followers: &'a [FollowerSample],
-    /// Leader tips, m.
-    pub leader_tips: &'a [Vector2<f64>],
-}
-
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct FollowerSample {
-    pub q: Vector2<f64>,
-    pub qdot: Vector2<f64>,
-    pub tau: Vector2<f64>,
-    pub tip: Vector2<f64>,
-    /// e = m_d − m, px.
-    pub e: Vector3<f64>,
-    /// m of the target point, px (NaN while no target is known).
-    pub m: Vector3<f64>,
-    pub s: Vector2<f64>,
-    /// ‖tip − containment target‖, m.
-    pub containment_error: f64,
-    pub rbf_weight_norm: f64,
-}
-
-/// Receives the time series as the run goes.
-pub trait SampleSink {
-    fn sample(&mut self, sample: &Sample) -> Result<()>;
-}
-
-impl SampleSink for Vec<(f64, Vec<FollowerSample>)> {
-    fn sample(&mut self, sample: &Sample) -> Result<()> {
-        self.push((sample.t, sample.followers.to_vec()));
-        Ok(())
-    }
-}
-
-// ---------------------------------------------------------------------------
-// The loop.
+use crate::vision::camera::NotSeen;
 
 /// A neighbour as follower i tracks it.
 #[derive(Debug, Clone)]

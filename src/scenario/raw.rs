@@ -1,0 +1,264 @@
+//! The scenario file's shape, exactly: serde structs with unknown keys
+//! refused and every default documented (the `paper` scenario's values).
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use super::MarkerParams;
+use crate::model::control::ControllerParams;
+use crate::model::dynamics::PlantParams;
+use crate::model::kinematics::{ArmGeometry, StereoMount};
+use crate::vision::camera::Intrinsics;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(super) struct RawScenario {
+    pub(super) name: String,
+    pub(super) duration: f64,
+    pub(super) dt: f64,
+    pub(super) seed: u64,
+    pub(super) arm: RawArm,
+    pub(super) camera: RawCamera,
+    pub(super) marker: RawMarker,
+    pub(super) plant: RawPlant,
+    pub(super) controller: RawController,
+    pub(super) noise: RawNoise,
+    pub(super) leader: Vec<RawLeader>,
+    pub(super) follower: Vec<RawFollower>,
+    pub(super) edge: Vec<RawEdge>,
+}
+
+impl Default for RawScenario {
+    fn default() -> Self {
+        Self {
+            name: "unnamed".into(),
+            duration: 20.0,
+            dt: 0.001,
+            seed: 0,
+            arm: RawArm::default(),
+            camera: RawCamera::default(),
+            marker: RawMarker::default(),
+            plant: RawPlant::default(),
+            controller: RawController::default(),
+            noise: RawNoise::default(),
+            leader: Vec::new(),
+            follower: Vec::new(),
+            edge: Vec::new(),
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(super) struct RawArm {
+    pub(super) l1: f64,
+    pub(super) l2: f64,
+}
+
+impl Default for RawArm {
+    fn default() -> Self {
+        let a = ArmGeometry::default();
+        Self { l1: a.l1, l2: a.l2 }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(super) struct RawCamera {
+    pub(super) width: u32,
+    pub(super) height: u32,
+    pub(super) focal_px: f64,
+    /// Principal point; default the image centre.
+    pub(super) cx: Option<f64>,
+    pub(super) cy: Option<f64>,
+    pub(super) near: f64,
+    pub(super) baseline: f64,
+    pub(super) mount_behind_tip: f64,
+    pub(super) mount_height: f64,
+    pub(super) rate_hz: f64,
+}
+
+impl Default for RawCamera {
+    fn default() -> Self {
+        let i = Intrinsics::default();
+        let m = StereoMount::default();
+        Self {
+            width: i.width,
+            height: i.height,
+            focal_px: i.focal_px,
+            cx: None,
+            cy: None,
+            near: i.near,
+            baseline: m.baseline,
+            mount_behind_tip: m.behind_tip,
+            mount_height: m.height,
+            rate_hz: 100.0,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(super) struct RawMarker {
+    pub(super) radius: f64,
+    pub(super) height: f64,
+}
+
+impl Default for RawMarker {
+    fn default() -> Self {
+        let m = MarkerParams::default();
+        Self {
+            radius: m.radius,
+            height: m.height,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(super) struct RawPlant {
+    pub(super) inertia_scale: f64,
+    pub(super) viscous: f64,
+    pub(super) coulomb: f64,
+    pub(super) coulomb_smoothing: f64,
+    pub(super) disturbance_amplitude: [f64; 2],
+    pub(super) disturbance_omega: [f64; 2],
+}
+
+impl Default for RawPlant {
+    fn default() -> Self {
+        let p = PlantParams::default();
+        Self {
+            inertia_scale: p.inertia_scale,
+            viscous: p.viscous,
+            coulomb: p.coulomb,
+            coulomb_smoothing: p.coulomb_smoothing,
+            disturbance_amplitude: p.disturbance_amplitude.into(),
+            disturbance_omega: p.disturbance_omega.into(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub(super) enum RawRbfInput {
+    Q,
+    Qdot,
+    QdotR,
+    QddotR,
+}
+
+/// What the controller uses between camera frames.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BetweenFrames {
+    /// Keep the last frame's target features (zero-order hold). Default.
+    #[default]
+    Hold,
+    /// Integrate ṁ = J q̇ + J_o V_o from the last frame (10).
+    Predict,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(super) struct RawController {
+    pub(super) lambda: f64,
+    pub(super) kv: f64,
+    pub(super) gamma: f64,
+    pub(super) eta: f64,
+    pub(super) rbf: bool,
+    pub(super) rbf_nodes: usize,
+    pub(super) rbf_width: f64,
+    pub(super) rbf_centre_span: [f64; 2],
+    pub(super) rbf_inputs: Vec<RawRbfInput>,
+    pub(super) damping_threshold: f64,
+    pub(super) damping_max: f64,
+    pub(super) accel_filter_s: f64,
+    pub(super) between_frames: BetweenFrames,
+    pub(super) lost_hold_s: f64,
+}
+
+impl Default for RawController {
+    fn default() -> Self {
+        let c = ControllerParams::default();
+        Self {
+            lambda: c.lambda,
+            kv: c.kv,
+            gamma: c.gamma,
+            eta: c.rbf.eta,
+            rbf: c.use_rbf,
+            rbf_nodes: c.rbf.nodes,
+            rbf_width: c.rbf.width,
+            rbf_centre_span: c.rbf.centre_span,
+            rbf_inputs: vec![RawRbfInput::Q, RawRbfInput::Qdot],
+            damping_threshold: c.damping.threshold,
+            damping_max: c.damping.max,
+            accel_filter_s: c.accel_filter_s,
+            between_frames: BetweenFrames::Hold,
+            lost_hold_s: 0.5,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub(super) struct RawNoise {
+    pub(super) pixel_sigma: f64,
+    pub(super) centroid_sigma_px: f64,
+    pub(super) drop_prob: f64,
+    pub(super) latency_frames: u32,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub(super) enum RawElbow {
+    Up,
+    Down,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawLeader {
+    pub(super) id: Spanned<String>,
+    pub(super) base: [f64; 2],
+    pub(super) tip0: [f64; 2],
+    #[serde(default = "default_elbow")]
+    pub(super) elbow: RawElbow,
+    #[serde(default = "default_amplitude")]
+    pub(super) amplitude: [f64; 2],
+    #[serde(default = "default_omega")]
+    pub(super) omega: [f64; 2],
+    #[serde(default)]
+    pub(super) phase: [f64; 2],
+}
+
+pub(super) fn default_elbow() -> RawElbow {
+    RawElbow::Up
+}
+pub(super) fn default_amplitude() -> [f64; 2] {
+    [0.03, 0.04]
+}
+pub(super) fn default_omega() -> [f64; 2] {
+    [0.30, 0.15]
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawFollower {
+    pub(super) id: Spanned<String>,
+    pub(super) tip0: [f64; 2],
+    pub(super) q0_deg: [f64; 2],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawEdge {
+    pub(super) from: Spanned<String>,
+    pub(super) to: Spanned<String>,
+    #[serde(default = "default_weight")]
+    pub(super) weight: f64,
+}
+
+pub(super) fn default_weight() -> f64 {
+    1.0
+}

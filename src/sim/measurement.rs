@@ -1,0 +1,126 @@
+//! The measurement seam: what a follower's stereo pair yields of its
+//! neighbours at a camera frame, and its first implementation, exact
+//! projection.
+
+use nalgebra::{Vector2, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::Result;
+use crate::model::kinematics::CameraPose;
+use crate::model::stereo::StereoObservation;
+use crate::scenario::Scenario;
+use crate::vision::camera::{NotSeen, project_stereo};
+use crate::vision::noise::jitter_observation;
+
+/// One robot as the world has it at a camera frame (true state).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotState {
+    pub base: Vector2<f64>,
+    /// Joint angles (leaders: by inverse kinematics), rad.
+    pub q: Vector2<f64>,
+    /// Marker centre in the world, m.
+    pub marker: Vector3<f64>,
+    /// Marker velocity in the world, m/s.
+    pub marker_velocity: Vector3<f64>,
+}
+
+/// The true world at a camera frame: what a measurement may look at.
+#[derive(Debug, Clone)]
+pub struct WorldSnapshot {
+    /// Simulated time, s.
+    pub t: f64,
+    /// Every robot, followers first (the paper's numbering).
+    pub robots: Vec<RobotState>,
+    /// Left camera pose of each follower.
+    pub cameras: Vec<CameraPose>,
+}
+
+/// What follower i's stereo pair yields of one neighbour at one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NeighbourMeasurement {
+    /// Observed robot index.
+    pub robot: usize,
+    /// (x1, x2, y), or why the neighbour was not seen.
+    pub observation: Result<StereoObservation, NotSeen>,
+    /// The neighbour's velocity in the follower's left camera frame, m/s
+    /// (V_o^C of (5) for that neighbour).
+    pub velocity_cam: Vector3<f64>,
+}
+
+/// Everything measured at one camera frame: per follower, one entry per
+/// neighbour in the graph's order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasurementSet {
+    /// Time the frame was taken, s.
+    pub t: f64,
+    pub followers: Vec<Vec<NeighbourMeasurement>>,
+}
+
+/// The adapter that rendered the frames (none for analytic measurement).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct AdapterInfo {
+    pub name: String,
+    pub backend: String,
+}
+
+/// How followers learn where their neighbours are.
+pub trait Measurement {
+    /// The `--measure` name of this implementation.
+    fn name(&self) -> &'static str;
+    /// Measures every follower's neighbours at one camera frame.
+    fn measure(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<MeasurementSet>;
+    /// The GPU adapter, if this measurement renders.
+    fn adapter(&self) -> Option<AdapterInfo> {
+        None
+    }
+    /// Frames rendered so far.
+    fn frames_rendered(&self) -> usize {
+        0
+    }
+}
+
+/// Exact pinhole projection of each marker centre into both cameras, with
+/// field-of-view and behind-camera checks, plus optional centroid jitter
+/// (`[noise] centroid_sigma_px`). The target velocity is exact.
+pub struct Analytic {
+    rng: ChaCha8Rng,
+}
+
+impl Analytic {
+    pub fn new(seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(1);
+        Self { rng }
+    }
+}
+
+impl Measurement for Analytic {
+    fn name(&self) -> &'static str {
+        "analytic"
+    }
+
+    fn measure(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<MeasurementSet> {
+        let stereo = scenario.stereo();
+        let sigma = scenario.noise.centroid_sigma_px;
+        let followers = (0..scenario.followers.len())
+            .map(|i| {
+                let cam = &world.cameras[i];
+                scenario
+                    .graph
+                    .neighbours(i)
+                    .map(|(j, _)| {
+                        let r = &world.robots[j];
+                        NeighbourMeasurement {
+                            robot: j,
+                            observation: project_stereo(&scenario.intrinsics, &stereo, cam, &r.marker)
+                                .map(|o| jitter_observation(&o, sigma, &mut self.rng)),
+                            velocity_cam: cam.rotate_to_camera(&r.marker_velocity),
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        Ok(MeasurementSet { t: world.t, followers })
+    }
+}

@@ -1,0 +1,148 @@
+//! What a run reports: events, per-follower results, timing, and the
+//! time-series samples handed to a [`SampleSink`].
+
+use nalgebra::{Vector2, Vector3};
+
+use super::measurement::AdapterInfo;
+use crate::error::Result;
+
+/// Something a user wants to know happened, with its time.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Event {
+    /// Simulated time, s.
+    pub t: f64,
+    /// Follower the event concerns.
+    pub follower: String,
+    pub kind: EventKind,
+    /// Human-readable detail.
+    pub detail: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// A neighbour was not seen (the first frame of a loss).
+    NeighbourLost,
+    /// A lost neighbour was seen again.
+    NeighbourRecovered,
+    /// A lost neighbour was held past `lost_hold_s` and dropped from the
+    /// target point (weights renormalised over the rest).
+    NeighbourDropped,
+    /// The follower has no neighbour left and holds still.
+    NoTarget,
+    /// The damped pseudo-inverse switched on.
+    DampingOn,
+    /// ... and off again.
+    DampingOff,
+    /// A camera frame of this follower was lost (`[noise] drop_prob`);
+    /// the controller keeps what it had, the tracks are left as they were.
+    FrameDropped,
+}
+
+/// Per-follower results of a run (the `followers` entries of summary.json).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FollowerReport {
+    pub id: String,
+    /// Tip at the end of the run, m.
+    pub final_position: [f64; 2],
+    /// −(L1⁻¹L2 ⊗ I) x_L at the end of the run, m.
+    pub containment_target: [f64; 2],
+    pub final_containment_error_m: f64,
+    /// Time after which the tip stays inside the leaders' hull to the end;
+    /// `None` if it is outside at the end.
+    pub hull_entry_time_s: Option<f64>,
+    /// ‖e‖ at the final frame, px.
+    pub final_image_error_px: f64,
+    /// max ‖e‖ over the run, px.
+    pub max_image_error_px: f64,
+    /// RMS of ‖e‖ over the second half of the run, px.
+    pub rms_image_error_last_half_px: f64,
+    /// σ of the target point at the final frame, px.
+    pub final_sigma_px: f64,
+    /// Neighbour observations missing at camera frames (not in view,
+    /// behind the camera, or in a dropped frame).
+    pub lost_measurements: usize,
+    /// Camera frames of this follower lost to `drop_prob`.
+    pub dropped_frames: usize,
+    /// Control steps with the damped pseudo-inverse active.
+    pub damped_steps: usize,
+    /// Theorem 1 with W* = 0: ∫ξ²‖s‖²dt ≤ γ²∫‖ω‖²dt + s(0)ᵀM(q(0))s(0),
+    /// ξ² = 2K_v, from the simulated ω.
+    pub l2_gain: L2GainCheck,
+    /// ‖Ŵ‖ at the end.
+    pub final_rbf_weight_norm: f64,
+}
+
+/// Both sides of the L2-gain inequality of Theorem 1, and the Lyapunov
+/// balance behind it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct L2GainCheck {
+    /// ∫ 2K_v ‖s‖² dt.
+    pub lhs: f64,
+    /// γ² ∫ ‖ω‖² dt + s(0)ᵀ M(q(0)) s(0).
+    pub rhs: f64,
+    /// V(T) − V(0) for V = ½ sᵀ M s + ‖Ŵ‖²/(2η) of (20) with W* = 0.
+    pub lyapunov_change: f64,
+    /// ∫ V̇ dt with V̇ = −(K_v + 1/(2γ²)) ‖s‖² − sᵀ ω, as (22) gives it with
+    /// W* = 0 (the Ŵ terms cancel under (17)); equal to `lyapunov_change`
+    /// up to discretisation.
+    pub lyapunov_rate_integral: f64,
+}
+
+/// Wall-clock figures.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Timing {
+    pub wall_s: f64,
+    pub control_steps: usize,
+    pub camera_frames: usize,
+    pub frames_rendered: usize,
+    /// Simulated seconds per wall-clock second.
+    pub realtime_factor: f64,
+}
+
+/// Everything a run produced besides its time series.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunReport {
+    pub followers: Vec<FollowerReport>,
+    pub events: Vec<Event>,
+    pub timing: Timing,
+    pub adapter: Option<AdapterInfo>,
+    pub measure: &'static str,
+}
+
+/// One row of the time series, taken at every camera frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample<'a> {
+    pub t: f64,
+    pub followers: &'a [FollowerSample],
+    /// Leader tips, m.
+    pub leader_tips: &'a [Vector2<f64>],
+}
+
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FollowerSample {
+    pub q: Vector2<f64>,
+    pub qdot: Vector2<f64>,
+    pub tau: Vector2<f64>,
+    pub tip: Vector2<f64>,
+    /// e = m_d − m, px.
+    pub e: Vector3<f64>,
+    /// m of the target point, px (NaN while no target is known).
+    pub m: Vector3<f64>,
+    pub s: Vector2<f64>,
+    /// ‖tip − containment target‖, m.
+    pub containment_error: f64,
+    pub rbf_weight_norm: f64,
+}
+
+/// Receives the time series as the run goes.
+pub trait SampleSink {
+    fn sample(&mut self, sample: &Sample) -> Result<()>;
+}
+
+impl SampleSink for Vec<(f64, Vec<FollowerSample>)> {
+    fn sample(&mut self, sample: &Sample) -> Result<()> {
+        self.push((sample.t, sample.followers.to_vec()));
+        Ok(())
+    }
+}
