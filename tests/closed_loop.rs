@@ -140,3 +140,72 @@ fn theorem_1_l2_gain_bound_holds_in_the_ideal_case() {
         assert!(delta.abs() < 0.1 * c.lhs, "{}: δ = {delta}", f.id);
     }
 }
+
+#[test]
+fn latency_delivers_each_frame_exactly_k_frames_late() {
+    let (_, prompt) = run(&Scenario::paper());
+    let mut sc = Scenario::paper();
+    sc.noise.latency_frames = 5;
+    let (report, late) = run(&sc);
+    // No measurement has arrived during the first five frames …
+    for (t, samples) in &late[..5] {
+        assert!(samples.iter().all(|s| s.m[2].is_nan()), "a target at t = {t}");
+    }
+    // … and the first to arrive is the one taken at t = 0.
+    for (a, b) in prompt[0].1.iter().zip(&late[5].1) {
+        assert!((a.m - b.m).norm() < 1e-9, "{:?} vs {:?}", a.m, b.m);
+    }
+    // 50 ms of delay against a 1 s servo time constant: still contained.
+    for f in &report.followers {
+        assert!(
+            f.final_containment_error_m < 1e-3,
+            "{}: {}",
+            f.id,
+            f.final_containment_error_m
+        );
+    }
+}
+
+#[test]
+fn dropped_frames_are_counted_and_the_loop_rides_through_them() {
+    let mut sc = Scenario::paper();
+    sc.noise.drop_prob = 0.3;
+    let (report, _) = run(&sc);
+    let frames = report.timing.camera_frames as f64;
+    let events = report
+        .events
+        .iter()
+        .filter(|e| e.kind == sim::EventKind::FrameDropped)
+        .count();
+    assert_eq!(events, report.followers.iter().map(|f| f.dropped_frames).sum::<usize>());
+    for f in &report.followers {
+        // Binomial(2001, 0.3): mean 600, std 20.5; ±5 std.
+        let p = f.dropped_frames as f64 / frames;
+        assert!((p - 0.3).abs() < 5.0 * (0.3 * 0.7 / frames).sqrt(), "{}: {p}", f.id);
+        assert!(
+            f.final_containment_error_m < 1e-3,
+            "{}: {}",
+            f.id,
+            f.final_containment_error_m
+        );
+    }
+}
+
+#[test]
+fn predicting_between_frames_beats_holding_at_a_low_camera_rate() {
+    let at_20_hz = |mode| {
+        let mut sc = Scenario::paper();
+        sc.camera_rate_hz = 20.0;
+        sc.between_frames = mode;
+        run(&sc).0
+    };
+    let hold = at_20_hz(stereoservo::scenario::BetweenFrames::Hold);
+    let predict = at_20_hz(stereoservo::scenario::BetweenFrames::Predict);
+    for (h, p) in hold.followers.iter().zip(&predict.followers) {
+        println!(
+            "{}: RMS ‖e‖ last 10 s at 20 Hz: hold {:.4} px, predict {:.4} px",
+            h.id, h.rms_image_error_last_half_px, p.rms_image_error_last_half_px
+        );
+        assert!(p.rms_image_error_last_half_px < h.rms_image_error_last_half_px);
+    }
+}

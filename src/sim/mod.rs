@@ -46,8 +46,8 @@ use crate::vision::camera::NotSeen;
 struct Track {
     robot: usize,
     weight: f64,
-    /// Last observation, its velocity and when it was taken.
-    last: Option<(StereoObservation, Vector3<f64>, f64)>,
+    /// Last observation and the neighbour's velocity with it.
+    last: Option<(StereoObservation, Vector3<f64>)>,
     /// Whether the neighbour is currently unseen (and since when).
     lost_since: Option<f64>,
     dropped: bool,
@@ -275,13 +275,15 @@ impl<'s> Simulation<'s> {
                 });
                 continue;
             }
-            self.update_tracks(i, t, &set.followers[i]);
+            self.update_tracks(i, t, set.t, &set.followers[i]);
             self.update_target(i, t);
         }
         Ok(())
     }
 
-    fn update_tracks(&mut self, i: usize, t: f64, seen: &[NeighbourMeasurement]) {
+    /// `t` is now (when events happen), `taken` the time the frame was
+    /// taken (what the hold time of a lost neighbour is measured in).
+    fn update_tracks(&mut self, i: usize, t: f64, taken: f64, seen: &[NeighbourMeasurement]) {
         let sc = self.scenario;
         let id = &sc.followers[i].id;
         let f = &mut self.followers[i];
@@ -299,12 +301,12 @@ impl<'s> Simulation<'s> {
                         });
                     }
                     track.dropped = false;
-                    track.last = Some((obs, nm.velocity_cam, t));
+                    track.last = Some((obs, nm.velocity_cam));
                 }
                 Err(why) => {
                     f.lost += 1;
                     if track.lost_since.is_none() {
-                        track.lost_since = Some(t);
+                        track.lost_since = Some(taken);
                         self.events.push(Event {
                             t,
                             follower: id.clone(),
@@ -319,13 +321,13 @@ impl<'s> Simulation<'s> {
                         });
                     }
                     let since = track.lost_since.expect("set above");
-                    if !track.dropped && t - since > sc.lost_hold_s {
+                    if !track.dropped && taken - since > sc.lost_hold_s {
                         track.dropped = true;
                         self.events.push(Event {
                             t,
                             follower: id.clone(),
                             kind: EventKind::NeighbourDropped,
-                            detail: format!("{name} lost for {:.3} s, dropped from the target point", t - since),
+                            detail: format!("{name} lost for {:.3} s, dropped from the target point", taken - since),
                         });
                     }
                 }
@@ -342,7 +344,7 @@ impl<'s> Simulation<'s> {
             f.tracks
                 .iter()
                 .filter(|tr| !tr.dropped)
-                .filter_map(|tr| tr.last.map(|(obs, v, _)| (tr.weight, obs, v)))
+                .filter_map(|tr| tr.last.map(|(obs, v)| (tr.weight, obs, v)))
         };
         let point = stereo::target_point(usable().map(|(w, obs, _)| (w, triangulate(&stereo, &obs.features()))));
         let velocity = stereo::target_point(usable().map(|(w, _, v)| (w, v)));
