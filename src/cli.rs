@@ -12,7 +12,9 @@ use stereoservo::Error;
 use stereoservo::model::kinematics;
 use stereoservo::record::csv::TimeseriesCsv;
 use stereoservo::record::summary::summary_json;
+use stereoservo::record::png::write_png;
 use stereoservo::record::write_atomic;
+use stereoservo::render::{self, GpuContext};
 use stereoservo::scenario::Scenario;
 use stereoservo::sim::{self, Analytic, Measurement};
 use stereoservo::vision::camera::{NotSeen, project_stereo};
@@ -34,6 +36,8 @@ enum Command {
     Run(RunArgs),
     /// Validate a scenario and print the graph analysis and containment weights.
     Check(CheckArgs),
+    /// Render one stereo frame per follower and the overview at a time of an analytic run.
+    Render(RenderArgs),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -88,6 +92,25 @@ impl Default for RunArgs {
 }
 
 #[derive(Debug, Args)]
+struct RenderArgs {
+    /// Scenario file, or the name of a built-in scenario.
+    #[arg(long, default_value = "paper")]
+    scenario: String,
+    /// Simulated time of the frame, s (the state of an analytic run then).
+    #[arg(long, default_value_t = 0.0)]
+    t: f64,
+    /// Output directory.
+    #[arg(long, default_value = "out/render")]
+    out: PathBuf,
+    /// Samples per pixel (1, 4 or 8); overrides [render] msaa.
+    #[arg(long)]
+    msaa: Option<u32>,
+    /// Print nothing but errors.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Debug, Args)]
 struct CheckArgs {
     /// Scenario file, or the name of a built-in scenario.
     #[arg(long, default_value = "paper")]
@@ -100,6 +123,7 @@ pub fn main() -> i32 {
     let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Run(args) => run(args),
         Command::Check(args) => check(args),
+        Command::Render(args) => render(args),
     };
     match result {
         Ok(()) => 0,
@@ -284,6 +308,58 @@ fn check(args: CheckArgs) -> Result<()> {
             };
             println!("  {:<6} sees {:<6} {status}", f.id, sc.robot_id(j));
         }
+    }
+    Ok(())
+}
+
+fn render(args: RenderArgs) -> Result<()> {
+    let mut sc = Scenario::load(&args.scenario)?;
+    if let Some(msaa) = args.msaa {
+        if !matches!(msaa, 1 | 4 | 8) {
+            return Err(bad_input(format!("--msaa must be 1, 4 or 8, got {msaa}")));
+        }
+        sc.render.msaa = msaa;
+    }
+    if !(args.t.is_finite() && args.t >= 0.0) {
+        return Err(bad_input(format!("--t must be a finite time ≥ 0, got {}", args.t)));
+    }
+    let world = sim::world_at(&sc, args.t)?;
+    let ctx = GpuContext::new()?;
+    if !args.quiet {
+        let a = ctx.adapter_info();
+        eprintln!("adapter: {} ({})", a.name, a.backend);
+    }
+    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let frame = render::render_frame(&ctx, &sc, &world)?;
+    for (i, f) in sc.followers.iter().enumerate() {
+        for (k, side) in ["left", "right"].into_iter().enumerate() {
+            write_png(&args.out.join(format!("{}_{side}.png", f.id)), &frame.views[2 * i + k])?;
+        }
+    }
+    write_png(&args.out.join("overview.png"), &frame.overview)?;
+    let features = render::ground_truth(&sc, &world);
+    write_atomic(&args.out.join("features.json"), |w| {
+        serde_json::to_writer_pretty(&mut *w, &serde_json::json!({
+            "scenario": sc.name,
+            "t": args.t,
+            "adapter": ctx.adapter_info(),
+            "width": sc.intrinsics.width,
+            "height": sc.intrinsics.height,
+            "views": features,
+        }))?;
+        writeln!(w)
+    })?;
+    if !args.quiet {
+        println!(
+            "{} views of {}×{} and an overview of {}×{} at t = {} s in {}",
+            frame.views.len(),
+            sc.intrinsics.width,
+            sc.intrinsics.height,
+            sc.render.overview_width,
+            sc.render.overview_height,
+            args.t,
+            args.out.display()
+        );
     }
     Ok(())
 }

@@ -27,6 +27,10 @@ pub enum Error {
     #[error("{0}")]
     Unsupported(String),
 
+    /// No GPU adapter, or the GPU failed (device lost, out of memory).
+    #[error("{0}")]
+    Gpu(String),
+
     /// A NaN or infinity appeared in the simulation state.
     #[error("{robot} at t = {t:.4} s: {quantity} is not finite ({value:?})")]
     NonFinite {
@@ -53,7 +57,7 @@ impl Error {
             | Error::ScenarioInvalid { .. }
             | Error::UnknownScenario(_)
             | Error::Unsupported(_) => 2,
-            Error::NonFinite { .. } | Error::Io { .. } => 1,
+            Error::Gpu(_) | Error::NonFinite { .. } | Error::Io { .. } => 1,
         }
     }
 

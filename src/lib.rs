@@ -15,6 +15,7 @@
 
 pub mod error;
 pub mod model;
+pub mod render;
 pub mod record;
 pub mod scenario;
 pub mod sim;

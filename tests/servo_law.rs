@@ -192,3 +192,36 @@ fn a_follower_that_sees_nobody_holds_still() {
         );
     }
 }
+
+#[test]
+fn sphere_image_is_the_ellipse_the_silhouette_projects_to() {
+    use rand::{Rng, SeedableRng};
+    use stereoservo::vision::camera::sphere_image;
+    let intr = Intrinsics::centred(640, 640, 400.0);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for _ in 0..200 {
+        let c = Vector3::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), rng.random_range(0.1..1.0));
+        let r = rng.random_range(0.002..0.05);
+        let img = sphere_image(&intr, &c, r).expect("in front");
+        // Points of the silhouette: the circle where rays from the camera
+        // centre touch the sphere.
+        let d = c.norm();
+        let axis = c / d;
+        let helper = if axis[0].abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        let e1 = axis.cross(&helper).normalize();
+        let e2 = axis.cross(&e1);
+        let (sin_a, cos_a) = (r / d, (1.0 - (r / d).powi(2)).sqrt());
+        let [mu, mv] = img.major_axis;
+        for k in 0..64 {
+            let phi = k as f64 / 64.0 * std::f64::consts::TAU;
+            let ray = cos_a * axis + sin_a * (phi.cos() * e1 + phi.sin() * e2);
+            let (u, v) = (intr.cx + 400.0 * ray[0] / ray[2], intr.cy + 400.0 * ray[1] / ray[2]);
+            let (du, dv) = (u - img.centre[0], v - img.centre[1]);
+            let along = du * mu + dv * mv;
+            let across = -du * mv + dv * mu;
+            let level = (along / img.semi_major).powi(2) + (across / img.semi_minor).powi(2);
+            assert!((level - 1.0).abs() < 1e-9, "silhouette point off the ellipse: {level}");
+        }
+        assert!(img.semi_major >= img.semi_minor - 1e-12);
+    }
+}

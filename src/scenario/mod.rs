@@ -20,6 +20,7 @@ use crate::model::leaders::LeaderTrajectory;
 use crate::model::rbf::RbfParams;
 use crate::model::stereo::{Damping, StereoParams};
 use crate::vision::camera::Intrinsics;
+use crate::render::RenderOptions;
 use crate::vision::noise::NoiseParams;
 
 /// The built-in scenarios, by name.
@@ -91,6 +92,7 @@ pub struct Scenario {
     /// How long a lost neighbour's last measurement is kept, s.
     pub lost_hold_s: f64,
     pub noise: NoiseParams,
+    pub render: RenderOptions,
     /// Followers are robots 0..m, leaders m..n (the paper's numbering).
     pub followers: Vec<Follower>,
     pub leaders: Vec<Leader>,
@@ -438,6 +440,22 @@ impl Validator<'_> {
             latency_frames: n.latency_frames,
         };
 
+        // Rendering.
+        let r = &raw.render;
+        if !matches!(r.msaa, 1 | 4 | 8) {
+            return Err(self.err(None, format!("`render.msaa` must be 1, 4 or 8, got {}", r.msaa)));
+        }
+        for (key, side) in [("render.overview_width", r.overview_width), ("render.overview_height", r.overview_height)] {
+            if side == 0 || side > MAX_IMAGE_SIDE {
+                return Err(self.err(None, format!("`{key}` must be in 1..={MAX_IMAGE_SIDE} px, got {side}")));
+            }
+        }
+        let render = RenderOptions {
+            msaa: r.msaa,
+            overview_width: r.overview_width,
+            overview_height: r.overview_height,
+        };
+
         // Robots.
         if raw.follower.is_empty() {
             return Err(self.err(None, "the scenario has no [[follower]]"));
@@ -597,6 +615,7 @@ impl Validator<'_> {
             between_frames: k.between_frames,
             lost_hold_s: k.lost_hold_s,
             noise,
+            render,
             followers,
             leaders,
             graph,

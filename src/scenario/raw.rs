@@ -8,6 +8,7 @@ use super::MarkerParams;
 use crate::model::control::ControllerParams;
 use crate::model::dynamics::PlantParams;
 use crate::model::kinematics::{ArmGeometry, StereoMount};
+use crate::render::RenderOptions;
 use crate::vision::camera::Intrinsics;
 
 #[derive(Debug, Deserialize)]
@@ -23,6 +24,7 @@ pub(super) struct RawScenario {
     pub(super) plant: RawPlant,
     pub(super) controller: RawController,
     pub(super) noise: RawNoise,
+    pub(super) render: RawRender,
     pub(super) leader: Vec<RawLeader>,
     pub(super) follower: Vec<RawFollower>,
     pub(super) edge: Vec<RawEdge>,
@@ -41,6 +43,7 @@ impl Default for RawScenario {
             plant: RawPlant::default(),
             controller: RawController::default(),
             noise: RawNoise::default(),
+            render: RawRender::default(),
             leader: Vec::new(),
             follower: Vec::new(),
             edge: Vec::new(),
@@ -261,4 +264,23 @@ pub(super) struct RawEdge {
 
 pub(super) fn default_weight() -> f64 {
     1.0
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(super) struct RawRender {
+    pub(super) msaa: u32,
+    pub(super) overview_width: u32,
+    pub(super) overview_height: u32,
+}
+
+impl Default for RawRender {
+    fn default() -> Self {
+        let r = RenderOptions::default();
+        Self {
+            msaa: r.msaa,
+            overview_width: r.overview_width,
+            overview_height: r.overview_height,
+        }
+    }
 }

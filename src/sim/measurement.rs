@@ -7,7 +7,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::Result;
-use crate::model::kinematics::CameraPose;
+use crate::model::kinematics::{self, CameraPose};
 use crate::model::stereo::StereoObservation;
 use crate::scenario::Scenario;
 use crate::vision::camera::{NotSeen, project_stereo};
@@ -26,7 +26,7 @@ pub struct RobotState {
 }
 
 /// The true world at a camera frame: what a measurement may look at.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct WorldSnapshot {
     /// Simulated time, s.
     pub t: f64,
@@ -34,6 +34,41 @@ pub struct WorldSnapshot {
     pub robots: Vec<RobotState>,
     /// Left camera pose of each follower.
     pub cameras: Vec<CameraPose>,
+}
+
+impl WorldSnapshot {
+    /// The world with the followers at joint states (q, q̇) and the leaders
+    /// on their trajectories at time `t`, their arms at `leader_q`.
+    pub fn new(
+        scenario: &Scenario,
+        t: f64,
+        followers: &[(Vector2<f64>, Vector2<f64>)],
+        leader_q: &[Vector2<f64>],
+    ) -> Self {
+        let sc = scenario;
+        let h = sc.marker.height;
+        let on_plane = |p: Vector2<f64>, z: f64| Vector3::new(p[0], p[1], z);
+        let mut robots = Vec::with_capacity(sc.robot_count());
+        let mut cameras = Vec::with_capacity(sc.followers.len());
+        for (f, (q, qdot)) in sc.followers.iter().zip(followers) {
+            robots.push(RobotState {
+                base: f.base,
+                q: *q,
+                marker: on_plane(kinematics::tip(&sc.arm, &f.base, q), h),
+                marker_velocity: on_plane(kinematics::tip_velocity(&sc.arm, q, qdot), 0.0),
+            });
+            cameras.push(kinematics::left_camera_pose(&sc.arm, &sc.mount, &f.base, q));
+        }
+        for (l, q) in sc.leaders.iter().zip(leader_q) {
+            robots.push(RobotState {
+                base: l.trajectory.base,
+                q: *q,
+                marker: on_plane(l.trajectory.tip(t), h),
+                marker_velocity: on_plane(l.trajectory.tip_velocity(t), 0.0),
+            });
+        }
+        Self { t, robots, cameras }
+    }
 }
 
 /// What follower i's stereo pair yields of one neighbour at one frame.

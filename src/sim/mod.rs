@@ -91,6 +91,23 @@ struct FollowerRun {
     w_norm2_before: f64,
 }
 
+/// The world at time `t` of an analytic run of `scenario` (the state the
+/// `render` command and the golden images show).
+pub fn world_at(scenario: &Scenario, t: f64) -> Result<WorldSnapshot> {
+    if t == 0.0 {
+        return Ok(Simulation::new(scenario).snapshot(0.0));
+    }
+    let mut sc = scenario.clone();
+    sc.set_duration(t)?;
+    struct Discard;
+    impl SampleSink for Discard {
+        fn sample(&mut self, _: &Sample) -> Result<()> {
+            Ok(())
+        }
+    }
+    Ok(run(&sc, &mut Analytic::new(sc.seed), &mut Discard)?.final_world)
+}
+
 /// Runs a scenario to the end.
 pub fn run(scenario: &Scenario, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<RunReport> {
     Simulation::new(scenario).run(measurement, sink)
@@ -219,36 +236,15 @@ impl<'s> Simulation<'s> {
 
     fn snapshot(&mut self, t: f64) -> WorldSnapshot {
         let sc = self.scenario;
-        let h = sc.marker.height;
-        let mut robots = Vec::with_capacity(sc.robot_count());
-        let mut cameras = Vec::with_capacity(sc.followers.len());
-        for (f, run) in sc.followers.iter().zip(&self.followers) {
-            let p = kinematics::tip(&sc.arm, &f.base, &run.q);
-            let v = kinematics::tip_velocity(&sc.arm, &run.q, &run.qdot);
-            robots.push(RobotState {
-                base: f.base,
-                q: run.q,
-                marker: Vector3::new(p[0], p[1], h),
-                marker_velocity: Vector3::new(v[0], v[1], 0.0),
-            });
-            cameras.push(kinematics::left_camera_pose(&sc.arm, &sc.mount, &f.base, &run.q));
-        }
         for (l, q) in sc.leaders.iter().zip(self.leader_q.iter_mut()) {
             // The trajectory was checked against the arm's reach at
             // validation; between those samples keep the last solution.
             if let Ok(new_q) = l.trajectory.joint_angles(&sc.arm, t) {
                 *q = new_q;
             }
-            let p = l.trajectory.tip(t);
-            let v = l.trajectory.tip_velocity(t);
-            robots.push(RobotState {
-                base: l.trajectory.base,
-                q: *q,
-                marker: Vector3::new(p[0], p[1], h),
-                marker_velocity: Vector3::new(v[0], v[1], 0.0),
-            });
         }
-        WorldSnapshot { t, robots, cameras }
+        let followers: Vec<_> = self.followers.iter().map(|f| (f.q, f.qdot)).collect();
+        WorldSnapshot::new(sc, t, &followers, &self.leader_q)
     }
 
     /// Stage 1: measure, apply frame drops and latency, update tracks and
@@ -536,8 +532,9 @@ impl<'s> Simulation<'s> {
             .collect()
     }
 
-    fn report(self, measurement: &dyn Measurement, steps: usize, wall_s: f64) -> RunReport {
+    fn report(mut self, measurement: &dyn Measurement, steps: usize, wall_s: f64) -> RunReport {
         let sc = self.scenario;
+        let final_world = self.snapshot(steps as f64 * sc.dt);
         let leader_tips = self.leader_tips(sc.duration);
         let targets = self.containment_targets(&leader_tips);
         let followers = sc
@@ -598,6 +595,7 @@ impl<'s> Simulation<'s> {
             },
             adapter: measurement.adapter(),
             measure: measurement.name(),
+            final_world,
         }
     }
 }

@@ -3,7 +3,7 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use super::measurement::AdapterInfo;
+use super::measurement::{AdapterInfo, WorldSnapshot};
 use crate::error::Result;
 
 /// Something a user wants to know happened, with its time.
@@ -108,6 +108,8 @@ pub struct RunReport {
     pub timing: Timing,
     pub adapter: Option<AdapterInfo>,
     pub measure: &'static str,
+    /// The world at the end of the run.
+    pub final_world: WorldSnapshot,
 }
 
 /// One row of the time series, taken at every camera frame.

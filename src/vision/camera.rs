@@ -84,3 +84,58 @@ pub fn project_stereo(
         Err(NotSeen::OutOfView)
     }
 }
+
+/// The image of a sphere: an ellipse whose centre is not the projection of
+/// the sphere's centre (DESIGN.md §2). All in pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SphereImage {
+    /// Centre of the ellipse (u, v).
+    pub centre: [f64; 2],
+    /// Projection of the sphere's centre (u, v): the ground truth.
+    pub centre_projection: [f64; 2],
+    /// Semi-axis along the radial direction (from the principal point).
+    pub semi_major: f64,
+    /// Semi-axis across it.
+    pub semi_minor: f64,
+    /// Unit vector of the major axis in (u, v); (1, 0) on the optical axis.
+    pub major_axis: [f64; 2],
+}
+
+impl SphereImage {
+    /// Radius of the disc with the ellipse's area, √(ab).
+    pub fn equivalent_radius(&self) -> f64 {
+        (self.semi_major * self.semi_minor).sqrt()
+    }
+}
+
+/// The exact image of a sphere of radius `r` centred at `x_cam` (camera
+/// frame). The silhouette is a circular cone of half-angle α = asin(r/d)
+/// about the ray to the centre, at angle θ from the optical axis; cut by the
+/// image plane it is an ellipse with, in normalised units,
+/// centre = (X/Z, Y/Z) · cos²θ / (cos²θ − sin²α), i.e. radially
+/// ½ (tan(θ+α) + tan(θ−α)); semi-major ½ (tan(θ+α) − tan(θ−α)) =
+/// sin α cos α / (cos²θ − sin²α); semi-minor sin α / √(cos²θ − sin²α).
+/// `None` when the sphere is not entirely in front of the camera (Z ≤ r),
+/// where the image is unbounded.
+pub fn sphere_image(intrinsics: &Intrinsics, x_cam: &Vector3<f64>, r: f64) -> Option<SphereImage> {
+    let d2 = x_cam.norm_squared();
+    if x_cam[2].is_nan() || x_cam[2] <= r {
+        return None;
+    }
+    let cos2_theta = x_cam[2] * x_cam[2] / d2;
+    let sin2_alpha = r * r / d2;
+    let denom = cos2_theta - sin2_alpha;
+    let (xn, yn) = (x_cam[0] / x_cam[2], x_cam[1] / x_cam[2]);
+    let k = cos2_theta / denom;
+    let f = intrinsics.focal_px;
+    let (sin_a, cos_a) = (sin2_alpha.sqrt(), (1.0 - sin2_alpha).sqrt());
+    let radial = (xn * xn + yn * yn).sqrt();
+    let major_axis = if radial > 0.0 { [xn / radial, yn / radial] } else { [1.0, 0.0] };
+    Some(SphereImage {
+        centre: [intrinsics.cx + f * xn * k, intrinsics.cy + f * yn * k],
+        centre_projection: [intrinsics.cx + f * xn, intrinsics.cy + f * yn],
+        semi_major: f * sin_a * cos_a / denom,
+        semi_minor: f * sin_a / denom.sqrt(),
+        major_axis,
+    })
+}

@@ -1,0 +1,104 @@
+//! The GPU context: instance, adapter, device and queue, created once per
+//! process, headless (no window, no display, no surface).
+
+use crate::error::{Error, Result};
+use crate::sim::AdapterInfo;
+
+/// Environment variable that forces a backend: vulkan, gl, metal or dx12.
+pub const BACKEND_ENV: &str = "STEREOSERVO_BACKEND";
+
+/// Device, queue and what was picked.
+pub struct GpuContext {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub adapter: wgpu::Adapter,
+    pub info: wgpu::AdapterInfo,
+}
+
+impl GpuContext {
+    /// Picks an adapter: a hardware one if there is one (discrete, then
+    /// integrated, then virtual), else whatever is there — on a machine
+    /// without a GPU, Mesa's llvmpipe through the GL backend (EGL) or
+    /// lavapipe through Vulkan. `STEREOSERVO_BACKEND` restricts the search.
+    pub fn new() -> Result<Self> {
+        let backends = backends_from_env()?;
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        desc.backends = backends;
+        let instance = wgpu::Instance::new(desc);
+        let mut adapters = pollster::block_on(instance.enumerate_adapters(backends));
+        adapters.sort_by_key(|a| preference(a.get_info().device_type));
+        let tried = backend_names(backends);
+        let adapter = adapters.into_iter().next().ok_or_else(|| {
+            Error::Gpu(format!(
+                "no GPU adapter found (backends tried: {tried}). Install a GPU driver, or Mesa's software \
+                 rasterizers: llvmpipe for GL/EGL (Debian: libegl1 libegl-mesa0 libgl1-mesa-dri) or lavapipe \
+                 for Vulkan (Debian: mesa-vulkan-drivers); {BACKEND_ENV}=gl|vulkan|metal|dx12 forces a backend"
+            ))
+        })?;
+        let info = adapter.get_info();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("stereoservo"),
+            required_features: wgpu::Features::empty(),
+            // The adapter's own limits: texture sizes are checked against
+            // them when a renderer is built, with a clear error.
+            required_limits: adapter.limits(),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| Error::Gpu(format!("adapter `{}` refused a device: {e}", info.name)))?;
+        Ok(Self {
+            device,
+            queue,
+            adapter,
+            info,
+        })
+    }
+
+    /// Name and backend for summary.json and the log.
+    pub fn adapter_info(&self) -> AdapterInfo {
+        AdapterInfo {
+            name: self.info.name.clone(),
+            backend: format!("{:?}", self.info.backend),
+        }
+    }
+}
+
+fn preference(t: wgpu::DeviceType) -> u8 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    }
+}
+
+fn backends_from_env() -> Result<wgpu::Backends> {
+    match std::env::var(BACKEND_ENV) {
+        Err(_) => Ok(wgpu::Backends::all()),
+        Ok(v) => match v.to_ascii_lowercase().as_str() {
+            "vulkan" => Ok(wgpu::Backends::VULKAN),
+            "gl" | "gles" | "opengl" => Ok(wgpu::Backends::GL),
+            "metal" => Ok(wgpu::Backends::METAL),
+            "dx12" => Ok(wgpu::Backends::DX12),
+            _ => Err(Error::Unsupported(format!(
+                "{BACKEND_ENV}={v:?}: expected one of vulkan, gl, metal, dx12"
+            ))),
+        },
+    }
+}
+
+fn backend_names(b: wgpu::Backends) -> String {
+    let names: Vec<&str> = [
+        (wgpu::Backends::VULKAN, "Vulkan"),
+        (wgpu::Backends::GL, "GL"),
+        (wgpu::Backends::METAL, "Metal"),
+        (wgpu::Backends::DX12, "DX12"),
+    ]
+    .iter()
+    .filter(|(flag, _)| b.contains(*flag))
+    .map(|(_, n)| *n)
+    .collect();
+    names.join(", ")
+}

@@ -1,0 +1,637 @@
+//! Headless wgpu rendering of every follower's stereo pair and of an
+//! overview of the plane.
+//!
+//! Setup apart from work, as in wgpu's examples: [`GpuContext`] once per
+//! process, a [`Renderer`] once per image size and view count (pipelines,
+//! meshes, targets and staging buffers all made up front), then
+//! [`Renderer::render`] per camera frame: one instance upload, one pass per
+//! view, all in one command submission, one mapped readback.
+
+pub mod camera;
+pub mod context;
+pub mod scene;
+
+use std::sync::{Arc, Mutex};
+
+use nalgebra::Matrix4;
+
+pub use context::GpuContext;
+pub use scene::Scene;
+
+use crate::scenario::Scenario;
+use crate::sim::WorldSnapshot;
+use crate::vision::camera::sphere_image;
+
+use crate::error::{Error, Result};
+use scene::{Instance, Mesh, Vertex, mesh_vertices};
+
+/// Colour format of every target: 8-bit linear RGBA, so a palette colour
+/// is written exactly as given.
+pub const COLOUR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// wgpu requires texture-to-buffer copies to have rows padded to 256 bytes.
+const ROW_ALIGN: u32 = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+/// Per-view uniforms sit at multiples of this (≥ every adapter's
+/// min_uniform_buffer_offset_alignment).
+const UNIFORM_STRIDE: u64 = 256;
+
+/// The scenario's `[render]` table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderOptions {
+    /// Samples per pixel: 1 (no antialiasing), 4 or 8 (what the adapter
+    /// supports). Default 4.
+    pub msaa: u32,
+    /// Overview image size, px. Default 800 × 800.
+    pub overview_width: u32,
+    pub overview_height: u32,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        Self {
+            msaa: 4,
+            overview_width: 800,
+            overview_height: 800,
+        }
+    }
+}
+
+/// One rendered view: tightly packed RGBA8 rows, top row first.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub rgba: Vec<u8>,
+}
+
+impl Image {
+    /// The pixel at column `u`, row `v`.
+    pub fn pixel(&self, u: u32, v: u32) -> [u8; 4] {
+        let i = 4 * (v as usize * self.width as usize + u as usize);
+        [self.rgba[i], self.rgba[i + 1], self.rgba[i + 2], self.rgba[i + 3]]
+    }
+}
+
+struct MeshBuffer {
+    kind: Mesh,
+    vertices: wgpu::Buffer,
+    count: u32,
+}
+
+/// Renders `views` views of `width` × `height` per call.
+pub struct Renderer {
+    width: u32,
+    height: u32,
+    views: usize,
+    msaa: u32,
+    pipeline: wgpu::RenderPipeline,
+    /// The unit meshes every instance refers to, uploaded once.
+    meshes: Vec<MeshBuffer>,
+    /// Per-frame instances; grown when a scene needs more room.
+    instances: wgpu::Buffer,
+    instance_capacity: usize,
+    /// One view-projection matrix per view, at `UNIFORM_STRIDE` offsets,
+    /// bound with a dynamic offset so one bind group serves every pass.
+    uniforms: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    /// Multisampled colour target, reused by every pass of a frame (each
+    /// pass resolves it into that view's own texture); `None` at 1×.
+    msaa_colour: Option<wgpu::TextureView>,
+    /// Depth target, reused by every pass (cleared at each).
+    depth: wgpu::TextureView,
+    /// The resolved image of each view, the source of the readback copy.
+    resolved: Vec<wgpu::Texture>,
+    resolved_views: Vec<wgpu::TextureView>,
+    /// All views' padded rows, mapped once per frame.
+    staging: wgpu::Buffer,
+    padded_row: u32,
+    /// Host copies, reused from frame to frame.
+    images: Vec<Image>,
+    /// Errors wgpu reports outside a call (validation, out of memory, lost).
+    errors: Arc<Mutex<Option<String>>>,
+}
+
+impl Renderer {
+    /// Builds the pipeline, meshes and targets. Sizes and the sample count
+    /// are checked against the adapter: a bad one is an input error.
+    pub fn new(ctx: &GpuContext, width: u32, height: u32, views: usize, options: &RenderOptions) -> Result<Self> {
+        let limits = ctx.device.limits();
+        let max = limits.max_texture_dimension_2d;
+        if width == 0 || height == 0 || width > max || height > max {
+            return Err(Error::Unsupported(format!(
+                "image size {width}×{height} px: each side must be in 1..={max} on adapter `{}`",
+                ctx.info.name
+            )));
+        }
+        if views == 0 {
+            return Err(Error::Unsupported("nothing to render: zero views".into()));
+        }
+        let msaa = options.msaa;
+        let flags = ctx.adapter.get_texture_format_features(COLOUR_FORMAT).flags;
+        let depth_flags = ctx.adapter.get_texture_format_features(DEPTH_FORMAT).flags;
+        if !matches!(msaa, 1 | 2 | 4 | 8 | 16)
+            || !flags.sample_count_supported(msaa)
+            || !depth_flags.sample_count_supported(msaa)
+        {
+            let supported: Vec<String> = [1, 2, 4, 8, 16]
+                .into_iter()
+                .filter(|&n| flags.sample_count_supported(n) && depth_flags.sample_count_supported(n))
+                .map(|n| n.to_string())
+                .collect();
+            return Err(Error::Unsupported(format!(
+                "MSAA ×{msaa} is not supported on adapter `{}` ({:?}); supported: {}",
+                ctx.info.name,
+                ctx.info.backend,
+                supported.join(", ")
+            )));
+        }
+        let device = &ctx.device;
+        let errors = Arc::new(Mutex::new(None));
+        {
+            let errors = errors.clone();
+            device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+                let mut slot = errors.lock().unwrap_or_else(|p| p.into_inner());
+                slot.get_or_insert_with(|| e.to_string());
+            }));
+        }
+
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("scene.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/scene.wgsl").into()),
+        });
+        let bind_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("view"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: wgpu::BufferSize::new(64),
+                },
+                count: None,
+            }],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("scene"),
+            bind_group_layouts: &[Some(&bind_layout)],
+            immediate_size: 0,
+        });
+        let vertex_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
+        let instance_attrs =
+            wgpu::vertex_attr_array![2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4, 6 => Float32x4];
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("scene"),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<Vertex>() as u64,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &vertex_attrs,
+                    }),
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<Instance>() as u64,
+                        step_mode: wgpu::VertexStepMode::Instance,
+                        attributes: &instance_attrs,
+                    }),
+                ],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                front_face: wgpu::FrontFace::Ccw,
+                // Meshes are closed and wound outward; with the flip of y in
+                // the projection, winding is preserved (both axes of the
+                // image mapping flip together in the camera frame).
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: wgpu::MultisampleState {
+                count: msaa,
+                mask: !0,
+                alpha_to_coverage_enabled: false,
+            },
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: COLOUR_FORMAT,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+
+        let meshes = [Mesh::Cube, Mesh::Cylinder, Mesh::Sphere]
+            .into_iter()
+            .map(|kind| {
+                let data = mesh_vertices(kind);
+                let vertices = device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("unit mesh"),
+                    size: std::mem::size_of_val(data.as_slice()) as u64,
+                    usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                ctx.queue.write_buffer(&vertices, 0, bytemuck::cast_slice(&data));
+                MeshBuffer {
+                    kind,
+                    vertices,
+                    count: data.len() as u32,
+                }
+            })
+            .collect();
+
+        let instance_capacity = 256;
+        let instances = Self::instance_buffer(device, instance_capacity);
+        let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("view uniforms"),
+            size: UNIFORM_STRIDE * views as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("view"),
+            layout: &bind_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &uniforms,
+                    offset: 0,
+                    size: wgpu::BufferSize::new(64),
+                }),
+            }],
+        });
+
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
+        let target = |label, format, samples, usage| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size,
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let msaa_colour = (msaa > 1).then(|| {
+            target("msaa colour", COLOUR_FORMAT, msaa, wgpu::TextureUsages::RENDER_ATTACHMENT)
+                .create_view(&Default::default())
+        });
+        let depth = target("depth", DEPTH_FORMAT, msaa, wgpu::TextureUsages::RENDER_ATTACHMENT)
+            .create_view(&Default::default());
+        let resolved: Vec<wgpu::Texture> = (0..views)
+            .map(|_| {
+                target(
+                    "resolved view",
+                    COLOUR_FORMAT,
+                    1,
+                    wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                )
+            })
+            .collect();
+        let resolved_views = resolved.iter().map(|t| t.create_view(&Default::default())).collect();
+        let padded_row = (4 * width).div_ceil(ROW_ALIGN) * ROW_ALIGN;
+        let staging = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: padded_row as u64 * height as u64 * views as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let images = (0..views)
+            .map(|_| Image {
+                width,
+                height,
+                rgba: vec![0; 4 * width as usize * height as usize],
+            })
+            .collect();
+        let renderer = Self {
+            width,
+            height,
+            views,
+            msaa,
+            pipeline,
+            meshes,
+            instances,
+            instance_capacity,
+            uniforms,
+            bind_group,
+            msaa_colour,
+            depth,
+            resolved,
+            resolved_views,
+            staging,
+            padded_row,
+            images,
+            errors,
+        };
+        renderer.check_errors()?;
+        Ok(renderer)
+    }
+
+    fn instance_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
+        device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("instances"),
+            size: (capacity * std::mem::size_of::<Instance>()) as u64,
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    pub fn size(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+
+    pub fn msaa(&self) -> u32 {
+        self.msaa
+    }
+
+    fn check_errors(&self) -> Result<()> {
+        match self.errors.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            Some(e) => Err(Error::Gpu(format!("GPU error: {e}"))),
+            None => Ok(()),
+        }
+    }
+
+    /// Renders `scene` once per view-projection matrix (at most the
+    /// renderer's view count), in one submission, and reads the images
+    /// back. `overlay` draws the scene's overlay instances too.
+    pub fn render(
+        &mut self,
+        ctx: &GpuContext,
+        scene: &Scene,
+        view_projs: &[Matrix4<f64>],
+        overlay: bool,
+    ) -> Result<&[Image]> {
+        assert!(view_projs.len() <= self.views, "more views than the renderer was built for");
+        let device = &ctx.device;
+
+        // Instances: cubes, cylinders, spheres, overlay, back to back.
+        let groups: [&[Instance]; 4] = [&scene.cubes, &scene.cylinders, &scene.spheres, &scene.overlay];
+        let total: usize = groups.iter().map(|g| g.len()).sum();
+        if total > self.instance_capacity {
+            self.instance_capacity = total.next_power_of_two();
+            self.instances = Self::instance_buffer(device, self.instance_capacity);
+        }
+        let mut ranges: [std::ops::Range<u32>; 4] = Default::default();
+        let mut offset = 0usize;
+        for (k, g) in groups.iter().enumerate() {
+            if !g.is_empty() {
+                let bytes = (offset * std::mem::size_of::<Instance>()) as u64;
+                ctx.queue.write_buffer(&self.instances, bytes, bytemuck::cast_slice(g));
+            }
+            ranges[k] = offset as u32..(offset + g.len()) as u32;
+            offset += g.len();
+        }
+        let mut uniform_bytes = vec![0u8; UNIFORM_STRIDE as usize * view_projs.len()];
+        for (k, vp) in view_projs.iter().enumerate() {
+            let m = camera::to_gpu(vp);
+            let at = k * UNIFORM_STRIDE as usize;
+            uniform_bytes[at..at + 64].copy_from_slice(bytemuck::cast_slice(&m));
+        }
+        ctx.queue.write_buffer(&self.uniforms, 0, &uniform_bytes);
+
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        let bg = scene::BACKGROUND;
+        for k in 0..view_projs.len() {
+            let (view, resolve_target) = match &self.msaa_colour {
+                Some(ms) => (ms, Some(&self.resolved_views[k])),
+                None => (&self.resolved_views[k], None),
+            };
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("view"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view,
+                    depth_slice: None,
+                    resolve_target,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: bg[0],
+                            g: bg[1],
+                            b: bg[2],
+                            a: 1.0,
+                        }),
+                        // The multisampled samples are not needed after the
+                        // resolve.
+                        store: if resolve_target.is_some() {
+                            wgpu::StoreOp::Discard
+                        } else {
+                            wgpu::StoreOp::Store
+                        },
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.depth,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &self.bind_group, &[(k as u64 * UNIFORM_STRIDE) as u32]);
+            pass.set_vertex_buffer(1, self.instances.slice(..));
+            for mesh in &self.meshes {
+                let mut draw = |range: &std::ops::Range<u32>| {
+                    if !range.is_empty() {
+                        pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+                        pass.draw(0..mesh.count, range.clone());
+                    }
+                };
+                match mesh.kind {
+                    Mesh::Cube => {
+                        draw(&ranges[0]);
+                        if overlay {
+                            draw(&ranges[3]);
+                        }
+                    }
+                    Mesh::Cylinder => draw(&ranges[1]),
+                    Mesh::Sphere => draw(&ranges[2]),
+                }
+            }
+        }
+        for k in 0..view_projs.len() {
+            encoder.copy_texture_to_buffer(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &self.resolved[k],
+                    mip_level: 0,
+                    origin: wgpu::Origin3d::ZERO,
+                    aspect: wgpu::TextureAspect::All,
+                },
+                wgpu::TexelCopyBufferInfo {
+                    buffer: &self.staging,
+                    layout: wgpu::TexelCopyBufferLayout {
+                        offset: k as u64 * self.padded_row as u64 * self.height as u64,
+                        bytes_per_row: Some(self.padded_row),
+                        rows_per_image: Some(self.height),
+                    },
+                },
+                wgpu::Extent3d {
+                    width: self.width,
+                    height: self.height,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
+        ctx.queue.submit([encoder.finish()]);
+
+        let used = self.padded_row as u64 * self.height as u64 * view_projs.len() as u64;
+        let slice = self.staging.slice(..used);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Gpu(format!("waiting for the GPU: {e}")))?;
+        self.check_errors()?;
+        rx.recv()
+            .map_err(|_| Error::Gpu("the readback never completed".into()))?
+            .map_err(|e| Error::Gpu(format!("mapping the readback buffer: {e}")))?;
+        {
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| Error::Gpu(format!("reading the readback buffer: {e}")))?;
+            let row = 4 * self.width as usize;
+            let padded = self.padded_row as usize;
+            for (k, image) in self.images.iter_mut().take(view_projs.len()).enumerate() {
+                let base = k * padded * self.height as usize;
+                for (v, dst) in image.rgba.chunks_exact_mut(row).enumerate() {
+                    let src = base + v * padded;
+                    dst.copy_from_slice(&data[src..src + row]);
+                }
+            }
+        }
+        self.staging.unmap();
+        Ok(&self.images[..view_projs.len()])
+    }
+}
+
+/// All views of one camera frame plus the overview.
+pub struct Frame {
+    /// F1 left, F1 right, F2 left, …
+    pub views: Vec<Image>,
+    pub overview: Image,
+}
+
+/// Renders every follower's stereo pair and the overview of `world`
+/// (builds the renderers; for a loop, keep [`Renderer`]s instead).
+pub fn render_frame(ctx: &GpuContext, scenario: &Scenario, world: &WorldSnapshot) -> Result<Frame> {
+    let intr = &scenario.intrinsics;
+    let scene = Scene::from_world(scenario, world);
+    let view_projs = camera::stereo_view_projs(intr, scenario.mount.baseline, &world.cameras);
+    let mut stereo = Renderer::new(ctx, intr.width, intr.height, view_projs.len(), &scenario.render)?;
+    let views = stereo.render(ctx, &scene, &view_projs, false)?.to_vec();
+
+    let opts = &scenario.render;
+    let overview = overview_camera(scenario, world);
+    let scene = scene.with_overview_overlay(scenario, world, overview.pixel_size() * 2.0);
+    let mut top = Renderer::new(ctx, opts.overview_width, opts.overview_height, 1, opts)?;
+    let overview_image = top.render(ctx, &scene, &[overview.view_proj()], true)?[0].clone();
+    Ok(Frame {
+        views,
+        overview: overview_image,
+    })
+}
+
+/// The overview camera framing every base, elbow and tip with a margin.
+pub fn overview_camera(scenario: &Scenario, world: &WorldSnapshot) -> camera::Overview {
+    let points = world.robots.iter().flat_map(|r| {
+        let e = crate::model::kinematics::elbow(&scenario.arm, &r.base, &r.q);
+        [[r.base[0], r.base[1]], [e[0], e[1]], [r.marker[0], r.marker[1]]]
+    });
+    camera::Overview::fitting(
+        scenario.render.overview_width,
+        scenario.render.overview_height,
+        points,
+        0.08,
+    )
+}
+
+/// Ground truth of every marker in every view: the exact projection of
+/// its centre and its image ellipse (`features.json`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct MarkerTruth {
+    pub robot: String,
+    /// Whether this is the observing follower's own marker.
+    pub own: bool,
+    /// Projection of the sphere centre, px.
+    pub truth_u: f64,
+    pub truth_v: f64,
+    /// Radius of the disc with the image ellipse's area, px.
+    pub truth_radius_px: f64,
+    /// Centre and semi-axes of the image ellipse, px.
+    pub ellipse_u: f64,
+    pub ellipse_v: f64,
+    pub semi_major_px: f64,
+    pub semi_minor_px: f64,
+}
+
+/// One view's ground truth.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ViewTruth {
+    pub follower: String,
+    pub camera: &'static str,
+    pub markers: Vec<MarkerTruth>,
+}
+
+/// What each camera sees: every marker whose image ellipse lies in front
+/// of the camera and whose centre falls inside the image (occlusion is
+/// not considered here).
+pub fn ground_truth(scenario: &Scenario, world: &WorldSnapshot) -> Vec<ViewTruth> {
+    let intr = &scenario.intrinsics;
+    let mut out = Vec::new();
+    for (i, f) in scenario.followers.iter().enumerate() {
+        let left = world.cameras[i];
+        for (camera, pose) in [("left", left), ("right", left.right_of(scenario.mount.baseline))] {
+            let markers = world
+                .robots
+                .iter()
+                .enumerate()
+                .filter_map(|(j, r)| {
+                    let img = sphere_image(intr, &pose.to_camera(&r.marker), scenario.marker.radius)?;
+                    let [u, v] = img.centre_projection;
+                    intr.contains(u - intr.cx, v - intr.cy).then(|| MarkerTruth {
+                        robot: scenario.robot_id(j).to_string(),
+                        own: j == i,
+                        truth_u: u,
+                        truth_v: v,
+                        truth_radius_px: img.equivalent_radius(),
+                        ellipse_u: img.centre[0],
+                        ellipse_v: img.centre[1],
+                        semi_major_px: img.semi_major,
+                        semi_minor_px: img.semi_minor,
+                    })
+                })
+                .collect();
+            out.push(ViewTruth {
+                follower: f.id.clone(),
+                camera,
+                markers,
+            });
+        }
+    }
+    out
+}

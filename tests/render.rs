@@ -1,0 +1,198 @@
+//! The renderer against the pinhole model: rendered markers land where the
+//! model says, rows agree between the rectified cameras, occlusion works,
+//! bad render requests are refused.
+
+mod common;
+
+use nalgebra::{Vector2, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use stereoservo::Scenario;
+use stereoservo::render::camera::{pinhole_projection, project_through, stereo_view_projs, view_matrix, FAR_PLANE};
+use stereoservo::render::scene::marker_colour;
+use stereoservo::render::{Image, RenderOptions, Renderer, Scene, ground_truth};
+use stereoservo::sim::WorldSnapshot;
+
+/// Coverage α of `colour` in a pixel that holds that colour plus any grey
+/// (background, links, posts are all grey): p = α c + γ (1, 1, 1), solved
+/// by least squares; `None` if the residual shows another colour.
+fn coverage(pixel: [u8; 4], colour: [u8; 3], tol: f64) -> Option<f64> {
+    let p = [pixel[0] as f64, pixel[1] as f64, pixel[2] as f64];
+    let c = colour.map(|v| v as f64);
+    let (cc, c1, p_c, p_1) = (
+        c.iter().map(|v| v * v).sum::<f64>(),
+        c.iter().sum::<f64>(),
+        (0..3).map(|k| c[k] * p[k]).sum::<f64>(),
+        p.iter().sum::<f64>(),
+    );
+    let det = cc * 3.0 - c1 * c1;
+    let alpha = (3.0 * p_c - c1 * p_1) / det;
+    let gamma = (cc * p_1 - c1 * p_c) / det;
+    // A negative α is the complement of the colour (yellow against blue:
+    // yellow + blue is grey): another marker, not grey.
+    let fits = alpha >= -0.02 && (0..3).all(|k| (p[k] - alpha * c[k] - gamma).abs() <= tol);
+    fits.then_some(alpha.clamp(0.0, 1.0))
+}
+
+/// Coverage-weighted centroid of an isolated marker inside `bbox`, or
+/// `None` if any pixel there holds something else.
+fn centroid(img: &Image, colour: [u8; 3], bbox: [i64; 4]) -> Option<[f64; 2]> {
+    let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
+    for v in bbox[2]..=bbox[3] {
+        for u in bbox[0]..=bbox[1] {
+            let a = coverage(img.pixel(u as u32, v as u32), colour, 2.5)?;
+            sw += a;
+            su += a * u as f64;
+            sv += a * v as f64;
+        }
+    }
+    (sw > 0.0).then(|| [su / sw, sv / sw])
+}
+
+/// The paper's robots with followers moved off their start and leaders at
+/// a random time.
+fn random_world(sc: &Scenario, rng: &mut impl Rng) -> WorldSnapshot {
+    let followers: Vec<_> = sc
+        .followers
+        .iter()
+        .map(|f| (f.q0 + Vector2::new(rng.random_range(-0.25..0.25), rng.random_range(-0.25..0.25)), Vector2::zeros()))
+        .collect();
+    let t = rng.random_range(0.0..20.0);
+    let leader_q: Vec<_> = sc.leaders.iter().map(|l| l.trajectory.joint_angles(&sc.arm, t).unwrap()).collect();
+    WorldSnapshot::new(sc, t, &followers, &leader_q)
+}
+
+#[test]
+fn projection_matrix_reproduces_the_model_pinhole() {
+    let sc = Scenario::paper();
+    let world = stereoservo::sim::world_at(&sc, 0.0).unwrap();
+    let proj = pinhole_projection(&sc.intrinsics, FAR_PLANE);
+    for (i, cam) in world.cameras.iter().enumerate() {
+        for r in &world.robots {
+            let x = cam.to_camera(&r.marker);
+            if x[2] <= sc.intrinsics.near {
+                continue;
+            }
+            let uv = project_through(&(proj * view_matrix(cam)), sc.intrinsics.width, sc.intrinsics.height, &r.marker);
+            let u = sc.intrinsics.cx + sc.intrinsics.focal_px * x[0] / x[2];
+            let v = sc.intrinsics.cy + sc.intrinsics.focal_px * x[1] / x[2];
+            assert!((uv[0] - u).abs() < 1e-9 && (uv[1] - v).abs() < 1e-9, "follower {i}: {uv:?} vs ({u}, {v})");
+        }
+    }
+}
+
+#[test]
+fn rendered_markers_are_centred_on_the_projected_ellipse_in_both_cameras() {
+    let Some(ctx) = common::gpu() else { return };
+    let sc = Scenario::paper();
+    let intr = sc.intrinsics;
+    let mut renderer = Renderer::new(&ctx, intr.width, intr.height, 2 * sc.followers.len(), &RenderOptions::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let (mut errors, mut row_gaps) = (Vec::new(), Vec::new());
+    for _ in 0..12 {
+        let world = random_world(&sc, &mut rng);
+        let scene = Scene::from_world(&sc, &world);
+        let vps = stereo_view_projs(&intr, sc.mount.baseline, &world.cameras);
+        let images = renderer.render(&ctx, &scene, &vps, false).unwrap();
+        let truth = ground_truth(&sc, &world);
+        for pair in 0..sc.followers.len() {
+            let mut rows = [Vec::new(), Vec::new()];
+            for side in 0..2 {
+                let view = &truth[2 * pair + side];
+                for m in &view.markers {
+                    if m.truth_radius_px < 5.0 {
+                        continue;
+                    }
+                    let reach = m.semi_major_px + 2.0;
+                    let bbox = [
+                        (m.ellipse_u - reach).floor() as i64,
+                        (m.ellipse_u + reach).ceil() as i64,
+                        (m.ellipse_v - reach).floor() as i64,
+                        (m.ellipse_v + reach).ceil() as i64,
+                    ];
+                    if bbox[0] < 0 || bbox[2] < 0 || bbox[1] >= intr.width as i64 || bbox[3] >= intr.height as i64 {
+                        continue;
+                    }
+                    let index = (0..sc.robot_count()).find(|&j| sc.robot_id(j) == m.robot).unwrap();
+                    if let Some(c) = centroid(&images[2 * pair + side], marker_colour(index), bbox) {
+                        let err = ((c[0] - m.ellipse_u).powi(2) + (c[1] - m.ellipse_v).powi(2)).sqrt();
+                        if err > 0.2 {
+                            println!("view {} {} marker {} own {} r {:.2} ellipse ({:.2},{:.2}) centroid ({:.2},{:.2})", pair, side, m.robot, m.own, m.truth_radius_px, m.ellipse_u, m.ellipse_v, c[0], c[1]);
+                        }
+                        errors.push(err);
+                        rows[side].push((m.robot.clone(), c[1], m.ellipse_v));
+                    }
+                }
+            }
+            for (robot, v_left, truth_left) in &rows[0] {
+                if let Some((_, v_right, truth_right)) = rows[1].iter().find(|(r, _, _)| r == robot) {
+                    // The ellipse centres' rows differ by a hair between the
+                    // cameras (the sphere bias depends on the view angle):
+                    // compare the measured gap with the true one.
+                    row_gaps.push(((v_left - v_right) - (truth_left - truth_right)).abs());
+                }
+            }
+        }
+    }
+    let worst = errors.iter().cloned().fold(0.0, f64::max);
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    let worst_row = row_gaps.iter().cloned().fold(0.0, f64::max);
+    println!(
+        "{} isolated markers: |centroid − ellipse centre| mean {mean:.4} px, max {worst:.4} px; {} stereo pairs: max row gap {worst_row:.4} px",
+        errors.len(),
+        row_gaps.len()
+    );
+    assert!(errors.len() >= 100, "too few isolated markers measured: {}", errors.len());
+    assert!(worst <= 0.1, "a rendered marker is {worst} px off its ellipse centre");
+    assert!(worst_row <= 0.05, "left and right rows differ by {worst_row} px");
+}
+
+#[test]
+fn a_marker_behind_another_on_the_same_line_of_sight_is_hidden() {
+    let Some(ctx) = common::gpu() else { return };
+    let sc = Scenario::paper();
+    let world = stereoservo::sim::world_at(&sc, 0.0).unwrap();
+    let cam = world.cameras[0];
+    let ray = (cam.cam_from_world.transpose() * Vector3::new(-0.05, 0.03, 1.0)).normalize();
+    let (front_c, back_c) = ([255, 0, 0], [0, 0, 255]);
+    let mut scene = Scene::default();
+    scene.add_marker(&(cam.origin + 0.5 * ray), 0.008, back_c);
+    scene.add_marker(&(cam.origin + 0.3 * ray), 0.008, front_c);
+    let vp = pinhole_projection(&sc.intrinsics, FAR_PLANE) * view_matrix(&cam);
+    let mut renderer = Renderer::new(&ctx, 640, 640, 1, &RenderOptions::default()).unwrap();
+    let img = &renderer.render(&ctx, &scene, &[vp], false).unwrap()[0];
+    let (mut front, mut back) = (0usize, 0usize);
+    for px in img.rgba.chunks_exact(4) {
+        if px[2] > 30 {
+            back += 1;
+        }
+        if px[0] > 30 {
+            front += 1;
+        }
+    }
+    assert_eq!(back, 0, "the hidden marker shows {back} pixels");
+    // The front one is a disc of radius ≈ f r / 0.3 = 10.7 px.
+    let expected = std::f64::consts::PI * (400.0 * 0.008 / 0.3f64).powi(2);
+    assert!((front as f64 - expected).abs() < 0.1 * expected, "{front} px vs ≈{expected:.0}");
+}
+
+#[test]
+fn unsupported_render_requests_are_input_errors() {
+    let Some(ctx) = common::gpu() else { return };
+    let max = ctx.device.limits().max_texture_dimension_2d;
+    for (w, h) in [(0, 640), (640, 0), (max + 1, 640)] {
+        let err = Renderer::new(&ctx, w, h, 2, &RenderOptions::default()).err().expect("refused");
+        assert_eq!(err.exit_code(), 2, "{err}");
+        assert!(err.to_string().contains("image size"), "{err}");
+    }
+    let flags = ctx.adapter.get_texture_format_features(stereoservo::render::COLOUR_FORMAT).flags;
+    for msaa in [3, 8, 16] {
+        if msaa != 3 && flags.sample_count_supported(msaa) {
+            continue;
+        }
+        let opts = RenderOptions { msaa, ..RenderOptions::default() };
+        let err = Renderer::new(&ctx, 64, 64, 1, &opts).err().expect("refused");
+        assert_eq!(err.exit_code(), 2, "{err}");
+        assert!(err.to_string().contains(&format!("MSAA ×{msaa}")), "{err}");
+    }
+}
