@@ -11,8 +11,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use stereoservo::Error;
 use stereoservo::model::kinematics;
 use stereoservo::record::csv::TimeseriesCsv;
-use stereoservo::record::summary::summary_json;
 use stereoservo::record::png::write_png;
+use stereoservo::record::summary::summary_json;
 use stereoservo::record::write_atomic;
 use stereoservo::render::{self, GpuContext};
 use stereoservo::scenario::Scenario;
@@ -339,14 +339,17 @@ fn render(args: RenderArgs) -> Result<()> {
     write_png(&args.out.join("overview.png"), &frame.overview)?;
     let features = render::ground_truth(&sc, &world);
     write_atomic(&args.out.join("features.json"), |w| {
-        serde_json::to_writer_pretty(&mut *w, &serde_json::json!({
-            "scenario": sc.name,
-            "t": args.t,
-            "adapter": ctx.adapter_info(),
-            "width": sc.intrinsics.width,
-            "height": sc.intrinsics.height,
-            "views": features,
-        }))?;
+        serde_json::to_writer_pretty(
+            &mut *w,
+            &serde_json::json!({
+                "scenario": sc.name,
+                "t": args.t,
+                "adapter": ctx.adapter_info(),
+                "width": sc.intrinsics.width,
+                "height": sc.intrinsics.height,
+                "views": features,
+            }),
+        )?;
         writeln!(w)
     })?;
     if !args.quiet {

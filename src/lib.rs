@@ -15,8 +15,8 @@
 
 pub mod error;
 pub mod model;
-pub mod render;
 pub mod record;
+pub mod render;
 pub mod scenario;
 pub mod sim;
 pub mod vision;

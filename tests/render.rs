@@ -8,9 +8,9 @@ use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use stereoservo::Scenario;
-use stereoservo::render::camera::{pinhole_projection, project_through, stereo_view_projs, view_matrix, FAR_PLANE};
+use stereoservo::render::camera::{FAR_PLANE, pinhole_projection, project_through, stereo_views, view_matrix};
 use stereoservo::render::scene::marker_colour;
-use stereoservo::render::{Image, RenderOptions, Renderer, Scene, ground_truth};
+use stereoservo::render::{Image, RenderOptions, Renderer, Scene, ViewSpec, ground_truth};
 use stereoservo::sim::WorldSnapshot;
 
 /// Coverage α of `colour` in a pixel that holds that colour plus any grey
@@ -55,10 +55,19 @@ fn random_world(sc: &Scenario, rng: &mut impl Rng) -> WorldSnapshot {
     let followers: Vec<_> = sc
         .followers
         .iter()
-        .map(|f| (f.q0 + Vector2::new(rng.random_range(-0.25..0.25), rng.random_range(-0.25..0.25)), Vector2::zeros()))
+        .map(|f| {
+            (
+                f.q0 + Vector2::new(rng.random_range(-0.25..0.25), rng.random_range(-0.25..0.25)),
+                Vector2::zeros(),
+            )
+        })
         .collect();
     let t = rng.random_range(0.0..20.0);
-    let leader_q: Vec<_> = sc.leaders.iter().map(|l| l.trajectory.joint_angles(&sc.arm, t).unwrap()).collect();
+    let leader_q: Vec<_> = sc
+        .leaders
+        .iter()
+        .map(|l| l.trajectory.joint_angles(&sc.arm, t).unwrap())
+        .collect();
     WorldSnapshot::new(sc, t, &followers, &leader_q)
 }
 
@@ -73,10 +82,18 @@ fn projection_matrix_reproduces_the_model_pinhole() {
             if x[2] <= sc.intrinsics.near {
                 continue;
             }
-            let uv = project_through(&(proj * view_matrix(cam)), sc.intrinsics.width, sc.intrinsics.height, &r.marker);
+            let uv = project_through(
+                &(proj * view_matrix(cam)),
+                sc.intrinsics.width,
+                sc.intrinsics.height,
+                &r.marker,
+            );
             let u = sc.intrinsics.cx + sc.intrinsics.focal_px * x[0] / x[2];
             let v = sc.intrinsics.cy + sc.intrinsics.focal_px * x[1] / x[2];
-            assert!((uv[0] - u).abs() < 1e-9 && (uv[1] - v).abs() < 1e-9, "follower {i}: {uv:?} vs ({u}, {v})");
+            assert!(
+                (uv[0] - u).abs() < 1e-9 && (uv[1] - v).abs() < 1e-9,
+                "follower {i}: {uv:?} vs ({u}, {v})"
+            );
         }
     }
 }
@@ -86,14 +103,21 @@ fn rendered_markers_are_centred_on_the_projected_ellipse_in_both_cameras() {
     let Some(ctx) = common::gpu() else { return };
     let sc = Scenario::paper();
     let intr = sc.intrinsics;
-    let mut renderer = Renderer::new(&ctx, intr.width, intr.height, 2 * sc.followers.len(), &RenderOptions::default()).unwrap();
+    let mut renderer = Renderer::new(
+        &ctx,
+        intr.width,
+        intr.height,
+        2 * sc.followers.len(),
+        &RenderOptions::default(),
+    )
+    .unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(21);
     let (mut errors, mut row_gaps) = (Vec::new(), Vec::new());
     for _ in 0..12 {
         let world = random_world(&sc, &mut rng);
         let scene = Scene::from_world(&sc, &world);
-        let vps = stereo_view_projs(&intr, sc.mount.baseline, &world.cameras);
-        let images = renderer.render(&ctx, &scene, &vps, false).unwrap();
+        let views = stereo_views(&intr, sc.mount.baseline, &world.cameras);
+        let images = renderer.render(&ctx, &scene, &views).unwrap();
         let truth = ground_truth(&sc, &world);
         for pair in 0..sc.followers.len() {
             let mut rows = [Vec::new(), Vec::new()];
@@ -117,7 +141,10 @@ fn rendered_markers_are_centred_on_the_projected_ellipse_in_both_cameras() {
                     if let Some(c) = centroid(&images[2 * pair + side], marker_colour(index), bbox) {
                         let err = ((c[0] - m.ellipse_u).powi(2) + (c[1] - m.ellipse_v).powi(2)).sqrt();
                         if err > 0.2 {
-                            println!("view {} {} marker {} own {} r {:.2} ellipse ({:.2},{:.2}) centroid ({:.2},{:.2})", pair, side, m.robot, m.own, m.truth_radius_px, m.ellipse_u, m.ellipse_v, c[0], c[1]);
+                            println!(
+                                "view {} {} marker {} own {} r {:.2} ellipse ({:.2},{:.2}) centroid ({:.2},{:.2})",
+                                pair, side, m.robot, m.own, m.truth_radius_px, m.ellipse_u, m.ellipse_v, c[0], c[1]
+                            );
                         }
                         errors.push(err);
                         rows[side].push((m.robot.clone(), c[1], m.ellipse_v));
@@ -142,7 +169,11 @@ fn rendered_markers_are_centred_on_the_projected_ellipse_in_both_cameras() {
         errors.len(),
         row_gaps.len()
     );
-    assert!(errors.len() >= 100, "too few isolated markers measured: {}", errors.len());
+    assert!(
+        errors.len() >= 100,
+        "too few isolated markers measured: {}",
+        errors.len()
+    );
     assert!(worst <= 0.1, "a rendered marker is {worst} px off its ellipse centre");
     assert!(worst_row <= 0.05, "left and right rows differ by {worst_row} px");
 }
@@ -158,9 +189,13 @@ fn a_marker_behind_another_on_the_same_line_of_sight_is_hidden() {
     let mut scene = Scene::default();
     scene.add_marker(&(cam.origin + 0.5 * ray), 0.008, back_c);
     scene.add_marker(&(cam.origin + 0.3 * ray), 0.008, front_c);
-    let vp = pinhole_projection(&sc.intrinsics, FAR_PLANE) * view_matrix(&cam);
+    let view = ViewSpec {
+        view: view_matrix(&cam),
+        proj: pinhole_projection(&sc.intrinsics, FAR_PLANE),
+        pinhole: Some(sc.intrinsics),
+    };
     let mut renderer = Renderer::new(&ctx, 640, 640, 1, &RenderOptions::default()).unwrap();
-    let img = &renderer.render(&ctx, &scene, &[vp], false).unwrap()[0];
+    let img = &renderer.render(&ctx, &scene, &[view]).unwrap()[0];
     let (mut front, mut back) = (0usize, 0usize);
     for px in img.rgba.chunks_exact(4) {
         if px[2] > 30 {
@@ -173,7 +208,10 @@ fn a_marker_behind_another_on_the_same_line_of_sight_is_hidden() {
     assert_eq!(back, 0, "the hidden marker shows {back} pixels");
     // The front one is a disc of radius ≈ f r / 0.3 = 10.7 px.
     let expected = std::f64::consts::PI * (400.0 * 0.008 / 0.3f64).powi(2);
-    assert!((front as f64 - expected).abs() < 0.1 * expected, "{front} px vs ≈{expected:.0}");
+    assert!(
+        (front as f64 - expected).abs() < 0.1 * expected,
+        "{front} px vs ≈{expected:.0}"
+    );
 }
 
 #[test]
@@ -181,16 +219,24 @@ fn unsupported_render_requests_are_input_errors() {
     let Some(ctx) = common::gpu() else { return };
     let max = ctx.device.limits().max_texture_dimension_2d;
     for (w, h) in [(0, 640), (640, 0), (max + 1, 640)] {
-        let err = Renderer::new(&ctx, w, h, 2, &RenderOptions::default()).err().expect("refused");
+        let err = Renderer::new(&ctx, w, h, 2, &RenderOptions::default())
+            .err()
+            .expect("refused");
         assert_eq!(err.exit_code(), 2, "{err}");
         assert!(err.to_string().contains("image size"), "{err}");
     }
-    let flags = ctx.adapter.get_texture_format_features(stereoservo::render::COLOUR_FORMAT).flags;
+    let flags = ctx
+        .adapter
+        .get_texture_format_features(stereoservo::render::COLOUR_FORMAT)
+        .flags;
     for msaa in [3, 8, 16] {
         if msaa != 3 && flags.sample_count_supported(msaa) {
             continue;
         }
-        let opts = RenderOptions { msaa, ..RenderOptions::default() };
+        let opts = RenderOptions {
+            msaa,
+            ..RenderOptions::default()
+        };
         let err = Renderer::new(&ctx, 64, 64, 1, &opts).err().expect("refused");
         assert_eq!(err.exit_code(), 2, "{err}");
         assert!(err.to_string().contains(&format!("MSAA ×{msaa}")), "{err}");

@@ -200,14 +200,22 @@ fn sphere_image_is_the_ellipse_the_silhouette_projects_to() {
     let intr = Intrinsics::centred(640, 640, 400.0);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     for _ in 0..200 {
-        let c = Vector3::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3), rng.random_range(0.1..1.0));
+        let c = Vector3::new(
+            rng.random_range(-0.3..0.3),
+            rng.random_range(-0.3..0.3),
+            rng.random_range(0.1..1.0),
+        );
         let r = rng.random_range(0.002..0.05);
         let img = sphere_image(&intr, &c, r).expect("in front");
         // Points of the silhouette: the circle where rays from the camera
         // centre touch the sphere.
         let d = c.norm();
         let axis = c / d;
-        let helper = if axis[0].abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        let helper = if axis[0].abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
         let e1 = axis.cross(&helper).normalize();
         let e2 = axis.cross(&e1);
         let (sin_a, cos_a) = (r / d, (1.0 - (r / d).powi(2)).sqrt());

@@ -61,7 +61,10 @@ pub fn pinhole_projection(intr: &Intrinsics, far: f64) -> Matrix4<f64> {
 pub fn project_through(view_proj: &Matrix4<f64>, width: u32, height: u32, p: &Vector3<f64>) -> [f64; 2] {
     let c = view_proj * p.push(1.0);
     let (x, y) = (c[0] / c[3], c[1] / c[3]);
-    [(x + 1.0) * 0.5 * width as f64 - 0.5, (1.0 - y) * 0.5 * height as f64 - 0.5]
+    [
+        (x + 1.0) * 0.5 * width as f64 - 0.5,
+        (1.0 - y) * 0.5 * height as f64 - 0.5,
+    ]
 }
 
 /// The overview camera: orthographic, looking down −z onto the arm plane,
@@ -109,6 +112,16 @@ impl Overview {
         (self.region[1] - self.region[0]) / self.width as f64
     }
 
+    /// The overview as a view to render (the world frame is its camera
+    /// frame).
+    pub fn view_spec(&self) -> super::ViewSpec {
+        super::ViewSpec {
+            view: Matrix4::identity(),
+            proj: self.view_proj(),
+            pinhole: None,
+        }
+    }
+
     /// World → clip space; depth spans z ∈ [−1, 1] m (top at depth 0).
     pub fn view_proj(&self) -> Matrix4<f64> {
         let [x0, x1, y0, y1] = self.region;
@@ -145,17 +158,17 @@ pub fn to_gpu(m: &Matrix4<f64>) -> [[f32; 4]; 4] {
     out
 }
 
-/// World → clip matrices of every follower's left and right camera, in
-/// the order F1 left, F1 right, F2 left, …, from the poses in `world`.
-pub fn stereo_view_projs(
-    intrinsics: &Intrinsics,
-    baseline: f64,
-    cameras: &[CameraPose],
-) -> Vec<Matrix4<f64>> {
+/// Every follower's left and right camera, in the order F1 left, F1
+/// right, F2 left, …, from the left-camera poses in `cameras`.
+pub fn stereo_views(intrinsics: &Intrinsics, baseline: f64, cameras: &[CameraPose]) -> Vec<super::ViewSpec> {
     let proj = pinhole_projection(intrinsics, FAR_PLANE);
     cameras
         .iter()
         .flat_map(|left| [*left, left.right_of(baseline)])
-        .map(|pose| proj * view_matrix(&pose))
+        .map(|pose| super::ViewSpec {
+            view: view_matrix(&pose),
+            proj,
+            pinhole: Some(*intrinsics),
+        })
         .collect()
 }

@@ -72,6 +72,22 @@ impl Image {
     }
 }
 
+/// One view to render.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewSpec {
+    /// World → camera frame.
+    pub view: Matrix4<f64>,
+    /// Camera frame → clip space.
+    pub proj: Matrix4<f64>,
+    /// The pinhole intrinsics of a camera view (markers drawn as exact
+    /// impostors), or `None` for the orthographic overview (markers drawn
+    /// as meshes, and the overlay too).
+    pub pinhole: Option<crate::vision::camera::Intrinsics>,
+}
+
+/// Bytes of the per-view uniform block (see `View` in scene.wgsl).
+const VIEW_UNIFORM_SIZE: u64 = 144;
+
 struct MeshBuffer {
     kind: Mesh,
     vertices: wgpu::Buffer,
@@ -84,13 +100,16 @@ pub struct Renderer {
     height: u32,
     views: usize,
     msaa: u32,
-    pipeline: wgpu::RenderPipeline,
+    /// Opaque instanced meshes, lit or emissive.
+    mesh_pipeline: wgpu::RenderPipeline,
+    /// Marker impostors with analytic coverage, blended over what is drawn.
+    marker_pipeline: wgpu::RenderPipeline,
     /// The unit meshes every instance refers to, uploaded once.
     meshes: Vec<MeshBuffer>,
     /// Per-frame instances; grown when a scene needs more room.
     instances: wgpu::Buffer,
     instance_capacity: usize,
-    /// One view-projection matrix per view, at `UNIFORM_STRIDE` offsets,
+    /// Each view's matrices and intrinsics, at `UNIFORM_STRIDE` offsets,
     /// bound with a dynamic offset so one bind group serves every pass.
     uniforms: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
@@ -163,11 +182,11 @@ impl Renderer {
             label: Some("view"),
             entries: &[wgpu::BindGroupLayoutEntry {
                 binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX,
+                visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
                 ty: wgpu::BindingType::Buffer {
                     ty: wgpu::BufferBindingType::Uniform,
                     has_dynamic_offset: true,
-                    min_binding_size: wgpu::BufferSize::new(64),
+                    min_binding_size: wgpu::BufferSize::new(VIEW_UNIFORM_SIZE),
                 },
                 count: None,
             }],
@@ -180,60 +199,84 @@ impl Renderer {
         let vertex_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
         let instance_attrs =
             wgpu::vertex_attr_array![2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4, 6 => Float32x4];
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("scene"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[
-                    Some(wgpu::VertexBufferLayout {
-                        array_stride: std::mem::size_of::<Vertex>() as u64,
-                        step_mode: wgpu::VertexStepMode::Vertex,
-                        attributes: &vertex_attrs,
-                    }),
-                    Some(wgpu::VertexBufferLayout {
-                        array_stride: std::mem::size_of::<Instance>() as u64,
-                        step_mode: wgpu::VertexStepMode::Instance,
-                        attributes: &instance_attrs,
-                    }),
-                ],
-            },
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                front_face: wgpu::FrontFace::Ccw,
-                // Meshes are closed and wound outward; with the flip of y in
-                // the projection, winding is preserved (both axes of the
-                // image mapping flip together in the camera frame).
-                cull_mode: None,
-                ..Default::default()
-            },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: DEPTH_FORMAT,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
+        let instance_layout = wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<Instance>() as u64,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: &instance_attrs,
+        };
+        let pipeline = |label, vs, fs, buffers: &[Option<wgpu::VertexBufferLayout>], blend| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &shader,
+                    entry_point: Some(vs),
+                    compilation_options: Default::default(),
+                    buffers,
+                },
+                // No culling: the impostor squares face the camera by
+                // construction, and the meshes are closed.
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: wgpu::MultisampleState {
+                    count: msaa,
+                    mask: !0,
+                    alpha_to_coverage_enabled: false,
+                },
+                fragment: Some(wgpu::FragmentState {
+                    module: &shader,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: COLOUR_FORMAT,
+                        blend,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let mesh_pipeline = pipeline(
+            "meshes",
+            "vs_mesh",
+            "fs_mesh",
+            &[
+                Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &vertex_attrs,
+                }),
+                Some(instance_layout.clone()),
+            ],
+            None,
+        );
+        // Coverage in alpha, composited "over" what is behind; markers are
+        // drawn last and back to front, so overlaps blend correctly.
+        let marker_pipeline = pipeline(
+            "marker impostors",
+            "vs_marker",
+            "fs_marker",
+            &[None, Some(instance_layout)],
+            Some(wgpu::BlendState {
+                color: wgpu::BlendComponent {
+                    src_factor: wgpu::BlendFactor::SrcAlpha,
+                    dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+                    operation: wgpu::BlendOperation::Add,
+                },
+                alpha: wgpu::BlendComponent {
+                    src_factor: wgpu::BlendFactor::One,
+                    dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+                    operation: wgpu::BlendOperation::Add,
+                },
             }),
-            multisample: wgpu::MultisampleState {
-                count: msaa,
-                mask: !0,
-                alpha_to_coverage_enabled: false,
-            },
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format: COLOUR_FORMAT,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        );
 
         let meshes = [Mesh::Cube, Mesh::Cylinder, Mesh::Sphere]
             .into_iter()
@@ -270,7 +313,7 @@ impl Renderer {
                 resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
                     buffer: &uniforms,
                     offset: 0,
-                    size: wgpu::BufferSize::new(64),
+                    size: wgpu::BufferSize::new(VIEW_UNIFORM_SIZE),
                 }),
             }],
         });
@@ -293,8 +336,13 @@ impl Renderer {
             })
         };
         let msaa_colour = (msaa > 1).then(|| {
-            target("msaa colour", COLOUR_FORMAT, msaa, wgpu::TextureUsages::RENDER_ATTACHMENT)
-                .create_view(&Default::default())
+            target(
+                "msaa colour",
+                COLOUR_FORMAT,
+                msaa,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+            )
+            .create_view(&Default::default())
         });
         let depth = target("depth", DEPTH_FORMAT, msaa, wgpu::TextureUsages::RENDER_ATTACHMENT)
             .create_view(&Default::default());
@@ -328,7 +376,8 @@ impl Renderer {
             height,
             views,
             msaa,
-            pipeline,
+            mesh_pipeline,
+            marker_pipeline,
             meshes,
             instances,
             instance_capacity,
@@ -371,47 +420,59 @@ impl Renderer {
         }
     }
 
-    /// Renders `scene` once per view-projection matrix (at most the
-    /// renderer's view count), in one submission, and reads the images
-    /// back. `overlay` draws the scene's overlay instances too.
-    pub fn render(
-        &mut self,
-        ctx: &GpuContext,
-        scene: &Scene,
-        view_projs: &[Matrix4<f64>],
-        overlay: bool,
-    ) -> Result<&[Image]> {
-        assert!(view_projs.len() <= self.views, "more views than the renderer was built for");
+    /// Renders `scene` once per view, in one submission, and reads the
+    /// images back (at most the renderer's view count).
+    pub fn render(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<&[Image]> {
+        assert!(views.len() <= self.views, "more views than the renderer was built for");
         let device = &ctx.device;
 
-        // Instances: cubes, cylinders, spheres, overlay, back to back.
-        let groups: [&[Instance]; 4] = [&scene.cubes, &scene.cylinders, &scene.spheres, &scene.overlay];
+        // Instances: cubes, cylinders, spheres, overlay, then each pinhole
+        // view's markers sorted back to front.
+        let mut sorted: Vec<Vec<Instance>> = Vec::with_capacity(views.len());
+        for v in views.iter().filter(|v| v.pinhole.is_some()) {
+            let depth = |i: &Instance| {
+                let t = i.model[3];
+                (v.view * nalgebra::Vector4::new(t[0] as f64, t[1] as f64, t[2] as f64, 1.0))
+                    .xyz()
+                    .norm()
+            };
+            let mut markers = scene.spheres.clone();
+            markers.sort_by(|a, b| depth(b).total_cmp(&depth(a)));
+            sorted.push(markers);
+        }
+        let mut groups: Vec<&[Instance]> = vec![&scene.cubes, &scene.cylinders, &scene.spheres, &scene.overlay];
+        groups.extend(sorted.iter().map(|m| m.as_slice()));
         let total: usize = groups.iter().map(|g| g.len()).sum();
         if total > self.instance_capacity {
             self.instance_capacity = total.next_power_of_two();
             self.instances = Self::instance_buffer(device, self.instance_capacity);
         }
-        let mut ranges: [std::ops::Range<u32>; 4] = Default::default();
+        let mut ranges: Vec<std::ops::Range<u32>> = Vec::with_capacity(groups.len());
         let mut offset = 0usize;
-        for (k, g) in groups.iter().enumerate() {
+        for g in &groups {
             if !g.is_empty() {
                 let bytes = (offset * std::mem::size_of::<Instance>()) as u64;
                 ctx.queue.write_buffer(&self.instances, bytes, bytemuck::cast_slice(g));
             }
-            ranges[k] = offset as u32..(offset + g.len()) as u32;
+            ranges.push(offset as u32..(offset + g.len()) as u32);
             offset += g.len();
         }
-        let mut uniform_bytes = vec![0u8; UNIFORM_STRIDE as usize * view_projs.len()];
-        for (k, vp) in view_projs.iter().enumerate() {
-            let m = camera::to_gpu(vp);
+        let mut uniform_bytes = vec![0u8; UNIFORM_STRIDE as usize * views.len()];
+        for (k, v) in views.iter().enumerate() {
             let at = k * UNIFORM_STRIDE as usize;
-            uniform_bytes[at..at + 64].copy_from_slice(bytemuck::cast_slice(&m));
+            let intr = v
+                .pinhole
+                .map_or([0.0; 4], |i| [i.focal_px as f32, i.cx as f32, i.cy as f32, 1.0]);
+            uniform_bytes[at..at + 64].copy_from_slice(bytemuck::cast_slice(&camera::to_gpu(&v.proj)));
+            uniform_bytes[at + 64..at + 128].copy_from_slice(bytemuck::cast_slice(&camera::to_gpu(&v.view)));
+            uniform_bytes[at + 128..at + 144].copy_from_slice(bytemuck::cast_slice(&intr));
         }
         ctx.queue.write_buffer(&self.uniforms, 0, &uniform_bytes);
 
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         let bg = scene::BACKGROUND;
-        for k in 0..view_projs.len() {
+        let mut pinhole_index = 0;
+        for (k, spec) in views.iter().enumerate() {
             let (view, resolve_target) = match &self.msaa_colour {
                 Some(ms) => (ms, Some(&self.resolved_views[k])),
                 None => (&self.resolved_views[k], None),
@@ -450,29 +511,35 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.pipeline);
+            pass.set_pipeline(&self.mesh_pipeline);
             pass.set_bind_group(0, &self.bind_group, &[(k as u64 * UNIFORM_STRIDE) as u32]);
             pass.set_vertex_buffer(1, self.instances.slice(..));
+            let overview = spec.pinhole.is_none();
             for mesh in &self.meshes {
-                let mut draw = |range: &std::ops::Range<u32>| {
-                    if !range.is_empty() {
-                        pass.set_vertex_buffer(0, mesh.vertices.slice(..));
-                        pass.draw(0..mesh.count, range.clone());
-                    }
+                let groups: &[usize] = match mesh.kind {
+                    Mesh::Cube if overview => &[0, 3],
+                    Mesh::Cube => &[0],
+                    Mesh::Cylinder => &[1],
+                    Mesh::Sphere if overview => &[2],
+                    Mesh::Sphere => &[],
                 };
-                match mesh.kind {
-                    Mesh::Cube => {
-                        draw(&ranges[0]);
-                        if overlay {
-                            draw(&ranges[3]);
-                        }
+                for &g in groups {
+                    if !ranges[g].is_empty() {
+                        pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+                        pass.draw(0..mesh.count, ranges[g].clone());
                     }
-                    Mesh::Cylinder => draw(&ranges[1]),
-                    Mesh::Sphere => draw(&ranges[2]),
+                }
+            }
+            if !overview {
+                let r = &ranges[4 + pinhole_index];
+                pinhole_index += 1;
+                if !r.is_empty() {
+                    pass.set_pipeline(&self.marker_pipeline);
+                    pass.draw(0..6, r.clone());
                 }
             }
         }
-        for k in 0..view_projs.len() {
+        for k in 0..views.len() {
             encoder.copy_texture_to_buffer(
                 wgpu::TexelCopyTextureInfo {
                     texture: &self.resolved[k],
@@ -497,7 +564,7 @@ impl Renderer {
         }
         ctx.queue.submit([encoder.finish()]);
 
-        let used = self.padded_row as u64 * self.height as u64 * view_projs.len() as u64;
+        let used = self.padded_row as u64 * self.height as u64 * views.len() as u64;
         let slice = self.staging.slice(..used);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -516,7 +583,7 @@ impl Renderer {
                 .map_err(|e| Error::Gpu(format!("reading the readback buffer: {e}")))?;
             let row = 4 * self.width as usize;
             let padded = self.padded_row as usize;
-            for (k, image) in self.images.iter_mut().take(view_projs.len()).enumerate() {
+            for (k, image) in self.images.iter_mut().take(views.len()).enumerate() {
                 let base = k * padded * self.height as usize;
                 for (v, dst) in image.rgba.chunks_exact_mut(row).enumerate() {
                     let src = base + v * padded;
@@ -525,7 +592,7 @@ impl Renderer {
             }
         }
         self.staging.unmap();
-        Ok(&self.images[..view_projs.len()])
+        Ok(&self.images[..views.len()])
     }
 }
 
@@ -541,15 +608,15 @@ pub struct Frame {
 pub fn render_frame(ctx: &GpuContext, scenario: &Scenario, world: &WorldSnapshot) -> Result<Frame> {
     let intr = &scenario.intrinsics;
     let scene = Scene::from_world(scenario, world);
-    let view_projs = camera::stereo_view_projs(intr, scenario.mount.baseline, &world.cameras);
-    let mut stereo = Renderer::new(ctx, intr.width, intr.height, view_projs.len(), &scenario.render)?;
-    let views = stereo.render(ctx, &scene, &view_projs, false)?.to_vec();
+    let specs = camera::stereo_views(intr, scenario.mount.baseline, &world.cameras);
+    let mut stereo = Renderer::new(ctx, intr.width, intr.height, specs.len(), &scenario.render)?;
+    let views = stereo.render(ctx, &scene, &specs)?.to_vec();
 
     let opts = &scenario.render;
     let overview = overview_camera(scenario, world);
     let scene = scene.with_overview_overlay(scenario, world, overview.pixel_size() * 2.0);
     let mut top = Renderer::new(ctx, opts.overview_width, opts.overview_height, 1, opts)?;
-    let overview_image = top.render(ctx, &scene, &[overview.view_proj()], true)?[0].clone();
+    let overview_image = top.render(ctx, &scene, &[overview.view_spec()])?[0].clone();
     Ok(Frame {
         views,
         overview: overview_image,

@@ -32,30 +32,30 @@ pub const BACKGROUND: [f64; 3] = [10.0 / 255.0, 10.0 / 255.0, 10.0 / 255.0];
 /// k mod 24. The hues are ordered so that any first n are spread as far
 /// apart as possible: 0°, 120°, 240°, then 60° steps, 30°, 15°.
 pub const PALETTE: [[u8; 3]; 24] = [
-    [255, 0, 0],     // 0°    red
-    [0, 255, 0],     // 120°  green
-    [0, 0, 255],     // 240°  blue
-    [255, 255, 0],   // 60°   yellow
-    [0, 255, 255],   // 180°  cyan
-    [255, 0, 255],   // 300°  magenta
-    [255, 128, 0],   // 30°   orange
-    [0, 255, 128],   // 150°  spring green
-    [128, 0, 255],   // 270°  violet
-    [128, 255, 0],   // 90°   chartreuse
-    [0, 128, 255],   // 210°  azure
-    [255, 0, 128],   // 330°  rose
-    [255, 64, 0],    // 15°
-    [0, 255, 64],    // 135°
-    [64, 0, 255],    // 255°
-    [191, 255, 0],   // 75°
-    [0, 191, 255],   // 195°
-    [255, 0, 191],   // 315°
-    [255, 191, 0],   // 45°
-    [0, 255, 191],   // 165°
-    [191, 0, 255],   // 285°
-    [64, 255, 0],    // 105°
-    [0, 64, 255],    // 225°
-    [255, 0, 64],    // 345°
+    [255, 0, 0],   // 0°    red
+    [0, 255, 0],   // 120°  green
+    [0, 0, 255],   // 240°  blue
+    [255, 255, 0], // 60°   yellow
+    [0, 255, 255], // 180°  cyan
+    [255, 0, 255], // 300°  magenta
+    [255, 128, 0], // 30°   orange
+    [0, 255, 128], // 150°  spring green
+    [128, 0, 255], // 270°  violet
+    [128, 255, 0], // 90°   chartreuse
+    [0, 128, 255], // 210°  azure
+    [255, 0, 128], // 330°  rose
+    [255, 64, 0],  // 15°
+    [0, 255, 64],  // 135°
+    [64, 0, 255],  // 255°
+    [191, 255, 0], // 75°
+    [0, 191, 255], // 195°
+    [255, 0, 191], // 315°
+    [255, 191, 0], // 45°
+    [0, 255, 191], // 165°
+    [191, 0, 255], // 285°
+    [64, 255, 0],  // 105°
+    [0, 64, 255],  // 225°
+    [255, 0, 64],  // 345°
 ];
 
 /// Palette colour of robot `index`.
@@ -114,7 +114,11 @@ pub struct Scene {
 fn planar_box(a: &Vector2<f64>, b: &Vector2<f64>, z: f64, width: f64, height: f64) -> (Matrix3<f64>, Vector3<f64>) {
     let d = b - a;
     let len = d.norm();
-    let (c, s) = if len > 0.0 { (d[0] / len, d[1] / len) } else { (1.0, 0.0) };
+    let (c, s) = if len > 0.0 {
+        (d[0] / len, d[1] / len)
+    } else {
+        (1.0, 0.0)
+    };
     let rot = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
     let scale = Matrix3::from_diagonal(&Vector3::new(len, width, height));
     let mid = 0.5 * (a + b);
@@ -125,7 +129,8 @@ impl Scene {
     /// Adds a bare marker sphere (no arm): for test scenes.
     pub fn add_marker(&mut self, centre: &Vector3<f64>, radius: f64, colour: [u8; 3]) {
         let m = Matrix3::identity() * radius;
-        self.spheres.push(Instance::new(&m, centre, colour.map(|c| c as f32 / 255.0), true));
+        self.spheres
+            .push(Instance::new(&m, centre, colour.map(|c| c as f32 / 255.0), true));
     }
 
     /// The arms and markers of every robot, as they are in `world`.
@@ -149,9 +154,12 @@ impl Scene {
             let post_bottom = 0.5 * LINK_HEIGHT;
             let post_len = (h - r - post_bottom).max(0.0);
             let m = Matrix3::from_diagonal(&Vector3::new(POST_RADIUS, POST_RADIUS, post_len));
-            scene
-                .cylinders
-                .push(Instance::new(&m, &Vector3::new(tip[0], tip[1], post_bottom), ARM_GREY, false));
+            scene.cylinders.push(Instance::new(
+                &m,
+                &Vector3::new(tip[0], tip[1], post_bottom),
+                ARM_GREY,
+                false,
+            ));
             let colour = marker_colour(index).map(|c| c as f32 / 255.0);
             let m = Matrix3::identity() * r;
             scene.spheres.push(Instance::new(&m, &robot.marker, colour, true));
@@ -163,7 +171,10 @@ impl Scene {
     /// loop and each follower's containment target as a cross in its colour.
     pub fn with_overview_overlay(mut self, scenario: &Scenario, world: &WorldSnapshot, line_width: f64) -> Self {
         let m = scenario.followers.len();
-        let leaders: Vec<Vector2<f64>> = world.robots[m..].iter().map(|r| Vector2::new(r.marker[0], r.marker[1])).collect();
+        let leaders: Vec<Vector2<f64>> = world.robots[m..]
+            .iter()
+            .map(|r| Vector2::new(r.marker[0], r.marker[1]))
+            .collect();
         let z = 0.5;
         let hull = convex_hull(&leaders);
         for k in 0..hull.len() {
@@ -216,7 +227,10 @@ fn cube() -> Vec<Vertex> {
     for axis in 0..3 {
         for sign in [-1.0, 1.0] {
             let n = Vector3::from_fn(|k, _| if k == axis { sign } else { 0.0 });
-            let (u, v) = (Vector3::from_fn(|k, _| if k == (axis + 1) % 3 { 0.5 } else { 0.0 }), Vector3::from_fn(|k, _| if k == (axis + 2) % 3 { 0.5 } else { 0.0 }));
+            let (u, v) = (
+                Vector3::from_fn(|k, _| if k == (axis + 1) % 3 { 0.5 } else { 0.0 }),
+                Vector3::from_fn(|k, _| if k == (axis + 2) % 3 { 0.5 } else { 0.0 }),
+            );
             let c = 0.5 * n;
             let (mut a, mut b) = (u, v);
             if sign < 0.0 {

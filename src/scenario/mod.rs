@@ -19,8 +19,8 @@ use crate::model::kinematics::{ArmGeometry, ElbowBranch, StereoMount, tip};
 use crate::model::leaders::LeaderTrajectory;
 use crate::model::rbf::RbfParams;
 use crate::model::stereo::{Damping, StereoParams};
-use crate::vision::camera::Intrinsics;
 use crate::render::RenderOptions;
+use crate::vision::camera::Intrinsics;
 use crate::vision::noise::NoiseParams;
 
 /// The built-in scenarios, by name.
@@ -445,7 +445,10 @@ impl Validator<'_> {
         if !matches!(r.msaa, 1 | 4 | 8) {
             return Err(self.err(None, format!("`render.msaa` must be 1, 4 or 8, got {}", r.msaa)));
         }
-        for (key, side) in [("render.overview_width", r.overview_width), ("render.overview_height", r.overview_height)] {
+        for (key, side) in [
+            ("render.overview_width", r.overview_width),
+            ("render.overview_height", r.overview_height),
+        ] {
             if side == 0 || side > MAX_IMAGE_SIDE {
                 return Err(self.err(None, format!("`{key}` must be in 1..={MAX_IMAGE_SIDE} px, got {side}")));
             }

@@ -130,7 +130,11 @@ pub fn sphere_image(intrinsics: &Intrinsics, x_cam: &Vector3<f64>, r: f64) -> Op
     let f = intrinsics.focal_px;
     let (sin_a, cos_a) = (sin2_alpha.sqrt(), (1.0 - sin2_alpha).sqrt());
     let radial = (xn * xn + yn * yn).sqrt();
-    let major_axis = if radial > 0.0 { [xn / radial, yn / radial] } else { [1.0, 0.0] };
+    let major_axis = if radial > 0.0 {
+        [xn / radial, yn / radial]
+    } else {
+        [1.0, 0.0]
+    };
     Some(SphereImage {
         centre: [intrinsics.cx + f * xn * k, intrinsics.cy + f * yn * k],
         centre_projection: [intrinsics.cx + f * xn, intrinsics.cy + f * yn],
