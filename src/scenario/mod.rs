@@ -101,7 +101,7 @@ pub struct Scenario {
 
 /// Upper bounds that keep a typo from asking for days of work or memory.
 const MAX_CONTROL_STEPS: f64 = 1e9;
-const MAX_IMAGE_SIDE: u32 = 8192;
+const MAX_IMAGE_SIDE: u32 = 32768;
 const MAX_ROBOTS: usize = 4096;
 const MAX_RBF_NODES: usize = 4096;
 

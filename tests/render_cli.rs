@@ -1,0 +1,113 @@
+//! `stereoservo render`: its files, and refused render requests (exit 2).
+
+mod common;
+
+use std::process::{Command, Output};
+
+const PAPER: &str = include_str!("../scenarios/paper.toml");
+
+fn stereoservo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_stereoservo"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn render_with(text: &str, extra: &[&str]) -> (Output, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.toml");
+    std::fs::write(&path, text).unwrap();
+    let out = dir.path().join("out");
+    let mut args = vec![
+        "render",
+        "--scenario",
+        path.to_str().unwrap(),
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    (stereoservo(&args), dir)
+}
+
+#[test]
+fn render_writes_every_view_the_overview_and_the_ground_truth() {
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("frame");
+    let o = stereoservo(&["render", "--t", "5", "--quiet", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["F1", "F2", "F3", "F4"] {
+        for side in ["left", "right"] {
+            let img = stereoservo::record::png::read_png(&out.join(format!("{f}_{side}.png"))).unwrap();
+            assert_eq!((img.width, img.height), (640, 640));
+        }
+    }
+    let overview = stereoservo::record::png::read_png(&out.join("overview.png")).unwrap();
+    assert_eq!((overview.width, overview.height), (800, 800));
+    let features: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("features.json")).unwrap()).unwrap();
+    let views = features["views"].as_array().unwrap();
+    assert_eq!(views.len(), 8);
+    let f1_left = &views[0];
+    assert_eq!(f1_left["follower"], "F1");
+    assert_eq!(f1_left["camera"], "left");
+    let markers = f1_left["markers"].as_array().unwrap();
+    for key in ["robot", "truth_u", "truth_v", "truth_radius_px"] {
+        assert!(markers[0].get(key).is_some(), "features.json lacks {key}");
+    }
+    // A follower's own marker sits at m_d: (cx − 120, cy) in its left view.
+    let own = markers.iter().find(|m| m["robot"] == "F1").expect("own marker listed");
+    assert_eq!(own["own"], true);
+    assert!((own["truth_u"].as_f64().unwrap() - 199.5).abs() < 1e-9);
+    assert!((own["truth_v"].as_f64().unwrap() - 319.5).abs() < 1e-9);
+    // Its image is an ellipse a little larger than f r / Z_d = 10.67 px,
+    // being 0.09 m below the optical axis.
+    let radius = own["truth_radius_px"].as_f64().unwrap();
+    assert!((10.67..10.67 * 1.05).contains(&radius), "{radius}");
+}
+
+#[test]
+fn impossible_image_sizes_and_focal_lengths_exit_2() {
+    let (o, _d) = render_with(&PAPER.replacen("width = 640", "width = 0", 1), &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("`camera.width`"));
+    let (o, _d) = render_with(&PAPER.replacen("focal_px = 400.0", "focal_px = -400.0", 1), &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("`camera.focal_px` must be > 0"));
+    let (o, _d) = render_with(&PAPER.replacen("focal_px = 400.0", "focal_px = 0.0", 1), &[]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn an_image_larger_than_the_adapter_allows_exits_2() {
+    let Some(ctx) = common::gpu() else { return };
+    let too_wide = ctx.device.limits().max_texture_dimension_2d + 1;
+    drop(ctx);
+    let (o, _d) = render_with(&PAPER.replacen("width = 640", &format!("width = {too_wide}"), 1), &[]);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(&too_wide.to_string()), "{err}");
+}
+
+#[test]
+fn an_unsupported_sample_count_exits_2() {
+    let Some(ctx) = common::gpu() else { return };
+    let flags = ctx
+        .adapter
+        .get_texture_format_features(stereoservo::render::COLOUR_FORMAT)
+        .flags;
+    drop(ctx);
+    // 3 is never a sample count; 8 is refused where the adapter lacks it
+    // (llvmpipe's GL backend offers 1, 2 and 4).
+    let (o, _d) = render_with(PAPER, &["--msaa", "3"]);
+    assert_eq!(o.status.code(), Some(2));
+    if !flags.sample_count_supported(8) {
+        let (o, _d) = render_with(PAPER, &["--msaa", "8"]);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains("MSAA ×8 is not supported"), "{err}");
+    } else {
+        eprintln!("this adapter supports MSAA ×8; the refusal of ×8 is checked where it does not");
+    }
+}
