@@ -111,3 +111,28 @@ fn an_unsupported_sample_count_exits_2() {
         eprintln!("this adapter supports MSAA ×8; the refusal of ×8 is checked where it does not");
     }
 }
+
+#[test]
+fn a_forced_backend_without_an_adapter_says_what_was_tried() {
+    let dir = tempfile::tempdir().unwrap();
+    // No Metal on Linux, no GL or Vulkan on macOS: pick one that is absent.
+    let absent = if cfg!(target_os = "macos") { "gl" } else { "metal" };
+    let o = Command::new(env!("CARGO_BIN_EXE_stereoservo"))
+        .args(["render", "--quiet", "--out", dir.path().to_str().unwrap()])
+        .env("STEREOSERVO_BACKEND", absent)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("no GPU adapter found (backends tried: "), "{err}");
+    assert!(err.contains("llvmpipe") && err.contains("lavapipe"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+
+    let o = Command::new(env!("CARGO_BIN_EXE_stereoservo"))
+        .args(["render", "--quiet", "--out", dir.path().to_str().unwrap()])
+        .env("STEREOSERVO_BACKEND", "glide")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("STEREOSERVO_BACKEND=\"glide\""));
+}

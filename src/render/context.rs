@@ -1,6 +1,8 @@
 //! The GPU context: instance, adapter, device and queue, created once per
 //! process, headless (no window, no display, no surface).
 
+use std::sync::{Arc, Mutex};
+
 use crate::error::{Error, Result};
 use crate::sim::AdapterInfo;
 
@@ -13,6 +15,10 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub adapter: wgpu::Adapter,
     pub info: wgpu::AdapterInfo,
+    /// The first error wgpu reported outside a call (validation, out of
+    /// memory, device lost), kept until [`GpuContext::take_error`]: wgpu's
+    /// default would panic.
+    errors: Arc<Mutex<Option<String>>>,
 }
 
 impl GpuContext {
@@ -47,12 +53,32 @@ impl GpuContext {
             trace: wgpu::Trace::Off,
         }))
         .map_err(|e| Error::Gpu(format!("adapter `{}` refused a device: {e}", info.name)))?;
+        let errors = Arc::new(Mutex::new(None));
+        let slot = errors.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            let mut slot = slot.lock().unwrap_or_else(|p| p.into_inner());
+            slot.get_or_insert_with(|| e.to_string());
+        }));
+        let slot = errors.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            let mut slot = slot.lock().unwrap_or_else(|p| p.into_inner());
+            slot.get_or_insert_with(|| format!("device lost ({reason:?}): {message}"));
+        });
         Ok(Self {
             device,
             queue,
             adapter,
             info,
+            errors,
         })
+    }
+
+    /// The error wgpu reported since the last call, as an [`Error::Gpu`].
+    pub fn take_error(&self) -> Result<()> {
+        match self.errors.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            Some(e) => Err(Error::Gpu(format!("GPU error on `{}`: {e}", self.info.name))),
+            None => Ok(()),
+        }
     }
 
     /// Name and backend for summary.json and the log.

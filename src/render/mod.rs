@@ -11,8 +11,6 @@ pub mod camera;
 pub mod context;
 pub mod scene;
 
-use std::sync::{Arc, Mutex};
-
 use nalgebra::Matrix4;
 
 pub use context::GpuContext;
@@ -126,8 +124,6 @@ pub struct Renderer {
     padded_row: u32,
     /// Host copies, reused from frame to frame.
     images: Vec<Image>,
-    /// Errors wgpu reports outside a call (validation, out of memory, lost).
-    errors: Arc<Mutex<Option<String>>>,
 }
 
 impl Renderer {
@@ -165,14 +161,6 @@ impl Renderer {
             )));
         }
         let device = &ctx.device;
-        let errors = Arc::new(Mutex::new(None));
-        {
-            let errors = errors.clone();
-            device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
-                let mut slot = errors.lock().unwrap_or_else(|p| p.into_inner());
-                slot.get_or_insert_with(|| e.to_string());
-            }));
-        }
 
         let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("scene.wgsl"),
@@ -390,9 +378,8 @@ impl Renderer {
             staging,
             padded_row,
             images,
-            errors,
         };
-        renderer.check_errors()?;
+        ctx.take_error()?;
         Ok(renderer)
     }
 
@@ -411,13 +398,6 @@ impl Renderer {
 
     pub fn msaa(&self) -> u32 {
         self.msaa
-    }
-
-    fn check_errors(&self) -> Result<()> {
-        match self.errors.lock().unwrap_or_else(|p| p.into_inner()).take() {
-            Some(e) => Err(Error::Gpu(format!("GPU error: {e}"))),
-            None => Ok(()),
-        }
     }
 
     /// Renders `scene` once per view, in one submission, and reads the
@@ -573,7 +553,7 @@ impl Renderer {
         device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| Error::Gpu(format!("waiting for the GPU: {e}")))?;
-        self.check_errors()?;
+        ctx.take_error()?;
         rx.recv()
             .map_err(|_| Error::Gpu("the readback never completed".into()))?
             .map_err(|e| Error::Gpu(format!("mapping the readback buffer: {e}")))?;
