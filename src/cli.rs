@@ -16,8 +16,8 @@ use stereoservo::record::summary::summary_json;
 use stereoservo::record::write_atomic;
 use stereoservo::render::{self, GpuContext};
 use stereoservo::scenario::Scenario;
-use stereoservo::sim::{self, Analytic, Measurement};
-use stereoservo::vision::camera::{NotSeen, project_stereo};
+use stereoservo::sim::{self, Analytic, Measurement, Rendered};
+use stereoservo::vision::camera::project_stereo;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -42,7 +42,7 @@ enum Command {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Measure {
-    /// Rendered stereo frames and feature extraction (not in this build yet).
+    /// Rendered stereo frames and feature extraction (the default).
     Rendered,
     /// Exact pinhole projection of the marker centres.
     Analytic,
@@ -54,7 +54,7 @@ struct RunArgs {
     #[arg(long, default_value = "paper")]
     scenario: String,
     /// How followers measure their neighbours.
-    #[arg(long, value_enum, default_value_t = Measure::Analytic)]
+    #[arg(long, value_enum, default_value_t = Measure::Rendered)]
     measure: Measure,
     /// Output directory.
     #[arg(long, default_value = "out")]
@@ -68,6 +68,9 @@ struct RunArgs {
     /// Std of Gaussian jitter on every measured centroid, px ([noise] centroid_sigma_px).
     #[arg(long, value_name = "P")]
     noise_px: Option<f64>,
+    /// Std of Gaussian noise added to the rendered images, grey levels ([noise] pixel_sigma).
+    #[arg(long, value_name = "G")]
+    pixel_sigma: Option<f64>,
     /// Turn the RBF term off (ablation).
     #[arg(long)]
     no_rbf: bool,
@@ -80,11 +83,12 @@ impl Default for RunArgs {
     fn default() -> Self {
         Self {
             scenario: "paper".into(),
-            measure: Measure::Analytic,
+            measure: Measure::Rendered,
             out: PathBuf::from("out"),
             duration: None,
             seed: None,
             noise_px: None,
+            pixel_sigma: None,
             no_rbf: false,
             quiet: false,
         }
@@ -154,22 +158,23 @@ fn configured_scenario(args: &RunArgs) -> Result<Scenario> {
         }
         scenario.noise.centroid_sigma_px = p;
     }
+    if let Some(g) = args.pixel_sigma {
+        if !(g.is_finite() && g >= 0.0) {
+            return Err(bad_input(format!("--pixel-sigma must be a finite number ≥ 0, got {g}")));
+        }
+        scenario.noise.pixel_sigma = g;
+    }
     if args.no_rbf {
         scenario.controller.use_rbf = false;
     }
-    match args.measure {
-        Measure::Rendered => Err(bad_input(
-            "--measure rendered is not implemented in this build yet (the wgpu renderer comes next); \
-             use --measure analytic"
+    if args.measure == Measure::Analytic && scenario.noise.touches_pixels() {
+        return Err(bad_input(
+            "[noise] pixel_sigma, full_well and exposure_s act on rendered images, which --measure analytic \
+             has none of; set them to 0, or use centroid_sigma_px / --noise-px"
                 .into(),
-        )),
-        Measure::Analytic if scenario.noise.pixel_sigma > 0.0 => Err(bad_input(format!(
-            "[noise] pixel_sigma = {} acts on rendered images, which --measure analytic has none of; \
-             set it to 0 or use centroid_sigma_px / --noise-px",
-            scenario.noise.pixel_sigma
-        ))),
-        Measure::Analytic => Ok(scenario),
+        ));
     }
+    Ok(scenario)
 }
 
 fn run(args: RunArgs) -> Result<()> {
@@ -182,8 +187,14 @@ fn run(args: RunArgs) -> Result<()> {
         _ => {}
     }
     let mut csv = TimeseriesCsv::create(&args.out.join("timeseries.csv"), &scenario)?;
-    let mut measurement = Analytic::new(scenario.seed);
+    let mut measurement: Box<dyn Measurement> = match args.measure {
+        Measure::Analytic => Box::new(Analytic::new(scenario.seed)),
+        Measure::Rendered => Box::new(Rendered::new(&scenario)?),
+    };
     if !args.quiet {
+        if let Some(a) = measurement.adapter() {
+            eprintln!("adapter: {} ({})", a.name, a.backend);
+        }
         eprintln!(
             "running `{}`: {} followers, {} leaders, {} s at dt = {} s, camera {} Hz, measure {}",
             scenario.name,
@@ -195,7 +206,7 @@ fn run(args: RunArgs) -> Result<()> {
             measurement.name()
         );
     }
-    let result = sim::run(&scenario, &mut measurement, &mut csv);
+    let result = sim::run(&scenario, measurement.as_mut(), &mut csv);
     // The time series up to a failure is still worth having.
     csv.finish()?;
     let report = result?;
@@ -279,7 +290,7 @@ fn check(args: CheckArgs) -> Result<()> {
         let row: String = (0..sc.leaders.len()).map(|j| format!("{:>9.5}", w[(i, j)])).collect();
         println!("  {:<6} {row}", f.id);
     }
-    let md = sc.desired_features();
+    let md = sc.desired_features(&sc.stereo());
     println!(
         "\ndesired features m_d = (x1, y, σ) = ({:.3}, {:.3}, {:.3}) px",
         md[0], md[1], md[2]
@@ -303,8 +314,7 @@ fn check(args: CheckArgs) -> Result<()> {
                     o.y + sc.intrinsics.cy,
                     o.sigma()
                 ),
-                Err(NotSeen::Behind) => "NOT SEEN: behind the camera".into(),
-                Err(NotSeen::OutOfView) => "NOT SEEN: out of view".into(),
+                Err(why) => format!("NOT SEEN: {why}"),
             };
             println!("  {:<6} sees {:<6} {status}", f.id, sc.robot_id(j));
         }

@@ -17,7 +17,7 @@ use stereoservo::vision::camera::{Intrinsics, NotSeen, project_stereo};
 #[test]
 fn desired_features_put_the_target_point_on_the_own_tip() {
     let sc = Scenario::paper();
-    let md = sc.desired_features();
+    let md = sc.desired_features(&sc.stereo());
     assert!((md - Vector3::new(-120.0, 0.0, 80.0)).norm() < 1e-12);
     // The follower's own marker, seen from its own left camera, has m = m_d.
     let f = &sc.followers[0];
@@ -37,7 +37,7 @@ fn error_is_desired_minus_measured_and_the_reference_velocity_reduces_it() {
     let sc = Scenario::paper();
     let p = sc.stereo();
     let q = Vector2::new(1.2, 2.0);
-    let md = sc.desired_features();
+    let md = sc.desired_features(&sc.stereo());
     // A target at σ = 96 px, 30 px off-row, at the markers' height.
     let sigma = 96.0;
     let m = Vector3::new(sigma * (sc.marker.height - sc.mount.height) / p.baseline, 30.0, sigma);

@@ -32,6 +32,7 @@ pub fn summary_json(scenario: &Scenario, report: &RunReport) -> Value {
             "damping_on": count(EventKind::DampingOn),
             "frame_dropped": count(EventKind::FrameDropped),
         },
+        "event_log": report.events,
         "timing": report.timing,
     })
 }

@@ -36,9 +36,15 @@ const UNIFORM_STRIDE: u64 = 256;
 /// The scenario's `[render]` table.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RenderOptions {
-    /// Samples per pixel: 1 (no antialiasing), 4 or 8 (what the adapter
-    /// supports). Default 4.
+    /// Samples per pixel of the pictures (`render`): 1 (no antialiasing),
+    /// 4 or 8 (what the adapter supports). Default 4.
     pub msaa: u32,
+    /// Samples per pixel of the frames the controllers measure in the
+    /// closed loop. Default 1: markers carry their exact coverage at any
+    /// sample count (the impostors), and the grey link edges that MSAA
+    /// smooths do not enter the measurement, so 4× would only cost time
+    /// (about 4× the rendering time on llvmpipe).
+    pub measure_msaa: u32,
     /// Overview image size, px. Default 800 × 800.
     pub overview_width: u32,
     pub overview_height: u32,
@@ -48,6 +54,7 @@ impl Default for RenderOptions {
     fn default() -> Self {
         Self {
             msaa: 4,
+            measure_msaa: 1,
             overview_width: 800,
             overview_height: 800,
         }
@@ -124,6 +131,8 @@ pub struct Renderer {
     padded_row: u32,
     /// Host copies, reused from frame to frame.
     images: Vec<Image>,
+    /// Views in the last render.
+    last_count: usize,
 }
 
 impl Renderer {
@@ -378,6 +387,7 @@ impl Renderer {
             staging,
             padded_row,
             images,
+            last_count: 0,
         };
         ctx.take_error()?;
         Ok(renderer)
@@ -398,6 +408,11 @@ impl Renderer {
 
     pub fn msaa(&self) -> u32 {
         self.msaa
+    }
+
+    /// The images of the last [`Renderer::render`].
+    pub fn last_images(&self) -> &[Image] {
+        &self.images[..self.last_count]
     }
 
     /// Renders `scene` once per view, in one submission, and reads the
@@ -572,6 +587,7 @@ impl Renderer {
             }
         }
         self.staging.unmap();
+        self.last_count = views.len();
         Ok(&self.images[..views.len()])
     }
 }

@@ -91,6 +91,9 @@ pub struct Scenario {
     pub between_frames: BetweenFrames,
     /// How long a lost neighbour's last measurement is kept, s.
     pub lost_hold_s: f64,
+    /// Window of the least-squares velocity estimate of a neighbour from
+    /// its measured positions (rendered measurement), s.
+    pub velocity_window_s: f64,
     pub noise: NoiseParams,
     pub render: RenderOptions,
     /// Followers are robots 0..m, leaders m..n (the paper's numbering).
@@ -192,15 +195,26 @@ impl Scenario {
         (self.duration / self.dt).round() as usize
     }
 
+    /// The focal length and baseline the controllers believe:
+    /// the true ones times `[noise] focal_scale` and `baseline_scale`
+    /// (calibration error).
+    pub fn controller_stereo(&self) -> StereoParams {
+        StereoParams {
+            focal_px: self.intrinsics.focal_px * self.noise.focal_scale,
+            baseline: self.mount.baseline * self.noise.baseline_scale,
+        }
+    }
+
     /// Desired features m_d = (f (h − z_L)/Z_d, 0, f B/Z_d) of the
-    /// follower's own marker in its own left camera (DESIGN.md §2).
-    pub fn desired_features(&self) -> nalgebra::Vector3<f64> {
-        let f = self.intrinsics.focal_px;
+    /// follower's own marker in its own left camera (DESIGN.md §2), with
+    /// the given focal length and baseline (the controller's own).
+    pub fn desired_features(&self, stereo: &StereoParams) -> nalgebra::Vector3<f64> {
+        let f = stereo.focal_px;
         let zd = self.mount.behind_tip;
         nalgebra::Vector3::new(
             f * (self.marker.height - self.mount.height) / zd,
             0.0,
-            f * self.mount.baseline / zd,
+            f * stereo.baseline / zd,
         )
     }
 }
@@ -376,6 +390,7 @@ impl Validator<'_> {
         self.non_negative("controller.damping_max", k.damping_max)?;
         self.non_negative("controller.accel_filter_s", k.accel_filter_s)?;
         self.non_negative("controller.lost_hold_s", k.lost_hold_s)?;
+        self.positive("controller.velocity_window_s", k.velocity_window_s)?;
         if k.rbf_nodes == 0 || k.rbf_nodes > MAX_RBF_NODES {
             return Err(self.err(
                 None,
@@ -433,17 +448,44 @@ impl Validator<'_> {
                 format!("`noise.latency_frames` must be at most 1000, got {}", n.latency_frames),
             ));
         }
+        self.non_negative("noise.full_well", n.full_well)?;
+        self.non_negative("noise.exposure_s", n.exposure_s)?;
+        self.positive("noise.focal_scale", n.focal_scale)?;
+        self.positive("noise.baseline_scale", n.baseline_scale)?;
+        if n.blur_subframes == 0 || n.blur_subframes > 64 {
+            return Err(self.err(
+                None,
+                format!("`noise.blur_subframes` must be in 1..=64, got {}", n.blur_subframes),
+            ));
+        }
+        if n.exposure_s > 1.0 / c.rate_hz {
+            return Err(self.err(
+                None,
+                format!(
+                    "`noise.exposure_s` ({} s) exceeds the camera period 1/rate_hz ({} s)",
+                    n.exposure_s,
+                    1.0 / c.rate_hz
+                ),
+            ));
+        }
         let noise = NoiseParams {
             pixel_sigma: n.pixel_sigma,
+            full_well: n.full_well,
             centroid_sigma_px: n.centroid_sigma_px,
             drop_prob: n.drop_prob,
             latency_frames: n.latency_frames,
+            exposure_s: n.exposure_s,
+            blur_subframes: n.blur_subframes,
+            focal_scale: n.focal_scale,
+            baseline_scale: n.baseline_scale,
         };
 
         // Rendering.
         let r = &raw.render;
-        if !matches!(r.msaa, 1 | 4 | 8) {
-            return Err(self.err(None, format!("`render.msaa` must be 1, 4 or 8, got {}", r.msaa)));
+        for (key, n) in [("render.msaa", r.msaa), ("render.measure_msaa", r.measure_msaa)] {
+            if !matches!(n, 1 | 4 | 8) {
+                return Err(self.err(None, format!("`{key}` must be 1, 4 or 8, got {n}")));
+            }
         }
         for (key, side) in [
             ("render.overview_width", r.overview_width),
@@ -455,6 +497,7 @@ impl Validator<'_> {
         }
         let render = RenderOptions {
             msaa: r.msaa,
+            measure_msaa: r.measure_msaa,
             overview_width: r.overview_width,
             overview_height: r.overview_height,
         };
@@ -617,6 +660,7 @@ impl Validator<'_> {
             controller,
             between_frames: k.between_frames,
             lost_hold_s: k.lost_hold_s,
+            velocity_window_s: k.velocity_window_s,
             noise,
             render,
             followers,

@@ -10,6 +10,7 @@ use crate::model::dynamics::PlantParams;
 use crate::model::kinematics::{ArmGeometry, StereoMount};
 use crate::render::RenderOptions;
 use crate::vision::camera::Intrinsics;
+use crate::vision::noise::NoiseParams;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -179,6 +180,7 @@ pub(super) struct RawController {
     pub(super) accel_filter_s: f64,
     pub(super) between_frames: BetweenFrames,
     pub(super) lost_hold_s: f64,
+    pub(super) velocity_window_s: f64,
 }
 
 impl Default for RawController {
@@ -199,17 +201,40 @@ impl Default for RawController {
             accel_filter_s: c.accel_filter_s,
             between_frames: BetweenFrames::Hold,
             lost_hold_s: 0.5,
+            velocity_window_s: 0.5,
         }
     }
 }
 
-#[derive(Debug, Deserialize, Default)]
+#[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub(super) struct RawNoise {
     pub(super) pixel_sigma: f64,
+    pub(super) full_well: f64,
     pub(super) centroid_sigma_px: f64,
     pub(super) drop_prob: f64,
     pub(super) latency_frames: u32,
+    pub(super) exposure_s: f64,
+    pub(super) blur_subframes: u32,
+    pub(super) focal_scale: f64,
+    pub(super) baseline_scale: f64,
+}
+
+impl Default for RawNoise {
+    fn default() -> Self {
+        let n = NoiseParams::default();
+        Self {
+            pixel_sigma: n.pixel_sigma,
+            full_well: n.full_well,
+            centroid_sigma_px: n.centroid_sigma_px,
+            drop_prob: n.drop_prob,
+            latency_frames: n.latency_frames,
+            exposure_s: n.exposure_s,
+            blur_subframes: n.blur_subframes,
+            focal_scale: n.focal_scale,
+            baseline_scale: n.baseline_scale,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
@@ -270,6 +295,7 @@ pub(super) fn default_weight() -> f64 {
 #[serde(deny_unknown_fields, default)]
 pub(super) struct RawRender {
     pub(super) msaa: u32,
+    pub(super) measure_msaa: u32,
     pub(super) overview_width: u32,
     pub(super) overview_height: u32,
 }
@@ -279,6 +305,7 @@ impl Default for RawRender {
         let r = RenderOptions::default();
         Self {
             msaa: r.msaa,
+            measure_msaa: r.measure_msaa,
             overview_width: r.overview_width,
             overview_height: r.overview_height,
         }

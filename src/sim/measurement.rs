@@ -79,8 +79,34 @@ pub struct NeighbourMeasurement {
     /// (x1, x2, y), or why the neighbour was not seen.
     pub observation: Result<StereoObservation, NotSeen>,
     /// The neighbour's velocity in the follower's left camera frame, m/s
-    /// (V_o^C of (5) for that neighbour).
-    pub velocity_cam: Vector3<f64>,
+    /// (V_o^C of (5) for that neighbour), where the measurement knows it
+    /// (analytic: exactly); `None` lets the loop estimate it from the
+    /// measured positions.
+    pub velocity_cam: Option<Vector3<f64>>,
+    /// For a failed observation: what the ground truth says happened (a
+    /// rendered measurement checks every loss against the true scene).
+    pub ground_truth: Option<LossCause>,
+}
+
+/// The true reason a neighbour went unmeasured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LossCause {
+    /// Its marker's image is not entirely inside both images.
+    OutOfView,
+    /// Robot `by`'s marker is in front of it and their images overlap.
+    Occluded { by: usize },
+    /// Nothing in the true scene explains the loss (an extractor failure).
+    Unexplained,
+}
+
+impl std::fmt::Display for LossCause {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LossCause::OutOfView => write!(f, "out of view"),
+            LossCause::Occluded { by } => write!(f, "occluded by robot #{}", by + 1),
+            LossCause::Unexplained => write!(f, "unexplained"),
+        }
+    }
 }
 
 /// Everything measured at one camera frame: per follower, one entry per
@@ -90,6 +116,10 @@ pub struct MeasurementSet {
     /// Time the frame was taken, s.
     pub t: f64,
     pub followers: Vec<Vec<NeighbourMeasurement>>,
+    /// Each follower's left camera pose when the frame was taken, from its
+    /// own joint angles and kinematics (what it needs to place what it saw
+    /// in its base frame).
+    pub cameras: Vec<CameraPose>,
 }
 
 /// The adapter that rendered the frames (none for analytic measurement).
@@ -150,12 +180,17 @@ impl Measurement for Analytic {
                             robot: j,
                             observation: project_stereo(&scenario.intrinsics, &stereo, cam, &r.marker)
                                 .map(|o| jitter_observation(&o, sigma, &mut self.rng)),
-                            velocity_cam: cam.rotate_to_camera(&r.marker_velocity),
+                            velocity_cam: Some(cam.rotate_to_camera(&r.marker_velocity)),
+                            ground_truth: None,
                         }
                     })
                     .collect()
             })
             .collect();
-        Ok(MeasurementSet { t: world.t, followers })
+        Ok(MeasurementSet {
+            t: world.t,
+            followers,
+            cameras: world.cameras.clone(),
+        })
     }
 }

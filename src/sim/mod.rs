@@ -14,11 +14,13 @@
 //! 5. `integrate` — one RK4 step of every true plant.
 
 mod measurement;
+mod rendered;
 mod report;
 
 pub use measurement::{
-    AdapterInfo, Analytic, Measurement, MeasurementSet, NeighbourMeasurement, RobotState, WorldSnapshot,
+    AdapterInfo, Analytic, LossCause, Measurement, MeasurementSet, NeighbourMeasurement, RobotState, WorldSnapshot,
 };
+pub use rendered::{Rendered, loss_cause};
 pub use report::{
     Event, EventKind, FollowerReport, FollowerSample, L2GainCheck, RunReport, Sample, SampleSink, Timing,
 };
@@ -39,18 +41,69 @@ use crate::model::stereo::{
     self, StereoObservation, features_of_point, image_jacobian, object_jacobian, robot_jacobian, triangulate,
 };
 use crate::scenario::{BetweenFrames, Scenario};
-use crate::vision::camera::NotSeen;
 
 /// A neighbour as follower i tracks it.
 #[derive(Debug, Clone)]
 struct Track {
     robot: usize,
     weight: f64,
-    /// Last observation and the neighbour's velocity with it.
+    /// Last observation and the neighbour's velocity (in the camera frame
+    /// of that observation) with it.
     last: Option<(StereoObservation, Vector3<f64>)>,
+    /// Velocity from measurements, for measurements that bring none.
+    velocity: VelocityEstimator,
     /// Whether the neighbour is currently unseen (and since when).
     lost_since: Option<f64>,
     dropped: bool,
+}
+
+/// A neighbour's world velocity from its reconstructed positions: a
+/// least-squares quadratic p(τ) = a + bτ + cτ² over the last `window`
+/// seconds, τ = t − t_latest, and v = b, the slope at the latest frame.
+/// A straight-line fit would be less noisy but report the velocity of the
+/// window's middle, half a window late; the quadratic removes that lag for
+/// smooth motion (measured on `paper`: containment error 1–2.5 mm with a
+/// 0.5 s line, 0.1–0.6 mm with a 0.1 s line), at about four times the
+/// noise of a line over the same window.
+#[derive(Debug, Clone, Default)]
+struct VelocityEstimator {
+    history: VecDeque<(f64, Vector3<f64>)>,
+}
+
+impl VelocityEstimator {
+    fn update(&mut self, t: f64, p: Vector3<f64>, window: f64) -> Vector3<f64> {
+        self.history.push_back((t, p));
+        while self.history.front().is_some_and(|(t0, _)| t - t0 > window + 1e-9) {
+            self.history.pop_front();
+        }
+        let n = self.history.len();
+        if n < 2 {
+            return Vector3::zeros();
+        }
+        let (t_last, p_last) = *self.history.back().expect("n ≥ 2");
+        if n == 2 {
+            let (t0, p0) = self.history[0];
+            return (p_last - p0) / (t_last - t0);
+        }
+        // Normal equations of the quadratic in τ, per axis (shared matrix).
+        let mut a = nalgebra::Matrix3::<f64>::zeros();
+        let mut rhs = nalgebra::Matrix3::<f64>::zeros();
+        for (ti, pi) in &self.history {
+            let tau = ti - t_last;
+            let basis = Vector3::new(1.0, tau, tau * tau);
+            a += basis * basis.transpose();
+            rhs += basis * (pi - p_last).transpose();
+        }
+        match a.try_inverse() {
+            Some(inv) => (inv * rhs).row(1).transpose(),
+            None => Vector3::zeros(),
+        }
+    }
+
+    /// Forgets the history (after a loss, positions before it are stale).
+    fn reset(&mut self) {
+        self.history.clear();
+    }
 }
 
 /// The target point of one follower as the controller holds it.
@@ -145,6 +198,7 @@ impl<'s> Simulation<'s> {
                         robot,
                         weight,
                         last: None,
+                        velocity: VelocityEstimator::default(),
                         lost_since: None,
                         dropped: false,
                     })
@@ -186,7 +240,7 @@ impl<'s> Simulation<'s> {
             scenario,
             model: NominalDynamics,
             plant: Plant { params: scenario.plant },
-            m_d: scenario.desired_features(),
+            m_d: scenario.desired_features(&scenario.controller_stereo()),
             weights: scenario.graph.containment_weights(),
             followers,
             leader_q,
@@ -271,7 +325,7 @@ impl<'s> Simulation<'s> {
                 });
                 continue;
             }
-            self.update_tracks(i, t, set.t, &set.followers[i]);
+            self.update_tracks(i, t, set.t, &set.followers[i], &set.cameras);
             self.update_target(i, t);
         }
         Ok(())
@@ -279,8 +333,17 @@ impl<'s> Simulation<'s> {
 
     /// `t` is now (when events happen), `taken` the time the frame was
     /// taken (what the hold time of a lost neighbour is measured in).
-    fn update_tracks(&mut self, i: usize, t: f64, taken: f64, seen: &[NeighbourMeasurement]) {
+    fn update_tracks(
+        &mut self,
+        i: usize,
+        t: f64,
+        taken: f64,
+        seen: &[NeighbourMeasurement],
+        cameras: &[kinematics::CameraPose],
+    ) {
         let sc = self.scenario;
+        let stereo = sc.controller_stereo();
+        let window = sc.velocity_window_s;
         let id = &sc.followers[i].id;
         let f = &mut self.followers[i];
         for (track, nm) in f.tracks.iter_mut().zip(seen) {
@@ -288,6 +351,15 @@ impl<'s> Simulation<'s> {
             let name = sc.robot_id(track.robot);
             match nm.observation {
                 Ok(obs) => {
+                    let velocity = match nm.velocity_cam {
+                        Some(v) => v,
+                        None => {
+                            let pose = &cameras[i];
+                            let c = triangulate(&stereo, &obs.features());
+                            let p_world = pose.cam_from_world.transpose() * c + pose.origin;
+                            pose.rotate_to_camera(&track.velocity.update(taken, p_world, window))
+                        }
+                    };
                     if track.lost_since.take().is_some() {
                         self.events.push(Event {
                             t,
@@ -297,23 +369,24 @@ impl<'s> Simulation<'s> {
                         });
                     }
                     track.dropped = false;
-                    track.last = Some((obs, nm.velocity_cam));
+                    track.last = Some((obs, velocity));
                 }
                 Err(why) => {
                     f.lost += 1;
                     if track.lost_since.is_none() {
                         track.lost_since = Some(taken);
+                        track.velocity.reset();
                         self.events.push(Event {
                             t,
                             follower: id.clone(),
                             kind: EventKind::NeighbourLost,
-                            detail: format!(
-                                "{name} {}",
-                                match why {
-                                    NotSeen::Behind => "is behind the camera",
-                                    NotSeen::OutOfView => "is out of view",
+                            detail: match nm.ground_truth {
+                                Some(LossCause::Occluded { by }) => {
+                                    format!("{name} {why} (ground truth: occluded by {})", sc.robot_id(by))
                                 }
-                            ),
+                                Some(cause) => format!("{name} {why} (ground truth: {cause})"),
+                                None => format!("{name} {why}"),
+                            },
                         });
                     }
                     let since = track.lost_since.expect("set above");
@@ -332,9 +405,9 @@ impl<'s> Simulation<'s> {
     }
 
     /// (6)–(7): the target point from the current tracks, triangulated with
-    /// the controller's f and B.
+    /// the controller's f̂ and B̂.
     fn update_target(&mut self, i: usize, t: f64) {
-        let stereo = self.scenario.stereo();
+        let stereo = self.scenario.controller_stereo();
         let f = &mut self.followers[i];
         let usable = || {
             f.tracks
@@ -369,7 +442,7 @@ impl<'s> Simulation<'s> {
             return;
         }
         let sc = self.scenario;
-        let stereo = sc.stereo();
+        let stereo = sc.controller_stereo();
         for f in &mut self.followers {
             if let Some(target) = &mut f.target {
                 let j = robot_jacobian(
@@ -385,7 +458,7 @@ impl<'s> Simulation<'s> {
     /// Stage 3: the torque (18) of every follower.
     fn control(&mut self, t: f64) -> Result<()> {
         let sc = self.scenario;
-        let stereo = sc.stereo();
+        let stereo = sc.controller_stereo();
         for (i, f) in self.followers.iter_mut().enumerate() {
             let feedback = f.target.map(|target| TargetFeedback {
                 m: target.m,

@@ -55,13 +55,45 @@ impl Intrinsics {
     }
 }
 
-/// Why a point gave no stereo observation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Why a neighbour gave no stereo observation.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum NotSeen {
     /// Behind the left camera or closer than the near plane.
     Behind,
     /// In front, but outside the left or the right image.
     OutOfView,
+    /// No blob of its colour in the left (`right == false`) or right image.
+    NotFound { right: bool },
+    /// Its blob touches the image border (centroid unreliable).
+    AtBorder,
+    /// Left and right rows disagree by more than the tolerance, px.
+    RowMismatch { dv: f64 },
+    /// x1 − x2 ≤ 0: no positive disparity, no depth.
+    NonPositiveDisparity { sigma: f64 },
+    /// Blob area is this fraction of what the stereo depth predicts.
+    PartiallyOccluded { area_ratio: f64 },
+}
+
+impl std::fmt::Display for NotSeen {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            NotSeen::Behind => write!(f, "is behind the camera"),
+            NotSeen::OutOfView => write!(f, "is out of view"),
+            NotSeen::NotFound { right } => {
+                write!(f, "has no blob in the {} image", if *right { "right" } else { "left" })
+            }
+            NotSeen::AtBorder => write!(f, "touches the image border"),
+            NotSeen::RowMismatch { dv } => write!(f, "has left and right rows {dv:.2} px apart"),
+            NotSeen::NonPositiveDisparity { sigma } => write!(f, "has disparity σ = {sigma:.2} px ≤ 0"),
+            NotSeen::PartiallyOccluded { area_ratio } => {
+                write!(
+                    f,
+                    "shows {:.0} % of its expected area (partly occluded)",
+                    100.0 * area_ratio
+                )
+            }
+        }
+    }
 }
 
 /// Exact projection of a world point into the stereo pair whose left camera

@@ -3,4 +3,6 @@
 //! rendered measurement lands; this module never touches files or the GPU.
 
 pub mod camera;
+pub mod extract;
 pub mod noise;
+pub mod stereo_match;

@@ -7,11 +7,14 @@ use rand_distr::{Distribution, Normal};
 
 use crate::model::stereo::StereoObservation;
 
-/// The `[noise]` table. Default: all off.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// The `[noise]` table: sensor and calibration errors. Default: all off.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NoiseParams {
     /// Std of additive Gaussian noise on rendered images, 8-bit grey levels.
     pub pixel_sigma: f64,
+    /// Full-well capacity for Poisson shot noise, electrons at grey level
+    /// 255 (a pixel at level g holds g/255 of it); 0 = no shot noise.
+    pub full_well: f64,
     /// Std of Gaussian jitter on every extracted centroid coordinate, px.
     pub centroid_sigma_px: f64,
     /// Probability that a camera frame of a follower is lost (the
@@ -19,6 +22,38 @@ pub struct NoiseParams {
     pub drop_prob: f64,
     /// Measurements reach the controller this many camera frames late.
     pub latency_frames: u32,
+    /// Exposure time, s: each frame averages `blur_subframes` renders
+    /// spread over the `exposure_s` before it (motion blur). 0 = sharp.
+    pub exposure_s: f64,
+    /// Sub-frames averaged over the exposure. Default 1.
+    pub blur_subframes: u32,
+    /// The controller's f̂ = f × this (calibration error). Default 1.
+    pub focal_scale: f64,
+    /// The controller's B̂ = B × this. Default 1.
+    pub baseline_scale: f64,
+}
+
+impl Default for NoiseParams {
+    fn default() -> Self {
+        Self {
+            pixel_sigma: 0.0,
+            full_well: 0.0,
+            centroid_sigma_px: 0.0,
+            drop_prob: 0.0,
+            latency_frames: 0,
+            exposure_s: 0.0,
+            blur_subframes: 1,
+            focal_scale: 1.0,
+            baseline_scale: 1.0,
+        }
+    }
+}
+
+impl NoiseParams {
+    /// Whether anything acts on the rendered pixels.
+    pub fn touches_pixels(&self) -> bool {
+        self.pixel_sigma > 0.0 || self.full_well > 0.0 || (self.exposure_s > 0.0 && self.blur_subframes > 1)
+    }
 }
 
 /// Adds centroid jitter to one stereo observation: independent N(0, σ²) on
@@ -33,5 +68,115 @@ pub fn jitter_observation<R: Rng + ?Sized>(obs: &StereoObservation, sigma_px: f6
         x1: obs.x1 + n.sample(rng),
         x2: obs.x2 + n.sample(rng),
         y: obs.y + n.sample(rng) / std::f64::consts::SQRT_2,
+    }
+}
+
+/// Image noise on 8-bit RGBA buffers: Poisson shot noise (Gaussian
+/// approximation, exact enough from ~20 electrons a pixel up) and additive
+/// Gaussian read noise, both rounded and clamped to 0..=255; alpha is left
+/// alone. Standard normal variates come from a 65 536-entry inverse-CDF
+/// table indexed by 16 random bits: exact quantiles at (k + ½)/65 536, tails
+/// cut at ±4.3σ (probability 1.7e-5), about a nanosecond a channel.
+pub struct ImageNoise {
+    table: Vec<f32>,
+}
+
+impl Default for ImageNoise {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl ImageNoise {
+    pub fn new() -> Self {
+        let table = (0..65536)
+            .map(|k| inverse_normal_cdf((k as f64 + 0.5) / 65536.0) as f32)
+            .collect();
+        Self { table }
+    }
+
+    /// Adds shot noise for `full_well` electrons at level 255 (0: none) and
+    /// read noise of `sigma` grey levels.
+    pub fn apply<R: Rng + ?Sized>(&self, rgba: &mut [u8], sigma: f64, full_well: f64, rng: &mut R) {
+        let sigma = sigma as f32;
+        let shot_gain = if full_well > 0.0 {
+            (255.0 / full_well) as f32
+        } else {
+            0.0
+        };
+        let mut bits = 0u64;
+        let mut left = 0;
+        let mut normal = || {
+            if left == 0 {
+                bits = rng.next_u64();
+                left = 4;
+            }
+            left -= 1;
+            let z = self.table[(bits & 0xffff) as usize];
+            bits >>= 16;
+            z
+        };
+        for px in rgba.chunks_exact_mut(4) {
+            for c in &mut px[..3] {
+                let v = *c as f32;
+                let mut out = v;
+                if shot_gain > 0.0 {
+                    out += normal() * (v * shot_gain).sqrt();
+                }
+                if sigma > 0.0 {
+                    out += normal() * sigma;
+                }
+                *c = out.round().clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
+}
+
+/// Φ⁻¹(p) by Acklam's rational approximation (relative error below
+/// 1.2e-9 on (0, 1)).
+pub fn inverse_normal_cdf(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969683028665376e1,
+        2.209460984245205e2,
+        -2.759285104469687e2,
+        1.383577518672690e2,
+        -3.066479806614716e1,
+        2.506628277459239,
+    ];
+    const B: [f64; 5] = [
+        -5.447609879822406e1,
+        1.615858368580409e2,
+        -1.556989798598866e2,
+        6.680131188771972e1,
+        -1.328068155288572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784894002430293e-3,
+        -3.223964580411365e-1,
+        -2.400758277161838,
+        -2.549732539343734,
+        4.374664141464968,
+        2.938163982698783,
+    ];
+    const D: [f64; 4] = [
+        7.784695709041462e-3,
+        3.224671290700398e-1,
+        2.445134137142996,
+        3.754408661907416,
+    ];
+    let p_low = 0.02425;
+    if p < p_low {
+        let q = (-2.0 * p.ln()).sqrt();
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    } else if p <= 1.0 - p_low {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    } else {
+        let q = (-2.0 * (1.0 - p).ln()).sqrt();
+        -(((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
     }
 }

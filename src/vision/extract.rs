@@ -1,0 +1,325 @@
+//! Marker extraction: coloured blobs → per-robot area and sub-pixel
+//! centroid, corrected for the sphere-ellipse bias.
+//!
+//! The scene is built so that every pixel is one marker colour c plus some
+//! grey: p = α c + γ (1, 1, 1) (background, arms and posts are exactly
+//! grey, markers emissive and saturated with one channel at 0). So
+//! - a pixel is marker-coloured when its chroma max(p) − min(p) is large,
+//!   and its hue names the marker;
+//! - its coverage α follows linearly from p by least squares over the
+//!   three channels, unbiased under additive noise, whatever the grey
+//!   behind it (a link, the post, the background).
+//!
+//! Stages: label (chroma + hue → palette entry), connected components
+//! (4-connected flood fill; specks below `min_pixels` dropped; one blob per
+//! colour, the largest), refine (coverage-weighted centroid over the blob's
+//! window dilated by 2 px, pixels of other colours left out, α snapped to 0
+//! or 1 within 3.5 σ̂ of those values so that only the rim, where the
+//! position information is, carries noise), and the sphere-bias
+//! correction (the centroid is the ellipse centre; the result is the
+//! projection of the sphere centre).
+
+use super::camera::Intrinsics;
+
+/// An RGBA8 image, rows top to bottom, tightly packed.
+#[derive(Debug, Clone, Copy)]
+pub struct ImageRgba<'a> {
+    pub width: u32,
+    pub height: u32,
+    pub data: &'a [u8],
+}
+
+/// Parameters of the extractor. Defaults suit the palette and noise up to
+/// σ ≈ 10 grey levels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExtractorParams {
+    /// Chroma (max − min channel) from which a pixel counts as coloured,
+    /// grey levels. Default 40: above 4σ of σ = 8 noise on grey, below the
+    /// 50 % rim of any palette colour (≥ 128).
+    pub chroma_threshold: u8,
+    /// Largest hue distance to a palette colour, degrees (palette hues are
+    /// 15° apart). Default 6.
+    pub hue_tolerance_deg: f64,
+    /// Fewest labelled pixels of a blob; smaller components are specks.
+    /// Default 4.
+    pub min_pixels: usize,
+}
+
+impl Default for ExtractorParams {
+    fn default() -> Self {
+        Self {
+            chroma_threshold: 40,
+            hue_tolerance_deg: 6.0,
+            min_pixels: 4,
+        }
+    }
+}
+
+/// One marker found in one image.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Blob {
+    /// Palette index = robot index.
+    pub robot: usize,
+    /// Σ α: the blob's area in pixels.
+    pub area_px: f64,
+    /// Projection of the marker centre (sphere bias corrected), px.
+    pub u: f64,
+    pub v: f64,
+    /// Coverage-weighted centroid: the image ellipse's centre, px.
+    pub centroid_u: f64,
+    pub centroid_v: f64,
+    /// Inclusive bounding box of the labelled pixels: u_min, v_min, u_max, v_max.
+    pub bbox: [u32; 4],
+    /// The blob reaches the image border: its centroid is not to be trusted.
+    pub touches_border: bool,
+    /// Components of the same colour dropped as specks or duplicates.
+    pub rejected_components: u32,
+}
+
+/// Hue in degrees [0, 360) of a chroma vector (r, g, b ≥ 0).
+fn hue_deg(r: f64, g: f64, b: f64) -> f64 {
+    let max = r.max(g).max(b);
+    let min = r.min(g).min(b);
+    let d = max - min;
+    if d <= 0.0 {
+        return 0.0;
+    }
+    let h = if max == r {
+        ((g - b) / d).rem_euclid(6.0)
+    } else if max == g {
+        (b - r) / d + 2.0
+    } else {
+        (r - g) / d + 4.0
+    };
+    60.0 * h
+}
+
+/// Extractor with reusable scratch buffers (setup apart from work).
+pub struct Extractor {
+    params: ExtractorParams,
+    /// Palette colours, index = robot.
+    palette: Vec<[u8; 3]>,
+    /// Half-degree hue bins → palette index + 1 (0: no marker).
+    hue_table: Vec<u16>,
+    labels: Vec<u16>,
+    stack: Vec<u32>,
+    seen: Vec<bool>,
+}
+
+impl Extractor {
+    /// `palette[k]` is robot k's colour; every colour must be saturated
+    /// (one channel 0).
+    pub fn new(params: ExtractorParams, palette: Vec<[u8; 3]>) -> Self {
+        let mut hue_table = vec![0u16; 720];
+        for (bin, slot) in hue_table.iter_mut().enumerate() {
+            let h = (bin as f64 + 0.5) * 0.5;
+            let best = palette
+                .iter()
+                .enumerate()
+                .map(|(k, c)| {
+                    let hk = hue_deg(c[0] as f64, c[1] as f64, c[2] as f64);
+                    let d = (h - hk).abs();
+                    (k, d.min(360.0 - d))
+                })
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((k, d)) = best
+                && d <= params.hue_tolerance_deg
+            {
+                *slot = k as u16 + 1;
+            }
+        }
+        Self {
+            params,
+            palette,
+            hue_table,
+            labels: Vec::new(),
+            stack: Vec::new(),
+            seen: Vec::new(),
+        }
+    }
+
+    /// Finds every palette colour's marker in `img`.
+    pub fn extract(&mut self, img: &ImageRgba, intrinsics: &Intrinsics) -> Vec<Blob> {
+        let (w, h) = (img.width as usize, img.height as usize);
+        let n = w * h;
+        self.labels.clear();
+        self.labels.resize(n, 0);
+        let threshold = self.params.chroma_threshold;
+        // Stage 1: label.
+        let mut any = false;
+        for (i, px) in img.data.chunks_exact(4).enumerate() {
+            let (r, g, b) = (px[0], px[1], px[2]);
+            let max = r.max(g).max(b);
+            let min = r.min(g).min(b);
+            if max - min >= threshold {
+                let hue = hue_deg(r as f64, g as f64, b as f64);
+                let label = self.hue_table[((hue * 2.0) as usize).min(719)];
+                if label != 0 {
+                    self.labels[i] = label;
+                    any = true;
+                }
+            }
+        }
+        if !any {
+            return Vec::new();
+        }
+        // Stage 2: connected components, largest per colour.
+        self.seen.clear();
+        self.seen.resize(n, false);
+        // Per label: (pixel count, bbox) of the best component, and count.
+        let mut best: Vec<Option<(usize, [u32; 4])>> = vec![None; self.palette.len() + 1];
+        let mut components = vec![0u32; self.palette.len() + 1];
+        for start in 0..n {
+            let label = self.labels[start];
+            if label == 0 || self.seen[start] {
+                continue;
+            }
+            self.seen[start] = true;
+            self.stack.clear();
+            self.stack.push(start as u32);
+            let mut count = 0usize;
+            let mut bbox = [u32::MAX, u32::MAX, 0, 0];
+            while let Some(p) = self.stack.pop() {
+                let p = p as usize;
+                count += 1;
+                let (u, v) = ((p % w) as u32, (p / w) as u32);
+                bbox = [bbox[0].min(u), bbox[1].min(v), bbox[2].max(u), bbox[3].max(v)];
+                let mut visit = |q: usize| {
+                    if self.labels[q] == label && !self.seen[q] {
+                        self.seen[q] = true;
+                        self.stack.push(q as u32);
+                    }
+                };
+                if u > 0 {
+                    visit(p - 1);
+                }
+                if (u as usize) + 1 < w {
+                    visit(p + 1);
+                }
+                if v > 0 {
+                    visit(p - w);
+                }
+                if (v as usize) + 1 < h {
+                    visit(p + w);
+                }
+            }
+            let l = label as usize;
+            components[l] += 1;
+            if count >= self.params.min_pixels && best[l].is_none_or(|(c, _)| count > c) {
+                best[l] = Some((count, bbox));
+            }
+        }
+        // Stage 3: refine each colour's blob.
+        let mut blobs = Vec::new();
+        for (l, found) in best.iter().enumerate() {
+            let Some((_, bbox)) = *found else { continue };
+            let robot = l - 1;
+            if let Some(mut blob) = self.refine(img, robot, bbox) {
+                blob.rejected_components = components[l] - 1;
+                let [u, v] = sphere_bias_corrected(intrinsics, blob.centroid_u, blob.centroid_v, blob.area_px);
+                blob.u = u;
+                blob.v = v;
+                blobs.push(blob);
+            }
+        }
+        blobs
+    }
+
+    fn refine(&self, img: &ImageRgba, robot: usize, bbox: [u32; 4]) -> Option<Blob> {
+        let (w, h) = (img.width, img.height);
+        let own = robot as u16 + 1;
+        let c = self.palette[robot].map(|v| v as f64);
+        let c_sum: f64 = c.iter().sum();
+        let det = 3.0 * c.iter().map(|v| v * v).sum::<f64>() - c_sum * c_sum;
+        let alpha_of = |i: usize| {
+            let p = &img.data[4 * i..4 * i + 3];
+            let (p_c, p_sum) = (
+                p[0] as f64 * c[0] + p[1] as f64 * c[1] + p[2] as f64 * c[2],
+                p[0] as f64 + p[1] as f64 + p[2] as f64,
+            );
+            (3.0 * p_c - c_sum * p_sum) / det
+        };
+        let pad = 2;
+        let win = [
+            bbox[0].saturating_sub(pad),
+            bbox[1].saturating_sub(pad),
+            (bbox[2] + pad).min(w - 1),
+            (bbox[3] + pad).min(h - 1),
+        ];
+        let touches_border = bbox[0] == 0 || bbox[1] == 0 || bbox[2] == w - 1 || bbox[3] == h - 1;
+        // Noise level of α from the ring outside the labelled box.
+        let mut ring: Vec<f64> = Vec::new();
+        for v in win[1]..=win[3] {
+            for u in win[0]..=win[2] {
+                let inside = u >= bbox[0] && u <= bbox[2] && v >= bbox[1] && v <= bbox[3];
+                let i = (v * w + u) as usize;
+                if !inside && self.labels[i] == 0 {
+                    ring.push(alpha_of(i).abs());
+                }
+            }
+        }
+        let sigma = if ring.is_empty() {
+            0.0
+        } else {
+            let mid = ring.len() / 2;
+            ring.select_nth_unstable_by(mid, f64::total_cmp);
+            1.4826 * ring[mid]
+        };
+        let snap = (3.5 * sigma).clamp(0.02, 0.4);
+        let (mut sa, mut su, mut sv) = (0.0, 0.0, 0.0);
+        for v in win[1]..=win[3] {
+            for u in win[0]..=win[2] {
+                let i = (v * w + u) as usize;
+                let label = self.labels[i];
+                if label != 0 && label != own {
+                    continue;
+                }
+                let mut a = alpha_of(i);
+                if a < snap {
+                    continue;
+                }
+                if a > 1.0 - snap {
+                    a = 1.0;
+                }
+                sa += a;
+                su += a * u as f64;
+                sv += a * v as f64;
+            }
+        }
+        (sa > 0.0).then(|| Blob {
+            robot,
+            area_px: sa,
+            u: su / sa,
+            v: sv / sa,
+            centroid_u: su / sa,
+            centroid_v: sv / sa,
+            bbox,
+            touches_border,
+            rejected_components: 0,
+        })
+    }
+}
+
+/// From the image ellipse of a sphere (its centre and area, px) back to the
+/// projection of the sphere's centre. With C = cos²θ (θ: the centre ray's
+/// angle to the optical axis) and s = sin²α (α: the sphere's angular
+/// radius), the ellipse centre is the projection scaled by C/(C − s) and
+/// its area is π f² s √(1 − s)/(C − s)^{3/2} (see
+/// [`super::camera::sphere_image`]); both are solved by fixed-point
+/// iteration, which converges in a few steps for small spheres.
+pub fn sphere_bias_corrected(intrinsics: &Intrinsics, u: f64, v: f64, area_px: f64) -> [f64; 2] {
+    let f = intrinsics.focal_px;
+    let (xe, ye) = ((u - intrinsics.cx) / f, (v - intrinsics.cy) / f);
+    let t_e2 = xe * xe + ye * ye;
+    let area_n = area_px / (std::f64::consts::PI * f * f);
+    let mut c2 = 1.0 / (1.0 + t_e2);
+    let mut s = area_n * c2.powf(1.5);
+    let mut k = 1.0;
+    for _ in 0..6 {
+        k = c2 / (c2 - s).max(1e-12);
+        let tan2 = t_e2 / (k * k);
+        c2 = 1.0 / (1.0 + tan2);
+        s = (area_n * (c2 - s).max(0.0).powf(1.5) / (1.0 - s).max(1e-12).sqrt()).min(0.5 * c2);
+    }
+    [intrinsics.cx + f * xe / k, intrinsics.cy + f * ye / k]
+}
