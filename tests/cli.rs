@@ -285,10 +285,6 @@ fn bad_command_line_values_exit_2() {
 
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
-    let o = stereoservo(&["run", "--measure", "rendered", "--out", out.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("not implemented"), "{}", stderr(&o));
-    assert!(!out.join("summary.json").exists());
 
     let o = stereoservo(&["run", "--duration=-1", "--out", out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
@@ -299,4 +295,38 @@ fn bad_command_line_values_exit_2() {
 
     let o = stereoservo(&["run", "--frobnicate"]);
     assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn bad_noise_settings_are_refused_with_their_key() {
+    refused(
+        &replaced("pixel_sigma = 0.0", "pixel_sigma = -2.0"),
+        &["`noise.pixel_sigma` must be ≥ 0"],
+    );
+    refused(
+        &replaced("centroid_sigma_px = 0.0", "centroid_sigma_px = -0.5"),
+        &["`noise.centroid_sigma_px` must be ≥ 0"],
+    );
+    refused(
+        &replaced("drop_prob = 0.0", "drop_prob = 1.5"),
+        &["`noise.drop_prob` must be in [0, 1]"],
+    );
+    refused(
+        &replaced("drop_prob = 0.0", "drop_prob = -0.1"),
+        &["`noise.drop_prob` must be in [0, 1]"],
+    );
+    refused(
+        &replaced("latency_frames = 0", "latency_frames = 0\njitter = 1.0"),
+        &["unknown field `jitter`"],
+    );
+    refused(
+        &replaced("latency_frames = 0", "latency_frames = 0\nfocal_scale = 0.0"),
+        &["`noise.focal_scale` must be > 0"],
+    );
+    let o = stereoservo(&["run", "--pixel-sigma=-1", "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--pixel-sigma"), "{}", stderr(&o));
+    let o = stereoservo(&["run", "--measure", "analytic", "--pixel-sigma", "4", "--quiet"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("pixel_sigma"), "{}", stderr(&o));
 }

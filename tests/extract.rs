@@ -93,7 +93,8 @@ fn extracted_centres_match_the_true_projections_over_200_random_states() {
             })
             .collect();
         for pair in 0..sc.followers.len() {
-            let mut found = [None, None];
+            // Per robot: extracted u and true u in the left camera.
+            let mut left_u: Vec<(String, f64, f64)> = Vec::new();
             for side in 0..2 {
                 let view = &truth[2 * pair + side];
                 for (k, m) in view.markers.iter().enumerate() {
@@ -107,11 +108,9 @@ fn extracted_centres_match_the_true_projections_over_200_random_states() {
                         .expect("an isolated marker is found");
                     errors[side].push(((blob.u - m.truth_u).powi(2) + (blob.v - m.truth_v).powi(2)).sqrt());
                     if side == 0 {
-                        found[0] = Some((robot, blob.u, m.truth_u));
-                    } else if let Some((r, ul, tl)) = found[0].filter(|f| f.0 == robot) {
+                        left_u.push((m.robot.clone(), blob.u, m.truth_u));
+                    } else if let Some((_, ul, tl)) = left_u.iter().find(|(r, _, _)| *r == m.robot) {
                         sigma_errors.push(((ul - blob.u) - (tl - m.truth_u)).abs());
-                        let _ = r;
-                        found[1] = None;
                     }
                 }
             }
@@ -136,4 +135,110 @@ fn extracted_centres_match_the_true_projections_over_200_random_states() {
         sigma_errors.len()
     );
     assert!(sigma_mean <= 0.05);
+}
+
+/// The renderer's coverage model (`fs_marker` in scene.wgsl) at pixel
+/// (u, v) for a sphere seen along unit `axis` with angular radius asin(s).
+fn coverage_model(
+    intr: &stereoservo::vision::camera::Intrinsics,
+    axis: &nalgebra::Vector3<f64>,
+    sin_a: f64,
+    u: f64,
+    v: f64,
+) -> f64 {
+    let d = nalgebra::Vector3::new(u - intr.cx, v - intr.cy, intr.focal_px);
+    let cos2 = 1.0 - sin_a * sin_a;
+    let ad = axis.dot(&d);
+    let q = cos2 * d.norm_squared() - ad * ad;
+    let g = 2.0 * (cos2 * d.xy() - ad * axis.xy());
+    (0.5 - q / g.norm()).clamp(0.0, 1.0)
+}
+
+/// Centroid scatter under additive Gaussian pixel noise against the
+/// Cramér–Rao bound. Model: every channel of pixel i is
+/// p_ik = α_i(u0, v0) c_k + γ_i + n_ik, n ~ N(0, σ²) i.i.d., with the grey
+/// level γ_i of each pixel unknown (background, links and posts of any
+/// shade). Only the part of c orthogonal to grey carries position, so the
+/// Fisher information is F = (|c|² − (Σc)²/3)/σ² · Σ_i ∇α_i ∇α_iᵀ with
+/// ∇α_i = ∂α_i/∂(u0, v0), here from the renderer's own coverage model, and
+/// var(û0) ≥ (F⁻¹)_uu, var(v̂0) ≥ (F⁻¹)_vv.
+#[test]
+fn centroid_scatter_under_pixel_noise_is_within_1_5_times_the_cramer_rao_bound() {
+    let Some(ctx) = common::gpu() else { return };
+    let sc = Scenario::paper();
+    let intr = sc.intrinsics;
+    let world = stereoservo::sim::world_at(&sc, 5.0).unwrap();
+    let opts = RenderOptions {
+        msaa: 1,
+        ..RenderOptions::default()
+    };
+    let mut renderer = Renderer::new(&ctx, intr.width, intr.height, 8, &opts).unwrap();
+    let views = stereo_views(&intr, sc.mount.baseline, &world.cameras);
+    let clean = renderer.render(&ctx, &Scene::from_world(&sc, &world), &views).unwrap()[0].clone();
+    let truth = ground_truth(&sc, &world);
+    let view = &truth[0];
+    let k = (0..view.markers.len())
+        .find(|&k| {
+            !view.markers[k].own && view.markers[k].truth_radius_px >= 5.0 && isolated(view, k, intr.width, intr.height)
+        })
+        .expect("an isolated neighbour in F1's left view");
+    let m = &view.markers[k];
+    let robot = (0..sc.robot_count()).find(|&j| sc.robot_id(j) == m.robot).unwrap();
+    let colour = marker_colour(robot).map(|c| c as f64);
+
+    // Fisher information from the coverage model.
+    let x_cam = world.cameras[0].to_camera(&world.robots[robot].marker);
+    let axis = x_cam.normalize();
+    let sin_a = sc.marker.radius / x_cam.norm();
+    let sigma = 2.0;
+    let c_perp2 = colour.iter().map(|c| c * c).sum::<f64>() - colour.iter().sum::<f64>().powi(2) / 3.0;
+    let h = 1e-4;
+    let mut info = nalgebra::Matrix2::<f64>::zeros();
+    let reach = m.semi_major_px + 3.0;
+    for v in (m.ellipse_v - reach).floor() as i64..=(m.ellipse_v + reach).ceil() as i64 {
+        for u in (m.ellipse_u - reach).floor() as i64..=(m.ellipse_u + reach).ceil() as i64 {
+            let a = |du: f64, dv: f64| coverage_model(&intr, &axis, sin_a, u as f64 + du, v as f64 + dv);
+            let g = nalgebra::Vector2::new(
+                -(a(h, 0.0) - a(-h, 0.0)) / (2.0 * h),
+                -(a(0.0, h) - a(0.0, -h)) / (2.0 * h),
+            );
+            info += g * g.transpose();
+        }
+    }
+    let crb = (info * c_perp2 / (sigma * sigma)).try_inverse().unwrap();
+    let (crb_u, crb_v) = (crb[(0, 0)].sqrt(), crb[(1, 1)].sqrt());
+
+    // Scatter over noise seeds.
+    let palette: Vec<[u8; 3]> = (0..sc.robot_count()).map(marker_colour).collect();
+    let mut extractor = Extractor::new(ExtractorParams::default(), palette);
+    let noise = stereoservo::vision::noise::ImageNoise::new();
+    let (mut us, mut vs) = (Vec::new(), Vec::new());
+    for seed in 0..300u64 {
+        let mut img = clean.rgba.clone();
+        noise.apply(&mut img, sigma, 0.0, &mut ChaCha8Rng::seed_from_u64(seed));
+        let blobs = extractor.extract(
+            &ImageRgba {
+                width: clean.width,
+                height: clean.height,
+                data: &img,
+            },
+            &intr,
+        );
+        let b = blobs.iter().find(|b| b.robot == robot).expect("found under noise");
+        us.push(b.u);
+        vs.push(b.v);
+    }
+    let std = |x: &[f64]| {
+        let mean = x.iter().sum::<f64>() / x.len() as f64;
+        (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
+    };
+    let (su, sv) = (std(&us), std(&vs));
+    println!(
+        "{} (r = {:.2} px) under σ = {sigma}: std u {su:.5} px (CRB {crb_u:.5}, ratio {:.2}), std v {sv:.5} px (CRB {crb_v:.5}, ratio {:.2})",
+        m.robot,
+        m.truth_radius_px,
+        su / crb_u,
+        sv / crb_v
+    );
+    assert!(su <= 1.5 * crb_u && sv <= 1.5 * crb_v);
 }

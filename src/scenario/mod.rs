@@ -436,10 +436,10 @@ impl Validator<'_> {
         self.non_negative("noise.pixel_sigma", n.pixel_sigma)?;
         self.non_negative("noise.centroid_sigma_px", n.centroid_sigma_px)?;
         self.finite("noise.drop_prob", &[n.drop_prob])?;
-        if !(0.0..1.0).contains(&n.drop_prob) {
+        if !(0.0..=1.0).contains(&n.drop_prob) {
             return Err(self.err(
                 None,
-                format!("`noise.drop_prob` must be in [0, 1), got {}", n.drop_prob),
+                format!("`noise.drop_prob` must be in [0, 1], got {}", n.drop_prob),
             ));
         }
         if n.latency_frames > 1000 {

@@ -134,6 +134,7 @@ impl ImageNoise {
 
 /// Φ⁻¹(p) by Acklam's rational approximation (relative error below
 /// 1.2e-9 on (0, 1)).
+#[allow(clippy::excessive_precision)] // the published coefficients, as printed
 pub fn inverse_normal_cdf(p: f64) -> f64 {
     const A: [f64; 6] = [
         -3.969683028665376e1,

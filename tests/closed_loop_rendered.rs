@@ -1,0 +1,109 @@
+//! The closed loop through pixels (`--measure rendered`, the default): the
+//! paper scenario noise-free and with noise, determinism. Each runs the
+//! real binary; the noise-free run is the scenario's full 20 s (about a
+//! minute on llvmpipe), the noisy ones 10 s, which is past every
+//! follower's hull entry.
+
+mod common;
+
+use std::process::Command;
+
+fn run(out: &std::path::Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["run", "--quiet", "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let o = Command::new(env!("CARGO_BIN_EXE_stereoservo"))
+        .args(&args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+fn followers(s: &serde_json::Value) -> &Vec<serde_json::Value> {
+    s["followers"].as_array().unwrap()
+}
+
+#[test]
+fn paper_through_pixels_is_contained_within_2_mm_and_every_loss_is_explained() {
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let s = run(dir.path(), &[]);
+    assert_eq!(s["measure"], "rendered");
+    assert!(s["adapter"]["name"].is_string(), "the adapter is recorded");
+    assert_eq!(s["timing"]["frames_rendered"], 2001);
+    for f in followers(&s) {
+        let id = f["id"].as_str().unwrap();
+        let err = f["final_containment_error_m"].as_f64().unwrap();
+        let entry = f["hull_entry_time_s"].as_f64().unwrap_or(f64::INFINITY);
+        println!(
+            "{id}: containment {:.3} mm, hull entry {entry:.3} s, lost {}",
+            err * 1e3,
+            f["lost_measurements"]
+        );
+        assert!(entry <= 10.0, "{id} enters the hull at {entry} s");
+        assert!(err <= 2e-3, "{id}: {err} m");
+    }
+    for e in s["event_log"].as_array().unwrap() {
+        if e["kind"] != "neighbour_lost" {
+            continue;
+        }
+        let (t, detail) = (e["t"].as_f64().unwrap(), e["detail"].as_str().unwrap());
+        println!("  t = {t:.2} s {}: {detail}", e["follower"]);
+        assert!(t < 5.0, "a measurement lost after 5 s: {e}");
+        assert!(
+            detail.contains("ground truth: occluded") || detail.contains("ground truth: out of view"),
+            "a loss the ground truth does not explain: {e}"
+        );
+    }
+}
+
+#[test]
+fn centroid_jitter_of_1_px_still_converges_within_5_mm() {
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let s = run(dir.path(), &["--noise-px", "1", "--duration", "10"]);
+    for f in followers(&s) {
+        let err = f["final_containment_error_m"].as_f64().unwrap();
+        println!("{}: containment {:.3} mm with 1 px centroid jitter", f["id"], err * 1e3);
+        assert!(f["hull_entry_time_s"].is_number(), "{} ends outside the hull", f["id"]);
+        assert!(err <= 5e-3, "{}: {err} m", f["id"]);
+    }
+}
+
+#[test]
+fn image_noise_of_8_grey_levels_still_converges_within_5_mm() {
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let s = run(dir.path(), &["--pixel-sigma", "8", "--duration", "10"]);
+    for f in followers(&s) {
+        let err = f["final_containment_error_m"].as_f64().unwrap();
+        println!("{}: containment {:.3} mm with σ = 8 grey levels", f["id"], err * 1e3);
+        assert!(f["hull_entry_time_s"].is_number(), "{} ends outside the hull", f["id"]);
+        assert!(err <= 5e-3, "{}: {err} m", f["id"]);
+    }
+}
+
+#[test]
+fn same_scenario_and_seed_give_identical_time_series() {
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let mut series = Vec::new();
+    for k in 0..2 {
+        let out = dir.path().join(format!("run{k}"));
+        run(
+            &out,
+            &[
+                "--duration",
+                "1",
+                "--pixel-sigma",
+                "4",
+                "--noise-px",
+                "0.5",
+                "--seed",
+                "7",
+            ],
+        );
+        series.push(std::fs::read(out.join("timeseries.csv")).unwrap());
+    }
+    assert!(series[0] == series[1], "two runs with the same seed differ");
+}
