@@ -38,6 +38,59 @@ enum Command {
     Check(CheckArgs),
     /// Render one stereo frame per follower and the overview at a time of an analytic run.
     Render(RenderArgs),
+    /// Run the scenario over noise levels × seeds; sweep.csv and sweep.png.
+    Sweep(SweepArgs),
+}
+
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+#[command(group(clap::ArgGroup::new("noise").required(true).args(["noise_px", "pixel_sigma"])))]
+struct SweepArgs {
+    #[command(subcommand)]
+    action: Option<SweepAction>,
+    /// Scenario file, or the name of a built-in scenario.
+    #[arg(long, default_value = "paper")]
+    scenario: String,
+    /// Centroid jitter levels, px, comma-separated (e.g. 0,0.5,1,2).
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    noise_px: Option<Vec<f64>>,
+    /// Image noise levels, grey levels, comma-separated (e.g. 0,4,8).
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    pixel_sigma: Option<Vec<f64>>,
+    /// Seeds per level: the scenario's seed, seed + 1, …
+    #[arg(long, default_value_t = 3)]
+    seeds: u64,
+    /// How followers measure their neighbours.
+    #[arg(long, value_enum, default_value_t = Measure::Rendered)]
+    measure: Measure,
+    /// Override the scenario's duration, s.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Run only slice i of n of the grid (1 ≤ i ≤ n), e.g. a job array's task.
+    #[arg(long, value_name = "i/n")]
+    shard: Option<String>,
+    /// Runs in parallel (default: the number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Output directory.
+    #[arg(long, default_value = "out/sweep")]
+    out: PathBuf,
+    /// Print nothing but errors.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Debug, Subcommand)]
+enum SweepAction {
+    /// Join shards' CSVs into one sweep.csv and sweep.png.
+    Merge {
+        /// The shards' CSV files.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "out/sweep")]
+        out: PathBuf,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -128,6 +181,7 @@ pub fn main() -> i32 {
         Command::Run(args) => run(args),
         Command::Check(args) => check(args),
         Command::Render(args) => render(args),
+        Command::Sweep(args) => sweep(args),
     };
     match result {
         Ok(()) => 0,
@@ -372,6 +426,112 @@ fn render(args: RenderArgs) -> Result<()> {
             sc.render.overview_height,
             args.t,
             args.out.display()
+        );
+    }
+    Ok(())
+}
+
+fn sweep(args: SweepArgs) -> Result<()> {
+    use stereoservo::sweep::{self as sw, NoiseKind, SweepSpec};
+    if let Some(SweepAction::Merge { inputs, out }) = args.action {
+        let files = inputs
+            .iter()
+            .map(|p| Ok((p.clone(), sw::read_csv(p)?)))
+            .collect::<stereoservo::Result<Vec<_>>>()?;
+        let rows = sw::merge(&files)?;
+        std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+        let csv = sw::to_csv(&rows);
+        write_atomic(&out.join("sweep.csv"), |w| w.write_all(csv.as_bytes()))?;
+        sw::plot(&out.join("sweep.png"), &rows)?;
+        println!(
+            "{} rows from {} files → {}",
+            rows.len(),
+            files.len(),
+            out.join("sweep.csv").display()
+        );
+        return Ok(());
+    }
+    let (kind, levels) = match (&args.noise_px, &args.pixel_sigma) {
+        (Some(l), None) => (NoiseKind::CentroidPx, l.clone()),
+        (None, Some(l)) => (NoiseKind::PixelSigma, l.clone()),
+        _ => return Err(bad_input("give exactly one of --noise-px and --pixel-sigma".into())),
+    };
+    let flag = if kind == NoiseKind::CentroidPx {
+        "--noise-px"
+    } else {
+        "--pixel-sigma"
+    };
+    if levels.is_empty() || levels.iter().any(|l| !(l.is_finite() && *l >= 0.0)) {
+        return Err(bad_input(format!(
+            "{flag} levels must be finite numbers ≥ 0, got {levels:?}"
+        )));
+    }
+    if args.seeds == 0 {
+        return Err(bad_input("--seeds must be at least 1".into()));
+    }
+    if kind == NoiseKind::PixelSigma && args.measure == Measure::Analytic {
+        return Err(bad_input(
+            "--pixel-sigma acts on rendered images: use --measure rendered".into(),
+        ));
+    }
+    let shard = match &args.shard {
+        None => None,
+        Some(text) => {
+            let parsed = text
+                .split_once('/')
+                .and_then(|(i, n)| Some((i.trim().parse::<usize>().ok()?, n.trim().parse::<usize>().ok()?)));
+            match parsed {
+                Some((i, n)) if n >= 1 && (1..=n).contains(&i) => Some((i, n)),
+                _ => return Err(bad_input(format!("--shard {text:?}: expected i/n with 1 ≤ i ≤ n"))),
+            }
+        }
+    };
+    let mut scenario = Scenario::load(&args.scenario)?;
+    if let Some(d) = args.duration {
+        scenario.set_duration(d)?;
+    }
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let spec = SweepSpec {
+        kind,
+        levels,
+        seeds: args.seeds,
+        shard,
+        rendered: args.measure == Measure::Rendered,
+        jobs: jobs.max(1),
+    };
+    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    let quiet = args.quiet;
+    let rows = stereoservo::sweep::run_sweep(&scenario, &spec, &|done, total, row| {
+        if !quiet {
+            eprintln!(
+                "[{done}/{total}] {} = {} seed {}: max containment {:.3} mm, {:.1} s wall{}",
+                kind.column(),
+                row.level,
+                row.seed,
+                row.max_final_containment_error_m * 1e3,
+                row.wall_s,
+                if row.status == "ok" {
+                    String::new()
+                } else {
+                    format!(" ({})", row.status)
+                }
+            );
+        }
+    });
+    let csv = sw::to_csv(&rows);
+    let name = match shard {
+        Some((i, n)) => format!("sweep_shard_{i}_of_{n}"),
+        None => "sweep".into(),
+    };
+    write_atomic(&args.out.join(format!("{name}.csv")), |w| w.write_all(csv.as_bytes()))?;
+    sw::plot(&args.out.join(format!("{name}.png")), &rows)?;
+    if !quiet {
+        println!(
+            "{} runs → {}",
+            rows.len(),
+            args.out.join(format!("{name}.csv")).display()
         );
     }
     Ok(())

@@ -19,6 +19,7 @@ pub mod record;
 pub mod render;
 pub mod scenario;
 pub mod sim;
+pub mod sweep;
 pub mod vision;
 
 pub use error::{Error, Result};
