@@ -401,7 +401,8 @@ fn render(args: RenderArgs) -> Result<()> {
         }
     }
     write_png(&args.out.join("overview.png"), &frame.overview)?;
-    let features = render::ground_truth(&sc, &world);
+    let mut features = render::ground_truth(&sc, &world);
+    render::add_extracted(&sc, &mut features, &frame.views);
     write_atomic(&args.out.join("features.json"), |w| {
         serde_json::to_writer_pretty(
             &mut *w,

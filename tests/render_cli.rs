@@ -53,12 +53,15 @@ fn render_writes_every_view_the_overview_and_the_ground_truth() {
     assert_eq!(f1_left["follower"], "F1");
     assert_eq!(f1_left["camera"], "left");
     let markers = f1_left["markers"].as_array().unwrap();
-    for key in ["robot", "truth_u", "truth_v", "truth_radius_px"] {
+    for key in ["robot", "truth_u", "truth_v", "truth_radius_px", "u", "v", "area_px"] {
         assert!(markers[0].get(key).is_some(), "features.json lacks {key}");
     }
     // A follower's own marker sits at m_d: (cx − 120, cy) in its left view.
     let own = markers.iter().find(|m| m["robot"] == "F1").expect("own marker listed");
     assert_eq!(own["own"], true);
+    // The extractor agrees with the truth to a few hundredths of a pixel.
+    assert!((own["u"].as_f64().unwrap() - own["truth_u"].as_f64().unwrap()).abs() < 0.05);
+    assert!((own["v"].as_f64().unwrap() - own["truth_v"].as_f64().unwrap()).abs() < 0.05);
     assert!((own["truth_u"].as_f64().unwrap() - 199.5).abs() < 1e-9);
     assert!((own["truth_v"].as_f64().unwrap() - 319.5).abs() < 1e-9);
     // Its image is an ellipse a little larger than f r / Z_d = 10.67 px,

@@ -650,6 +650,12 @@ pub struct MarkerTruth {
     pub ellipse_v: f64,
     pub semi_major_px: f64,
     pub semi_minor_px: f64,
+    /// What the extractor found in the rendered image (projection of the
+    /// centre, sphere bias corrected) and the blob's area; `None` where it
+    /// found no blob of this colour or none was run.
+    pub u: Option<f64>,
+    pub v: Option<f64>,
+    pub area_px: Option<f64>,
 }
 
 /// One view's ground truth.
@@ -658,6 +664,32 @@ pub struct ViewTruth {
     pub follower: String,
     pub camera: &'static str,
     pub markers: Vec<MarkerTruth>,
+}
+
+/// Fills each marker's `u`, `v`, `area_px` with what the extractor finds
+/// in the matching view of `views` (F1 left, F1 right, …).
+pub fn add_extracted(scenario: &Scenario, truth: &mut [ViewTruth], views: &[Image]) {
+    use crate::vision::extract::{Extractor, ExtractorParams, ImageRgba};
+    let palette = (0..scenario.robot_count()).map(scene::marker_colour).collect();
+    let mut extractor = Extractor::new(ExtractorParams::default(), palette);
+    for (view, img) in truth.iter_mut().zip(views) {
+        let blobs = extractor.extract(
+            &ImageRgba {
+                width: img.width,
+                height: img.height,
+                data: &img.rgba,
+            },
+            &scenario.intrinsics,
+        );
+        for m in &mut view.markers {
+            let robot = (0..scenario.robot_count()).find(|&j| scenario.robot_id(j) == m.robot);
+            if let Some(b) = robot.and_then(|j| blobs.iter().find(|b| b.robot == j)) {
+                m.u = Some(b.u);
+                m.v = Some(b.v);
+                m.area_px = Some(b.area_px);
+            }
+        }
+    }
 }
 
 /// What each camera sees: every marker whose image ellipse lies in front
@@ -686,6 +718,9 @@ pub fn ground_truth(scenario: &Scenario, world: &WorldSnapshot) -> Vec<ViewTruth
                         ellipse_v: img.centre[1],
                         semi_major_px: img.semi_major,
                         semi_minor_px: img.semi_minor,
+                        u: None,
+                        v: None,
+                        area_px: None,
                     })
                 })
                 .collect();
