@@ -107,3 +107,41 @@ fn same_scenario_and_seed_give_identical_time_series() {
     }
     assert!(series[0] == series[1], "two runs with the same seed differ");
 }
+
+/// Motion blur: a marker moving across the image during the exposure
+/// smears along its motion; a still one does not change.
+#[test]
+fn exposure_blur_smears_a_moving_marker_along_its_motion() {
+    use nalgebra::Vector2;
+    use stereoservo::Scenario;
+    use stereoservo::sim::{Measurement, Rendered, WorldSnapshot};
+    let Some(_ctx) = common::gpu() else { return };
+    let mut sc = Scenario::paper();
+    // F2 swings its elbow fast; everyone else is still.
+    let followers: Vec<_> = sc
+        .followers
+        .iter()
+        .enumerate()
+        .map(|(i, f)| (f.q0, if i == 1 { Vector2::new(0.0, 3.0) } else { Vector2::zeros() }))
+        .collect();
+    let leader_q: Vec<_> = sc.leaders.iter().map(|l| l.trajectory.joint_angles(&sc.arm, 0.0).unwrap()).collect();
+    let world = WorldSnapshot::new(&sc, 0.01, &followers, &leader_q);
+    let blobs_with = |sc: &Scenario| {
+        let mut m = Rendered::new(sc).unwrap();
+        m.measure(sc, &world).unwrap();
+        m.blobs()[0].clone()
+    };
+    let sharp = blobs_with(&sc);
+    sc.noise.exposure_s = 0.01;
+    sc.noise.blur_subframes = 8;
+    let blurred = blobs_with(&sc);
+    let find = |blobs: &[stereoservo::vision::extract::Blob], robot: usize| *blobs.iter().find(|b| b.robot == robot).unwrap();
+    // In F1's left view: F2 (robot 1) moves, L1 (robot 4) does not.
+    let (a, b) = (find(&sharp, 1), find(&blurred, 1));
+    let extent = |b: &stereoservo::vision::extract::Blob| (b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]);
+    println!("F2 in F1's view: sharp bbox {:?}, blurred {:?}", extent(&a), extent(&b));
+    let (sa, sb) = (extent(&a), extent(&b));
+    assert!(sb.0 + sb.1 >= sa.0 + sa.1 + 3, "the moving marker is not smeared");
+    let (c, d) = (find(&sharp, 4), find(&blurred, 4));
+    assert!((c.u - d.u).abs() < 0.02 && (c.v - d.v).abs() < 0.02, "a still marker moved under blur");
+}
