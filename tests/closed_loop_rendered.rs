@@ -122,9 +122,22 @@ fn exposure_blur_smears_a_moving_marker_along_its_motion() {
         .followers
         .iter()
         .enumerate()
-        .map(|(i, f)| (f.q0, if i == 1 { Vector2::new(0.0, 3.0) } else { Vector2::zeros() }))
+        .map(|(i, f)| {
+            (
+                f.q0,
+                if i == 1 {
+                    Vector2::new(0.0, 3.0)
+                } else {
+                    Vector2::zeros()
+                },
+            )
+        })
         .collect();
-    let leader_q: Vec<_> = sc.leaders.iter().map(|l| l.trajectory.joint_angles(&sc.arm, 0.0).unwrap()).collect();
+    let leader_q: Vec<_> = sc
+        .leaders
+        .iter()
+        .map(|l| l.trajectory.joint_angles(&sc.arm, 0.0).unwrap())
+        .collect();
     let world = WorldSnapshot::new(&sc, 0.01, &followers, &leader_q);
     let blobs_with = |sc: &Scenario| {
         let mut m = Rendered::new(sc).unwrap();
@@ -135,7 +148,8 @@ fn exposure_blur_smears_a_moving_marker_along_its_motion() {
     sc.noise.exposure_s = 0.01;
     sc.noise.blur_subframes = 8;
     let blurred = blobs_with(&sc);
-    let find = |blobs: &[stereoservo::vision::extract::Blob], robot: usize| *blobs.iter().find(|b| b.robot == robot).unwrap();
+    let find =
+        |blobs: &[stereoservo::vision::extract::Blob], robot: usize| *blobs.iter().find(|b| b.robot == robot).unwrap();
     // In F1's left view: F2 (robot 1) moves, L1 (robot 4) does not.
     let (a, b) = (find(&sharp, 1), find(&blurred, 1));
     let extent = |b: &stereoservo::vision::extract::Blob| (b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]);
@@ -143,5 +157,8 @@ fn exposure_blur_smears_a_moving_marker_along_its_motion() {
     let (sa, sb) = (extent(&a), extent(&b));
     assert!(sb.0 + sb.1 >= sa.0 + sa.1 + 3, "the moving marker is not smeared");
     let (c, d) = (find(&sharp, 4), find(&blurred, 4));
-    assert!((c.u - d.u).abs() < 0.02 && (c.v - d.v).abs() < 0.02, "a still marker moved under blur");
+    assert!(
+        (c.u - d.u).abs() < 0.02 && (c.v - d.v).abs() < 0.02,
+        "a still marker moved under blur"
+    );
 }

@@ -211,7 +211,7 @@ fn centroid_scatter_under_pixel_noise_is_within_1_5_times_the_cramer_rao_bound()
     // Scatter over noise seeds.
     let palette: Vec<[u8; 3]> = (0..sc.robot_count()).map(marker_colour).collect();
     let mut extractor = Extractor::new(ExtractorParams::default(), palette);
-    let noise = stereoservo::vision::noise::ImageNoise::new();
+    let mut noise = stereoservo::vision::noise::ImageNoise::new();
     let (mut us, mut vs) = (Vec::new(), Vec::new());
     for seed in 0..300u64 {
         let mut img = clean.rgba.clone();

@@ -34,7 +34,7 @@ fn inverse_normal_cdf_matches_known_quantiles() {
 
 #[test]
 fn image_noise_has_the_requested_spread_and_no_bias() {
-    let noise = ImageNoise::new();
+    let mut noise = ImageNoise::new();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut img = vec![128u8; 4 * 200_000];
     noise.apply(&mut img, 5.0, 0.0, &mut rng);

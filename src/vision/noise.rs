@@ -79,6 +79,10 @@ pub fn jitter_observation<R: Rng + ?Sized>(obs: &StereoObservation, sigma_px: f6
 /// cut at ±4.3σ (probability 1.7e-5), about a nanosecond a channel.
 pub struct ImageNoise {
     table: Vec<f32>,
+    /// The table scaled by σ in 1/256 grey levels, for the σ last used:
+    /// additive noise alone runs in integer arithmetic.
+    scaled: Vec<i32>,
+    scaled_sigma: f64,
 }
 
 impl Default for ImageNoise {
@@ -92,18 +96,23 @@ impl ImageNoise {
         let table = (0..65536)
             .map(|k| inverse_normal_cdf((k as f64 + 0.5) / 65536.0) as f32)
             .collect();
-        Self { table }
+        Self {
+            table,
+            scaled: Vec::new(),
+            scaled_sigma: f64::NAN,
+        }
     }
 
     /// Adds shot noise for `full_well` electrons at level 255 (0: none) and
     /// read noise of `sigma` grey levels.
-    pub fn apply<R: Rng + ?Sized>(&self, rgba: &mut [u8], sigma: f64, full_well: f64, rng: &mut R) {
+    pub fn apply<R: Rng + ?Sized>(&mut self, rgba: &mut [u8], sigma: f64, full_well: f64, rng: &mut R) {
+        if full_well <= 0.0 {
+            self.apply_additive(rgba, sigma, rng);
+            return;
+        }
         let sigma = sigma as f32;
-        let shot_gain = if full_well > 0.0 {
-            (255.0 / full_well) as f32
-        } else {
-            0.0
-        };
+        let shot_gain = (255.0 / full_well) as f32;
+        let table = &self.table;
         let mut bits = 0u64;
         let mut left = 0;
         let mut normal = || {
@@ -112,21 +121,54 @@ impl ImageNoise {
                 left = 4;
             }
             left -= 1;
-            let z = self.table[(bits & 0xffff) as usize];
+            let z = table[(bits & 0xffff) as usize];
             bits >>= 16;
             z
         };
         for px in rgba.chunks_exact_mut(4) {
             for c in &mut px[..3] {
                 let v = *c as f32;
-                let mut out = v;
-                if shot_gain > 0.0 {
-                    out += normal() * (v * shot_gain).sqrt();
-                }
+                let mut out = v + normal() * (v * shot_gain).sqrt();
                 if sigma > 0.0 {
                     out += normal() * sigma;
                 }
                 *c = out.round().clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
+
+    fn apply_additive<R: Rng + ?Sized>(&mut self, rgba: &mut [u8], sigma: f64, rng: &mut R) {
+        if sigma <= 0.0 {
+            return;
+        }
+        if self.scaled_sigma != sigma {
+            self.scaled = self
+                .table
+                .iter()
+                .map(|&z| (z as f64 * sigma * 256.0).round() as i32)
+                .collect();
+            self.scaled_sigma = sigma;
+        }
+        let table = &self.scaled;
+        for chunk in rgba.chunks_exact_mut(16) {
+            // Four pixels, twelve channels: three 64-bit draws.
+            let words = [rng.next_u64(), rng.next_u64(), rng.next_u64()];
+            for (k, px) in chunk.chunks_exact_mut(4).enumerate() {
+                for (ch, c) in px[..3].iter_mut().enumerate() {
+                    let j = 3 * k + ch;
+                    let idx = ((words[j / 4] >> (16 * (j % 4))) & 0xffff) as usize;
+                    let out = ((*c as i32) << 8) + table[idx] + 128;
+                    *c = (out >> 8).clamp(0, 255) as u8;
+                }
+            }
+        }
+        // A tail of fewer than four pixels.
+        let tail = rgba.len() / 16 * 16;
+        for px in rgba[tail..].chunks_exact_mut(4) {
+            let w = rng.next_u64();
+            for (ch, c) in px[..3].iter_mut().enumerate() {
+                let out = ((*c as i32) << 8) + table[((w >> (16 * ch)) & 0xffff) as usize] + 128;
+                *c = (out >> 8).clamp(0, 255) as u8;
             }
         }
     }
