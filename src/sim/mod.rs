@@ -76,14 +76,14 @@ impl VelocityEstimator {
         while self.history.front().is_some_and(|(t0, _)| t - t0 > window + 1e-9) {
             self.history.pop_front();
         }
+        // Until half a window of measurements is in, a slope through a few
+        // noisy positions would be mostly noise (two frames 10 ms apart
+        // with 10 mm of depth noise: metres per second): no estimate yet.
         let n = self.history.len();
-        if n < 2 {
+        let (t0, _) = self.history[0];
+        let (t_last, p_last) = *self.history.back().expect("just pushed");
+        if n < 3 || t_last - t0 < 0.5 * window {
             return Vector3::zeros();
-        }
-        let (t_last, p_last) = *self.history.back().expect("n ≥ 2");
-        if n == 2 {
-            let (t0, p0) = self.history[0];
-            return (p_last - p0) / (t_last - t0);
         }
         // Normal equations of the quadratic in τ, per axis (shared matrix).
         let mut a = nalgebra::Matrix3::<f64>::zeros();
