@@ -40,6 +40,11 @@ enum Command {
     Render(RenderArgs),
     /// Run the scenario over noise levels × seeds; sweep.csv and sweep.png.
     Sweep(SweepArgs),
+    /// Redraw a finished run's figures (DIR/plots/) from its timeseries.csv.
+    Plot {
+        /// The run's output directory.
+        dir: PathBuf,
+    },
 }
 
 #[derive(Debug, Args)]
@@ -182,6 +187,13 @@ pub fn main() -> i32 {
         Command::Check(args) => check(args),
         Command::Render(args) => render(args),
         Command::Sweep(args) => sweep(args),
+        Command::Plot { dir } => stereoservo::record::figures::write_figures(&dir)
+            .map(|files| {
+                for f in files {
+                    println!("{}", f.display());
+                }
+            })
+            .map_err(Into::into),
     };
     match result {
         Ok(()) => 0,
@@ -269,6 +281,7 @@ fn run(args: RunArgs) -> Result<()> {
         serde_json::to_writer_pretty(&mut *w, &summary)?;
         writeln!(w)
     })?;
+    stereoservo::record::figures::write_figures(&args.out)?;
     if !args.quiet {
         print_report(&report, &args.out);
     }

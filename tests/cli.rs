@@ -117,6 +117,28 @@ fn run_writes_the_summary_contract_and_the_time_series() {
     assert_eq!(rows.len(), 201, "one row per camera frame, t = 0 … 2 s");
     assert!(rows.iter().all(|r| r.split(',').count() == header.len()));
     assert!(!out.join("timeseries.csv.partial").exists());
+
+    // The paper's figures, PNG and SVG, and `plot` redraws them.
+    let figures = [
+        "fig4_trajectories",
+        "fig5_positions",
+        "fig6_pseudo_depth",
+        "fig7_image_errors",
+    ];
+    for f in figures {
+        for ext in ["png", "svg"] {
+            let path = out.join("plots").join(format!("{f}.{ext}"));
+            assert!(
+                std::fs::metadata(&path).map(|m| m.len() > 1000).unwrap_or(false),
+                "{} missing",
+                path.display()
+            );
+        }
+    }
+    std::fs::remove_dir_all(out.join("plots")).unwrap();
+    let o = stereoservo(&["plot", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("plots/fig7_image_errors.svg").exists());
 }
 
 #[test]

@@ -2,6 +2,7 @@
 //! under a temporary name and renamed when complete.
 
 pub mod csv;
+pub mod figures;
 pub mod plots;
 pub mod png;
 pub mod summary;

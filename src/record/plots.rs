@@ -8,7 +8,7 @@ use plotters::prelude::*;
 
 use crate::error::{Error, Result};
 
-fn register_fonts() {
+pub fn register_fonts() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The font is a valid TTF shipped inside the dejavu crate.
