@@ -11,6 +11,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use stereoservo::Error;
 use stereoservo::model::kinematics;
 use stereoservo::record::csv::TimeseriesCsv;
+use stereoservo::record::frames::FrameWriter;
 use stereoservo::record::png::write_png;
 use stereoservo::record::summary::summary_json;
 use stereoservo::record::write_atomic;
@@ -132,6 +133,12 @@ struct RunArgs {
     /// Turn the RBF term off (ablation).
     #[arg(long)]
     no_rbf: bool,
+    /// Write image sequences to DIR/frames/ (rendered measurement).
+    #[arg(long)]
+    frames: bool,
+    /// With --frames, keep one camera frame in N.
+    #[arg(long, default_value_t = 10, value_name = "N")]
+    image_every: usize,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -148,6 +155,8 @@ impl Default for RunArgs {
             noise_px: None,
             pixel_sigma: None,
             no_rbf: false,
+            frames: false,
+            image_every: 10,
             quiet: false,
         }
     }
@@ -233,6 +242,14 @@ fn configured_scenario(args: &RunArgs) -> Result<Scenario> {
     if args.no_rbf {
         scenario.controller.use_rbf = false;
     }
+    if args.image_every == 0 {
+        return Err(bad_input("--image-every must be at least 1".into()));
+    }
+    if args.frames && args.measure == Measure::Analytic {
+        return Err(bad_input(
+            "--frames writes the rendered camera images: use --measure rendered".into(),
+        ));
+    }
     if args.measure == Measure::Analytic && scenario.noise.touches_pixels() {
         return Err(bad_input(
             "[noise] pixel_sigma, full_well and exposure_s act on rendered images, which --measure analytic \
@@ -252,7 +269,7 @@ fn run(args: RunArgs) -> Result<()> {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(Error::io(&summary_path, e).into()),
         _ => {}
     }
-    let mut csv = TimeseriesCsv::create(&args.out.join("timeseries.csv"), &scenario)?;
+    let csv = TimeseriesCsv::create(&args.out.join("timeseries.csv"), &scenario)?;
     let mut measurement: Box<dyn Measurement> = match args.measure {
         Measure::Analytic => Box::new(Analytic::new(scenario.seed)),
         Measure::Rendered => Box::new(Rendered::new(&scenario)?),
@@ -272,9 +289,23 @@ fn run(args: RunArgs) -> Result<()> {
             measurement.name()
         );
     }
-    let result = sim::run(&scenario, measurement.as_mut(), &mut csv);
-    // The time series up to a failure is still worth having.
+    let frames = if args.frames {
+        Some(FrameWriter::new(&args.out.join("frames"), &scenario, args.image_every)?)
+    } else {
+        None
+    };
+    let mut outputs = Outputs {
+        scenario: &scenario,
+        csv,
+        frames,
+    };
+    let result = sim::run(&scenario, measurement.as_mut(), &mut outputs);
+    // The time series and frames up to a failure are still worth having.
+    let Outputs { csv, frames, .. } = outputs;
     csv.finish()?;
+    if let Some(mut f) = frames {
+        f.finish()?;
+    }
     let report = result?;
     let summary = summary_json(&scenario, &report);
     write_atomic(&summary_path, |w| {
@@ -286,6 +317,31 @@ fn run(args: RunArgs) -> Result<()> {
         print_report(&report, &args.out);
     }
     Ok(())
+}
+
+/// Everything a run writes as it goes.
+struct Outputs<'a> {
+    scenario: &'a Scenario,
+    csv: TimeseriesCsv,
+    frames: Option<FrameWriter>,
+}
+
+impl sim::SampleSink for Outputs<'_> {
+    fn sample(&mut self, sample: &sim::Sample) -> stereoservo::Result<()> {
+        self.csv.sample(sample)
+    }
+
+    fn camera_frame(
+        &mut self,
+        index: usize,
+        world: &sim::WorldSnapshot,
+        images: &[stereoservo::render::Image],
+    ) -> stereoservo::Result<()> {
+        match &mut self.frames {
+            Some(f) => f.frame(index, self.scenario, world, images),
+            None => Ok(()),
+        }
+    }
 }
 
 fn print_report(report: &sim::RunReport, out: &Path) {

@@ -139,3 +139,40 @@ fn a_forced_backend_without_an_adapter_says_what_was_tried() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("STEREOSERVO_BACKEND=\"glide\""));
 }
+
+#[test]
+fn frames_are_written_as_consecutive_image_sequences() {
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = stereoservo(&[
+        "run",
+        "--frames",
+        "--image-every",
+        "5",
+        "--duration",
+        "0.2",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Camera frames 0, 5, 10, 15, 20 of t = 0 … 0.2 s → sequences 000000–000004.
+    for k in 0..5 {
+        for name in ["F1_left", "F4_right", "overview"] {
+            let p = out.join("frames").join(format!("{name}_{k:06}.png"));
+            assert!(p.exists(), "{} missing", p.display());
+        }
+    }
+    assert!(!out.join("frames/F1_left_000005.png").exists());
+    let o = stereoservo(&[
+        "run",
+        "--frames",
+        "--measure",
+        "analytic",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}

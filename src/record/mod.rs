@@ -3,6 +3,7 @@
 
 pub mod csv;
 pub mod figures;
+pub mod frames;
 pub mod plots;
 pub mod png;
 pub mod summary;

@@ -143,6 +143,11 @@ pub trait Measurement {
     fn frames_rendered(&self) -> usize {
         0
     }
+    /// The images of the last frame, F1 left, F1 right, … (none if this
+    /// measurement does not render).
+    fn images(&self) -> &[crate::render::Image] {
+        &[]
+    }
 }
 
 /// Exact pinhole projection of each marker centre into both cameras, with

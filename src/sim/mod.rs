@@ -263,7 +263,7 @@ impl<'s> Simulation<'s> {
             let frame_due = next_frame as f64 / sc.camera_rate_hz <= t + 1e-6 * sc.dt;
             if frame_due {
                 next_frame += 1;
-                self.camera_frame(t, measurement)?;
+                self.camera_frame(t, measurement, sink)?;
             } else {
                 self.predict_targets();
             }
@@ -303,9 +303,10 @@ impl<'s> Simulation<'s> {
 
     /// Stage 1: measure, apply frame drops and latency, update tracks and
     /// target points.
-    fn camera_frame(&mut self, t: f64, measurement: &mut dyn Measurement) -> Result<()> {
+    fn camera_frame(&mut self, t: f64, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<()> {
         let world = self.snapshot(t);
         let set = measurement.measure(self.scenario, &world)?;
+        sink.camera_frame(self.camera_frames, &world, measurement.images())?;
         self.camera_frames += 1;
         self.pending.push_back(set);
         if self.pending.len() <= self.scenario.noise.latency_frames as usize {

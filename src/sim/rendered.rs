@@ -262,6 +262,14 @@ impl Measurement for Rendered {
     fn frames_rendered(&self) -> usize {
         self.frames
     }
+
+    fn images(&self) -> &[Image] {
+        if self.images.is_empty() {
+            self.renderer.last_images()
+        } else {
+            &self.images
+        }
+    }
 }
 
 /// What the true scene says about follower i not measuring robot j: out of

@@ -140,6 +140,12 @@ pub struct FollowerSample {
 /// Receives the time series as the run goes.
 pub trait SampleSink {
     fn sample(&mut self, sample: &Sample) -> Result<()>;
+
+    /// Called at every camera frame with the true world and the images the
+    /// measurement looked at (empty for analytic measurement).
+    fn camera_frame(&mut self, _index: usize, _world: &WorldSnapshot, _images: &[crate::render::Image]) -> Result<()> {
+        Ok(())
+    }
 }
 
 impl SampleSink for Vec<(f64, Vec<FollowerSample>)> {
