@@ -11,6 +11,9 @@ use crate::render::{GpuContext, Image, Renderer, Scene, overview_camera};
 use crate::scenario::Scenario;
 use crate::sim::WorldSnapshot;
 
+/// A PNG to write: where, and what.
+type Job = (PathBuf, Image);
+
 /// Writes the frames of a run.
 pub struct FrameWriter {
     dir: PathBuf,
@@ -21,7 +24,7 @@ pub struct FrameWriter {
     /// renderer is sized for the cameras).
     ctx: GpuContext,
     overview: Renderer,
-    queue: Option<SyncSender<(PathBuf, Image)>>,
+    queue: Option<SyncSender<Job>>,
     worker: Option<JoinHandle<Result<()>>>,
 }
 
@@ -39,7 +42,7 @@ impl FrameWriter {
             .collect();
         // A few frames in flight at most: memory stays bounded if the disk
         // is slower than the loop.
-        let (tx, rx): (SyncSender<(PathBuf, Image)>, Receiver<(PathBuf, Image)>) = sync_channel(32);
+        let (tx, rx): (SyncSender<Job>, Receiver<Job>) = sync_channel(32);
         let worker = std::thread::spawn(move || {
             for (path, image) in rx {
                 super::png::write_png(&path, &image)?;
@@ -60,7 +63,7 @@ impl FrameWriter {
 
     /// Queues this camera frame's views and an overview, if it is due.
     pub fn frame(&mut self, index: usize, scenario: &Scenario, world: &WorldSnapshot, images: &[Image]) -> Result<()> {
-        if index % self.every != 0 {
+        if !index.is_multiple_of(self.every) {
             return Ok(());
         }
         let k = self.written;
