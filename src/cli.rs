@@ -12,6 +12,7 @@ use stereoservo::Error;
 use stereoservo::model::kinematics;
 use stereoservo::record::csv::TimeseriesCsv;
 use stereoservo::record::frames::FrameWriter;
+use stereoservo::record::mcap::McapRecorder;
 use stereoservo::record::png::write_png;
 use stereoservo::record::summary::summary_json;
 use stereoservo::record::write_atomic;
@@ -136,7 +137,7 @@ struct RunArgs {
     /// Write image sequences to DIR/frames/ (rendered measurement).
     #[arg(long)]
     frames: bool,
-    /// With --frames, keep one camera frame in N.
+    /// Keep one camera frame in N for the images of run.mcap and --frames.
     #[arg(long, default_value_t = 10, value_name = "N")]
     image_every: usize,
     /// Print nothing but errors.
@@ -294,18 +295,21 @@ fn run(args: RunArgs) -> Result<()> {
     } else {
         None
     };
+    let mcap = McapRecorder::create(&args.out.join("run.mcap"), &scenario, args.image_every)?;
     let mut outputs = Outputs {
         scenario: &scenario,
         csv,
         frames,
+        mcap,
     };
     let result = sim::run(&scenario, measurement.as_mut(), &mut outputs);
-    // The time series and frames up to a failure are still worth having.
-    let Outputs { csv, frames, .. } = outputs;
+    // The time series, frames and log up to a failure are still worth having.
+    let Outputs { csv, frames, mcap, .. } = outputs;
     csv.finish()?;
     if let Some(mut f) = frames {
         f.finish()?;
     }
+    mcap.finish(result.as_ref().map_or(&[], |r| r.events.as_slice()))?;
     let report = result?;
     let summary = summary_json(&scenario, &report);
     write_atomic(&summary_path, |w| {
@@ -324,10 +328,12 @@ struct Outputs<'a> {
     scenario: &'a Scenario,
     csv: TimeseriesCsv,
     frames: Option<FrameWriter>,
+    mcap: McapRecorder,
 }
 
 impl sim::SampleSink for Outputs<'_> {
     fn sample(&mut self, sample: &sim::Sample) -> stereoservo::Result<()> {
+        self.mcap.sample(sample);
         self.csv.sample(sample)
     }
 
@@ -335,8 +341,10 @@ impl sim::SampleSink for Outputs<'_> {
         &mut self,
         index: usize,
         world: &sim::WorldSnapshot,
+        set: &sim::MeasurementSet,
         images: &[stereoservo::render::Image],
     ) -> stereoservo::Result<()> {
+        self.mcap.camera_frame(index, self.scenario, world, set, images);
         match &mut self.frames {
             Some(f) => f.frame(index, self.scenario, world, images),
             None => Ok(()),

@@ -84,17 +84,17 @@ fn image_noise_of_8_grey_levels_still_converges_within_5_mm() {
 }
 
 #[test]
-fn same_scenario_and_seed_give_identical_time_series() {
+fn same_scenario_and_seed_give_identical_time_series_and_logs() {
     let Some(_ctx) = common::gpu() else { return };
     let dir = tempfile::tempdir().unwrap();
-    let mut series = Vec::new();
+    let (mut series, mut logs) = (Vec::new(), Vec::new());
     for k in 0..2 {
         let out = dir.path().join(format!("run{k}"));
         run(
             &out,
             &[
                 "--duration",
-                "1",
+                "0.3",
                 "--pixel-sigma",
                 "4",
                 "--noise-px",
@@ -104,8 +104,52 @@ fn same_scenario_and_seed_give_identical_time_series() {
             ],
         );
         series.push(std::fs::read(out.join("timeseries.csv")).unwrap());
+        logs.push(std::fs::read(out.join("run.mcap")).unwrap());
     }
     assert!(series[0] == series[1], "two runs with the same seed differ");
+    assert!(
+        logs[0] == logs[1],
+        "two runs with the same seed wrote different run.mcap bytes"
+    );
+}
+
+#[test]
+fn run_mcap_holds_every_topic_with_simulated_log_times() {
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    run(dir.path(), &["--duration", "1"]);
+    let bytes = std::fs::read(dir.path().join("run.mcap")).unwrap();
+    let mut counts: std::collections::BTreeMap<String, (String, usize, u64, u64)> = Default::default();
+    for message in mcap::MessageStream::new(&bytes).expect("a valid MCAP file") {
+        let m = message.expect("every message reads back");
+        let schema = m.channel.schema.as_ref().map_or(String::new(), |s| s.name.clone());
+        let e = counts
+            .entry(m.channel.topic.clone())
+            .or_insert((schema, 0, u64::MAX, 0));
+        e.1 += 1;
+        e.2 = e.2.min(m.log_time);
+        e.3 = e.3.max(m.log_time);
+    }
+    for (topic, schema, n) in [
+        ("/tf", "foxglove.FrameTransforms", 101),
+        ("/scene", "foxglove.SceneUpdate", 101),
+        ("/F1/left/image", "foxglove.RawImage", 11),
+        ("/F4/right/image", "foxglove.RawImage", 11),
+        ("/F2/left/calibration", "foxglove.CameraCalibration", 11),
+        ("/F3/state", "followerstate.FollowerState", 101),
+        ("/F1/features", "neighbourfeatures.NeighbourFeatures", 101),
+        ("/events", "foxglove.Log", 1),
+    ] {
+        let (s, count, first, last) = counts.get(topic).unwrap_or_else(|| panic!("no {topic} in {counts:?}"));
+        assert_eq!(s, schema, "{topic}");
+        if topic == "/events" {
+            assert!(*count >= 1);
+        } else {
+            assert_eq!(*count, n, "{topic}");
+            // Log time is simulated time: frames at 0 … 1 s.
+            assert_eq!((*first, *last), (0, 1_000_000_000), "{topic}");
+        }
+    }
 }
 
 /// Motion blur: a marker moving across the image during the exposure

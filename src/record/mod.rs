@@ -4,6 +4,7 @@
 pub mod csv;
 pub mod figures;
 pub mod frames;
+pub mod mcap;
 pub mod plots;
 pub mod png;
 pub mod summary;

@@ -306,7 +306,7 @@ impl<'s> Simulation<'s> {
     fn camera_frame(&mut self, t: f64, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<()> {
         let world = self.snapshot(t);
         let set = measurement.measure(self.scenario, &world)?;
-        sink.camera_frame(self.camera_frames, &world, measurement.images())?;
+        sink.camera_frame(self.camera_frames, &world, &set, measurement.images())?;
         self.camera_frames += 1;
         self.pending.push_back(set);
         if self.pending.len() <= self.scenario.noise.latency_frames as usize {

@@ -141,9 +141,16 @@ pub struct FollowerSample {
 pub trait SampleSink {
     fn sample(&mut self, sample: &Sample) -> Result<()>;
 
-    /// Called at every camera frame with the true world and the images the
-    /// measurement looked at (empty for analytic measurement).
-    fn camera_frame(&mut self, _index: usize, _world: &WorldSnapshot, _images: &[crate::render::Image]) -> Result<()> {
+    /// Called at every camera frame with the true world, what was measured
+    /// and the images the measurement looked at (empty for analytic
+    /// measurement).
+    fn camera_frame(
+        &mut self,
+        _index: usize,
+        _world: &WorldSnapshot,
+        _set: &super::MeasurementSet,
+        _images: &[crate::render::Image],
+    ) -> Result<()> {
         Ok(())
     }
 }
