@@ -189,8 +189,14 @@ struct CheckArgs {
     scenario: String,
 }
 
+/// Set by the Ctrl-C handler; the run loop stops at the next camera frame
+/// and every output is finished.
+static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
 /// Runs the command line; returns the process exit code.
 pub fn main() -> i32 {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst));
     let cli = Cli::parse();
     let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Run(args) => run(args),
@@ -275,6 +281,9 @@ fn run(args: RunArgs) -> Result<()> {
         Measure::Analytic => Box::new(Analytic::new(scenario.seed)),
         Measure::Rendered => Box::new(Rendered::new(&scenario)?),
     };
+    if let Some(a) = measurement.adapter() {
+        log::info!("adapter: {} ({})", a.name, a.backend);
+    }
     if !args.quiet {
         if let Some(a) = measurement.adapter() {
             eprintln!("adapter: {} ({})", a.name, a.backend);
@@ -296,15 +305,34 @@ fn run(args: RunArgs) -> Result<()> {
         None
     };
     let mcap = McapRecorder::create(&args.out.join("run.mcap"), &scenario, args.image_every)?;
+    let progress = (!args.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
+        let bar = indicatif::ProgressBar::new((scenario.duration * 1000.0) as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} t = {pos} / {len} ms simulated  {msg}  ETA {eta}")
+                .expect("a valid template"),
+        );
+        bar
+    });
     let mut outputs = Outputs {
         scenario: &scenario,
         csv,
         frames,
         mcap,
+        progress,
+        started: std::time::Instant::now(),
     };
     let result = sim::run(&scenario, measurement.as_mut(), &mut outputs);
     // The time series, frames and log up to a failure are still worth having.
-    let Outputs { csv, frames, mcap, .. } = outputs;
+    let Outputs {
+        csv,
+        frames,
+        mcap,
+        progress,
+        ..
+    } = outputs;
+    if let Some(bar) = progress {
+        bar.finish_and_clear();
+    }
     csv.finish()?;
     if let Some(mut f) = frames {
         f.finish()?;
@@ -329,12 +357,25 @@ struct Outputs<'a> {
     csv: TimeseriesCsv,
     frames: Option<FrameWriter>,
     mcap: McapRecorder,
+    progress: Option<indicatif::ProgressBar>,
+    started: std::time::Instant,
 }
 
 impl sim::SampleSink for Outputs<'_> {
     fn sample(&mut self, sample: &sim::Sample) -> stereoservo::Result<()> {
         self.mcap.sample(sample);
+        if let Some(bar) = &self.progress {
+            let wall = self.started.elapsed().as_secs_f64();
+            bar.set_position((sample.t * 1000.0) as u64);
+            if wall > 0.0 {
+                bar.set_message(format!("{:.2}× real time", sample.t / wall));
+            }
+        }
         self.csv.sample(sample)
+    }
+
+    fn interrupted(&self) -> bool {
+        INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst)
     }
 
     fn camera_frame(

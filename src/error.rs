@@ -40,6 +40,10 @@ pub enum Error {
         value: Vec<f64>,
     },
 
+    /// The run was stopped (Ctrl-C) at simulated time `t`.
+    #[error("interrupted at t = {t:.3} s; the outputs hold everything up to then")]
+    Interrupted { t: f64 },
+
     /// Reading or writing a file failed.
     #[error("{}: {source}", path.display())]
     Io {
@@ -57,7 +61,7 @@ impl Error {
             | Error::ScenarioInvalid { .. }
             | Error::UnknownScenario(_)
             | Error::Unsupported(_) => 2,
-            Error::Gpu(_) | Error::NonFinite { .. } | Error::Io { .. } => 1,
+            Error::Gpu(_) | Error::NonFinite { .. } | Error::Interrupted { .. } | Error::Io { .. } => 1,
         }
     }
 

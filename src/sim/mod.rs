@@ -262,6 +262,9 @@ impl<'s> Simulation<'s> {
             let t = k as f64 * sc.dt;
             let frame_due = next_frame as f64 / sc.camera_rate_hz <= t + 1e-6 * sc.dt;
             if frame_due {
+                if sink.interrupted() {
+                    return Err(Error::Interrupted { t });
+                }
                 next_frame += 1;
                 self.camera_frame(t, measurement, sink)?;
             } else {

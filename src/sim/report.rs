@@ -141,6 +141,13 @@ pub struct FollowerSample {
 pub trait SampleSink {
     fn sample(&mut self, sample: &Sample) -> Result<()>;
 
+    /// Asked at every camera frame: `true` stops the run (Ctrl-C), which
+    /// then ends with [`crate::Error::Interrupted`] after the outputs are
+    /// finished.
+    fn interrupted(&self) -> bool {
+        false
+    }
+
     /// Called at every camera frame with the true world, what was measured
     /// and the images the measurement looked at (empty for analytic
     /// measurement).
