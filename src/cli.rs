@@ -137,6 +137,15 @@ struct RunArgs {
     /// Write image sequences to DIR/frames/ (rendered measurement).
     #[arg(long)]
     frames: bool,
+    /// Do not write run.mcap.
+    #[arg(long)]
+    no_mcap: bool,
+    /// Make ffmpeg (if on PATH) turn the overview frames into overview.mp4 (implies --frames).
+    #[arg(long)]
+    video: bool,
+    /// Test hook: a NaN torque at this simulated time.
+    #[arg(long, hide = true, value_name = "T")]
+    inject_nan_at: Option<f64>,
     /// Keep one camera frame in N for the images of run.mcap and --frames.
     #[arg(long, default_value_t = 10, value_name = "N")]
     image_every: usize,
@@ -157,6 +166,9 @@ impl Default for RunArgs {
             pixel_sigma: None,
             no_rbf: false,
             frames: false,
+            no_mcap: false,
+            video: false,
+            inject_nan_at: None,
             image_every: 10,
             quiet: false,
         }
@@ -249,10 +261,11 @@ fn configured_scenario(args: &RunArgs) -> Result<Scenario> {
     if args.no_rbf {
         scenario.controller.use_rbf = false;
     }
+    scenario.inject_nan_at = args.inject_nan_at;
     if args.image_every == 0 {
         return Err(bad_input("--image-every must be at least 1".into()));
     }
-    if args.frames && args.measure == Measure::Analytic {
+    if (args.frames || args.video) && args.measure == Measure::Analytic {
         return Err(bad_input(
             "--frames writes the rendered camera images: use --measure rendered".into(),
         ));
@@ -299,12 +312,20 @@ fn run(args: RunArgs) -> Result<()> {
             measurement.name()
         );
     }
-    let frames = if args.frames {
+    let frames = if args.frames || args.video {
         Some(FrameWriter::new(&args.out.join("frames"), &scenario, args.image_every)?)
     } else {
         None
     };
-    let mcap = McapRecorder::create(&args.out.join("run.mcap"), &scenario, args.image_every)?;
+    let mcap = if args.no_mcap {
+        None
+    } else {
+        Some(McapRecorder::create(
+            &args.out.join("run.mcap"),
+            &scenario,
+            args.image_every,
+        )?)
+    };
     let progress = (!args.quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
         let bar = indicatif::ProgressBar::new((scenario.duration * 1000.0) as u64);
         bar.set_style(
@@ -337,8 +358,13 @@ fn run(args: RunArgs) -> Result<()> {
     if let Some(mut f) = frames {
         f.finish()?;
     }
-    mcap.finish(result.as_ref().map_or(&[], |r| r.events.as_slice()))?;
+    if let Some(m) = mcap {
+        m.finish(result.as_ref().map_or(&[], |r| r.events.as_slice()))?;
+    }
     let report = result?;
+    if args.video {
+        make_video(&args.out, &scenario, args.image_every, args.quiet);
+    }
     let summary = summary_json(&scenario, &report);
     write_atomic(&summary_path, |w| {
         serde_json::to_writer_pretty(&mut *w, &summary)?;
@@ -356,14 +382,16 @@ struct Outputs<'a> {
     scenario: &'a Scenario,
     csv: TimeseriesCsv,
     frames: Option<FrameWriter>,
-    mcap: McapRecorder,
+    mcap: Option<McapRecorder>,
     progress: Option<indicatif::ProgressBar>,
     started: std::time::Instant,
 }
 
 impl sim::SampleSink for Outputs<'_> {
     fn sample(&mut self, sample: &sim::Sample) -> stereoservo::Result<()> {
-        self.mcap.sample(sample);
+        if let Some(m) = &mut self.mcap {
+            m.sample(sample);
+        }
         if let Some(bar) = &self.progress {
             let wall = self.started.elapsed().as_secs_f64();
             bar.set_position((sample.t * 1000.0) as u64);
@@ -385,11 +413,40 @@ impl sim::SampleSink for Outputs<'_> {
         set: &sim::MeasurementSet,
         images: &[stereoservo::render::Image],
     ) -> stereoservo::Result<()> {
-        self.mcap.camera_frame(index, self.scenario, world, set, images);
+        if let Some(m) = &mut self.mcap {
+            m.camera_frame(index, self.scenario, world, set, images);
+        }
         match &mut self.frames {
             Some(f) => f.frame(index, self.scenario, world, images),
             None => Ok(()),
         }
+    }
+}
+
+/// overview.mp4 from the overview frames, if ffmpeg is on PATH.
+fn make_video(out: &Path, scenario: &Scenario, every: usize, quiet: bool) {
+    let fps = (scenario.camera_rate_hz / every as f64).max(1.0);
+    let pattern = out.join("frames").join("overview_%06d.png");
+    let status = std::process::Command::new("ffmpeg")
+        .args(["-y", "-loglevel", "error", "-framerate", &format!("{fps}"), "-i"])
+        .arg(&pattern)
+        .args(["-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"])
+        .arg(out.join("overview.mp4"))
+        .status();
+    match status {
+        Ok(s) if s.success() => {
+            if !quiet {
+                eprintln!("video: {}", out.join("overview.mp4").display());
+            }
+        }
+        Ok(s) => eprintln!(
+            "warning: ffmpeg failed ({s}); the frames are in {}",
+            out.join("frames").display()
+        ),
+        Err(_) => eprintln!(
+            "note: --video skipped, ffmpeg is not on PATH; the frames are in {}",
+            out.join("frames").display()
+        ),
     }
 }
 

@@ -50,6 +50,8 @@ pub struct FollowerState {
     pub e: [f64; 3],
     /// σ of the target point, px.
     pub sigma: f64,
+    /// V_o: the target point's velocity in the left camera frame, m/s.
+    pub v_o: [f64; 3],
     /// Tip position (m) and its distance to the containment target (m).
     pub tip: [f64; 2],
     pub containment_error: f64,
@@ -228,6 +230,7 @@ impl McapRecorder {
                 m_d: self.m_d.into(),
                 e: f.e.into(),
                 sigma: f.m[2],
+                v_o: f.v_o.into(),
                 tip: f.tip.into(),
                 containment_error: f.containment_error,
                 rbf_weight_norm: f.rbf_weight_norm,

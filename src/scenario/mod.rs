@@ -96,6 +96,9 @@ pub struct Scenario {
     pub velocity_window_s: f64,
     pub noise: NoiseParams,
     pub render: RenderOptions,
+    /// Test hook: make follower 1's torque NaN from this time on (to check
+    /// that a failing run still finishes its outputs). Never set by files.
+    pub inject_nan_at: Option<f64>,
     /// Followers are robots 0..m, leaders m..n (the paper's numbering).
     pub followers: Vec<Follower>,
     pub leaders: Vec<Leader>,
@@ -663,6 +666,7 @@ impl Validator<'_> {
             velocity_window_s: k.velocity_window_s,
             noise,
             render,
+            inject_nan_at: None,
             followers,
             leaders,
             graph,

@@ -473,9 +473,12 @@ impl<'s> Simulation<'s> {
                 object_jacobian: object_jacobian(&stereo, &target.m),
                 target_velocity: target.velocity,
             });
-            let terms = f
+            let mut terms = f
                 .controller
                 .step(&self.model, &f.q, &f.qdot, &self.m_d, feedback.as_ref(), sc.dt);
+            if i == 0 && sc.inject_nan_at.is_some_and(|at| t >= at) {
+                terms.tau[0] = f64::NAN;
+            }
             check_finite(&sc.followers[i].id, t, "torque τ", terms.tau.as_slice())?;
             if terms.damped != f.was_damped {
                 self.events.push(Event {
@@ -584,6 +587,7 @@ impl<'s> Simulation<'s> {
                     },
                     m,
                     s: terms.map_or(Vector2::zeros(), |c| c.s),
+                    v_o: f.target.map_or(Vector3::repeat(f64::NAN), |t| t.velocity),
                     containment_error: (tip - target).norm(),
                     rbf_weight_norm: f.controller.network().weight_norm(),
                 }

@@ -132,6 +132,9 @@ pub struct FollowerSample {
     /// m of the target point, px (NaN while no target is known).
     pub m: Vector3<f64>,
     pub s: Vector2<f64>,
+    /// V_o: the target point's velocity in the left camera frame as the
+    /// controller has it (exact or estimated), m/s; NaN without a target.
+    pub v_o: Vector3<f64>,
     /// ‖tip − containment target‖, m.
     pub containment_error: f64,
     pub rbf_weight_norm: f64,
