@@ -679,23 +679,42 @@ fn sweep(args: SweepArgs) -> Result<()> {
     };
     std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
     let quiet = args.quiet;
+    let total = spec.grid(scenario.seed).len();
+    let bar = (!quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
+        let bar = indicatif::ProgressBar::new(total as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {msg}  ETA {eta}")
+                .expect("a valid template"),
+        );
+        bar
+    });
     let rows = stereoservo::sweep::run_sweep(&scenario, &spec, &|done, total, row| {
-        if !quiet {
-            eprintln!(
-                "[{done}/{total}] {} = {} seed {}: max containment {:.3} mm, {:.1} s wall{}",
-                kind.column(),
-                row.level,
-                row.seed,
-                row.max_final_containment_error_m * 1e3,
-                row.wall_s,
-                if row.status == "ok" {
-                    String::new()
-                } else {
-                    format!(" ({})", row.status)
-                }
-            );
+        let line = format!(
+            "[{done}/{total}] {} = {} seed {}: max containment {:.3} mm, {:.1} s wall{}",
+            kind.column(),
+            row.level,
+            row.seed,
+            row.max_final_containment_error_m * 1e3,
+            row.wall_s,
+            if row.status == "ok" {
+                String::new()
+            } else {
+                format!(" ({})", row.status)
+            }
+        );
+        match &bar {
+            Some(b) => {
+                b.set_position(done as u64);
+                b.set_message(format!("last: {} = {} seed {}", kind.column(), row.level, row.seed));
+                log::info!("{line}");
+            }
+            None if !quiet => eprintln!("{line}"),
+            None => {}
         }
     });
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
     let csv = sw::to_csv(&rows);
     let name = match shard {
         Some((i, n)) => format!("sweep_shard_{i}_of_{n}"),
