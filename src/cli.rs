@@ -359,7 +359,7 @@ fn run(args: RunArgs) -> Result<()> {
         f.finish()?;
     }
     if let Some(m) = mcap {
-        m.finish(result.as_ref().map_or(&[], |r| r.events.as_slice()))?;
+        m.finish()?;
     }
     let report = result?;
     if args.video {
@@ -404,6 +404,20 @@ impl sim::SampleSink for Outputs<'_> {
 
     fn interrupted(&self) -> bool {
         INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst)
+    }
+
+    fn event(&mut self, event: &sim::Event) -> stereoservo::Result<()> {
+        log::info!(
+            "t = {:.3} s {}: {:?} {}",
+            event.t,
+            event.follower,
+            event.kind,
+            event.detail
+        );
+        if let Some(m) = &mut self.mcap {
+            m.event(event);
+        }
+        Ok(())
     }
 
     fn camera_frame(

@@ -239,26 +239,25 @@ impl McapRecorder {
         }
     }
 
-    /// Writes the event log, closes the file and renames it.
-    pub fn finish(mut self, events: &[Event]) -> Result<()> {
-        for e in events {
-            let level = match e.kind {
-                EventKind::NeighbourLost
-                | EventKind::NeighbourDropped
-                | EventKind::NoTarget
-                | EventKind::FrameDropped => 3,
-                _ => 2,
-            };
-            let msg = Log {
-                timestamp: stamp(e.t),
-                level,
-                message: format!("{:?}: {}", e.kind, e.detail),
-                name: e.follower.clone(),
-                file: String::new(),
-                line: 0,
-            };
-            self.events.log_with_meta(&msg, at(e.t));
-        }
+    /// `/events`: one foxglove.Log per event, at its time.
+    pub fn event(&mut self, e: &Event) {
+        let level = match e.kind {
+            EventKind::NeighbourLost | EventKind::NeighbourDropped | EventKind::NoTarget | EventKind::FrameDropped => 3,
+            _ => 2,
+        };
+        let msg = Log {
+            timestamp: stamp(e.t),
+            level,
+            message: format!("{:?}: {}", e.kind, e.detail),
+            name: e.follower.clone(),
+            file: String::new(),
+            line: 0,
+        };
+        self.events.log_with_meta(&msg, at(e.t));
+    }
+
+    /// Closes the file and gives it its final name.
+    pub fn finish(mut self) -> Result<()> {
         self.close()
     }
 

@@ -258,6 +258,7 @@ impl<'s> Simulation<'s> {
         let started = Instant::now();
         let steps = sc.control_steps();
         let mut next_frame = 0usize;
+        let mut forwarded = 0usize;
         for k in 0..=steps {
             let t = k as f64 * sc.dt;
             let frame_due = next_frame as f64 / sc.camera_rate_hz <= t + 1e-6 * sc.dt;
@@ -281,7 +282,14 @@ impl<'s> Simulation<'s> {
             if frame_due {
                 self.sample(t, sink)?;
             }
+            for e in &self.events[forwarded..] {
+                sink.event(e)?;
+            }
+            forwarded = self.events.len();
             self.integrate(t)?;
+        }
+        for e in &self.events[forwarded..] {
+            sink.event(e)?;
         }
         let wall_s = started.elapsed().as_secs_f64();
         Ok(self.report(measurement, steps, wall_s))

@@ -144,6 +144,11 @@ pub struct FollowerSample {
 pub trait SampleSink {
     fn sample(&mut self, sample: &Sample) -> Result<()>;
 
+    /// Every event, as it happens.
+    fn event(&mut self, _event: &Event) -> Result<()> {
+        Ok(())
+    }
+
     /// Asked at every camera frame: `true` stops the run (Ctrl-C), which
     /// then ends with [`crate::Error::Interrupted`] after the outputs are
     /// finished.
