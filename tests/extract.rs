@@ -4,35 +4,13 @@
 
 mod common;
 
-use nalgebra::Vector2;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use stereoservo::Scenario;
 use stereoservo::render::camera::stereo_views;
 use stereoservo::render::scene::marker_colour;
 use stereoservo::render::{RenderOptions, Renderer, Scene, ground_truth};
-use stereoservo::sim::WorldSnapshot;
 use stereoservo::vision::extract::{Extractor, ExtractorParams, ImageRgba};
-
-fn random_world(sc: &Scenario, rng: &mut impl Rng) -> WorldSnapshot {
-    let followers: Vec<_> = sc
-        .followers
-        .iter()
-        .map(|f| {
-            (
-                f.q0 + Vector2::new(rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3)),
-                Vector2::zeros(),
-            )
-        })
-        .collect();
-    let t = rng.random_range(0.0..20.0);
-    let leader_q: Vec<_> = sc
-        .leaders
-        .iter()
-        .map(|l| l.trajectory.joint_angles(&sc.arm, t).unwrap())
-        .collect();
-    WorldSnapshot::new(sc, t, &followers, &leader_q)
-}
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -74,7 +52,7 @@ fn extracted_centres_match_the_true_projections_over_200_random_states() {
     let mut errors = [Vec::new(), Vec::new()];
     let mut sigma_errors = Vec::new();
     for _ in 0..200 {
-        let world = random_world(&sc, &mut rng);
+        let world = common::random_world(&sc, &mut rng, 0.3);
         let scene = Scene::from_world(&sc, &world);
         let views = stereo_views(&intr, sc.mount.baseline, &world.cameras);
         let images = renderer.render(&ctx, &scene, &views).unwrap();

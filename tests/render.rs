@@ -4,14 +4,13 @@
 
 mod common;
 
-use nalgebra::{Vector2, Vector3};
-use rand::{Rng, SeedableRng};
+use nalgebra::Vector3;
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use stereoservo::Scenario;
 use stereoservo::render::camera::{FAR_PLANE, pinhole_projection, project_through, stereo_views, view_matrix};
 use stereoservo::render::scene::marker_colour;
 use stereoservo::render::{Image, RenderOptions, Renderer, Scene, ViewSpec, ground_truth};
-use stereoservo::sim::WorldSnapshot;
 
 /// Coverage α of `colour` in a pixel that holds that colour plus any grey
 /// (background, links, posts are all grey): p = α c + γ (1, 1, 1), solved
@@ -47,28 +46,6 @@ fn centroid(img: &Image, colour: [u8; 3], bbox: [i64; 4]) -> Option<[f64; 2]> {
         }
     }
     (sw > 0.0).then(|| [su / sw, sv / sw])
-}
-
-/// The paper's robots with followers moved off their start and leaders at
-/// a random time.
-fn random_world(sc: &Scenario, rng: &mut impl Rng) -> WorldSnapshot {
-    let followers: Vec<_> = sc
-        .followers
-        .iter()
-        .map(|f| {
-            (
-                f.q0 + Vector2::new(rng.random_range(-0.25..0.25), rng.random_range(-0.25..0.25)),
-                Vector2::zeros(),
-            )
-        })
-        .collect();
-    let t = rng.random_range(0.0..20.0);
-    let leader_q: Vec<_> = sc
-        .leaders
-        .iter()
-        .map(|l| l.trajectory.joint_angles(&sc.arm, t).unwrap())
-        .collect();
-    WorldSnapshot::new(sc, t, &followers, &leader_q)
 }
 
 #[test]
@@ -114,7 +91,7 @@ fn rendered_markers_are_centred_on_the_projected_ellipse_in_both_cameras() {
     let mut rng = ChaCha8Rng::seed_from_u64(21);
     let (mut errors, mut row_gaps) = (Vec::new(), Vec::new());
     for _ in 0..12 {
-        let world = random_world(&sc, &mut rng);
+        let world = common::random_world(&sc, &mut rng, 0.25);
         let scene = Scene::from_world(&sc, &world);
         let views = stereo_views(&intr, sc.mount.baseline, &world.cameras);
         let images = renderer.render(&ctx, &scene, &views).unwrap();
