@@ -22,7 +22,7 @@ use foxglove::messages::{
     Quaternion, RawImage, SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3 as FVec3,
 };
 use foxglove::{Channel, Context, McapWriter, McapWriterHandle, PartialMetadata};
-use nalgebra::Vector2;
+use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector2, Vector3};
 
 use crate::error::{Error, Result};
 use crate::model::hull::convex_hull;
@@ -308,8 +308,9 @@ fn calibration(sc: &Scenario, frame_id: &str, right: bool, t: f64) -> CameraCali
 }
 
 /// world → base → link1 → link2 for every robot; link2 → left → right
-/// camera for every follower. A link frame's x axis runs along the link;
-/// joint angles are from the downward vertical, so link 1's yaw is q1 − π/2.
+/// camera for every follower, from the model's camera poses. A link
+/// frame's x axis runs along the link; joint angles are from the downward
+/// vertical, so link 1's yaw is q1 − π/2.
 fn transforms(sc: &Scenario, world: &WorldSnapshot) -> FrameTransforms {
     let t = world.t;
     let tf = |parent: String, child: String, translation, rotation| FrameTransform {
@@ -341,34 +342,55 @@ fn transforms(sc: &Scenario, world: &WorldSnapshot) -> FrameTransforms {
             yaw(r.q[1]),
         ));
         if k < sc.followers.len() {
-            // Camera axes in link-2 coordinates: x_c = z, y_c = −y, z_c = x,
-            // a half turn about (x + z)/√2.
-            let s = std::f64::consts::FRAC_1_SQRT_2;
+            // The cameras come from the model's camera pose (one source of
+            // geometry): link2 → left = (world → link2)⁻¹ (world → left).
+            let link2 = Isometry3::from_parts(
+                Translation3::new(r.base[0], r.base[1], 0.0),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), r.q[0] - std::f64::consts::FRAC_PI_2),
+            ) * Isometry3::translation(sc.arm.l1, 0.0, 0.0)
+                * Isometry3::rotation(Vector3::z() * r.q[1]);
+            let left = world.cameras[k];
+            let right = left.right_of(sc.mount.baseline);
+            let left_in_link2 = link2.inverse() * world_from_cam(&left);
+            let right_in_left = world_from_cam(&left).inverse() * world_from_cam(&right);
             out.push(tf(
                 format!("{id}_link2"),
                 format!("{id}_left"),
-                v3(sc.arm.l2 - sc.mount.behind_tip, 0.0, sc.mount.height),
-                Some(Quaternion {
-                    x: s,
-                    y: 0.0,
-                    z: s,
-                    w: 0.0,
-                }),
+                iso_t(&left_in_link2),
+                iso_r(&left_in_link2),
             ));
             out.push(tf(
                 format!("{id}_left"),
                 format!("{id}_right"),
-                v3(sc.mount.baseline, 0.0, 0.0),
-                Some(Quaternion {
-                    x: 0.0,
-                    y: 0.0,
-                    z: 0.0,
-                    w: 1.0,
-                }),
+                iso_t(&right_in_left),
+                iso_r(&right_in_left),
             ));
         }
     }
     FrameTransforms { transforms: out }
+}
+
+/// A camera pose as the isometry camera → world.
+fn world_from_cam(pose: &kinematics::CameraPose) -> Isometry3<f64> {
+    let r = Rotation3::from_matrix_unchecked(pose.cam_from_world.transpose());
+    Isometry3::from_parts(
+        Translation3::from(pose.origin),
+        UnitQuaternion::from_rotation_matrix(&r),
+    )
+}
+
+fn iso_t(i: &Isometry3<f64>) -> Option<FVec3> {
+    v3(i.translation.x, i.translation.y, i.translation.z)
+}
+
+fn iso_r(i: &Isometry3<f64>) -> Option<Quaternion> {
+    let q = i.rotation.quaternion();
+    Some(Quaternion {
+        x: q.i,
+        y: q.j,
+        z: q.k,
+        w: q.w,
+    })
 }
 
 fn scene(sc: &Scenario, world: &WorldSnapshot) -> SceneUpdate {
