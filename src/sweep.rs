@@ -8,7 +8,7 @@ use std::sync::Mutex;
 
 use crate::error::{Error, Result};
 use crate::scenario::Scenario;
-use crate::sim::{self, Analytic, Measurement, Rendered, Sample, SampleSink};
+use crate::sim::{self, Analytic, Discard, Measurement, Rendered};
 
 /// Which noise the sweep varies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -140,13 +140,6 @@ impl SweepSpec {
                 .collect(),
             None => all.collect(),
         }
-    }
-}
-
-struct Discard;
-impl SampleSink for Discard {
-    fn sample(&mut self, _: &Sample) -> Result<()> {
-        Ok(())
     }
 }
 

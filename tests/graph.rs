@@ -44,7 +44,8 @@ fn random_connected(rng: &mut impl Rng, m: usize, leaders: usize, undirected: bo
 
 #[test]
 fn paper_containment_weights_are_the_documented_elevenths() {
-    let w = Scenario::paper().graph.containment_weights();
+    let paper = Scenario::paper();
+    let w = paper.graph.containment_weights();
     let expected = DMatrix::from_row_slice(4, 3, &[7., 3., 1., 3., 6., 2., 2., 4., 5., 1., 2., 8.]) / 11.0;
     assert!((w - expected).abs().max() < 1e-12);
 }

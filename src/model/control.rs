@@ -157,10 +157,6 @@ impl FollowerController {
         }
     }
 
-    pub fn params(&self) -> &ControllerParams {
-        &self.params
-    }
-
     pub fn network(&self) -> &RbfNetwork {
         &self.network
     }

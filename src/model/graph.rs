@@ -5,7 +5,7 @@
 //! m..n. An edge (j → i) with weight a_ij > 0 means follower i observes
 //! robot j.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, Vector2};
 
 /// A weighted directed edge: `to` observes `from`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,6 +44,8 @@ pub struct Graph {
     adjacency: DMatrix<f64>,
     /// Row i of A as a list of (j, a_ij), in increasing j.
     neighbours: Vec<Vec<(usize, f64)>>,
+    /// −L1⁻¹L2, computed once (the graph does not change).
+    weights: DMatrix<f64>,
 }
 
 impl Graph {
@@ -87,15 +89,21 @@ impl Graph {
                     .collect()
             })
             .collect();
-        let graph = Self {
+        let mut graph = Self {
             followers,
             leaders,
             adjacency,
             neighbours,
+            weights: DMatrix::zeros(0, 0),
         };
         if let Some(follower) = graph.first_without_leader_path() {
             return Err(GraphError::NoLeaderPath { follower });
         }
+        let (l1, l2) = graph.partition();
+        // Under Lemma 1's condition (checked above) L1 is a non-singular
+        // M-matrix (positive definite when the follower graph is undirected);
+        // it need not be symmetric, so LU rather than Cholesky.
+        graph.weights = -l1.lu().solve(&l2).expect("L1 is non-singular under Lemma 1");
         Ok(graph)
     }
 
@@ -107,19 +115,10 @@ impl Graph {
         self.leaders
     }
 
-    /// a_ij: the weight with which i observes j.
-    pub fn weight(&self, i: usize, j: usize) -> f64 {
-        self.adjacency[(i, j)]
-    }
-
     /// The robots follower `i` observes, with their weights a_ij, in
     /// increasing robot index.
     pub fn neighbours(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
         self.neighbours[i].iter().copied()
-    }
-
-    pub fn adjacency(&self) -> &DMatrix<f64> {
-        &self.adjacency
     }
 
     /// Laplacian L_A: l_ii = Σ_j a_ij, l_ij = −a_ij (section 2).
@@ -143,12 +142,16 @@ impl Graph {
 
     /// Containment weights −L1⁻¹L2 (Lemma 1): row i gives follower i's
     /// containment target as a convex combination of the leaders.
-    pub fn containment_weights(&self) -> DMatrix<f64> {
-        let (l1, l2) = self.partition();
-        // Under Lemma 1's condition (checked in `new`) L1 is a non-singular
-        // M-matrix (positive definite when the follower graph is undirected);
-        // it need not be symmetric, so LU rather than Cholesky.
-        -l1.lu().solve(&l2).expect("L1 is non-singular under Lemma 1")
+    pub fn containment_weights(&self) -> &DMatrix<f64> {
+        &self.weights
+    }
+
+    /// x_F* = −(L1⁻¹L2 ⊗ I) x_L: every follower's containment target from
+    /// the leaders' positions.
+    pub fn containment_targets(&self, leaders: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
+        (0..self.followers)
+            .map(|i| leaders.iter().enumerate().map(|(j, p)| self.weights[(i, j)] * p).sum())
+            .collect()
     }
 
     fn first_without_leader_path(&self) -> Option<usize> {

@@ -55,10 +55,6 @@ impl RbfNetwork {
         Self { params, weights }
     }
 
-    pub fn params(&self) -> &RbfParams {
-        &self.params
-    }
-
     pub fn weights(&self) -> &DMatrix<f64> {
         &self.weights
     }

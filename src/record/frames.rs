@@ -97,11 +97,6 @@ impl FrameWriter {
             None => Ok(()),
         }
     }
-
-    /// Frames written so far.
-    pub fn written(&self) -> usize {
-        self.written
-    }
 }
 
 impl Drop for FrameWriter {

@@ -441,15 +441,14 @@ fn scene(sc: &Scenario, world: &WorldSnapshot) -> SceneUpdate {
     let m = sc.followers.len();
     let leaders: Vec<Vector2<f64>> = world.robots[m..].iter().map(|r| r.marker.xy()).collect();
     let hull = convex_hull(&leaders);
-    let weights = sc.graph.containment_weights();
-    let targets: Vec<Point3> = (0..m)
-        .map(|i| {
-            let p: Vector2<f64> = leaders.iter().enumerate().map(|(j, l)| weights[(i, j)] * l).sum();
-            Point3 {
-                x: p[0],
-                y: p[1],
-                z: 0.05,
-            }
+    let targets: Vec<Point3> = sc
+        .graph
+        .containment_targets(&leaders)
+        .iter()
+        .map(|p| Point3 {
+            x: p[0],
+            y: p[1],
+            z: 0.05,
         })
         .collect();
     entities.push(SceneEntity {

@@ -104,7 +104,6 @@ pub struct Renderer {
     width: u32,
     height: u32,
     views: usize,
-    msaa: u32,
     /// Opaque instanced meshes, lit or emissive.
     mesh_pipeline: wgpu::RenderPipeline,
     /// Marker impostors with analytic coverage, blended over what is drawn.
@@ -372,7 +371,6 @@ impl Renderer {
             width,
             height,
             views,
-            msaa,
             mesh_pipeline,
             marker_pipeline,
             meshes,
@@ -400,14 +398,6 @@ impl Renderer {
             usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         })
-    }
-
-    pub fn size(&self) -> (u32, u32) {
-        (self.width, self.height)
-    }
-
-    pub fn msaa(&self) -> u32 {
-        self.msaa
     }
 
     /// The images of the last [`Renderer::render`].

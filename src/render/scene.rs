@@ -182,9 +182,7 @@ impl Scene {
             let (mat, t) = planar_box(&a, &b, z, line_width, line_width);
             self.overlay.push(Instance::new(&mat, &t, [1.0, 1.0, 1.0], true));
         }
-        let weights = scenario.graph.containment_weights();
-        for i in 0..m {
-            let target: Vector2<f64> = leaders.iter().enumerate().map(|(j, p)| weights[(i, j)] * p).sum();
+        for (i, target) in scenario.graph.containment_targets(&leaders).into_iter().enumerate() {
             let colour = marker_colour(i).map(|c| c as f32 / 255.0);
             let arm = 3.0 * line_width;
             for d in [Vector2::new(arm, arm), Vector2::new(arm, -arm)] {

@@ -19,6 +19,8 @@ pub struct RobotState {
     pub base: Vector2<f64>,
     /// Joint angles (leaders: by inverse kinematics), rad.
     pub q: Vector2<f64>,
+    /// Joint velocities, rad/s (zero for the kinematic leaders' arms).
+    pub qdot: Vector2<f64>,
     /// Marker centre in the world, m.
     pub marker: Vector3<f64>,
     /// Marker velocity in the world, m/s.
@@ -54,6 +56,7 @@ impl WorldSnapshot {
             robots.push(RobotState {
                 base: f.base,
                 q: *q,
+                qdot: *qdot,
                 marker: on_plane(kinematics::tip(&sc.arm, &f.base, q), h),
                 marker_velocity: on_plane(kinematics::tip_velocity(&sc.arm, q, qdot), 0.0),
             });
@@ -63,6 +66,7 @@ impl WorldSnapshot {
             robots.push(RobotState {
                 base: l.trajectory.base,
                 q: *q,
+                qdot: Vector2::zeros(),
                 marker: on_plane(l.trajectory.tip(t), h),
                 marker_velocity: on_plane(l.trajectory.tip_velocity(t), 0.0),
             });

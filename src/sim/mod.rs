@@ -152,13 +152,16 @@ pub fn world_at(scenario: &Scenario, t: f64) -> Result<WorldSnapshot> {
     }
     let mut sc = scenario.clone();
     sc.set_duration(t)?;
-    struct Discard;
-    impl SampleSink for Discard {
-        fn sample(&mut self, _: &Sample) -> Result<()> {
-            Ok(())
-        }
-    }
     Ok(run(&sc, &mut Analytic::new(sc.seed), &mut Discard)?.final_world)
+}
+
+/// A sink that keeps nothing (runs wanted only for their report).
+pub struct Discard;
+
+impl SampleSink for Discard {
+    fn sample(&mut self, _: &Sample) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// Runs a scenario to the end.
@@ -172,7 +175,6 @@ pub struct Simulation<'s> {
     model: NominalDynamics,
     plant: Plant,
     m_d: Vector3<f64>,
-    weights: nalgebra::DMatrix<f64>,
     followers: Vec<FollowerRun>,
     leader_q: Vec<Vector2<f64>>,
     pending: VecDeque<MeasurementSet>,
@@ -241,7 +243,6 @@ impl<'s> Simulation<'s> {
             model: NominalDynamics,
             plant: Plant { params: scenario.plant },
             m_d: scenario.desired_features(&scenario.controller_stereo()),
-            weights: scenario.graph.containment_weights(),
             followers,
             leader_q,
             pending: VecDeque::new(),
@@ -573,7 +574,7 @@ impl<'s> Simulation<'s> {
     fn sample(&self, t: f64, sink: &mut dyn SampleSink) -> Result<()> {
         let sc = self.scenario;
         let leader_tips = self.leader_tips(t);
-        let targets = self.containment_targets(&leader_tips);
+        let targets = self.scenario.graph.containment_targets(&leader_tips);
         let followers: Vec<FollowerSample> = sc
             .followers
             .iter()
@@ -608,24 +609,11 @@ impl<'s> Simulation<'s> {
         })
     }
 
-    /// x_F* = −(L1⁻¹L2 ⊗ I) x_L (Lemma 1).
-    fn containment_targets(&self, leader_tips: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
-        (0..self.followers.len())
-            .map(|i| {
-                leader_tips
-                    .iter()
-                    .enumerate()
-                    .map(|(j, p)| self.weights[(i, j)] * p)
-                    .sum()
-            })
-            .collect()
-    }
-
     fn report(mut self, measurement: &dyn Measurement, steps: usize, wall_s: f64) -> RunReport {
         let sc = self.scenario;
         let final_world = self.snapshot(steps as f64 * sc.dt);
         let leader_tips = self.leader_tips(sc.duration);
-        let targets = self.containment_targets(&leader_tips);
+        let targets = self.scenario.graph.containment_targets(&leader_tips);
         let followers = sc
             .followers
             .iter()

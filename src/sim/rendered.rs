@@ -117,11 +117,12 @@ impl Rendered {
             let specs = stereo_views(&scenario.intrinsics, scenario.mount.baseline, &shifted.cameras);
             let images = self.renderer.render(&self.ctx, &scene, &specs)?;
             if k == 0 {
-                self.accumulator = images
-                    .iter()
-                    .map(|i| i.rgba.iter().map(|&v| v as u32).collect())
-                    .collect();
                 copy_images(&mut self.images, images);
+                self.accumulator.resize_with(images.len(), Vec::new);
+                for (acc, img) in self.accumulator.iter_mut().zip(images) {
+                    acc.clear();
+                    acc.extend(img.rgba.iter().map(|&v| v as u32));
+                }
             } else {
                 for (acc, img) in self.accumulator.iter_mut().zip(images) {
                     for (a, &v) in acc.iter_mut().zip(&img.rgba) {
@@ -157,12 +158,7 @@ fn shifted_world(scenario: &Scenario, world: &WorldSnapshot, delta: f64) -> Worl
     let t = world.t - delta;
     let followers: Vec<(Vector2<f64>, Vector2<f64>)> = world.robots[..m]
         .iter()
-        .map(|r| {
-            let qdot = crate::model::kinematics::tip_jacobian(&scenario.arm, &r.q)
-                .try_inverse()
-                .map_or(Vector2::zeros(), |ji| ji * r.marker_velocity.xy());
-            (r.q - qdot * delta, qdot)
-        })
+        .map(|r| (r.q - r.qdot * delta, r.qdot))
         .collect();
     let leader_q: Vec<Vector2<f64>> = scenario
         .leaders
