@@ -1,7 +1,7 @@
 //! The servo law's conventions, the damped pseudo-inverse, the RBF network,
 //! the hull test and the analytic measurement's view checks.
 
-use nalgebra::{DVector, Matrix3x2, Vector2, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3x2, Vector2, Vector3};
 use stereoservo::Scenario;
 use stereoservo::model::control::{ControllerParams, FollowerController, TargetFeedback};
 use stereoservo::model::dynamics::NominalDynamics;
@@ -89,11 +89,80 @@ fn rbf_adaptation_learns_a_constant_unknown_term() {
     let mut s = Vector2::zeros();
     for _ in 0..20_000 {
         let sdot = -k * s + net.output(&psi) - omega;
-        net.adapt(&psi, &s, dt);
+        assert!(!net.adapt(&psi, &s, dt), "the default bound must not act here");
         s += sdot * dt;
     }
     assert!((net.output(&psi) - omega).norm() < 1e-3, "{:?}", net.output(&psi));
     assert!(s.norm() < 1e-3);
+}
+
+#[test]
+fn rbf_weights_stay_inside_the_projection_bound_under_persistent_noise() {
+    // A sliding variable that is pure noise (what a noisy measurement
+    // feeds (17) once the loop has converged): unprojected, Ŵ random-walks
+    // away like √t; projected, it never leaves the ball and the
+    // projection reports that it acted.
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let noise = Normal::new(0.0, 0.5).unwrap();
+    let bound = 2.0;
+    let mut free = RbfNetwork::new(RbfParams {
+        weight_bound: f64::INFINITY,
+        ..RbfParams::default()
+    });
+    let mut bounded = RbfNetwork::new(RbfParams {
+        weight_bound: bound,
+        ..RbfParams::default()
+    });
+    let psi = free.basis(&DVector::from_vec(vec![0.3, -0.1, 0.0, 0.0]));
+    let mut acted = 0;
+    // A bias in s (a noisy measurement with a constant offset) makes the
+    // drift systematic, as a miscalibrated camera would.
+    for _ in 0..200_000 {
+        let s = Vector2::new(0.05 + noise.sample(&mut rng), noise.sample(&mut rng));
+        free.adapt(&psi, &s, 1e-3);
+        acted += bounded.adapt(&psi, &s, 1e-3) as usize;
+        assert!(bounded.weight_norm() <= bound * (1.0 + 1e-12), "{}", bounded.weight_norm());
+    }
+    assert!(free.weight_norm() > 10.0 * bound, "unprojected ‖Ŵ‖ = {}", free.weight_norm());
+    assert!(acted > 0);
+}
+
+#[test]
+fn rbf_projection_leaves_inward_updates_alone_and_sigma_modification_leaks() {
+    let params = RbfParams {
+        weight_bound: 1.0,
+        ..RbfParams::default()
+    };
+    let mut net = RbfNetwork::new(params.clone());
+    let psi = net.basis(&DVector::from_vec(vec![0.0; 4]));
+    // Drive Ŵ onto the boundary, then reverse s: the update points inward
+    // and must be applied exactly as (17).
+    for _ in 0..100_000 {
+        net.adapt(&psi, &Vector2::new(1.0, 0.0), 1e-3);
+    }
+    assert!((net.weight_norm() - 1.0).abs() < 1e-9);
+    let before = net.weights().clone();
+    let s = Vector2::new(-1.0, 0.0);
+    assert!(!net.adapt(&psi, &s, 1e-3));
+    let expected = &before - DMatrix::from_fn(7, 2, |k, g| params.eta * 1e-3 * psi[k] * s[g]);
+    assert!((net.weights() - expected).norm() < 1e-12);
+
+    // σ-modification with s = 0: Ŵ̇ = −η σ Ŵ, an exponential decay.
+    let mut leaky = RbfNetwork::new(RbfParams {
+        sigma: 0.01,
+        ..RbfParams::default()
+    });
+    for _ in 0..1000 {
+        leaky.adapt(&psi, &Vector2::new(0.0, 1.0), 1e-3);
+    }
+    let w0 = leaky.weight_norm();
+    for _ in 0..1000 {
+        leaky.adapt(&psi, &Vector2::zeros(), 1e-3);
+    }
+    let decay = (-200.0f64 * 0.01 * 1.0).exp();
+    assert!((leaky.weight_norm() / w0 - decay).abs() < 1e-3, "{} vs {decay}", leaky.weight_norm() / w0);
 }
 
 #[test]

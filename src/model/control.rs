@@ -99,6 +99,9 @@ pub struct ControlTerms {
     pub damped: bool,
     /// Smallest singular value of J_i, px/rad (NaN while no target).
     pub s_min: f64,
+    /// Whether the projection onto ‖Ŵ‖ ≤ W_max acted in this step's
+    /// adaptation.
+    pub weights_bounded: bool,
 }
 
 /// (11): s = q̇ + J⁺ J_o V_o − J⁺ Λ e, i.e. s = q̇ − q̇_r.
@@ -193,9 +196,7 @@ impl FollowerController {
             (Vector2::zeros(), None)
         };
         let tau = torque(model, q, qdot, &qdot_r, &qddot_r, &rbf_output, &s, p.kv, p.gamma);
-        if let Some(psi) = psi {
-            self.network.adapt(&psi, &s, dt);
-        }
+        let weights_bounded = psi.is_some_and(|psi| self.network.adapt(&psi, &s, dt));
         ControlTerms {
             tau,
             s,
@@ -205,6 +206,7 @@ impl FollowerController {
             rbf_output,
             damped,
             s_min,
+            weights_bounded,
         }
     }
 

@@ -16,6 +16,20 @@ pub struct RbfParams {
     pub centre_span: [f64; 2],
     /// η: adaptation gain of (17). Default 200.
     pub eta: f64,
+    /// W_max: the adaptive law is projected onto the ball ‖Ŵ‖_F ≤ W_max,
+    /// so noise in s cannot make the weights random-walk without bound
+    /// (a long noisy run). Inside the ball the law is (17) unchanged; on
+    /// the boundary the outward radial part of Ŵ̇ is removed, which adds
+    /// only a non-positive term to V̇ of (20)–(22) whenever the ideal
+    /// weights W* lie in the ball (Ioannou & Sun, *Robust Adaptive
+    /// Control*, §8.5.2), so Theorem 1 still holds. Default 100: the
+    /// `paper` runs end with ‖Ŵ‖ < 1, far inside.
+    pub weight_bound: f64,
+    /// σ of the σ-modification Ŵ̇ = −η (Ψ sᵀ + σ Ŵ) (Ioannou & Kokotović
+    /// 1983), 1/s per unit η: a leak that pulls the weights towards zero
+    /// at the cost of a residual bias. Default 0 (off; the projection
+    /// alone bounds Ŵ without biasing it).
+    pub sigma: f64,
 }
 
 impl Default for RbfParams {
@@ -25,6 +39,8 @@ impl Default for RbfParams {
             width: 2.0,
             centre_span: [-1.5, 1.5],
             eta: 200.0,
+            weight_bound: 100.0,
+            sigma: 0.0,
         }
     }
 }
@@ -76,14 +92,29 @@ impl RbfNetwork {
     }
 
     /// (17): Ŵ̇ = −η Ψ sᵀ (the paper writes the transpose, with Ŵ stored
-    /// p × a), integrated with forward Euler over one control period.
-    pub fn adapt(&mut self, psi: &DVector<f64>, s: &Vector2<f64>, dt: f64) {
-        let eta_dt = self.params.eta * dt;
-        for k in 0..self.params.nodes {
-            for g in 0..2 {
-                self.weights[(k, g)] -= eta_dt * psi[k] * s[g];
-            }
+    /// p × a), with the σ-modification and the projection onto
+    /// ‖Ŵ‖ ≤ W_max of [`RbfParams`], integrated with forward Euler over one
+    /// control period. Returns whether the projection acted.
+    pub fn adapt(&mut self, psi: &DVector<f64>, s: &Vector2<f64>, dt: f64) -> bool {
+        let p = &self.params;
+        let mut w_dot = DMatrix::from_fn(p.nodes, 2, |k, g| -p.eta * (psi[k] * s[g] + p.sigma * self.weights[(k, g)]));
+        let bound = p.weight_bound;
+        let norm2 = self.weights.norm_squared();
+        let outward = self.weights.dot(&w_dot);
+        let mut projected = false;
+        if norm2 >= bound * bound && outward > 0.0 {
+            w_dot -= &self.weights * (outward / norm2);
+            projected = true;
         }
+        self.weights += w_dot * dt;
+        // Forward Euler along the tangent still steps off the sphere by
+        // O(dt²); put the weights back on it.
+        let norm = self.weights.norm();
+        if norm > bound {
+            self.weights *= bound / norm;
+            projected = true;
+        }
+        projected
     }
 
     /// Frobenius norm ‖Ŵ‖ (logged to watch for drift).

@@ -31,6 +31,7 @@ pub fn summary_json(scenario: &Scenario, report: &RunReport) -> Value {
             "no_target": count(EventKind::NoTarget),
             "damping_on": count(EventKind::DampingOn),
             "frame_dropped": count(EventKind::FrameDropped),
+            "weight_bound": count(EventKind::WeightBound),
         },
         "event_log": report.events,
         "timing": report.timing,

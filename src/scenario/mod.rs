@@ -389,6 +389,8 @@ impl Validator<'_> {
         self.non_negative("controller.eta", k.eta)?;
         self.positive("controller.rbf_width", k.rbf_width)?;
         self.finite("controller.rbf_centre_span", &k.rbf_centre_span)?;
+        self.positive("controller.rbf_weight_bound", k.rbf_weight_bound)?;
+        self.non_negative("controller.rbf_sigma", k.rbf_sigma)?;
         self.non_negative("controller.damping_threshold", k.damping_threshold)?;
         self.non_negative("controller.damping_max", k.damping_max)?;
         self.non_negative("controller.accel_filter_s", k.accel_filter_s)?;
@@ -415,6 +417,8 @@ impl Validator<'_> {
                 width: k.rbf_width,
                 centre_span: k.rbf_centre_span,
                 eta: k.eta,
+                weight_bound: k.rbf_weight_bound,
+                sigma: k.rbf_sigma,
             },
             rbf_inputs: k
                 .rbf_inputs

@@ -129,6 +129,8 @@ struct FollowerRun {
     lost: usize,
     dropped_frames: usize,
     damped_steps: usize,
+    /// Control steps at which the projection ‖Ŵ‖ ≤ W_max acted.
+    bounded_steps: usize,
     /// Last control step at which the tip was outside the leaders' hull.
     last_outside_step: Option<usize>,
     inside_now: bool,
@@ -215,6 +217,7 @@ impl<'s> Simulation<'s> {
                 lost: 0,
                 dropped_frames: 0,
                 damped_steps: 0,
+                bounded_steps: 0,
                 last_outside_step: None,
                 inside_now: false,
                 l2_lhs: 0.0,
@@ -502,6 +505,20 @@ impl<'s> Simulation<'s> {
                 });
                 f.was_damped = terms.damped;
             }
+            if terms.weights_bounded {
+                if f.bounded_steps == 0 {
+                    self.events.push(Event {
+                        t,
+                        follower: sc.followers[i].id.clone(),
+                        kind: EventKind::WeightBound,
+                        detail: format!(
+                            "‖Ŵ‖ reached its bound {} (rbf_weight_bound): adaptation projected from now on",
+                            sc.controller.rbf.weight_bound
+                        ),
+                    });
+                }
+                f.bounded_steps += 1;
+            }
             f.terms = Some(terms);
         }
         Ok(())
@@ -646,6 +663,7 @@ impl<'s> Simulation<'s> {
                     lost_measurements: f.lost,
                     dropped_frames: f.dropped_frames,
                     damped_steps: f.damped_steps,
+                    rbf_bounded_steps: f.bounded_steps,
                     l2_gain: L2GainCheck {
                         lhs: f.l2_lhs,
                         rhs: f.l2_omega + f.l2_s0.unwrap_or(0.0),

@@ -34,6 +34,10 @@ pub enum EventKind {
     DampingOn,
     /// ... and off again.
     DampingOff,
+    /// ‖Ŵ‖ reached `rbf_weight_bound` for the first time: the adaptive law
+    /// is projected onto the ball from then on (counted in
+    /// `rbf_bounded_steps`).
+    WeightBound,
     /// A camera frame of this follower was lost (`[noise] drop_prob`);
     /// the controller keeps what it had, the tracks are left as they were.
     FrameDropped,
@@ -66,6 +70,8 @@ pub struct FollowerReport {
     pub dropped_frames: usize,
     /// Control steps with the damped pseudo-inverse active.
     pub damped_steps: usize,
+    /// Control steps at which the projection ‖Ŵ‖ ≤ W_max acted.
+    pub rbf_bounded_steps: usize,
     /// Theorem 1 with W* = 0: ∫ξ²‖s‖²dt ≤ γ²∫‖ω‖²dt + s(0)ᵀM(q(0))s(0),
     /// ξ² = 2K_v, from the simulated ω.
     pub l2_gain: L2GainCheck,
