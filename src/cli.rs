@@ -15,7 +15,7 @@ use stereoservo::record::frames::FrameWriter;
 use stereoservo::record::mcap::McapRecorder;
 use stereoservo::record::png::write_png;
 use stereoservo::record::summary::summary_json;
-use stereoservo::record::write_atomic;
+use stereoservo::record::{prepare_output_dir, write_atomic};
 use stereoservo::render::{self, GpuContext};
 use stereoservo::scenario::Scenario;
 use stereoservo::sim::{self, Analytic, Measurement, Rendered};
@@ -82,6 +82,9 @@ struct SweepArgs {
     /// Output directory.
     #[arg(long, default_value = "out/sweep")]
     out: PathBuf,
+    /// Replace the CSV and plot of an earlier sweep (or the same shard) in --out.
+    #[arg(long)]
+    force: bool,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -97,6 +100,9 @@ enum SweepAction {
         /// Output directory.
         #[arg(long, default_value = "out/sweep")]
         out: PathBuf,
+        /// Replace an earlier sweep.csv and sweep.png in --out.
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -146,6 +152,12 @@ struct RunArgs {
     /// Test hook: a NaN torque at this simulated time.
     #[arg(long, hide = true, value_name = "T")]
     inject_nan_at: Option<f64>,
+    /// Test hook: destroy the GPU device at this simulated time.
+    #[arg(long, hide = true, value_name = "T")]
+    inject_gpu_loss_at: Option<f64>,
+    /// Replace the outputs of an earlier run in --out (otherwise refused).
+    #[arg(long)]
+    force: bool,
     /// Keep one camera frame in N for the images of run.mcap and --frames.
     #[arg(long, default_value_t = 10, value_name = "N")]
     image_every: usize,
@@ -169,6 +181,8 @@ impl Default for RunArgs {
             no_mcap: false,
             video: false,
             inject_nan_at: None,
+            inject_gpu_loss_at: None,
+            force: false,
             image_every: 10,
             quiet: false,
         }
@@ -189,6 +203,9 @@ struct RenderArgs {
     /// Samples per pixel (1, 4 or 8); overrides [render] msaa.
     #[arg(long)]
     msaa: Option<u32>,
+    /// Replace the images and features.json of an earlier render in --out.
+    #[arg(long)]
+    force: bool,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -262,6 +279,7 @@ fn configured_scenario(args: &RunArgs) -> Result<Scenario> {
         scenario.controller.use_rbf = false;
     }
     scenario.inject_nan_at = args.inject_nan_at;
+    scenario.inject_gpu_loss_at = args.inject_gpu_loss_at;
     if args.image_every == 0 {
         return Err(bad_input("--image-every must be at least 1".into()));
     }
@@ -280,20 +298,25 @@ fn configured_scenario(args: &RunArgs) -> Result<Scenario> {
     Ok(scenario)
 }
 
+/// What `run` writes into its output directory.
+fn run_owns(name: &str) -> bool {
+    matches!(
+        name,
+        "summary.json" | "timeseries.csv" | "run.mcap" | "plots" | "frames" | "overview.mp4"
+    )
+}
+
 fn run(args: RunArgs) -> Result<()> {
     let scenario = configured_scenario(&args)?;
-    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
-    let summary_path = args.out.join("summary.json");
-    // A summary left by an earlier run must not pass for this one's.
-    match std::fs::remove_file(&summary_path) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(Error::io(&summary_path, e).into()),
-        _ => {}
-    }
-    let csv = TimeseriesCsv::create(&args.out.join("timeseries.csv"), &scenario)?;
+    // The GPU before any file: a machine without an adapter fails with
+    // nothing written and nothing of an earlier run removed.
     let mut measurement: Box<dyn Measurement> = match args.measure {
         Measure::Analytic => Box::new(Analytic::new(scenario.seed)),
         Measure::Rendered => Box::new(Rendered::new(&scenario)?),
     };
+    prepare_output_dir(&args.out, &run_owns, args.force)?;
+    let summary_path = args.out.join("summary.json");
+    let csv = TimeseriesCsv::create(&args.out.join("timeseries.csv"), &scenario)?;
     if let Some(a) = measurement.adapter() {
         log::info!("adapter: {} ({})", a.name, a.backend);
     }
@@ -341,40 +364,80 @@ fn run(args: RunArgs) -> Result<()> {
         mcap,
         progress,
         started: std::time::Instant::now(),
+        memory: Vec::new(),
+        next_memory_t: 0.0,
     };
-    let result = sim::run(&scenario, measurement.as_mut(), &mut outputs);
-    // The time series, frames and log up to a failure are still worth having.
+    let ended = sim::Simulation::new(&scenario).run_to_end(measurement.as_mut(), &mut outputs);
+    let report = ended.report;
+    // Everything up to a failure is still worth having: every output is
+    // finished, the summary says how the run ended. The first failure is
+    // the one reported; later ones (a full disk while finishing) only warn.
+    let mut failure = ended.failure;
     let Outputs {
         csv,
         frames,
         mcap,
         progress,
+        mut memory,
         ..
     } = outputs;
     if let Some(bar) = progress {
         bar.finish_and_clear();
     }
-    csv.finish()?;
+    keep(&mut failure, csv.finish());
     if let Some(mut f) = frames {
-        f.finish()?;
+        keep(&mut failure, f.finish());
     }
     if let Some(m) = mcap {
-        m.finish()?;
+        keep(&mut failure, m.finish());
     }
-    let report = result?;
-    if args.video {
+    if let Some(m) = stereoservo::record::memory::memory_use() {
+        memory.push((report.ended_at_s, m));
+    }
+    if args.video && failure.is_none() {
         make_video(&args.out, &scenario, args.image_every, args.quiet);
     }
-    let summary = summary_json(&scenario, &report);
-    write_atomic(&summary_path, |w| {
+    let mut summary = summary_json(&scenario, &report, failure.as_ref());
+    summary["memory"] = serde_json::json!(
+        memory
+            .iter()
+            .map(|(t, m)| serde_json::json!({ "t_s": t, "rss_mb": m.rss_mb, "peak_rss_mb": m.peak_rss_mb }))
+            .collect::<Vec<_>>()
+    );
+    keep(&mut failure, write_atomic(&summary_path, |w| {
         serde_json::to_writer_pretty(&mut *w, &summary)?;
         writeln!(w)
-    })?;
-    stereoservo::record::figures::write_figures(&args.out)?;
+    }));
+    keep(&mut failure, stereoservo::record::figures::write_figures(&args.out).map(|_| ()));
     if !args.quiet {
         print_report(&report, &args.out);
     }
-    Ok(())
+    // What was lost ends the run, on stderr, whether or not it succeeded.
+    for line in stereoservo::record::summary::sight_statement(&report) {
+        eprintln!("sight: {line}");
+    }
+    match failure {
+        None => Ok(()),
+        Some(e) => {
+            eprintln!(
+                "the run stopped at t = {:.3} s; {} holds everything up to then (summary.json: \"status\": \"{}\")",
+                report.ended_at_s,
+                args.out.display(),
+                summary["status"].as_str().unwrap_or("failed")
+            );
+            Err(e.into())
+        }
+    }
+}
+
+/// Keeps the first failure of a run; later ones only warn.
+fn keep(failure: &mut Option<Error>, result: stereoservo::Result<()>) {
+    if let Err(e) = result {
+        match failure {
+            None => *failure = Some(e),
+            Some(_) => eprintln!("warning: {e}"),
+        }
+    }
 }
 
 /// Everything a run writes as it goes.
@@ -385,10 +448,19 @@ struct Outputs<'a> {
     mcap: Option<McapRecorder>,
     progress: Option<indicatif::ProgressBar>,
     started: std::time::Instant,
+    /// Memory use every simulated minute (a long run must stay flat).
+    memory: Vec<(f64, stereoservo::record::memory::MemoryUse)>,
+    next_memory_t: f64,
 }
 
 impl sim::SampleSink for Outputs<'_> {
     fn sample(&mut self, sample: &sim::Sample) -> stereoservo::Result<()> {
+        if sample.t >= self.next_memory_t {
+            self.next_memory_t += 60.0;
+            if let Some(m) = stereoservo::record::memory::memory_use() {
+                self.memory.push((sample.t, m));
+            }
+        }
         if let Some(m) = &mut self.mcap {
             m.sample(sample);
         }
@@ -576,14 +648,18 @@ fn render(args: RenderArgs) -> Result<()> {
     if !(args.t.is_finite() && args.t >= 0.0) {
         return Err(bad_input(format!("--t must be a finite time ≥ 0, got {}", args.t)));
     }
+    render::check_distinct_colours(&sc)?;
     let world = sim::world_at(&sc, args.t)?;
     let ctx = GpuContext::new()?;
     if !args.quiet {
         let a = ctx.adapter_info();
         eprintln!("adapter: {} ({})", a.name, a.backend);
     }
-    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
     let frame = render::render_frame(&ctx, &sc, &world)?;
+    let owns = |name: &str| {
+        name == "features.json" || name == "overview.png" || name.ends_with("_left.png") || name.ends_with("_right.png")
+    };
+    prepare_output_dir(&args.out, &owns, args.force)?;
     for (i, f) in sc.followers.iter().enumerate() {
         for (k, side) in ["left", "right"].into_iter().enumerate() {
             write_png(&args.out.join(format!("{}_{side}.png", f.id)), &frame.views[2 * i + k])?;
@@ -623,13 +699,13 @@ fn render(args: RenderArgs) -> Result<()> {
 
 fn sweep(args: SweepArgs) -> Result<()> {
     use stereoservo::sweep::{self as sw, NoiseKind, SweepSpec};
-    if let Some(SweepAction::Merge { inputs, out }) = args.action {
+    if let Some(SweepAction::Merge { inputs, out, force }) = args.action {
         let files = inputs
             .iter()
             .map(|p| Ok((p.clone(), sw::read_csv(p)?)))
             .collect::<stereoservo::Result<Vec<_>>>()?;
         let rows = sw::merge(&files)?;
-        std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+        prepare_output_dir(&out, &|n| n == "sweep.csv" || n == "sweep.png", force)?;
         let csv = sw::to_csv(&rows);
         write_atomic(&out.join("sweep.csv"), |w| w.write_all(csv.as_bytes()))?;
         sw::plot(&out.join("sweep.png"), &rows)?;
@@ -691,7 +767,13 @@ fn sweep(args: SweepArgs) -> Result<()> {
         rendered: args.measure == Measure::Rendered,
         jobs: jobs.max(1),
     };
-    std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
+    // Shards of one sweep share a directory: each owns only its own files.
+    let name = match shard {
+        Some((i, n)) => format!("sweep_shard_{i}_of_{n}"),
+        None => "sweep".into(),
+    };
+    let (csv_name, png_name) = (format!("{name}.csv"), format!("{name}.png"));
+    prepare_output_dir(&args.out, &|n| n == csv_name || n == png_name, args.force)?;
     let quiet = args.quiet;
     let total = spec.grid(scenario.seed).len();
     let bar = (!quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
@@ -730,10 +812,6 @@ fn sweep(args: SweepArgs) -> Result<()> {
         b.finish_and_clear();
     }
     let csv = sw::to_csv(&rows);
-    let name = match shard {
-        Some((i, n)) => format!("sweep_shard_{i}_of_{n}"),
-        None => "sweep".into(),
-    };
     write_atomic(&args.out.join(format!("{name}.csv")), |w| w.write_all(csv.as_bytes()))?;
     sw::plot(&args.out.join(format!("{name}.png")), &rows)?;
     if !quiet {

@@ -27,6 +27,11 @@ pub enum Error {
     #[error("{0}")]
     Unsupported(String),
 
+    /// The output directory holds what an earlier run wrote; refused so the
+    /// two are not mixed (`--force` replaces them).
+    #[error("{} already holds output of an earlier run ({}); pass --force to replace it, or choose another --out", dir.display(), names.join(", "))]
+    OutputExists { dir: PathBuf, names: Vec<String> },
+
     /// No GPU adapter, or the GPU failed (device lost, out of memory).
     #[error("{0}")]
     Gpu(String),
@@ -60,7 +65,8 @@ impl Error {
             Error::ScenarioSyntax { .. }
             | Error::ScenarioInvalid { .. }
             | Error::UnknownScenario(_)
-            | Error::Unsupported(_) => 2,
+            | Error::Unsupported(_)
+            | Error::OutputExists { .. } => 2,
             Error::Gpu(_) | Error::NonFinite { .. } | Error::Interrupted { .. } | Error::Io { .. } => 1,
         }
     }

@@ -241,24 +241,24 @@ fn a_neighbour_out_of_view_is_a_counted_lost_measurement_never_a_nan() {
 }
 
 #[test]
-fn a_follower_that_sees_nobody_holds_still() {
+fn a_follower_that_sees_nobody_holds_its_joint_position() {
     // A 50×50 image with a long focal length sees almost nothing: every
-    // neighbour is lost; the followers hold position instead of diverging.
+    // neighbour is lost from the first frame. With the plant's 10 % gravity
+    // error and the disturbance on, a velocity damper (q̇_r = 0) creeps until
+    // the RBF has learnt G − Ĝ (measured: 4.8 mrad after 5 s); the position
+    // hold brings the arm back (0.7 mrad).
     let mut sc = Scenario::paper();
     sc.intrinsics = Intrinsics::centred(50, 50, 400.0);
-    sc.duration = 2.0;
-    sc.plant.disturbance_amplitude = Vector2::zeros();
+    sc.set_duration(5.0).unwrap();
     let mut series = Vec::new();
     let report = sim::run(&sc, &mut Analytic::new(0), &mut series).expect("the run survives");
     for (k, f) in report.followers.iter().enumerate() {
         assert!(f.final_image_error_px.is_nan(), "{} should have no target", f.id);
         let start = sc.followers[k].q0;
         let end = series.last().unwrap().1[k].q;
-        assert!(
-            (end - start).norm() < 0.05,
-            "{} drifted from {start:?} to {end:?}",
-            f.id
-        );
+        let worst = series.iter().map(|(_, fs)| (fs[k].q - start).norm()).fold(0.0, f64::max);
+        assert!((end - start).norm() < 0.002, "{} drifted from {start:?} to {end:?}", f.id);
+        assert!(worst < 0.01, "{} wandered {worst} rad from its start", f.id);
     }
 }
 

@@ -146,6 +146,8 @@ pub struct FollowerController {
     network: RbfNetwork,
     prev_qdot_r: Option<Vector2<f64>>,
     qddot_r: Vector2<f64>,
+    /// Joint position held while no target is known (set when it is lost).
+    hold: Option<Vector2<f64>>,
 }
 
 impl FollowerController {
@@ -157,6 +159,7 @@ impl FollowerController {
             network,
             prev_qdot_r: None,
             qddot_r: Vector2::zeros(),
+            hold: None,
         }
     }
 
@@ -164,8 +167,13 @@ impl FollowerController {
         &self.network
     }
 
-    /// One control period: computes τ from the target feedback (or, with
-    /// no target known, holds still: q̇_r = 0) and adapts Ŵ by (17).
+    /// One control period: computes τ from the target feedback and adapts
+    /// Ŵ by (17). With no target known the follower holds the joint
+    /// position it had when the target was lost, q̇_r = Λ (q_hold − q):
+    /// the same law with the error taken in joint space, so gravity and
+    /// model errors (which the RBF keeps learning) cannot make it creep;
+    /// q̇_r = 0 would leave a velocity damper, which drifts at
+    /// ‖G − Ĝ‖/(K_v + 1/(2γ²)) rad/s until the network has learnt G − Ĝ.
     pub fn step(
         &mut self,
         model: &NominalDynamics,
@@ -183,8 +191,14 @@ impl FollowerController {
                 let qdot_r = reference_velocity(&pinv.pinv, &t.object_jacobian, &t.target_velocity, p.lambda, &e);
                 (qdot_r, e, pinv.damped(), pinv.s_min)
             }
-            None => (Vector2::zeros(), Vector3::zeros(), false, f64::NAN),
+            None => {
+                let hold = *self.hold.get_or_insert(*q);
+                (p.lambda * (hold - q), Vector3::zeros(), false, f64::NAN)
+            }
         };
+        if target.is_some() {
+            self.hold = None;
+        }
         let qddot_r = self.reference_acceleration(&qdot_r, dt);
         let s = sliding_surface(qdot, &qdot_r);
 

@@ -5,6 +5,7 @@ pub mod csv;
 pub mod figures;
 pub mod frames;
 pub mod mcap;
+pub mod memory;
 pub mod plots;
 pub mod png;
 pub mod summary;
@@ -33,4 +34,45 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&mut dyn Write) -> std::io::
         let _ = std::fs::remove_file(&tmp);
         Error::io(path, e)
     })
+}
+
+/// Makes `dir` ready for a command's outputs. `owns` tells the names the
+/// command writes (and so an earlier run of it left). If any is there the
+/// directory is refused, so two runs are never mixed; with `force` exactly
+/// those entries are removed first, and nothing else in the directory is
+/// touched (`--out ~ --force` cannot delete a home directory). Leftover
+/// `*.partial` files of a killed run are neither: the writers replace them.
+/// Finally a probe file proves the directory writable, so an unwritable
+/// directory fails here, before any work, naming it.
+pub fn prepare_output_dir(dir: &Path, owns: &dyn Fn(&str) -> bool, force: bool) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let entry = entry.map_err(|e| Error::io(dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if owns(&name) && !name.ends_with(".partial") {
+            found.push((name, entry.path()));
+        }
+    }
+    found.sort();
+    if !found.is_empty() && !force {
+        return Err(Error::OutputExists {
+            dir: dir.to_path_buf(),
+            names: found.into_iter().map(|(n, _)| n).collect(),
+        });
+    }
+    for (_, path) in &found {
+        let removed = if path.is_dir() {
+            std::fs::remove_dir_all(path)
+        } else {
+            std::fs::remove_file(path)
+        };
+        removed.map_err(|e| Error::io(path, e))?;
+    }
+    let probe = dir.join(format!(".stereoservo-probe-{}", std::process::id()));
+    std::fs::File::create(&probe)
+        .and_then(|mut f| f.write_all(b"probe"))
+        .map_err(|e| Error::io(dir, e))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
 }

@@ -2,11 +2,14 @@
 
 use serde_json::{Value, json};
 
+use crate::Error;
 use crate::scenario::Scenario;
 use crate::sim::{EventKind, RunReport};
 
-/// The summary of a finished run as JSON.
-pub fn summary_json(scenario: &Scenario, report: &RunReport) -> Value {
+/// The summary of a run as JSON. `failure` is what stopped it early, if
+/// anything: `status` is then "failed" or "interrupted" (never
+/// "complete") and `error` says why.
+pub fn summary_json(scenario: &Scenario, report: &RunReport, failure: Option<&Error>) -> Value {
     let max_of = |f: &dyn Fn(&crate::sim::FollowerReport) -> Option<f64>| {
         report
             .followers
@@ -15,7 +18,15 @@ pub fn summary_json(scenario: &Scenario, report: &RunReport) -> Value {
             .try_fold(f64::NEG_INFINITY, |acc, v| v.map(|v| acc.max(v)))
     };
     let count = |kind: EventKind| report.events.iter().filter(|e| e.kind == kind).count();
+    let status = match failure {
+        None => "complete",
+        Some(Error::Interrupted { .. }) => "interrupted",
+        Some(_) => "failed",
+    };
     json!({
+        "status": status,
+        "error": failure.map(|e| e.to_string()),
+        "ended_at_s": report.ended_at_s,
         "scenario": scenario.name,
         "measure": report.measure,
         "seed": scenario.seed,
@@ -29,11 +40,56 @@ pub fn summary_json(scenario: &Scenario, report: &RunReport) -> Value {
             "neighbour_recovered": count(EventKind::NeighbourRecovered),
             "neighbour_dropped": count(EventKind::NeighbourDropped),
             "no_target": count(EventKind::NoTarget),
+            "target_regained": count(EventKind::TargetRegained),
             "damping_on": count(EventKind::DampingOn),
             "frame_dropped": count(EventKind::FrameDropped),
             "weight_bound": count(EventKind::WeightBound),
         },
+        "sight": sight_statement(report),
         "event_log": report.events,
         "timing": report.timing,
     })
+}
+
+/// What every follower lost sight of, and for how long, in words (one line
+/// per follower that lost anything; empty when nothing was lost). The
+/// same lines end the run on the terminal.
+pub fn sight_statement(report: &RunReport) -> Vec<String> {
+    let until = |to: Option<f64>| to.map_or("the end".to_string(), |t| format!("{t:.3} s"));
+    report
+        .followers
+        .iter()
+        .filter(|f| !f.losses.is_empty() || !f.blind.is_empty())
+        .map(|f| {
+            let mut parts: Vec<String> = f
+                .losses
+                .iter()
+                .map(|l| {
+                    format!(
+                        "{} for {:.3} s, {:.3} s to {} ({} {})",
+                        l.neighbour,
+                        l.duration_s,
+                        l.from_s,
+                        until(l.to_s),
+                        l.neighbour,
+                        l.cause
+                    )
+                })
+                .collect();
+            let blind: f64 = f.blind.iter().map(|b| b.duration_s).sum();
+            if !f.blind.is_empty() {
+                parts.push(format!(
+                    "no neighbour at all for {blind:.3} s in {} stretch{} (held its joint position{})",
+                    f.blind.len(),
+                    if f.blind.len() == 1 { "" } else { "es" },
+                    if f.blind.last().is_some_and(|b| b.to_s.is_none()) {
+                        ", still blind at the end"
+                    } else {
+                        ""
+                    }
+                ));
+            }
+            format!("{} lost sight of {}", f.id, parts.join("; "))
+        })
+        .collect()
 }

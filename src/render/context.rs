@@ -62,7 +62,10 @@ impl GpuContext {
         let slot = errors.clone();
         device.set_device_lost_callback(move |reason, message| {
             let mut slot = slot.lock().unwrap_or_else(|p| p.into_inner());
-            slot.get_or_insert_with(|| format!("device lost ({reason:?}): {message}"));
+            slot.get_or_insert_with(|| match message.trim() {
+                "" => format!("device lost ({reason:?})"),
+                m => format!("device lost ({reason:?}): {m}"),
+            });
         });
         Ok(Self {
             device,

@@ -582,6 +582,24 @@ impl Renderer {
     }
 }
 
+/// Robots are told apart in the images by their marker's colour: a
+/// scenario with more robots than the palette has colours cannot be
+/// measured from pixels (two robots would share a colour and the
+/// extractor would mix them up), so it is refused.
+pub fn check_distinct_colours(scenario: &Scenario) -> Result<()> {
+    let n = scenario.robot_count();
+    if n > scene::PALETTE.len() {
+        return Err(Error::Unsupported(format!(
+            "`{}` has {n} robots, but rendered frames tell robots apart by marker colour and the palette has {} \
+             distinct colours: use --measure analytic, or at most {} robots",
+            scenario.name,
+            scene::PALETTE.len(),
+            scene::PALETTE.len()
+        )));
+    }
+    Ok(())
+}
+
 /// All views of one camera frame plus the overview.
 pub struct Frame {
     /// F1 left, F1 right, F2 left, …
@@ -592,6 +610,7 @@ pub struct Frame {
 /// Renders every follower's stereo pair and the overview of `world`
 /// (builds the renderers; for a loop, keep [`Renderer`]s instead).
 pub fn render_frame(ctx: &GpuContext, scenario: &Scenario, world: &WorldSnapshot) -> Result<Frame> {
+    check_distinct_colours(scenario)?;
     let intr = &scenario.intrinsics;
     let scene = Scene::from_world(scenario, world);
     let specs = camera::stereo_views(intr, scenario.mount.baseline, &world.cameras);

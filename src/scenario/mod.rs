@@ -99,6 +99,10 @@ pub struct Scenario {
     /// Test hook: make follower 1's torque NaN from this time on (to check
     /// that a failing run still finishes its outputs). Never set by files.
     pub inject_nan_at: Option<f64>,
+    /// Test hook, never read from a file: the GPU device is destroyed at
+    /// the first camera frame at or after this simulated time, as a driver
+    /// reset or a lost eGPU would (rendered measurement).
+    pub inject_gpu_loss_at: Option<f64>,
     /// Followers are robots 0..m, leaders m..n (the paper's numbering).
     pub followers: Vec<Follower>,
     pub leaders: Vec<Leader>,
@@ -108,7 +112,9 @@ pub struct Scenario {
 /// Upper bounds that keep a typo from asking for days of work or memory.
 const MAX_CONTROL_STEPS: f64 = 1e9;
 const MAX_IMAGE_SIDE: u32 = 32768;
-const MAX_ROBOTS: usize = 4096;
+/// The containment weights −L1⁻¹L2 are a dense solve, O(n³): 1024 robots
+/// validate in about a second, 4096 took minutes.
+const MAX_ROBOTS: usize = 1024;
 const MAX_RBF_NODES: usize = 4096;
 
 impl Scenario {
@@ -163,7 +169,8 @@ impl Scenario {
             )));
         }
         for l in &self.leaders {
-            if let Some(message) = leader_reach_error(&self.arm, &l.trajectory, duration, &l.id) {
+            let budget = REACH_SAMPLE_BUDGET / self.leaders.len();
+            if let Some(message) = leader_reach_error(&self.arm, &l.trajectory, duration, &l.id, budget) {
                 return Err(invalid(message));
             }
         }
@@ -589,13 +596,40 @@ impl Validator<'_> {
                     RawElbow::Down => ElbowBranch::Down,
                 },
             };
-            if let Some(message) = leader_reach_error(&arm, &trajectory, raw.duration, id) {
+            let budget = REACH_SAMPLE_BUDGET / raw.leader.len();
+            if let Some(message) = leader_reach_error(&arm, &trajectory, raw.duration, id, budget) {
                 return Err(self.err(self.line_of(&l.id), message));
             }
             leaders.push(Leader {
                 id: id.clone(),
                 trajectory,
             });
+        }
+
+        // Two markers in the same place at t = 0: physically impossible, and
+        // what one camera measures would be ambiguous.
+        let starts: Vec<Vector2<f64>> = followers
+            .iter()
+            .map(|f: &Follower| tip(&arm, &f.base, &f.q0))
+            .chain(leaders.iter().map(|l: &Leader| l.trajectory.tip(0.0)))
+            .collect();
+        let diameter = 2.0 * raw.marker.radius;
+        for a in 0..starts.len() {
+            for b in a + 1..starts.len() {
+                let gap = (starts[a] - starts[b]).norm();
+                if gap < diameter {
+                    let (id_a, id_b) = (ids[a].0, ids[b].0);
+                    return Err(self.err(
+                        self.line_of(id_b),
+                        format!(
+                            "{} and {} start with their markers {gap:.4} m apart, less than a marker's diameter \
+                             ({diameter} m): the spheres would overlap",
+                            id_a.get_ref(),
+                            id_b.get_ref()
+                        ),
+                    ));
+                }
+            }
         }
 
         // Graph: indices follow the paper, followers first.
@@ -671,6 +705,7 @@ impl Validator<'_> {
             noise,
             render,
             inject_nan_at: None,
+            inject_gpu_loss_at: None,
             followers,
             leaders,
             graph,
@@ -678,21 +713,49 @@ impl Validator<'_> {
     }
 }
 
-/// Checks that a leader's tip stays inside the arm's reach over the run, on
-/// a grid fine enough for the trajectory's frequencies; the message says
-/// where and when it leaves.
-fn leader_reach_error(arm: &ArmGeometry, trajectory: &LeaderTrajectory, duration: f64, id: &str) -> Option<String> {
+/// Total samples the reach checks of one scenario may take, shared by its
+/// leaders, so that validation stays well under a second however many
+/// leaders a file declares.
+const REACH_SAMPLE_BUDGET: usize = 4_000_000;
+
+/// Checks that a leader's tip stays inside the arm's reachable annulus
+/// [|l1 − l2|, l1 + l2] over [0, duration]. The distance d(t) from the base
+/// changes no faster than L = ‖A ∘ ω‖, so from a sample with margin μ to
+/// the annulus' edges the tip cannot leave it for μ/L: the check steps by
+/// that, which is exact wherever μ > L·h_min, and resolves trajectories
+/// that graze an edge at h_min = 1/64 of the fastest axis' period (or
+/// coarser, to stay within `budget` samples).
+fn leader_reach_error(
+    arm: &ArmGeometry,
+    trajectory: &LeaderTrajectory,
+    duration: f64,
+    id: &str,
+    budget: usize,
+) -> Option<String> {
+    let (min, max) = ((arm.l1 - arm.l2).abs(), arm.l1 + arm.l2);
+    let speed = trajectory.amplitude.component_mul(&trajectory.omega).norm();
     let omega_max = trajectory.omega.abs().max();
-    // 64 samples per period of the fastest axis, at least 1000 in all.
-    let samples = ((duration * omega_max / std::f64::consts::TAU * 64.0).ceil() as usize).clamp(1000, 1_000_000);
-    (0..=samples).find_map(|k| {
-        let t = duration * k as f64 / samples as f64;
-        trajectory.joint_angles(arm, t).err().map(|u| {
-            let p = trajectory.tip(t);
-            format!(
-                "leader {id}: tip ({:.4}, {:.4}) at t = {t:.3} s is {:.4} m from its base, outside the arm's reach [{:.4}, {:.4}] m",
-                p[0], p[1], u.distance, u.min, u.max
-            )
-        })
-    })
+    let h_min = if omega_max > 0.0 {
+        (std::f64::consts::TAU / omega_max / 64.0).max(duration / budget.max(1) as f64)
+    } else {
+        duration
+    };
+    let mut t = 0.0;
+    loop {
+        let p = trajectory.tip(t);
+        let d = (p - trajectory.base).norm();
+        let margin = (d - min).min(max - d);
+        if !(margin >= 0.0) {
+            return Some(format!(
+                "leader {id}: tip ({:.4}, {:.4}) at t = {t:.3} s is {d:.4} m from its base, outside the arm's reach \
+                 [{min:.4}, {max:.4}] m",
+                p[0], p[1]
+            ));
+        }
+        if t >= duration {
+            return None;
+        }
+        let step = if speed > 0.0 { (margin / speed).max(h_min) } else { duration };
+        t = (t + step).min(duration);
+    }
 }

@@ -22,7 +22,8 @@ pub use measurement::{
 };
 pub use rendered::{Rendered, loss_cause};
 pub use report::{
-    Event, EventKind, FollowerReport, FollowerSample, L2GainCheck, RunReport, Sample, SampleSink, Timing,
+    Ended, Event, EventKind, FollowerReport, FollowerSample, Interval, L2GainCheck, LossInterval, RunReport, Sample,
+    SampleSink, Timing,
 };
 
 use std::collections::VecDeque;
@@ -54,6 +55,8 @@ struct Track {
     velocity: VelocityEstimator,
     /// Whether the neighbour is currently unseen (and since when).
     lost_since: Option<f64>,
+    /// Why it was lost, as the event said.
+    lost_cause: String,
     dropped: bool,
 }
 
@@ -121,7 +124,12 @@ struct FollowerRun {
     target: Option<Target>,
     terms: Option<ControlTerms>,
     was_damped: bool,
-    had_target: bool,
+    /// Since when the follower has had no target point (None: it has one,
+    /// or no frame has arrived yet).
+    blind_since: Option<f64>,
+    /// Closed intervals of lost neighbours and of no target at all.
+    losses: Vec<LossInterval>,
+    blind: Vec<Interval>,
     // Statistics.
     max_e: f64,
     sum_e2_last_half: f64,
@@ -182,7 +190,12 @@ pub struct Simulation<'s> {
     pending: VecDeque<MeasurementSet>,
     drop_rng: ChaCha8Rng,
     events: Vec<Event>,
+    /// Events already handed to the sink.
+    forwarded: usize,
     camera_frames: usize,
+    /// Control steps integrated, and the time of the state they reached.
+    steps_done: usize,
+    t_now: f64,
 }
 
 impl<'s> Simulation<'s> {
@@ -204,13 +217,16 @@ impl<'s> Simulation<'s> {
                         last: None,
                         velocity: VelocityEstimator::default(),
                         lost_since: None,
+                        lost_cause: String::new(),
                         dropped: false,
                     })
                     .collect(),
                 target: None,
                 terms: None,
                 was_damped: false,
-                had_target: false,
+                blind_since: None,
+                losses: Vec::new(),
+                blind: Vec::new(),
                 max_e: 0.0,
                 sum_e2_last_half: 0.0,
                 frames_last_half: 0,
@@ -251,18 +267,43 @@ impl<'s> Simulation<'s> {
             pending: VecDeque::new(),
             drop_rng,
             events: Vec::new(),
+            forwarded: 0,
             camera_frames: 0,
+            steps_done: 0,
+            t_now: 0.0,
         }
     }
 
     /// Runs to `scenario.duration`, then takes one last frame at the final
     /// time for the final image errors.
-    pub fn run(mut self, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<RunReport> {
-        let sc = self.scenario;
+    pub fn run(self, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<RunReport> {
+        let ended = self.run_to_end(measurement, sink);
+        match ended.failure {
+            None => Ok(ended.report),
+            Some(e) => Err(e),
+        }
+    }
+
+    /// As [`Simulation::run`], but a run that fails (a non-finite state,
+    /// a GPU fault, an interruption, a sink's I/O error) still hands back
+    /// its report up to the failure, so every output can be finished.
+    pub fn run_to_end(mut self, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Ended {
         let started = Instant::now();
+        let failure = self.steps(measurement, sink).err();
+        let unforwarded = &self.events[self.forwarded..];
+        let sink_failure = unforwarded.iter().try_for_each(|e| sink.event(e)).err();
+        self.forwarded = self.events.len();
+        let wall_s = started.elapsed().as_secs_f64();
+        Ended {
+            report: self.report(measurement, wall_s),
+            failure: failure.or(sink_failure),
+        }
+    }
+
+    fn steps(&mut self, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<()> {
+        let sc = self.scenario;
         let steps = sc.control_steps();
         let mut next_frame = 0usize;
-        let mut forwarded = 0usize;
         for k in 0..=steps {
             let t = k as f64 * sc.dt;
             let frame_due = next_frame as f64 / sc.camera_rate_hz <= t + 1e-6 * sc.dt;
@@ -286,17 +327,15 @@ impl<'s> Simulation<'s> {
             if frame_due {
                 self.sample(t, sink)?;
             }
-            for e in &self.events[forwarded..] {
+            for e in &self.events[self.forwarded..] {
                 sink.event(e)?;
             }
-            forwarded = self.events.len();
+            self.forwarded = self.events.len();
             self.integrate(t)?;
+            self.steps_done = k + 1;
+            self.t_now = (k + 1) as f64 * sc.dt;
         }
-        for e in &self.events[forwarded..] {
-            sink.event(e)?;
-        }
-        let wall_s = started.elapsed().as_secs_f64();
-        Ok(self.report(measurement, steps, wall_s))
+        Ok(())
     }
 
     fn leader_tips(&self, t: f64) -> Vec<Vector2<f64>> {
@@ -376,7 +415,14 @@ impl<'s> Simulation<'s> {
                             pose.rotate_to_camera(&track.velocity.update(taken, p_world, window))
                         }
                     };
-                    if track.lost_since.take().is_some() {
+                    if let Some(since) = track.lost_since.take() {
+                        f.losses.push(LossInterval {
+                            neighbour: name.to_string(),
+                            from_s: since,
+                            to_s: Some(taken),
+                            duration_s: taken - since,
+                            cause: std::mem::take(&mut track.lost_cause),
+                        });
                         self.events.push(Event {
                             t,
                             follower: id.clone(),
@@ -392,17 +438,18 @@ impl<'s> Simulation<'s> {
                     if track.lost_since.is_none() {
                         track.lost_since = Some(taken);
                         track.velocity.reset();
+                        track.lost_cause = match nm.ground_truth {
+                            Some(LossCause::Occluded { by }) => {
+                                format!("{why} (ground truth: occluded by {})", sc.robot_id(by))
+                            }
+                            Some(cause) => format!("{why} (ground truth: {cause})"),
+                            None => why.to_string(),
+                        };
                         self.events.push(Event {
                             t,
                             follower: id.clone(),
                             kind: EventKind::NeighbourLost,
-                            detail: match nm.ground_truth {
-                                Some(LossCause::Occluded { by }) => {
-                                    format!("{name} {why} (ground truth: occluded by {})", sc.robot_id(by))
-                                }
-                                Some(cause) => format!("{name} {why} (ground truth: {cause})"),
-                                None => format!("{name} {why}"),
-                            },
+                            detail: format!("{name} {}", track.lost_cause),
                         });
                     }
                     let since = track.lost_since.expect("set above");
@@ -440,16 +487,33 @@ impl<'s> Simulation<'s> {
             }),
             _ => None,
         };
-        let has = f.target.is_some();
-        if f.had_target && !has {
-            self.events.push(Event {
-                t,
-                follower: self.scenario.followers[i].id.clone(),
-                kind: EventKind::NoTarget,
-                detail: "no neighbour left in view: holding still".into(),
-            });
+        let id = &self.scenario.followers[i].id;
+        match (f.target.is_some(), f.blind_since) {
+            (false, None) => {
+                f.blind_since = Some(t);
+                self.events.push(Event {
+                    t,
+                    follower: id.clone(),
+                    kind: EventKind::NoTarget,
+                    detail: "no neighbour in view: holding the joint position".into(),
+                });
+            }
+            (true, Some(since)) => {
+                f.blind_since = None;
+                f.blind.push(Interval {
+                    from_s: since,
+                    to_s: Some(t),
+                    duration_s: t - since,
+                });
+                self.events.push(Event {
+                    t,
+                    follower: id.clone(),
+                    kind: EventKind::TargetRegained,
+                    detail: format!("a target point again after {:.3} s without one", t - since),
+                });
+            }
+            _ => {}
         }
-        f.had_target = has;
     }
 
     /// Stage 2: between frames, hold or predict the target features.
@@ -626,10 +690,11 @@ impl<'s> Simulation<'s> {
         })
     }
 
-    fn report(mut self, measurement: &dyn Measurement, steps: usize, wall_s: f64) -> RunReport {
+    fn report(mut self, measurement: &dyn Measurement, wall_s: f64) -> RunReport {
         let sc = self.scenario;
-        let final_world = self.snapshot(steps as f64 * sc.dt);
-        let leader_tips = self.leader_tips(sc.duration);
+        let t_end = self.t_now;
+        let final_world = self.snapshot(t_end);
+        let leader_tips = self.leader_tips(t_end);
         let targets = self.scenario.graph.containment_targets(&leader_tips);
         let followers = sc
             .followers
@@ -671,6 +736,17 @@ impl<'s> Simulation<'s> {
                         lyapunov_rate_integral: f.v_dot_integral,
                     },
                     final_rbf_weight_norm: f.controller.network().weight_norm(),
+                    losses: losses_of(sc, f, t_end),
+                    blind: f
+                        .blind
+                        .iter()
+                        .cloned()
+                        .chain(f.blind_since.map(|since| Interval {
+                            from_s: since,
+                            to_s: None,
+                            duration_s: t_end - since,
+                        }))
+                        .collect(),
                 }
             })
             .collect();
@@ -679,20 +755,38 @@ impl<'s> Simulation<'s> {
             events: self.events,
             timing: Timing {
                 wall_s,
-                control_steps: steps,
+                control_steps: self.steps_done,
                 camera_frames: self.camera_frames,
                 frames_rendered: measurement.frames_rendered(),
                 realtime_factor: if wall_s > 0.0 {
-                    sc.duration / wall_s
+                    t_end / wall_s
                 } else {
                     f64::INFINITY
                 },
             },
             adapter: measurement.adapter(),
             measure: measurement.name(),
+            ended_at_s: t_end,
             final_world,
         }
     }
+}
+
+/// A follower's losses, those still open at `t_end` included, in order of
+/// when each began.
+fn losses_of(sc: &Scenario, f: &FollowerRun, t_end: f64) -> Vec<LossInterval> {
+    let open = f.tracks.iter().filter_map(|tr| {
+        tr.lost_since.map(|since| LossInterval {
+            neighbour: sc.robot_id(tr.robot).to_string(),
+            from_s: since,
+            to_s: None,
+            duration_s: t_end - since,
+            cause: tr.lost_cause.clone(),
+        })
+    });
+    let mut losses: Vec<LossInterval> = f.losses.iter().cloned().chain(open).collect();
+    losses.sort_by(|a, b| a.from_s.total_cmp(&b.from_s));
+    losses
 }
 
 fn check_finite(robot: &str, t: f64, quantity: &'static str, values: &[f64]) -> Result<()> {

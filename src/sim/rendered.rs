@@ -42,6 +42,7 @@ pub struct Rendered {
 impl Rendered {
     /// Sets up the GPU (adapter, pipelines, targets for 2m views).
     pub fn new(scenario: &Scenario) -> Result<Self> {
+        crate::render::check_distinct_colours(scenario)?;
         let ctx = GpuContext::new()?;
         let intr = &scenario.intrinsics;
         let views = 2 * scenario.followers.len();
@@ -175,6 +176,9 @@ impl Measurement for Rendered {
     }
 
     fn measure(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<MeasurementSet> {
+        if scenario.inject_gpu_loss_at.is_some_and(|at| world.t >= at) {
+            self.ctx.device.destroy();
+        }
         self.render_views(scenario, world)?;
         self.frames += 1;
         let noise = scenario.noise;

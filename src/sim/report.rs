@@ -28,8 +28,10 @@ pub enum EventKind {
     /// A lost neighbour was held past `lost_hold_s` and dropped from the
     /// target point (weights renormalised over the rest).
     NeighbourDropped,
-    /// The follower has no neighbour left and holds still.
+    /// The follower has no neighbour left and holds its joint position.
     NoTarget,
+    /// ... and has a target point again.
+    TargetRegained,
     /// The damped pseudo-inverse switched on.
     DampingOn,
     /// ... and off again.
@@ -77,6 +79,41 @@ pub struct FollowerReport {
     pub l2_gain: L2GainCheck,
     /// ‖Ŵ‖ at the end.
     pub final_rbf_weight_norm: f64,
+    /// Every time a neighbour was out of sight, in order of when the loss
+    /// began (those still lost at the end have no `to_s`).
+    pub losses: Vec<LossInterval>,
+    /// Every time the follower had no target point at all (every neighbour
+    /// lost or dropped) and held its joint position.
+    pub blind: Vec<Interval>,
+}
+
+/// A stretch of simulated time.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Interval {
+    pub from_s: f64,
+    /// `None`: still going on when the run ended.
+    pub to_s: Option<f64>,
+    pub duration_s: f64,
+}
+
+/// A neighbour out of sight: from the first frame it was missing to the
+/// frame it was seen again.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LossInterval {
+    pub neighbour: String,
+    pub from_s: f64,
+    /// `None`: still lost when the run ended.
+    pub to_s: Option<f64>,
+    pub duration_s: f64,
+    /// Why, as the measurement saw it (and the ground truth, if rendered).
+    pub cause: String,
+}
+
+/// A run's report, and what stopped it early, if anything.
+#[derive(Debug)]
+pub struct Ended {
+    pub report: RunReport,
+    pub failure: Option<crate::Error>,
 }
 
 /// Both sides of the L2-gain inequality of Theorem 1, and the Lyapunov
@@ -114,6 +151,8 @@ pub struct RunReport {
     pub timing: Timing,
     pub adapter: Option<AdapterInfo>,
     pub measure: &'static str,
+    /// Simulated time the run reached (the duration, unless it failed).
+    pub ended_at_s: f64,
     /// The world at the end of the run.
     pub final_world: WorldSnapshot,
 }
