@@ -404,11 +404,17 @@ fn run(args: RunArgs) -> Result<()> {
             .map(|(t, m)| serde_json::json!({ "t_s": t, "rss_mb": m.rss_mb, "peak_rss_mb": m.peak_rss_mb }))
             .collect::<Vec<_>>()
     );
-    keep(&mut failure, write_atomic(&summary_path, |w| {
-        serde_json::to_writer_pretty(&mut *w, &summary)?;
-        writeln!(w)
-    }));
-    keep(&mut failure, stereoservo::record::figures::write_figures(&args.out).map(|_| ()));
+    keep(
+        &mut failure,
+        write_atomic(&summary_path, |w| {
+            serde_json::to_writer_pretty(&mut *w, &summary)?;
+            writeln!(w)
+        }),
+    );
+    keep(
+        &mut failure,
+        stereoservo::record::figures::write_figures(&args.out).map(|_| ()),
+    );
     if !args.quiet {
         print_report(&report, &args.out);
     }

@@ -168,7 +168,9 @@ fn a_run_that_fails_halfway_leaves_a_readable_mcap_up_to_the_failure() {
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("F1 at t = 0.5000 s: torque τ is not finite"), "{err}");
-    assert!(!out.join("summary.json").exists(), "no summary for a failed run");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "failed", "the summary says the run did not complete");
     assert!(!out.join("run.mcap.partial").exists());
     let messages = read_mcap(&out.join("run.mcap"));
     let last = messages.iter().map(|m| m.log_time).max().unwrap();

@@ -59,7 +59,7 @@ fn mutate(rng: &mut ChaCha8Rng) -> Vec<u8> {
         // Raw bytes.
         0 => (0..rng.random_range(0..300)).map(|_| rng.random()).collect(),
         // Replace the values of one to three keys with hostile ones.
-        1 | 2 | 3 => {
+        1..=3 => {
             let keyed: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].contains('=')).collect();
             let mut ls: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
             for _ in 0..rng.random_range(1..=3) {
@@ -170,7 +170,9 @@ fn check_one(bytes: &[u8]) -> Option<String> {
     if let Err(e) = sc.set_duration(short) {
         return Some(format!("a valid scenario refused its own dt as duration: {e}"));
     }
-    let run = catch_unwind(AssertUnwindSafe(|| sim::run(&sc, &mut Analytic::new(sc.seed), &mut Discard)));
+    let run = catch_unwind(AssertUnwindSafe(|| {
+        sim::run(&sc, &mut Analytic::new(sc.seed), &mut Discard)
+    }));
     match run {
         Err(_) => Some("the simulation of a valid scenario panicked".into()),
         Ok(Err(Error::NonFinite { .. })) | Ok(Ok(_)) => None,
@@ -215,7 +217,10 @@ fn campaign(iterations: usize, seed: u64) {
         );
     }
     // The mutations must reach validation, not only the TOML parser.
-    assert!(valid > iterations / 50, "only {valid} of {iterations} inputs were valid");
+    assert!(
+        valid > iterations / 50,
+        "only {valid} of {iterations} inputs were valid"
+    );
 }
 
 #[test]
@@ -226,7 +231,10 @@ fn any_input_is_a_valid_scenario_or_an_exit_2_error_never_a_panic_hang_or_nan() 
 #[test]
 #[ignore = "long campaign: FUZZ_ITERS=200000 cargo test --release --test scenario_fuzz -- --ignored"]
 fn long_fuzz_campaign() {
-    let iterations = std::env::var("FUZZ_ITERS").ok().and_then(|v| v.parse().ok()).unwrap_or(200_000);
+    let iterations = std::env::var("FUZZ_ITERS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(200_000);
     campaign(iterations, 2);
 }
 

@@ -123,9 +123,17 @@ fn rbf_weights_stay_inside_the_projection_bound_under_persistent_noise() {
         let s = Vector2::new(0.05 + noise.sample(&mut rng), noise.sample(&mut rng));
         free.adapt(&psi, &s, 1e-3);
         acted += bounded.adapt(&psi, &s, 1e-3) as usize;
-        assert!(bounded.weight_norm() <= bound * (1.0 + 1e-12), "{}", bounded.weight_norm());
+        assert!(
+            bounded.weight_norm() <= bound * (1.0 + 1e-12),
+            "{}",
+            bounded.weight_norm()
+        );
     }
-    assert!(free.weight_norm() > 10.0 * bound, "unprojected ‖Ŵ‖ = {}", free.weight_norm());
+    assert!(
+        free.weight_norm() > 10.0 * bound,
+        "unprojected ‖Ŵ‖ = {}",
+        free.weight_norm()
+    );
     assert!(acted > 0);
 }
 
@@ -162,7 +170,11 @@ fn rbf_projection_leaves_inward_updates_alone_and_sigma_modification_leaks() {
         leaky.adapt(&psi, &Vector2::zeros(), 1e-3);
     }
     let decay = (-200.0f64 * 0.01 * 1.0).exp();
-    assert!((leaky.weight_norm() / w0 - decay).abs() < 1e-3, "{} vs {decay}", leaky.weight_norm() / w0);
+    assert!(
+        (leaky.weight_norm() / w0 - decay).abs() < 1e-3,
+        "{} vs {decay}",
+        leaky.weight_norm() / w0
+    );
 }
 
 #[test]
@@ -256,8 +268,15 @@ fn a_follower_that_sees_nobody_holds_its_joint_position() {
         assert!(f.final_image_error_px.is_nan(), "{} should have no target", f.id);
         let start = sc.followers[k].q0;
         let end = series.last().unwrap().1[k].q;
-        let worst = series.iter().map(|(_, fs)| (fs[k].q - start).norm()).fold(0.0, f64::max);
-        assert!((end - start).norm() < 0.002, "{} drifted from {start:?} to {end:?}", f.id);
+        let worst = series
+            .iter()
+            .map(|(_, fs)| (fs[k].q - start).norm())
+            .fold(0.0, f64::max);
+        assert!(
+            (end - start).norm() < 0.002,
+            "{} drifted from {start:?} to {end:?}",
+            f.id
+        );
         assert!(worst < 0.01, "{} wandered {worst} rad from its start", f.id);
     }
 }

@@ -97,7 +97,9 @@ impl RbfNetwork {
     /// control period. Returns whether the projection acted.
     pub fn adapt(&mut self, psi: &DVector<f64>, s: &Vector2<f64>, dt: f64) -> bool {
         let p = &self.params;
-        let mut w_dot = DMatrix::from_fn(p.nodes, 2, |k, g| -p.eta * (psi[k] * s[g] + p.sigma * self.weights[(k, g)]));
+        let mut w_dot = DMatrix::from_fn(p.nodes, 2, |k, g| {
+            -p.eta * (psi[k] * s[g] + p.sigma * self.weights[(k, g)])
+        });
         let bound = p.weight_bound;
         let norm2 = self.weights.norm_squared();
         let outward = self.weights.dot(&w_dot);

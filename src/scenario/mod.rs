@@ -745,7 +745,7 @@ fn leader_reach_error(
         let p = trajectory.tip(t);
         let d = (p - trajectory.base).norm();
         let margin = (d - min).min(max - d);
-        if !(margin >= 0.0) {
+        if margin.is_nan() || margin < 0.0 {
             return Some(format!(
                 "leader {id}: tip ({:.4}, {:.4}) at t = {t:.3} s is {d:.4} m from its base, outside the arm's reach \
                  [{min:.4}, {max:.4}] m",
@@ -755,7 +755,11 @@ fn leader_reach_error(
         if t >= duration {
             return None;
         }
-        let step = if speed > 0.0 { (margin / speed).max(h_min) } else { duration };
+        let step = if speed > 0.0 {
+            (margin / speed).max(h_min)
+        } else {
+            duration
+        };
         t = (t + step).min(duration);
     }
 }

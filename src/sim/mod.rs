@@ -758,11 +758,7 @@ impl<'s> Simulation<'s> {
                 control_steps: self.steps_done,
                 camera_frames: self.camera_frames,
                 frames_rendered: measurement.frames_rendered(),
-                realtime_factor: if wall_s > 0.0 {
-                    t_end / wall_s
-                } else {
-                    f64::INFINITY
-                },
+                realtime_factor: if wall_s > 0.0 { t_end / wall_s } else { f64::INFINITY },
             },
             adapter: measurement.adapter(),
             measure: measurement.name(),
