@@ -106,6 +106,27 @@ fn a_thousand_followers_validate_and_run_analytically_but_not_rendered() {
 }
 
 #[test]
+fn a_file_that_is_not_text_or_is_enormous_is_refused_with_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let binary = dir.path().join("binary.toml");
+    std::fs::write(&binary, [PAPER.as_bytes(), &[0xff, 0xfe, 0x00]].concat()).unwrap();
+    let o = stereoservo(&["check", "--scenario", binary.to_str().unwrap()], &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("binary.toml") && stderr(&o).contains("not UTF-8"),
+        "{}",
+        stderr(&o)
+    );
+
+    let huge = dir.path().join("huge.toml");
+    let file = std::fs::File::create(&huge).unwrap();
+    file.set_len(17 << 20).unwrap(); // sparse: nothing is written
+    let o = stereoservo(&["check", "--scenario", huge.to_str().unwrap()], &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("a scenario file is at most"), "{}", stderr(&o));
+}
+
+#[test]
 fn a_gigantic_image_is_refused_before_anything_is_allocated() {
     let text = replaced(
         &replaced(PAPER, "width = 640", "width = 100000"),
@@ -420,6 +441,49 @@ fn an_occluded_neighbour_is_reported_with_its_occluder_and_duration() {
         );
     }
     assert!(sight_statement(&report).iter().any(|s| s.contains("occluded by")));
+}
+
+#[cfg(unix)]
+#[test]
+fn ctrl_c_stops_the_run_with_every_output_finished_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let child = Command::new(env!("CARGO_BIN_EXE_stereoservo"))
+        .args([
+            "run",
+            "--measure",
+            "analytic",
+            "--duration",
+            "100000",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until the run is under way (its time series has rows).
+    let started = std::time::Instant::now();
+    while std::fs::metadata(out.join("timeseries.csv.partial")).map_or(0, |m| m.len()) < 100_000 {
+        assert!(started.elapsed().as_secs() < 60, "the run never started");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("interrupted at t ="), "{err}");
+    let s = summary(&out);
+    assert_eq!(s["status"], "interrupted");
+    let t = s["ended_at_s"].as_f64().unwrap();
+    assert!(t > 0.0 && t < 100000.0);
+    let bytes = std::fs::read(out.join("run.mcap")).unwrap();
+    assert!(mcap::Summary::read(&bytes).unwrap().is_some(), "run.mcap is finished");
+    assert!(out.join("timeseries.csv").exists() && out.join("plots/fig5_positions.png").exists());
 }
 
 // ---- GPU faults ----

@@ -138,11 +138,9 @@ fn has_non_finite(debug: &str) -> bool {
 
 /// What one input did wrong, if anything.
 fn check_one(bytes: &[u8]) -> Option<String> {
-    // Files are read as UTF-8 by `Scenario::load`; invalid UTF-8 is an I/O
-    // error there (exit 1 naming the file) and never reaches the parser.
-    let text = String::from_utf8_lossy(bytes).into_owned();
+    // The bytes as `Scenario::load` hands a file's content over.
     let started = Instant::now();
-    let parsed = catch_unwind(AssertUnwindSafe(|| Scenario::from_toml(&text, "fuzz.toml")));
+    let parsed = catch_unwind(AssertUnwindSafe(|| Scenario::from_bytes(bytes, "fuzz.toml")));
     let elapsed = started.elapsed();
     if elapsed > Duration::from_secs(2) {
         return Some(format!("validation took {elapsed:?}"));
@@ -192,7 +190,7 @@ fn campaign(iterations: usize, seed: u64) {
         let input = mutate(&mut rng);
         if let Some(problem) = check_one(&input) {
             findings.push((k, problem, input));
-        } else if Scenario::from_toml(&String::from_utf8_lossy(&input), "fuzz.toml").is_ok() {
+        } else if Scenario::from_bytes(&input, "fuzz.toml").is_ok() {
             valid += 1;
         }
     }

@@ -112,6 +112,8 @@ pub struct Scenario {
 /// Upper bounds that keep a typo from asking for days of work or memory.
 const MAX_CONTROL_STEPS: f64 = 1e9;
 const MAX_IMAGE_SIDE: u32 = 32768;
+/// Scenario files larger than this are refused before they are read.
+const MAX_FILE_BYTES: u64 = 16 << 20;
 /// The containment weights −L1⁻¹L2 are a dense solve, O(n³): 1024 robots
 /// validate in about a second, 4096 took minutes.
 const MAX_ROBOTS: usize = 1024;
@@ -132,13 +134,40 @@ impl Scenario {
     pub fn load(spec: &str) -> Result<Self> {
         let path = Path::new(spec);
         if path.is_file() {
-            let src = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-            Self::from_toml(&src, &path.display().to_string())
+            let file = path.display().to_string();
+            let size = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
+            if size > MAX_FILE_BYTES {
+                return Err(Error::ScenarioInvalid {
+                    file,
+                    line: None,
+                    message: format!(
+                        "{size} bytes; a scenario file is at most {MAX_FILE_BYTES} (1024 robots take about 100 kB)"
+                    ),
+                });
+            }
+            let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+            Self::from_bytes(&bytes, &file)
         } else if builtin_source(spec).is_some() {
             Self::from_builtin(spec)
         } else {
             Err(Error::UnknownScenario(spec.into()))
         }
+    }
+
+    /// Parses and validates the bytes of a scenario file, which must be
+    /// UTF-8 (TOML is); `file` names it in errors.
+    pub fn from_bytes(bytes: &[u8], file: &str) -> Result<Self> {
+        let src = std::str::from_utf8(bytes).map_err(|e| {
+            let line = 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count();
+            Error::ScenarioSyntax {
+                file: file.into(),
+                message: format!(
+                    "line {line}: not UTF-8 text (invalid byte at offset {})",
+                    e.valid_up_to()
+                ),
+            }
+        })?;
+        Self::from_toml(src, file)
     }
 
     /// Parses and validates TOML source; `file` names it in errors.
