@@ -42,6 +42,8 @@ enum Command {
     Render(RenderArgs),
     /// Run the scenario over noise levels × seeds; sweep.csv and sweep.png.
     Sweep(SweepArgs),
+    /// Throughput on this machine: rendering, extraction, analytic and rendered closed loops.
+    Bench(BenchArgs),
     /// Redraw a finished run's figures (DIR/plots/) from its timeseries.csv.
     Plot {
         /// The run's output directory.
@@ -212,6 +214,22 @@ struct RenderArgs {
 }
 
 #[derive(Debug, Args)]
+struct BenchArgs {
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Simulated seconds of each rendered closed loop.
+    #[arg(long, default_value_t = 2.0, value_name = "T")]
+    rendered_seconds: f64,
+    /// Simulated seconds of the analytic closed loop.
+    #[arg(long, default_value_t = 20.0, value_name = "T")]
+    analytic_seconds: f64,
+    /// Frames (of 8 views) rendered for each rendering figure.
+    #[arg(long, default_value_t = 60, value_name = "N")]
+    render_frames: usize,
+}
+
+#[derive(Debug, Args)]
 struct CheckArgs {
     /// Scenario file, or the name of a built-in scenario.
     #[arg(long, default_value = "paper")]
@@ -232,6 +250,7 @@ pub fn main() -> i32 {
         Command::Check(args) => check(args),
         Command::Render(args) => render(args),
         Command::Sweep(args) => sweep(args),
+        Command::Bench(args) => bench(args),
         Command::Plot { dir } => stereoservo::record::figures::write_figures(&dir)
             .map(|files| {
                 for f in files {
@@ -699,6 +718,35 @@ fn render(args: RenderArgs) -> Result<()> {
             args.t,
             args.out.display()
         );
+    }
+    Ok(())
+}
+
+fn bench(args: BenchArgs) -> Result<()> {
+    for (flag, t) in [
+        ("--rendered-seconds", args.rendered_seconds),
+        ("--analytic-seconds", args.analytic_seconds),
+    ] {
+        if !(t.is_finite() && t >= 0.01) {
+            return Err(bad_input(format!("{flag} must be a finite time ≥ 0.01 s, got {t}")));
+        }
+    }
+    if args.render_frames == 0 {
+        return Err(bad_input("--render-frames must be at least 1".into()));
+    }
+    let params = stereoservo::bench::BenchParams {
+        rendered_seconds: args.rendered_seconds,
+        analytic_seconds: args.analytic_seconds,
+        render_frames: args.render_frames,
+    };
+    let report = stereoservo::bench::run_bench(&params, &|what| eprintln!("measuring: {what}"))?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("plain numbers serialise")
+        );
+    } else {
+        println!("{}", report.to_text());
     }
     Ok(())
 }

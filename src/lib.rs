@@ -13,6 +13,7 @@
 //! The pure core lives in [`model`] (math) and [`vision`] (camera model,
 //! sensor noise); file and GPU I/O live at the edges ([`record`]).
 
+pub mod bench;
 pub mod error;
 pub mod model;
 pub mod record;

@@ -206,3 +206,37 @@ fn exposure_blur_smears_a_moving_marker_along_its_motion() {
         "a still marker moved under blur"
     );
 }
+
+#[test]
+fn large_runs_through_pixels_with_32_views_per_frame() {
+    // 16 followers, 6 leaders (22 of the palette's 24 colours), 1 s: every
+    // frame renders 32 views, nearly every neighbour is measured, and every
+    // follower's image error is falling (measured: to 0.3–0.6 of its worst
+    // by 1 s; the followers far from their target take a few seconds).
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let s = run(dir.path(), &["--scenario", "large", "--duration", "1", "--no-mcap"]);
+    assert_eq!(s["scenario"], "large");
+    assert_eq!(s["status"], "complete");
+    assert_eq!(s["timing"]["frames_rendered"], 101);
+    let fs = followers(&s);
+    assert_eq!(fs.len(), 16);
+    let sc = stereoservo::Scenario::from_builtin("large").unwrap();
+    let observations: usize = (0..16).map(|i| sc.graph.neighbours(i).count() * 101).sum();
+    let lost: u64 = fs.iter().map(|f| f["lost_measurements"].as_u64().unwrap()).sum();
+    assert!(
+        (lost as f64) < 0.05 * observations as f64,
+        "{lost} of {observations} observations lost"
+    );
+    for f in fs {
+        let (last, max) = (
+            f["final_image_error_px"].as_f64().unwrap(),
+            f["max_image_error_px"].as_f64().unwrap(),
+        );
+        assert!(
+            last < 0.75 * max,
+            "{}: ‖e‖ {last} px at 1 s, {max} px at worst",
+            f["id"]
+        );
+    }
+}

@@ -176,3 +176,42 @@ fn frames_are_written_as_consecutive_image_sequences() {
     ]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn bench_json_has_every_contract_key_measured() {
+    if common::gpu().is_none() {
+        return;
+    }
+    let o = stereoservo(&[
+        "bench",
+        "--json",
+        "--render-frames",
+        "2",
+        "--analytic-seconds",
+        "0.2",
+        "--rendered-seconds",
+        "0.05",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object on stdout");
+    assert!(v["adapter"]["name"].as_str().is_some_and(|n| !n.is_empty()));
+    for key in [
+        "views_per_s",
+        "views_per_s_no_readback",
+        "extract_cpu_ms_per_frame",
+        "analytic_follower_steps_per_s",
+        "realtime_factor_paper_rendered",
+        "realtime_factor_large_rendered",
+        "peak_rss_mb",
+    ] {
+        let x = v[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{key} missing or not a number: {v}"));
+        assert!(x.is_finite() && x > 0.0, "{key} = {x}");
+    }
+    // Present, and null until the GPU extraction path exists.
+    assert!(
+        v.get("extract_gpu_ms_per_frame")
+            .is_some_and(|x| x.is_null() || x.as_f64().is_some())
+    );
+}

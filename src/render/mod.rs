@@ -408,6 +408,23 @@ impl Renderer {
     /// Renders `scene` once per view, in one submission, and reads the
     /// images back (at most the renderer's view count).
     pub fn render(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<&[Image]> {
+        self.submit(ctx, scene, views, true)?;
+        self.read_back(ctx, views.len())
+    }
+
+    /// Renders as [`Renderer::render`] and waits for the GPU, but reads
+    /// nothing back (what `bench` times as the cost of rendering alone).
+    pub fn render_without_readback(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<()> {
+        self.submit(ctx, scene, views, false)?;
+        ctx.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Gpu(format!("waiting for the GPU: {e}")))?;
+        ctx.take_error()
+    }
+
+    /// Encodes and submits every view's pass, and with `readback` the
+    /// copies of the resolved images into the staging buffer.
+    fn submit(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec], readback: bool) -> Result<()> {
         assert!(views.len() <= self.views, "more views than the renderer was built for");
         let device = &ctx.device;
 
@@ -524,7 +541,7 @@ impl Renderer {
                 }
             }
         }
-        for k in 0..views.len() {
+        for k in (0..views.len()).filter(|_| readback) {
             encoder.copy_texture_to_buffer(
                 wgpu::TexelCopyTextureInfo {
                     texture: &self.resolved[k],
@@ -548,8 +565,14 @@ impl Renderer {
             );
         }
         ctx.queue.submit([encoder.finish()]);
+        Ok(())
+    }
 
-        let used = self.padded_row as u64 * self.height as u64 * views.len() as u64;
+    /// Maps the staging buffer the last submission copied `views` images
+    /// into, and copies them into the host images.
+    fn read_back(&mut self, ctx: &GpuContext, views: usize) -> Result<&[Image]> {
+        let device = &ctx.device;
+        let used = self.padded_row as u64 * self.height as u64 * views as u64;
         let slice = self.staging.slice(..used);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -568,7 +591,7 @@ impl Renderer {
                 .map_err(|e| Error::Gpu(format!("reading the readback buffer: {e}")))?;
             let row = 4 * self.width as usize;
             let padded = self.padded_row as usize;
-            for (k, image) in self.images.iter_mut().take(views.len()).enumerate() {
+            for (k, image) in self.images.iter_mut().take(views).enumerate() {
                 let base = k * padded * self.height as usize;
                 for (v, dst) in image.rgba.chunks_exact_mut(row).enumerate() {
                     let src = base + v * padded;
@@ -577,8 +600,8 @@ impl Renderer {
             }
         }
         self.staging.unmap();
-        self.last_count = views.len();
-        Ok(&self.images[..views.len()])
+        self.last_count = views;
+        Ok(&self.images[..views])
     }
 }
 

@@ -24,12 +24,13 @@ use crate::vision::camera::Intrinsics;
 use crate::vision::noise::NoiseParams;
 
 /// The built-in scenarios, by name.
-pub const BUILTIN_NAMES: &[&str] = &["paper"];
+pub const BUILTIN_NAMES: &[&str] = &["paper", "large"];
 
 /// Source text of the built-in scenario `name`.
 pub fn builtin_source(name: &str) -> Option<&'static str> {
     match name {
         "paper" => Some(include_str!("../../scenarios/paper.toml")),
+        "large" => Some(include_str!("../../scenarios/large.toml")),
         _ => None,
     }
 }

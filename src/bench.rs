@@ -1,0 +1,222 @@
+//! `stereoservo bench`: the throughput figures of DESIGN.md §7 for this
+//! machine and adapter, each measured the way a run uses it.
+//!
+//! - rendering: the `paper` scene at t = 5 s, all 8 views in one
+//!   submission at the measurement's sample count (`[render]
+//!   measure_msaa`), with and without the readback of the images;
+//! - extraction: the CPU extractor on those rendered 640 × 640 views, one
+//!   thread (the figure to hold against OpenCV's threshold +
+//!   connectedComponentsWithStats, about 2.7 ms per frame on one core);
+//! - the analytic closed loop of `paper` (follower control steps per
+//!   second, no outputs);
+//! - the rendered closed loops of `paper` (8 views per frame) and `large`
+//!   (32 views) at 100 Hz, no outputs, for a few simulated seconds: the
+//!   real-time factor.
+
+use std::time::Instant;
+
+use crate::error::Result;
+use crate::render::camera::stereo_views;
+use crate::render::{GpuContext, RenderOptions, Renderer, Scene};
+use crate::scenario::Scenario;
+use crate::sim::{self, AdapterInfo, Analytic, Discard, Rendered};
+use crate::vision::camera::Intrinsics;
+use crate::vision::extract::{Extractor, ExtractorParams, ImageRgba};
+
+/// How long each figure is measured for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BenchParams {
+    /// Frames (of 8 views) rendered for each rendering figure. Default 60.
+    pub render_frames: usize,
+    /// Simulated seconds of the analytic `paper` run. Default 20.
+    pub analytic_seconds: f64,
+    /// Simulated seconds of each rendered closed loop. Default 2.
+    pub rendered_seconds: f64,
+}
+
+impl Default for BenchParams {
+    fn default() -> Self {
+        Self {
+            render_frames: 60,
+            analytic_seconds: 20.0,
+            rendered_seconds: 2.0,
+        }
+    }
+}
+
+/// Every figure `bench` prints (the keys of `bench --json`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct BenchReport {
+    pub adapter: AdapterInfo,
+    /// Views rendered per second, readback of the images included.
+    pub views_per_s: f64,
+    /// Views rendered per second, the GPU waited for but nothing read back.
+    pub views_per_s_no_readback: f64,
+    /// Samples per pixel the two figures above were measured at.
+    pub render_msaa: u32,
+    /// Pixels of each view, width × height.
+    pub view_size: [u32; 2],
+    /// CPU extractor, one thread, ms per 640 × 640 view.
+    pub extract_cpu_ms_per_frame: f64,
+    /// GPU extractor, ms per view; `None` until the GPU path exists.
+    pub extract_gpu_ms_per_frame: Option<f64>,
+    /// Analytic `paper` closed loop, follower control steps per second.
+    pub analytic_follower_steps_per_s: f64,
+    /// Simulated seconds per wall second, `paper` rendered at 100 Hz.
+    pub realtime_factor_paper_rendered: f64,
+    /// Simulated seconds per wall second, `large` rendered at 100 Hz.
+    pub realtime_factor_large_rendered: f64,
+    /// Wall time per rendered view for everything (render, extraction,
+    /// control), ms: `paper` and `large`, to compare their growth with
+    /// the number of views.
+    pub ms_per_view_paper_rendered: f64,
+    pub ms_per_view_large_rendered: f64,
+    /// Simulated seconds of each rendered closed loop.
+    pub rendered_seconds: f64,
+    /// Peak resident memory of the process over the benchmark, MiB.
+    pub peak_rss_mb: Option<f64>,
+}
+
+/// Runs every benchmark; `progress` hears what is being measured.
+pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchReport> {
+    let paper = Scenario::paper();
+    let large = Scenario::from_builtin("large")?;
+    let ctx = GpuContext::new()?;
+    let adapter = ctx.adapter_info();
+
+    progress("rendering the paper scene (8 views per submission)");
+    let world = sim::world_at(&paper, 5.0)?;
+    let scene = Scene::from_world(&paper, &world);
+    let views = stereo_views(&paper.intrinsics, paper.mount.baseline, &world.cameras);
+    let options = RenderOptions {
+        msaa: paper.render.measure_msaa,
+        ..paper.render
+    };
+    let intr = paper.intrinsics;
+    let mut renderer = Renderer::new(&ctx, intr.width, intr.height, views.len(), &options)?;
+    for _ in 0..3 {
+        renderer.render(&ctx, &scene, &views)?;
+    }
+    let per_view = |seconds: f64| (params.render_frames * views.len()) as f64 / seconds;
+    let started = Instant::now();
+    for _ in 0..params.render_frames {
+        renderer.render(&ctx, &scene, &views)?;
+    }
+    let views_per_s = per_view(started.elapsed().as_secs_f64());
+    let started = Instant::now();
+    for _ in 0..params.render_frames {
+        renderer.render_without_readback(&ctx, &scene, &views)?;
+    }
+    let views_per_s_no_readback = per_view(started.elapsed().as_secs_f64());
+
+    progress("CPU feature extraction (one thread)");
+    let images = renderer.render(&ctx, &scene, &views)?.to_vec();
+    let extract_cpu_ms_per_frame = extraction_ms(&paper, &images, &intr, params.render_frames);
+    drop(renderer);
+    drop(ctx);
+
+    progress("analytic closed loop (paper)");
+    let mut sc = paper.clone();
+    sc.set_duration(params.analytic_seconds)?;
+    let report = sim::run(&sc, &mut Analytic::new(sc.seed), &mut Discard)?;
+    let analytic_follower_steps_per_s =
+        (report.timing.control_steps * sc.followers.len()) as f64 / report.timing.wall_s.max(1e-9);
+
+    let rendered = |scenario: &Scenario| -> Result<(f64, f64)> {
+        progress(&format!("rendered closed loop ({})", scenario.name));
+        let mut sc = scenario.clone();
+        sc.set_duration(params.rendered_seconds)?;
+        let mut m = Rendered::new(&sc)?;
+        let report = sim::run(&sc, &mut m, &mut Discard)?;
+        let views = (report.timing.frames_rendered * 2 * sc.followers.len()) as f64;
+        Ok((
+            report.timing.realtime_factor,
+            report.timing.wall_s * 1e3 / views.max(1.0),
+        ))
+    };
+    let (realtime_factor_paper_rendered, ms_per_view_paper_rendered) = rendered(&paper)?;
+    let (realtime_factor_large_rendered, ms_per_view_large_rendered) = rendered(&large)?;
+
+    Ok(BenchReport {
+        adapter,
+        views_per_s,
+        views_per_s_no_readback,
+        render_msaa: options.msaa,
+        view_size: [intr.width, intr.height],
+        extract_cpu_ms_per_frame,
+        extract_gpu_ms_per_frame: None,
+        analytic_follower_steps_per_s,
+        realtime_factor_paper_rendered,
+        realtime_factor_large_rendered,
+        ms_per_view_paper_rendered,
+        ms_per_view_large_rendered,
+        rendered_seconds: params.rendered_seconds,
+        peak_rss_mb: crate::record::memory::memory_use().map(|m| m.peak_rss_mb),
+    })
+}
+
+/// Mean ms per image of the CPU extractor over `images`, `reps` times, on
+/// this thread.
+fn extraction_ms(sc: &Scenario, images: &[crate::render::Image], intr: &Intrinsics, reps: usize) -> f64 {
+    let palette: Vec<[u8; 3]> = (0..sc.robot_count()).map(crate::render::scene::marker_colour).collect();
+    let mut extractor = Extractor::new(ExtractorParams::default(), palette);
+    fn as_view(img: &crate::render::Image) -> ImageRgba<'_> {
+        ImageRgba {
+            width: img.width,
+            height: img.height,
+            data: &img.rgba,
+        }
+    }
+    for img in images {
+        extractor.extract(&as_view(img), intr);
+    }
+    let started = Instant::now();
+    let mut blobs = 0usize;
+    for _ in 0..reps {
+        for img in images {
+            blobs += extractor.extract(&as_view(img), intr).len();
+        }
+    }
+    assert!(blobs > 0, "the paper views show markers");
+    started.elapsed().as_secs_f64() * 1e3 / (reps * images.len()) as f64
+}
+
+impl BenchReport {
+    /// The report as the terminal shows it.
+    pub fn to_text(&self) -> String {
+        let gpu_extract = self
+            .extract_gpu_ms_per_frame
+            .map_or("not available (no GPU extraction path yet)".to_string(), |ms| {
+                format!("{ms:.3} ms per view")
+            });
+        format!(
+            "adapter: {} ({})\n\
+             rendering, {}×{} views, {} per submission, MSAA ×{}:\n\
+             \x20 {:.0} views/s with readback ({:.3} ms per view), {:.0} views/s without ({:.3} ms)\n\
+             feature extraction: CPU {:.3} ms per view (one thread); GPU {gpu_extract}\n\
+             analytic closed loop (paper): {:.3e} follower control steps/s\n\
+             rendered closed loop, 100 Hz, {} s simulated, no outputs:\n\
+             \x20 paper (8 views/frame):  {:.3}× real time, {:.3} ms per view for everything\n\
+             \x20 large (32 views/frame): {:.3}× real time, {:.3} ms per view for everything\n\
+             peak memory: {}",
+            self.adapter.name,
+            self.adapter.backend,
+            self.view_size[0],
+            self.view_size[1],
+            8,
+            self.render_msaa,
+            self.views_per_s,
+            1e3 / self.views_per_s,
+            self.views_per_s_no_readback,
+            1e3 / self.views_per_s_no_readback,
+            self.extract_cpu_ms_per_frame,
+            self.analytic_follower_steps_per_s,
+            self.rendered_seconds,
+            self.realtime_factor_paper_rendered,
+            self.ms_per_view_paper_rendered,
+            self.realtime_factor_large_rendered,
+            self.ms_per_view_large_rendered,
+            self.peak_rss_mb.map_or("unknown".into(), |m| format!("{m:.1} MB")),
+        )
+    }
+}
