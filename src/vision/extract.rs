@@ -101,7 +101,11 @@ pub struct Extractor {
     palette: Vec<[u8; 3]>,
     /// Half-degree hue bins → palette index + 1 (0: no marker).
     hue_table: Vec<u16>,
+    /// Per pixel: palette index + 1, or 0. Only the pixels in `marked` are
+    /// non-zero, so the next image clears just those.
     labels: Vec<u16>,
+    /// Labelled pixels of the last image, in increasing index.
+    marked: Vec<u32>,
     stack: Vec<u32>,
     seen: Vec<bool>,
 }
@@ -133,6 +137,7 @@ impl Extractor {
             palette,
             hue_table,
             labels: Vec::new(),
+            marked: Vec::new(),
             stack: Vec::new(),
             seen: Vec::new(),
         }
@@ -142,36 +147,57 @@ impl Extractor {
     pub fn extract(&mut self, img: &ImageRgba, intrinsics: &Intrinsics) -> Vec<Blob> {
         let (w, h) = (img.width as usize, img.height as usize);
         let n = w * h;
-        self.labels.clear();
-        self.labels.resize(n, 0);
+        if self.labels.len() == n {
+            for &i in &self.marked {
+                self.labels[i as usize] = 0;
+                self.seen[i as usize] = false;
+            }
+        } else {
+            self.labels.clear();
+            self.labels.resize(n, 0);
+            self.seen.clear();
+            self.seen.resize(n, false);
+        }
+        self.marked.clear();
         let threshold = self.params.chroma_threshold;
-        // Stage 1: label.
-        let mut any = false;
-        for (i, px) in img.data.chunks_exact(4).enumerate() {
-            let (r, g, b) = (px[0], px[1], px[2]);
-            let max = r.max(g).max(b);
-            let min = r.min(g).min(b);
-            if max - min >= threshold {
-                let hue = hue_deg(r as f64, g as f64, b as f64);
-                let label = self.hue_table[((hue * 2.0) as usize).min(719)];
-                if label != 0 {
-                    self.labels[i] = label;
-                    any = true;
+        // Stage 1: label. Background and arms are exactly grey (r = g = b,
+        // chroma 0), so runs of 16 grey pixels are skipped with one test
+        // the compiler vectorises; only runs holding colour are classified.
+        const RUN: usize = 16;
+        for (run, chunk) in img.data[..4 * n].chunks(4 * RUN).enumerate() {
+            let colourful = chunk
+                .chunks_exact(4)
+                .fold(0u8, |acc, px| acc | (px[0] ^ px[1]) | (px[1] ^ px[2]));
+            if colourful == 0 && threshold > 0 {
+                continue;
+            }
+            for (k, px) in chunk.chunks_exact(4).enumerate() {
+                let (r, g, b) = (px[0], px[1], px[2]);
+                let max = r.max(g).max(b);
+                let min = r.min(g).min(b);
+                if max - min >= threshold {
+                    let hue = hue_deg(r as f64, g as f64, b as f64);
+                    let label = self.hue_table[((hue * 2.0) as usize).min(719)];
+                    if label != 0 {
+                        let i = run * RUN + k;
+                        self.labels[i] = label;
+                        self.marked.push(i as u32);
+                    }
                 }
             }
         }
-        if !any {
+        if self.marked.is_empty() {
             return Vec::new();
         }
-        // Stage 2: connected components, largest per colour.
-        self.seen.clear();
-        self.seen.resize(n, false);
+        // Stage 2: connected components, largest per colour, started from
+        // the labelled pixels in index order (as a full scan would).
         // Per label: (pixel count, bbox) of the best component, and count.
         let mut best: Vec<Option<(usize, [u32; 4])>> = vec![None; self.palette.len() + 1];
         let mut components = vec![0u32; self.palette.len() + 1];
-        for start in 0..n {
+        for m in 0..self.marked.len() {
+            let start = self.marked[m] as usize;
             let label = self.labels[start];
-            if label == 0 || self.seen[start] {
+            if self.seen[start] {
                 continue;
             }
             self.seen[start] = true;
