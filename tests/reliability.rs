@@ -327,6 +327,8 @@ fn narrow_view(height: u32) -> Scenario {
 
 #[test]
 fn a_neighbour_that_leaves_the_field_of_view_is_held_dropped_and_taken_back() {
+    // L2 is F2's only leader: while it is out of view F2 has lost every
+    // leader and follows its follower neighbours F1 and F3 alone.
     let sc = narrow_view(240);
     let mut series: Vec<(f64, Vec<FollowerSample>)> = Vec::new();
     let report = sim::run(&sc, &mut Analytic::new(0), &mut series).expect("runs");
