@@ -103,6 +103,16 @@ fn run_mcap_round_trips_images_transforms_and_counts() {
     }
     assert_eq!(counts["/tf"], 31);
     assert_eq!(counts["/scene"], 31);
+    // Images share chunks (one chunk per image would make the in-memory
+    // chunk index of a long run grow without need): 56 images of 1.2 MB in
+    // chunks of 16 MiB.
+    let bytes = std::fs::read(out.join("run.mcap")).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    assert!(
+        summary.chunk_indexes.len() <= 6,
+        "{} chunks",
+        summary.chunk_indexes.len()
+    );
 
     // The first F1 left image is the first PNG frame, pixel for pixel.
     let first = messages.iter().find(|m| m.topic == "/F1/left/image").unwrap();

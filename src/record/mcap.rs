@@ -134,12 +134,20 @@ fn colour([r, g, b]: [u8; 3], a: f64) -> Option<Color> {
     })
 }
 
+/// Target uncompressed size of one MCAP chunk.
+const MCAP_CHUNK_BYTES: u64 = 16 << 20;
+
 impl McapRecorder {
     pub fn create(path: &Path, scenario: &Scenario, image_every: usize) -> Result<Self> {
         let tmp = path.with_extension("mcap.partial");
         let context = Context::new();
+        // Chunks of 16 MiB: with mcap's default 1 MiB every 1.2 MB RawImage
+        // closed a chunk of its own, and the chunk indexes the summary needs
+        // (kept in memory to the end) grew by 1.4 MB per simulated minute
+        // of a rendered run; 16 MiB holds a dozen images per chunk.
         let options = foxglove::McapWriteOptions::new()
             .compression(Some(foxglove::McapCompression::Zstd))
+            .chunk_size(Some(MCAP_CHUNK_BYTES))
             .profile("");
         let writer = McapWriter::with_options(options)
             .context(&context)
