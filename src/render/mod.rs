@@ -9,6 +9,7 @@
 
 pub mod camera;
 pub mod context;
+pub mod moments;
 pub mod scene;
 
 use nalgebra::Matrix4;
@@ -348,7 +349,10 @@ impl Renderer {
                     "resolved view",
                     COLOUR_FORMAT,
                     1,
-                    wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                    // TEXTURE_BINDING: the GPU extraction reads it.
+                    wgpu::TextureUsages::RENDER_ATTACHMENT
+                        | wgpu::TextureUsages::COPY_SRC
+                        | wgpu::TextureUsages::TEXTURE_BINDING,
                 )
             })
             .collect();

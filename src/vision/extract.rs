@@ -143,6 +143,24 @@ impl Extractor {
         }
     }
 
+    /// Stage 1 for one pixel: palette index + 1 of its colour, or 0 (too
+    /// grey, or no palette hue near). The GPU path tabulates this for all
+    /// 2^24 colours, so both paths label alike.
+    #[inline]
+    pub fn label_of(&self, r: u8, g: u8, b: u8) -> u16 {
+        let max = r.max(g).max(b);
+        let min = r.min(g).min(b);
+        if max - min < self.params.chroma_threshold {
+            return 0;
+        }
+        let hue = hue_deg(r as f64, g as f64, b as f64);
+        self.hue_table[((hue * 2.0) as usize).min(719)]
+    }
+
+    pub fn params(&self) -> &ExtractorParams {
+        &self.params
+    }
+
     /// Finds every palette colour's marker in `img`.
     pub fn extract(&mut self, img: &ImageRgba, intrinsics: &Intrinsics) -> Vec<Blob> {
         let (w, h) = (img.width as usize, img.height as usize);
@@ -172,17 +190,11 @@ impl Extractor {
                 continue;
             }
             for (k, px) in chunk.chunks_exact(4).enumerate() {
-                let (r, g, b) = (px[0], px[1], px[2]);
-                let max = r.max(g).max(b);
-                let min = r.min(g).min(b);
-                if max - min >= threshold {
-                    let hue = hue_deg(r as f64, g as f64, b as f64);
-                    let label = self.hue_table[((hue * 2.0) as usize).min(719)];
-                    if label != 0 {
-                        let i = run * RUN + k;
-                        self.labels[i] = label;
-                        self.marked.push(i as u32);
-                    }
+                let label = self.label_of(px[0], px[1], px[2]);
+                if label != 0 {
+                    let i = run * RUN + k;
+                    self.labels[i] = label;
+                    self.marked.push(i as u32);
                 }
             }
         }

@@ -1,0 +1,387 @@
+//! Feature extraction on the GPU (issue 7): `shaders/moments.wgsl` reduces
+//! each rendered view to per-robot sums — bounding box, pixel count, Σα,
+//! Σα·du, Σα·dv — and only those (52 bytes per robot per view) are read
+//! back instead of the image. [`blobs_from_moments`] turns them into the
+//! same [`Blob`]s the CPU extractor returns, to within the fixed-point
+//! rounding of α (1/8192 per pixel), or says why this view needs the CPU:
+//! the shader does not label connected components, so a colour whose
+//! pixels do not form one compact blob (a marker split by an occluder, a
+//! speck where two other colours blend), a noisy background ring (the
+//! CPU's snap threshold would differ) or a window wider than the
+//! fixed-point bounds allow is left to the CPU extractor.
+
+use crate::error::{Error, Result};
+use crate::vision::camera::Intrinsics;
+use crate::vision::extract::{Blob, Extractor, sphere_bias_corrected};
+
+use super::{GpuContext, Renderer};
+
+/// u32 words per robot in the shader's stats (see the shader).
+const STRIDE: usize = 13;
+/// Colours the shader's uniform holds (the palette's size).
+const MAX_LABELS: usize = 24;
+/// α = 1 in the shader's fixed point.
+const ALPHA_ONE: f64 = 4096.0;
+/// Widest window the shader's 32-bit workgroup sums allow, px.
+const MAX_WINDOW: u32 = 2047;
+/// Pixels per workgroup side.
+const TILE: u32 = 16;
+/// A blob is taken as one compact component when its pixels fill at
+/// least this share of their bounding box (a disc fills π/4 ≈ 0.79, an
+/// ellipse as seen here ≥ 0.7; two pieces or a far speck much less).
+const MIN_FILL: f64 = 0.6;
+
+/// One robot's sums in one view, as the shader leaves them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LabelMoments {
+    /// u_min, v_min, u_max, v_max of the pixels of this colour.
+    pub bbox: [u32; 4],
+    pub count: u32,
+    /// Σ α·4096 over the window, and the same weighted by the offsets
+    /// from the window's corner.
+    pub s0: u64,
+    pub su: u64,
+    pub sv: u64,
+    /// Grey pixels of the window outside the box, and how many of them
+    /// have α ≠ 0.
+    pub ring: u32,
+    pub ring_nonzero: u32,
+}
+
+impl LabelMoments {
+    fn from_words(w: &[u32]) -> Self {
+        let wide = |i: usize| w[i] as u64 | ((w[i + 1] as u64) << 32);
+        Self {
+            bbox: [w[0], w[1], w[2], w[3]],
+            count: w[4],
+            s0: wide(5),
+            su: wide(7),
+            sv: wide(9),
+            ring: w[11],
+            ring_nonzero: w[12],
+        }
+    }
+}
+
+/// Why a view's moments cannot stand in for the CPU extractor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NeedsCpu {
+    /// Robot `robot`'s pixels fill too little of their box: possibly more
+    /// than one component.
+    NotCompact { robot: usize },
+    /// The background around robot `robot` is not exactly grey (pixel
+    /// noise): the CPU's noise estimate sets the snap threshold.
+    NoisyRing { robot: usize },
+    /// Robot `robot`'s window exceeds the fixed-point bounds.
+    TooWide { robot: usize },
+}
+
+/// The window the CPU refines a blob in: its box grown by 2 px.
+fn window(bbox: [u32; 4], width: u32, height: u32) -> [u32; 4] {
+    [
+        bbox[0].saturating_sub(2),
+        bbox[1].saturating_sub(2),
+        (bbox[2] + 2).min(width - 1),
+        (bbox[3] + 2).min(height - 1),
+    ]
+}
+
+/// The blobs of one view from its moments (pure), as
+/// [`Extractor::extract`] would find them, or why the CPU must look.
+pub fn blobs_from_moments(
+    moments: &[LabelMoments],
+    min_pixels: usize,
+    intrinsics: &Intrinsics,
+) -> std::result::Result<Vec<Blob>, NeedsCpu> {
+    let (w, h) = (intrinsics.width, intrinsics.height);
+    let mut blobs = Vec::new();
+    for (robot, m) in moments.iter().enumerate() {
+        if (m.count as usize) < min_pixels.max(1) {
+            continue;
+        }
+        let [u0, v0, u1, v1] = m.bbox;
+        let box_area = ((u1 - u0 + 1) as f64) * ((v1 - v0 + 1) as f64);
+        if (m.count as f64) < MIN_FILL * box_area {
+            return Err(NeedsCpu::NotCompact { robot });
+        }
+        let win = window(m.bbox, w, h);
+        if win[2] - win[0] > MAX_WINDOW || win[3] - win[1] > MAX_WINDOW {
+            return Err(NeedsCpu::TooWide { robot });
+        }
+        // The CPU's noise estimate is the median |α| of the ring: zero, as
+        // the shader assumes, exactly when most of the ring has α = 0.
+        let zeros = m.ring - m.ring_nonzero;
+        if m.ring > 0 && m.ring / 2 >= zeros {
+            return Err(NeedsCpu::NoisyRing { robot });
+        }
+        if m.s0 == 0 {
+            continue;
+        }
+        let area_px = m.s0 as f64 / ALPHA_ONE;
+        let centroid_u = win[0] as f64 + m.su as f64 / m.s0 as f64;
+        let centroid_v = win[1] as f64 + m.sv as f64 / m.s0 as f64;
+        let [u, v] = sphere_bias_corrected(intrinsics, centroid_u, centroid_v, area_px);
+        blobs.push(Blob {
+            robot,
+            area_px,
+            u,
+            v,
+            centroid_u,
+            centroid_v,
+            bbox: m.bbox,
+            touches_border: u0 == 0 || v0 == 0 || u1 == w - 1 || v1 == h - 1,
+            rejected_components: 0,
+        });
+    }
+    Ok(blobs)
+}
+
+/// The GPU side: pipelines, the colour lookup table and the buffers the
+/// sums land in, for the views of one [`Renderer`].
+pub struct GpuMoments {
+    classify: wgpu::ComputePipeline,
+    moments: wgpu::ComputePipeline,
+    /// Per view: its image, the table, its stats slice, the parameters.
+    bind_groups: Vec<wgpu::BindGroup>,
+    /// Stats of every view, `view_stride` bytes apart (binding offsets
+    /// must be aligned).
+    stats: wgpu::Buffer,
+    view_stride: u64,
+    /// The used labels' stats of every view, packed, mapped by the host.
+    staging: wgpu::Buffer,
+    /// What every frame resets the stats to.
+    reset: Vec<u8>,
+    labels: usize,
+    views: usize,
+    width: u32,
+    height: u32,
+}
+
+impl GpuMoments {
+    /// Builds the lookup table with `extractor`'s own classifier and binds
+    /// every view of `renderer`.
+    pub fn new(ctx: &GpuContext, renderer: &Renderer, extractor: &Extractor, labels: usize) -> Result<Self> {
+        if labels > MAX_LABELS {
+            return Err(Error::Unsupported(format!(
+                "GPU extraction holds at most {MAX_LABELS} colours, {labels} asked"
+            )));
+        }
+        let device = &ctx.device;
+        let (width, height, views) = (renderer.width, renderer.height, renderer.views);
+        // Labels of all 2^24 colours, four per word.
+        let mut lut = vec![0u32; 1 << 22];
+        for (word, slot) in lut.iter_mut().enumerate() {
+            for k in 0..4 {
+                let index = (word << 2) | k;
+                let label = extractor.label_of((index >> 16) as u8, (index >> 8) as u8, index as u8);
+                *slot |= (label.min(255) as u32) << (8 * k);
+            }
+        }
+        use wgpu::util::DeviceExt;
+        // Why each object exists: the table is read by both passes; the
+        // stats are written by `classify` and read and written by
+        // `moments`; the uniform says how big the image is and which
+        // colours to look for.
+        let lut = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("colour labels"),
+            contents: bytemuck::cast_slice(&lut),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let mut params = vec![0u32; 4 + 4 * MAX_LABELS];
+        params[..4].copy_from_slice(&[width, height, labels as u32, extractor.params().min_pixels as u32]);
+        for l in 0..labels {
+            let c = crate::render::scene::marker_colour(l).map(|v| v as u32);
+            let sum: u32 = c.iter().sum();
+            let det = 3 * c.iter().map(|v| v * v).sum::<u32>() - sum * sum;
+            params[4 + 4 * l..8 + 4 * l].copy_from_slice(&[c[0], c[1], c[2], det]);
+        }
+        let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("moments parameters"),
+            contents: bytemuck::cast_slice(&params),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+        let align = device.limits().min_storage_buffer_offset_alignment as u64;
+        let view_bytes = (MAX_LABELS * STRIDE * 4) as u64;
+        let view_stride = view_bytes.div_ceil(align) * align;
+        let stats = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("moments stats"),
+            size: view_stride * views as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let staging = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("moments readback"),
+            size: (views * labels * STRIDE * 4).max(4) as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut reset = vec![0u32; (view_stride / 4) as usize * views];
+        for v in 0..views {
+            for l in 0..MAX_LABELS {
+                let at = v * (view_stride / 4) as usize + l * STRIDE;
+                reset[at] = u32::MAX;
+                reset[at + 1] = u32::MAX;
+            }
+        }
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("moments.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/moments.wgsl").into()),
+        });
+        let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty,
+            count: None,
+        };
+        let storage = |read_only| wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("moments"),
+            entries: &[
+                entry(
+                    0,
+                    wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                ),
+                entry(1, storage(true)),
+                entry(2, storage(false)),
+                entry(
+                    3,
+                    wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                ),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("moments"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = |entry_point| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry_point),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some(entry_point),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let (classify, moments) = (pipeline("classify"), pipeline("moments"));
+        let bind_groups = (0..views)
+            .map(|k| {
+                device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("moments view"),
+                    layout: &layout,
+                    entries: &[
+                        wgpu::BindGroupEntry {
+                            binding: 0,
+                            resource: wgpu::BindingResource::TextureView(&renderer.resolved_views[k]),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 1,
+                            resource: lut.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 2,
+                            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                                buffer: &stats,
+                                offset: k as u64 * view_stride,
+                                size: wgpu::BufferSize::new(view_bytes),
+                            }),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 3,
+                            resource: params.as_entire_binding(),
+                        },
+                    ],
+                })
+            })
+            .collect();
+        ctx.take_error()?;
+        Ok(Self {
+            classify,
+            moments,
+            bind_groups,
+            stats,
+            view_stride,
+            staging,
+            reset: bytemuck::cast_slice(&reset).to_vec(),
+            labels,
+            views,
+            width,
+            height,
+        })
+    }
+
+    /// The moments of the first `views` images the renderer last drew
+    /// (one submission, one small readback), per view and robot.
+    pub fn measure(&mut self, ctx: &GpuContext, views: usize) -> Result<Vec<Vec<LabelMoments>>> {
+        assert!(views <= self.views, "more views than the moments were built for");
+        ctx.queue.write_buffer(&self.stats, 0, &self.reset);
+        let mut encoder = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("moments") });
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("moments"),
+                timestamp_writes: None,
+            });
+            let groups = (self.width.div_ceil(TILE), self.height.div_ceil(TILE));
+            for bind_group in &self.bind_groups[..views] {
+                pass.set_bind_group(0, bind_group, &[]);
+                pass.set_pipeline(&self.classify);
+                pass.dispatch_workgroups(groups.0, groups.1, 1);
+                pass.set_pipeline(&self.moments);
+                pass.dispatch_workgroups(groups.0, groups.1, 1);
+            }
+        }
+        let used = (self.labels * STRIDE * 4) as u64;
+        for k in 0..views {
+            encoder.copy_buffer_to_buffer(
+                &self.stats,
+                k as u64 * self.view_stride,
+                &self.staging,
+                k as u64 * used,
+                used,
+            );
+        }
+        ctx.queue.submit([encoder.finish()]);
+        let slice = self.staging.slice(..(used * views as u64).max(4));
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        ctx.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Gpu(format!("waiting for the GPU: {e}")))?;
+        ctx.take_error()?;
+        rx.recv()
+            .map_err(|_| Error::Gpu("the moments readback never completed".into()))?
+            .map_err(|e| Error::Gpu(format!("mapping the moments buffer: {e}")))?;
+        let out = {
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| Error::Gpu(format!("reading the moments buffer: {e}")))?;
+            let words: &[u32] = bytemuck::cast_slice(&data);
+            (0..views)
+                .map(|k| {
+                    (0..self.labels)
+                        .map(|l| LabelMoments::from_words(&words[(k * self.labels + l) * STRIDE..]))
+                        .collect()
+                })
+                .collect()
+        };
+        self.staging.unmap();
+        Ok(out)
+    }
+}
