@@ -15,9 +15,9 @@
 // back to the CPU for that view).
 //
 // Overflow bounds: α·4096 ≤ 4096 = 2^12 and an offset ≤ 2047 (windows
-// wider are left to the CPU) make one pixel's term < 2^23, a 16×16
-// workgroup's sum < 2^31 (u32, workgroup atomics); across workgroups the
-// sums are 64-bit, two u32 words with the carry added by hand.
+// wider are left to the CPU) make one pixel's term < 2^23; the sums are
+// 64-bit, two u32 words with the carry added by hand, so no window can
+// overflow them.
 
 const STRIDE: u32 = 13u;
 // Per label: 0 u_min, 1 v_min, 2 u_max, 3 v_max, 4 count,
@@ -67,24 +67,15 @@ fn classify(@builtin(global_invocation_id) gid: vec3<u32>) {
     atomicAdd(&stats[base + 4u], 1u);
 }
 
-// Labels whose window meets this workgroup's tile, and their partial sums.
-var<workgroup> tile_labels: array<u32, 24>;
-var<workgroup> tile_count: atomic<u32>;
-var<workgroup> tile_n: u32;
-var<workgroup> tile_windows: array<vec4<u32>, 24>;
-var<workgroup> partial: array<atomic<u32>, 120>;
-
-fn window_of(l: u32) -> vec4<u32> {
-    let base = l * STRIDE;
-    let lo = vec2<u32>(atomicLoad(&stats[base + 0u]), atomicLoad(&stats[base + 1u]));
-    let hi = vec2<u32>(atomicLoad(&stats[base + 2u]), atomicLoad(&stats[base + 3u]));
-    return vec4<u32>(
-        max(lo.x, 2u) - 2u,
-        max(lo.y, 2u) - 2u,
-        min(hi.x + 2u, params.width - 1u),
-        min(hi.y + 2u, params.height - 1u),
-    );
+// One window to sum: robot `label` (0-based) of this view, its window and
+// its box, as the host computed them from `classify`'s counts.
+struct Job {
+    label: u32,
+    window: vec4<u32>,
+    bbox: vec4<u32>,
 }
+
+@group(0) @binding(4) var<storage, read> jobs: array<Job>;
 
 fn add64(index: u32, value: u32) {
     let old = atomicAdd(&stats[index], value);
@@ -93,89 +84,43 @@ fn add64(index: u32, value: u32) {
     }
 }
 
+// Dispatched as (tiles across, tiles down, jobs): workgroup z is the job,
+// x and y the 16×16 tile of its window. No workgroup memory and no
+// barriers: on a software rasterizer a barrier costs a context switch per
+// invocation, which made a full-image tile reduction 80 ms per view.
 @compute @workgroup_size(16, 16)
-fn moments(
-    @builtin(global_invocation_id) gid: vec3<u32>,
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(local_invocation_index) li: u32,
-) {
-    if li == 0u {
-        atomicStore(&tile_count, 0u);
-    }
-    if li < 120u {
-        atomicStore(&partial[li], 0u);
-    }
-    workgroupBarrier();
-    let tile_lo = wid.xy * 16u;
-    let tile_hi = tile_lo + vec2<u32>(15u, 15u);
-    if li < params.labels {
-        let count = atomicLoad(&stats[li * STRIDE + 4u]);
-        if count >= params.min_pixels {
-            let w = window_of(li);
-            if w.x <= tile_hi.x && w.z >= tile_lo.x && w.y <= tile_hi.y && w.w >= tile_lo.y {
-                let slot = atomicAdd(&tile_count, 1u);
-                tile_labels[slot] = li;
-                tile_windows[slot] = w;
-            }
-        }
-    }
-    workgroupBarrier();
-    if li == 0u {
-        tile_n = atomicLoad(&tile_count);
-    }
-    let n = workgroupUniformLoad(&tile_n);
-    if n == 0u {
+fn moments(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let job = jobs[gid.z];
+    let p = job.window.xy + gid.xy;
+    if p.x > job.window.z || p.y > job.window.w {
         return;
     }
-    let inside_image = gid.x < params.width && gid.y < params.height;
-    var rgb = vec3<u32>(0u);
-    var label = 0u;
-    if inside_image {
-        rgb = rgb_at(gid.xy);
-        label = label_of(rgb);
+    let rgb = rgb_at(p);
+    let label = label_of(rgb);
+    let l = job.label;
+    let base = l * STRIDE;
+    let c = params.palette[l];
+    let c_sum = c.x + c.y + c.z;
+    let numerator = 3 * i32(dot(rgb, c.xyz)) - i32(c_sum * (rgb.x + rgb.y + rgb.z));
+    let in_box = all(p >= job.bbox.xy) && all(p <= job.bbox.zw);
+    if !in_box && label == 0u {
+        atomicAdd(&stats[base + 11u], 1u);
+        if numerator != 0 {
+            atomicAdd(&stats[base + 12u], 1u);
+        }
     }
-    let p_sum = rgb.x + rgb.y + rgb.z;
-    for (var k = 0u; k < n; k++) {
-        let l = tile_labels[k];
-        let w = tile_windows[k];
-        if !inside_image || gid.x < w.x || gid.x > w.z || gid.y < w.y || gid.y > w.w {
-            continue;
-        }
-        let base = l * STRIDE;
-        let bbox_lo = vec2<u32>(atomicLoad(&stats[base + 0u]), atomicLoad(&stats[base + 1u]));
-        let bbox_hi = vec2<u32>(atomicLoad(&stats[base + 2u]), atomicLoad(&stats[base + 3u]));
-        let in_box = all(gid.xy >= bbox_lo) && all(gid.xy <= bbox_hi);
-        let c = params.palette[l];
-        let c_sum = c.x + c.y + c.z;
-        let numerator = 3 * i32(dot(rgb, c.xyz)) - i32(c_sum * p_sum);
-        if !in_box && label == 0u {
-            atomicAdd(&partial[k * 5u + 3u], 1u);
-            if numerator != 0 {
-                atomicAdd(&partial[k * 5u + 4u], 1u);
-            }
-        }
-        if label != 0u && label != l + 1u {
-            continue;
-        }
-        let det = i32(c.w);
-        if numerator <= 0 || 50 * numerator < det {
-            continue;
-        }
-        var alpha = ALPHA_ONE;
-        if 50 * numerator <= 49 * det {
-            alpha = (u32(numerator) * ALPHA_ONE + u32(det) / 2u) / u32(det);
-        }
-        atomicAdd(&partial[k * 5u + 0u], alpha);
-        atomicAdd(&partial[k * 5u + 1u], alpha * (gid.x - w.x));
-        atomicAdd(&partial[k * 5u + 2u], alpha * (gid.y - w.y));
+    if label != 0u && label != l + 1u {
+        return;
     }
-    workgroupBarrier();
-    if li < n {
-        let base = tile_labels[li] * STRIDE;
-        add64(base + 5u, atomicLoad(&partial[li * 5u + 0u]));
-        add64(base + 7u, atomicLoad(&partial[li * 5u + 1u]));
-        add64(base + 9u, atomicLoad(&partial[li * 5u + 2u]));
-        atomicAdd(&stats[base + 11u], atomicLoad(&partial[li * 5u + 3u]));
-        atomicAdd(&stats[base + 12u], atomicLoad(&partial[li * 5u + 4u]));
+    let det = i32(c.w);
+    if numerator <= 0 || 50 * numerator < det {
+        return;
     }
+    var alpha = ALPHA_ONE;
+    if 50 * numerator <= 49 * det {
+        alpha = (u32(numerator) * ALPHA_ONE + u32(det) / 2u) / u32(det);
+    }
+    add64(base + 5u, alpha);
+    add64(base + 7u, alpha * (p.x - job.window.x));
+    add64(base + 9u, alpha * (p.y - job.window.y));
 }

@@ -17,6 +17,7 @@ use std::time::Instant;
 
 use crate::error::Result;
 use crate::render::camera::stereo_views;
+use crate::render::moments::GpuMoments;
 use crate::render::{GpuContext, RenderOptions, Renderer, Scene};
 use crate::scenario::Scenario;
 use crate::sim::{self, AdapterInfo, Analytic, Discard, Rendered};
@@ -58,7 +59,8 @@ pub struct BenchReport {
     pub view_size: [u32; 2],
     /// CPU extractor, one thread, ms per 640 × 640 view.
     pub extract_cpu_ms_per_frame: f64,
-    /// GPU extractor, ms per view; `None` until the GPU path exists.
+    /// GPU extractor (`shaders/moments.wgsl`, both passes and their two
+    /// small readbacks), ms per view, the images already rendered.
     pub extract_gpu_ms_per_frame: Option<f64>,
     /// Analytic `paper` closed loop, follower control steps per second.
     pub analytic_follower_steps_per_s: f64,
@@ -112,6 +114,20 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     progress("CPU feature extraction (one thread)");
     let images = renderer.render(&ctx, &scene, &views)?.to_vec();
     let extract_cpu_ms_per_frame = extraction_ms(&paper, &images, &intr, params.render_frames);
+
+    progress("GPU feature extraction (moments)");
+    let palette: Vec<[u8; 3]> = (0..paper.robot_count())
+        .map(crate::render::scene::marker_colour)
+        .collect();
+    let classifier = Extractor::new(ExtractorParams::default(), palette);
+    let mut moments = GpuMoments::new(&ctx, &renderer, &classifier, paper.robot_count())?;
+    moments.measure(&ctx, views.len())?;
+    let started = Instant::now();
+    for _ in 0..params.render_frames {
+        moments.measure(&ctx, views.len())?;
+    }
+    let extract_gpu_ms_per_frame = started.elapsed().as_secs_f64() * 1e3 / (params.render_frames * views.len()) as f64;
+    drop(moments);
     drop(renderer);
     drop(ctx);
 
@@ -144,7 +160,7 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         render_msaa: options.msaa,
         view_size: [intr.width, intr.height],
         extract_cpu_ms_per_frame,
-        extract_gpu_ms_per_frame: None,
+        extract_gpu_ms_per_frame: Some(extract_gpu_ms_per_frame),
         analytic_follower_steps_per_s,
         realtime_factor_paper_rendered,
         realtime_factor_large_rendered,
@@ -184,11 +200,9 @@ fn extraction_ms(sc: &Scenario, images: &[crate::render::Image], intr: &Intrinsi
 impl BenchReport {
     /// The report as the terminal shows it.
     pub fn to_text(&self) -> String {
-        let gpu_extract = self
-            .extract_gpu_ms_per_frame
-            .map_or("not available (no GPU extraction path yet)".to_string(), |ms| {
-                format!("{ms:.3} ms per view")
-            });
+        let gpu_extract = self.extract_gpu_ms_per_frame.map_or("not measured".to_string(), |ms| {
+            format!("{ms:.3} ms per view (moments only)")
+        });
         format!(
             "adapter: {} ({})\n\
              rendering, {}×{} views, {} per submission, MSAA ×{}:\n\

@@ -331,7 +331,13 @@ fn run(args: RunArgs) -> Result<()> {
     // nothing written and nothing of an earlier run removed.
     let mut measurement: Box<dyn Measurement> = match args.measure {
         Measure::Analytic => Box::new(Analytic::new(scenario.seed)),
-        Measure::Rendered => Box::new(Rendered::new(&scenario)?),
+        Measure::Rendered => {
+            let mut rendered = Rendered::new(&scenario)?;
+            if args.frames || args.video || !args.no_mcap {
+                rendered.keep_images_every(args.image_every);
+            }
+            Box::new(rendered)
+        }
     };
     prepare_output_dir(&args.out, &run_owns, args.force)?;
     let summary_path = args.out.join("summary.json");

@@ -240,3 +240,75 @@ fn large_runs_through_pixels_with_32_views_per_frame() {
         );
     }
 }
+
+#[test]
+fn gpu_extraction_closes_the_loop_like_the_cpu_and_ignores_which_outputs_are_on() {
+    // `[render] extract = "gpu"` forces the moments shader (auto picks the
+    // CPU extractor on llvmpipe). Its measurements differ from the CPU's
+    // by the fixed-point rounding of α only: at t = 0, where both see the
+    // same images, the image errors agree to 1e-3 px. In the loop the
+    // differences then grow through the transient (the velocity fit and
+    // gains of ~90 px errors amplify them: measured 1.3 mm at 0.5 s) and
+    // shrink again as the followers converge (1 µm apart at 4 s). And
+    // whether run.mcap wants images (then read back) must not change a
+    // single measurement.
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let paper = include_str!("../scenarios/paper.toml");
+    let with = |extract: &str| {
+        let path = dir.path().join(format!("{extract}.toml"));
+        std::fs::write(
+            &path,
+            paper.replacen("[render]", &format!("[render]\nextract = \"{extract}\""), 1),
+        )
+        .unwrap();
+        path
+    };
+    let (gpu, cpu) = (with("gpu"), with("cpu"));
+    let series = |scenario: &std::path::Path, name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec!["--scenario", scenario.to_str().unwrap(), "--duration", "0.5"];
+        args.extend_from_slice(extra);
+        run(&out, &args);
+        std::fs::read_to_string(out.join("timeseries.csv")).unwrap()
+    };
+    let gpu_quiet = series(&gpu, "gpu-no-mcap", &["--no-mcap"]);
+    let gpu_mcap = series(&gpu, "gpu-mcap", &["--image-every", "3"]);
+    assert_eq!(
+        gpu_quiet, gpu_mcap,
+        "reading images back for run.mcap changed the measurements"
+    );
+    let cpu_quiet = series(&cpu, "cpu-no-mcap", &["--no-mcap"]);
+    let header: Vec<&str> = gpu_quiet.lines().next().unwrap().split(',').collect();
+    let rows = |text: &str| -> Vec<Vec<f64>> {
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect())
+            .collect()
+    };
+    let (g, c) = (rows(&gpu_quiet), rows(&cpu_quiet));
+    let cols = |suffixes: &[&str]| -> Vec<usize> {
+        (0..header.len())
+            .filter(|&i| suffixes.iter().any(|s| header[i].ends_with(s)))
+            .collect()
+    };
+    for i in cols(&["_e_x1", "_e_y", "_e_sigma"]) {
+        assert!(
+            (g[0][i] - c[0][i]).abs() < 1e-3,
+            "{} at t = 0: {} vs {}",
+            header[i],
+            g[0][i],
+            c[0][i]
+        );
+    }
+    let mut worst: f64 = 0.0;
+    for (gr, cr) in g.iter().zip(&c) {
+        for i in cols(&["_x", "_y"]) {
+            worst = worst.max((gr[i] - cr[i]).abs());
+        }
+    }
+    assert!(
+        worst < 5e-3,
+        "tips differ by {worst} m between the GPU and CPU extraction"
+    );
+}

@@ -49,6 +49,27 @@ pub struct RenderOptions {
     /// Overview image size, px. Default 800 × 800.
     pub overview_width: u32,
     pub overview_height: u32,
+    /// Where the closed loop extracts its features. Default auto.
+    pub extract: Extraction,
+}
+
+/// Where the rendered measurement finds the marker blobs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Extraction {
+    /// GPU moments on a hardware adapter, the CPU extractor on a software
+    /// rasterizer (llvmpipe, lavapipe), where the "GPU" is the same CPU
+    /// and the CPU extractor is about ten times faster (`stereoservo
+    /// bench`: 0.48 vs 5.3 ms per view on llvmpipe).
+    #[default]
+    Auto,
+    /// `shaders/moments.wgsl`: only the per-robot sums are read back; the
+    /// images only on frames an output needs and for views the moments
+    /// cannot settle (see [`moments`]). Runs with image noise or motion
+    /// blur, which act on host images, use the CPU.
+    Gpu,
+    /// The CPU extractor (the reference) on every image read back.
+    Cpu,
 }
 
 impl Default for RenderOptions {
@@ -58,6 +79,7 @@ impl Default for RenderOptions {
             measure_msaa: 1,
             overview_width: 800,
             overview_height: 800,
+            extract: Extraction::Auto,
         }
     }
 }
@@ -416,6 +438,22 @@ impl Renderer {
         self.read_back(ctx, views.len())
     }
 
+    /// Renders without reading anything back: the images stay on the GPU
+    /// (for [`moments::GpuMoments`]) until [`Renderer::read_back_images`].
+    pub fn draw(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<()> {
+        self.submit(ctx, scene, views, false)
+    }
+
+    /// Reads back the first `views` images of the last [`Renderer::draw`].
+    pub fn read_back_images(&mut self, ctx: &GpuContext, views: usize) -> Result<&[Image]> {
+        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("readback"),
+        });
+        self.encode_copies(&mut encoder, views);
+        ctx.queue.submit([encoder.finish()]);
+        self.read_back(ctx, views)
+    }
+
     /// Renders as [`Renderer::render`] and waits for the GPU, but reads
     /// nothing back (what `bench` times as the cost of rendering alone).
     pub fn render_without_readback(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<()> {
@@ -545,7 +583,16 @@ impl Renderer {
                 }
             }
         }
-        for k in (0..views.len()).filter(|_| readback) {
+        if readback {
+            self.encode_copies(&mut encoder, views.len());
+        }
+        ctx.queue.submit([encoder.finish()]);
+        Ok(())
+    }
+
+    /// Copies the first `views` resolved images into the staging buffer.
+    fn encode_copies(&self, encoder: &mut wgpu::CommandEncoder, views: usize) {
+        for k in 0..views {
             encoder.copy_texture_to_buffer(
                 wgpu::TexelCopyTextureInfo {
                     texture: &self.resolved[k],
@@ -568,8 +615,6 @@ impl Renderer {
                 },
             );
         }
-        ctx.queue.submit([encoder.finish()]);
-        Ok(())
     }
 
     /// Maps the staging buffer the last submission copied `views` images

@@ -6,9 +6,12 @@
 //! rounding of α (1/8192 per pixel), or says why this view needs the CPU:
 //! the shader does not label connected components, so a colour whose
 //! pixels do not form one compact blob (a marker split by an occluder, a
-//! speck where two other colours blend), a noisy background ring (the
-//! CPU's snap threshold would differ) or a window wider than the
-//! fixed-point bounds allow is left to the CPU extractor.
+//! speck where two other colours blend) or a noisy background ring (the
+//! CPU's snap threshold would differ) is left to the CPU extractor.
+//!
+//! Two submissions per frame: `classify` over every view, a readback of
+//! the boxes (the host turns them into windows), then `moments` over the
+//! windows only.
 
 use crate::error::{Error, Result};
 use crate::vision::camera::Intrinsics;
@@ -22,8 +25,8 @@ const STRIDE: usize = 13;
 const MAX_LABELS: usize = 24;
 /// α = 1 in the shader's fixed point.
 const ALPHA_ONE: f64 = 4096.0;
-/// Widest window the shader's 32-bit workgroup sums allow, px.
-const MAX_WINDOW: u32 = 2047;
+/// Bytes of one `Job` of the shader (label, window, box; WGSL layout).
+const JOB_BYTES: usize = 48;
 /// Pixels per workgroup side.
 const TILE: u32 = 16;
 /// A blob is taken as one compact component when its pixels fill at
@@ -72,8 +75,6 @@ pub enum NeedsCpu {
     /// The background around robot `robot` is not exactly grey (pixel
     /// noise): the CPU's noise estimate sets the snap threshold.
     NoisyRing { robot: usize },
-    /// Robot `robot`'s window exceeds the fixed-point bounds.
-    TooWide { robot: usize },
 }
 
 /// The window the CPU refines a blob in: its box grown by 2 px.
@@ -105,9 +106,6 @@ pub fn blobs_from_moments(
             return Err(NeedsCpu::NotCompact { robot });
         }
         let win = window(m.bbox, w, h);
-        if win[2] - win[0] > MAX_WINDOW || win[3] - win[1] > MAX_WINDOW {
-            return Err(NeedsCpu::TooWide { robot });
-        }
         // The CPU's noise estimate is the median |α| of the ring: zero, as
         // the shader assumes, exactly when most of the ring has α = 0.
         let zeros = m.ring - m.ring_nonzero;
@@ -147,6 +145,10 @@ pub struct GpuMoments {
     /// must be aligned).
     stats: wgpu::Buffer,
     view_stride: u64,
+    /// Every view's windows to sum, `job_stride` bytes apart.
+    jobs: wgpu::Buffer,
+    job_stride: u64,
+    min_pixels: u32,
     /// The used labels' stats of every view, packed, mapped by the host.
     staging: wgpu::Buffer,
     /// What every frame resets the stats to.
@@ -209,6 +211,14 @@ impl GpuMoments {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        let jobs_bytes = (MAX_LABELS * JOB_BYTES) as u64;
+        let job_stride = jobs_bytes.div_ceil(align) * align;
+        let jobs = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("moments windows"),
+            size: job_stride * views as u64,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         let staging = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("moments readback"),
             size: (views * labels * STRIDE * 4).max(4) as u64,
@@ -259,6 +269,7 @@ impl GpuMoments {
                         min_binding_size: None,
                     },
                 ),
+                entry(4, storage(true)),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -303,6 +314,14 @@ impl GpuMoments {
                             binding: 3,
                             resource: params.as_entire_binding(),
                         },
+                        wgpu::BindGroupEntry {
+                            binding: 4,
+                            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                                buffer: &jobs,
+                                offset: k as u64 * job_stride,
+                                size: wgpu::BufferSize::new(jobs_bytes),
+                            }),
+                        },
                     ],
                 })
             })
@@ -314,6 +333,9 @@ impl GpuMoments {
             bind_groups,
             stats,
             view_stride,
+            jobs,
+            job_stride,
+            min_pixels: extractor.params().min_pixels as u32,
             staging,
             reset: bytemuck::cast_slice(&reset).to_vec(),
             labels,
@@ -324,10 +346,59 @@ impl GpuMoments {
     }
 
     /// The moments of the first `views` images the renderer last drew
-    /// (one submission, one small readback), per view and robot.
+    /// (two submissions, two small readbacks), per view and robot.
     pub fn measure(&mut self, ctx: &GpuContext, views: usize) -> Result<Vec<Vec<LabelMoments>>> {
         assert!(views <= self.views, "more views than the moments were built for");
         ctx.queue.write_buffer(&self.stats, 0, &self.reset);
+        let groups = (self.width.div_ceil(TILE), self.height.div_ceil(TILE));
+        let boxes = self.run(ctx, views, |pass, bind_groups, classify, _| {
+            for bind_group in bind_groups {
+                pass.set_bind_group(0, bind_group, &[]);
+                pass.set_pipeline(classify);
+                pass.dispatch_workgroups(groups.0, groups.1, 1);
+            }
+        })?;
+        // The windows: every colour with enough pixels, its box grown by 2.
+        let mut dispatches = Vec::with_capacity(views);
+        for (k, view) in boxes.iter().enumerate() {
+            let mut bytes = Vec::with_capacity(MAX_LABELS * JOB_BYTES);
+            let mut extent = (0u32, 0u32);
+            for (l, m) in view.iter().enumerate() {
+                if m.count < self.min_pixels.max(1) {
+                    continue;
+                }
+                let win = window(m.bbox, self.width, self.height);
+                extent = (extent.0.max(win[2] - win[0] + 1), extent.1.max(win[3] - win[1] + 1));
+                let job: [u32; 12] = [
+                    l as u32, 0, 0, 0, win[0], win[1], win[2], win[3], m.bbox[0], m.bbox[1], m.bbox[2], m.bbox[3],
+                ];
+                bytes.extend_from_slice(bytemuck::cast_slice(&job));
+            }
+            let jobs = (bytes.len() / JOB_BYTES) as u32;
+            if jobs > 0 {
+                ctx.queue.write_buffer(&self.jobs, k as u64 * self.job_stride, &bytes);
+            }
+            dispatches.push((jobs, extent.0.div_ceil(TILE), extent.1.div_ceil(TILE)));
+        }
+        self.run(ctx, views, |pass, bind_groups, _, moments| {
+            pass.set_pipeline(moments);
+            for (bind_group, &(jobs, x, y)) in bind_groups.iter().zip(&dispatches) {
+                if jobs > 0 {
+                    pass.set_bind_group(0, bind_group, &[]);
+                    pass.dispatch_workgroups(x, y, jobs);
+                }
+            }
+        })
+    }
+
+    /// One compute pass encoded by `encode`, then the stats of `views`
+    /// views copied back and parsed.
+    fn run(
+        &self,
+        ctx: &GpuContext,
+        views: usize,
+        encode: impl FnOnce(&mut wgpu::ComputePass, &[wgpu::BindGroup], &wgpu::ComputePipeline, &wgpu::ComputePipeline),
+    ) -> Result<Vec<Vec<LabelMoments>>> {
         let mut encoder = ctx
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("moments") });
@@ -336,14 +407,7 @@ impl GpuMoments {
                 label: Some("moments"),
                 timestamp_writes: None,
             });
-            let groups = (self.width.div_ceil(TILE), self.height.div_ceil(TILE));
-            for bind_group in &self.bind_groups[..views] {
-                pass.set_bind_group(0, bind_group, &[]);
-                pass.set_pipeline(&self.classify);
-                pass.dispatch_workgroups(groups.0, groups.1, 1);
-                pass.set_pipeline(&self.moments);
-                pass.dispatch_workgroups(groups.0, groups.1, 1);
-            }
+            encode(&mut pass, &self.bind_groups[..views], &self.classify, &self.moments);
         }
         let used = (self.labels * STRIDE * 4) as u64;
         for k in 0..views {

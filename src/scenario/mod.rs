@@ -544,6 +544,7 @@ impl Validator<'_> {
             measure_msaa: r.measure_msaa,
             overview_width: r.overview_width,
             overview_height: r.overview_height,
+            extract: r.extract,
         };
 
         // Robots.

@@ -302,6 +302,7 @@ pub(super) struct RawRender {
     pub(super) measure_msaa: u32,
     pub(super) overview_width: u32,
     pub(super) overview_height: u32,
+    pub(super) extract: crate::render::Extraction,
 }
 
 impl Default for RawRender {
@@ -312,6 +313,7 @@ impl Default for RawRender {
             measure_msaa: r.measure_msaa,
             overview_width: r.overview_width,
             overview_height: r.overview_height,
+            extract: r.extract,
         }
     }
 }

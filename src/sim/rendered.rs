@@ -11,8 +11,9 @@ use super::AdapterInfo;
 use super::measurement::{LossCause, Measurement, MeasurementSet, NeighbourMeasurement, WorldSnapshot};
 use crate::error::Result;
 use crate::render::camera::stereo_views;
+use crate::render::moments::{GpuMoments, blobs_from_moments};
 use crate::render::scene::marker_colour;
-use crate::render::{GpuContext, Image, RenderOptions, Renderer, Scene};
+use crate::render::{Extraction, GpuContext, Image, RenderOptions, Renderer, Scene};
 use crate::scenario::Scenario;
 use crate::vision::camera::sphere_image;
 use crate::vision::extract::{Blob, Extractor, ExtractorParams, ImageRgba};
@@ -37,6 +38,14 @@ pub struct Rendered {
     blobs: Vec<Vec<Blob>>,
     /// Sub-frame accumulator for motion blur.
     accumulator: Vec<Vec<u32>>,
+    /// The GPU extraction, when the scenario allows it.
+    moments: Option<GpuMoments>,
+    /// Frames (index mod n = 0) whose images an output wants.
+    images_every: Option<usize>,
+    /// Whether this frame's images were read back.
+    have_images: bool,
+    /// Views of the last frame the GPU moments left to the CPU.
+    cpu_views: usize,
 }
 
 impl Rendered {
@@ -52,6 +61,19 @@ impl Rendered {
         };
         let renderer = Renderer::new(&ctx, intr.width, intr.height, views, &options)?;
         let palette: Vec<[u8; 3]> = (0..scenario.robot_count()).map(marker_colour).collect();
+        let noise = &scenario.noise;
+        let host_pixels = noise.touches_pixels() || noise.exposure_s > 0.0;
+        let on_gpu = match scenario.render.extract {
+            Extraction::Gpu => true,
+            Extraction::Cpu => false,
+            Extraction::Auto => ctx.info.device_type != wgpu::DeviceType::Cpu,
+        };
+        let moments = if on_gpu && !host_pixels {
+            let classifier = Extractor::new(ExtractorParams::default(), palette.clone());
+            Some(GpuMoments::new(&ctx, &renderer, &classifier, scenario.robot_count())?)
+        } else {
+            None
+        };
         let workers = std::thread::available_parallelism()
             .map_or(1, |n| n.get())
             .clamp(1, views);
@@ -73,12 +95,35 @@ impl Rendered {
             images: Vec::new(),
             blobs: Vec::new(),
             accumulator: Vec::new(),
+            moments,
+            images_every: None,
+            have_images: true,
+            cpu_views: 0,
         })
     }
 
-    /// The last frame's images (F1 left, F1 right, …) as measured.
+    /// Outputs will want the images of every n-th frame (from the first):
+    /// the GPU extraction reads those back too.
+    pub fn keep_images_every(&mut self, n: usize) {
+        self.images_every = Some(n.max(1));
+    }
+
+    /// Whether the blobs come from the GPU moments.
+    pub fn extracts_on_gpu(&self) -> bool {
+        self.moments.is_some()
+    }
+
+    /// Views of the last frame the GPU moments left to the CPU extractor.
+    pub fn cpu_views(&self) -> usize {
+        self.cpu_views
+    }
+
+    /// The last frame's images (F1 left, F1 right, …) as measured; empty
+    /// when the GPU extraction did not need them and no output asked.
     pub fn images(&self) -> &[Image] {
-        if self.images.is_empty() {
+        if !self.have_images {
+            &[]
+        } else if self.images.is_empty() {
             self.renderer.last_images()
         } else {
             &self.images
@@ -142,6 +187,98 @@ impl Rendered {
     }
 }
 
+impl Rendered {
+    /// The GPU path: draw, reduce every view to moments, read back the
+    /// images only where an output wants them this frame or a view's
+    /// moments cannot settle its blobs (then the CPU extractor decides
+    /// that view).
+    fn extract_on_gpu(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<()> {
+        let scene = Scene::from_world(scenario, world);
+        let specs = stereo_views(&scenario.intrinsics, scenario.mount.baseline, &world.cameras);
+        self.renderer.draw(&self.ctx, &scene, &specs)?;
+        let moments = self
+            .moments
+            .as_mut()
+            .expect("the GPU path has moments")
+            .measure(&self.ctx, specs.len())?;
+        let intr = scenario.intrinsics;
+        let min_pixels = self.extractors[0].params().min_pixels;
+        let from_moments: Vec<Option<Vec<Blob>>> = moments
+            .iter()
+            .map(|m| blobs_from_moments(m, min_pixels, &intr).ok())
+            .collect();
+        self.cpu_views = from_moments.iter().filter(|b| b.is_none()).count();
+        let wanted = self.images_every.is_some_and(|n| self.frames.is_multiple_of(n));
+        self.have_images = wanted || self.cpu_views > 0;
+        self.images.clear();
+        let images: &[Image] = if self.have_images {
+            self.renderer.read_back_images(&self.ctx, specs.len())?
+        } else {
+            &[]
+        };
+        let extractor = &mut self.extractors[0];
+        self.blobs = from_moments
+            .into_iter()
+            .enumerate()
+            .map(|(k, blobs)| {
+                blobs.unwrap_or_else(|| {
+                    let img = &images[k];
+                    extractor.extract(
+                        &ImageRgba {
+                            width: img.width,
+                            height: img.height,
+                            data: &img.rgba,
+                        },
+                        &intr,
+                    )
+                })
+            })
+            .collect();
+        Ok(())
+    }
+
+    /// Stereo matching of the last frame's blobs, with the ground truth of
+    /// every loss.
+    fn matched(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> MeasurementSet {
+        let noise = scenario.noise;
+        let intr = scenario.intrinsics;
+        let stereo = scenario.controller_stereo();
+        let r = scenario.marker.radius;
+        let followers = (0..scenario.followers.len())
+            .map(|i| {
+                let find = |view: usize, j: usize| self.blobs[view].iter().find(|b| b.robot == j);
+                scenario
+                    .graph
+                    .neighbours(i)
+                    .map(|(j, _)| {
+                        let observation = match_pair(
+                            find(2 * i, j),
+                            find(2 * i + 1, j),
+                            &intr,
+                            &stereo,
+                            r,
+                            &self.match_params,
+                        )
+                        .map(|o| jitter_observation(&o, noise.centroid_sigma_px, &mut self.jitter_rng));
+                        let ground_truth = observation.is_err().then(|| loss_cause(scenario, world, i, j));
+                        NeighbourMeasurement {
+                            robot: j,
+                            observation,
+                            velocity_cam: None,
+                            ground_truth,
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        MeasurementSet {
+            t: world.t,
+            followers,
+            cameras: world.cameras.clone(),
+        }
+    }
+}
+
 /// Copies rendered images into reused host buffers.
 fn copy_images(dst: &mut Vec<Image>, src: &[Image]) {
     if dst.len() != src.len() || dst.iter().zip(src).any(|(d, s)| d.rgba.len() != s.rgba.len()) {
@@ -179,7 +316,13 @@ impl Measurement for Rendered {
         if scenario.inject_gpu_loss_at.is_some_and(|at| world.t >= at) {
             self.ctx.device.destroy();
         }
+        if self.moments.is_some() {
+            self.extract_on_gpu(scenario, world)?;
+            self.frames += 1;
+            return Ok(self.matched(scenario, world));
+        }
         self.render_views(scenario, world)?;
+        self.have_images = true;
         self.frames += 1;
         let noise = scenario.noise;
         if noise.pixel_sigma > 0.0 || noise.full_well > 0.0 {
@@ -219,40 +362,7 @@ impl Measurement for Rendered {
             }
         });
         self.blobs = blobs;
-        let stereo = scenario.controller_stereo();
-        let r = scenario.marker.radius;
-        let followers = (0..scenario.followers.len())
-            .map(|i| {
-                let find = |view: usize, j: usize| self.blobs[view].iter().find(|b| b.robot == j);
-                scenario
-                    .graph
-                    .neighbours(i)
-                    .map(|(j, _)| {
-                        let observation = match_pair(
-                            find(2 * i, j),
-                            find(2 * i + 1, j),
-                            &intr,
-                            &stereo,
-                            r,
-                            &self.match_params,
-                        )
-                        .map(|o| jitter_observation(&o, noise.centroid_sigma_px, &mut self.jitter_rng));
-                        let ground_truth = observation.is_err().then(|| loss_cause(scenario, world, i, j));
-                        NeighbourMeasurement {
-                            robot: j,
-                            observation,
-                            velocity_cam: None,
-                            ground_truth,
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
-        Ok(MeasurementSet {
-            t: world.t,
-            followers,
-            cameras: world.cameras.clone(),
-        })
+        Ok(self.matched(scenario, world))
     }
 
     fn adapter(&self) -> Option<AdapterInfo> {
@@ -264,11 +374,7 @@ impl Measurement for Rendered {
     }
 
     fn images(&self) -> &[Image] {
-        if self.images.is_empty() {
-            self.renderer.last_images()
-        } else {
-            &self.images
-        }
+        Rendered::images(self)
     }
 }
 
