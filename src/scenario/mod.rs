@@ -115,8 +115,8 @@ const MAX_CONTROL_STEPS: f64 = 1e9;
 const MAX_IMAGE_SIDE: u32 = 32768;
 /// Scenario files larger than this are refused before they are read.
 const MAX_FILE_BYTES: u64 = 16 << 20;
-/// The containment weights −L1⁻¹L2 are a dense solve, O(n³): 1024 robots
-/// validate in about a second, 4096 took minutes.
+/// The containment weights −L1⁻¹L2 are a dense solve, O(n³): 1000
+/// followers validate in 0.2 s, while `check` of 4000 ran for minutes.
 const MAX_ROBOTS: usize = 1024;
 const MAX_RBF_NODES: usize = 4096;
 
