@@ -135,6 +135,8 @@ fn run_writes_the_summary_contract_and_the_time_series() {
             );
         }
     }
+    // Figures are drawn under temporary names and renamed: nothing else is left.
+    assert_eq!(std::fs::read_dir(out.join("plots")).unwrap().count(), 2 * figures.len());
     std::fs::remove_dir_all(out.join("plots")).unwrap();
     let o = stereoservo(&["plot", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
