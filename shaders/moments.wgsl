@@ -8,7 +8,7 @@
 // Pass `moments`: over each label's window (its box grown by 2 px, as the
 // CPU refines), the coverage α = (3 p·c − Σc Σp)/det of every pixel that
 // is grey or of that colour, snapped as the CPU does for noise-free
-// images (α < 0.02 dropped, α > 0.98 counted as 1), summed as fixed point
+// images (α < MIN_SNAP dropped, α > 1 − MIN_SNAP counted as 1), summed as fixed point
 // (α·4096, exact integers) with the offsets from the window's corner;
 // and the ring of label-0 pixels outside the box, whose α must be mostly
 // zero for the CPU's noise estimate to be zero too (else the host falls
@@ -29,9 +29,10 @@ struct Params {
     width: u32,
     height: u32,
     labels: u32,
-    min_pixels: u32,
+    // 1 / MIN_SNAP of src/vision/extract.rs: α < 1/n is dropped, α > 1 − 1/n counts as 1.
+    snap_inverse: u32,
     // Palette colour of each label, rgb in .xyz; .w = det of its LS system.
-    palette: array<vec4<u32>, 24>,
+    palette: array<vec4<u32>, MAX_LABELS>,
 }
 
 @group(0) @binding(0) var image: texture_2d<f32>;
@@ -113,11 +114,12 @@ fn moments(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let det = i32(c.w);
-    if numerator <= 0 || 50 * numerator < det {
+    let n = i32(params.snap_inverse);
+    if numerator <= 0 || n * numerator < det {
         return;
     }
     var alpha = ALPHA_ONE;
-    if 50 * numerator <= 49 * det {
+    if n * numerator <= (n - 1) * det {
         alpha = (u32(numerator) * ALPHA_ONE + u32(det) / 2u) / u32(det);
     }
     add64(base + 5u, alpha);

@@ -16,13 +16,12 @@
 use std::time::Instant;
 
 use crate::error::Result;
-use crate::render::camera::stereo_views;
 use crate::render::moments::GpuMoments;
-use crate::render::{GpuContext, RenderOptions, Renderer, Scene};
+use crate::render::scene::marker_palette;
+use crate::render::{GpuContext, RenderOptions, Renderer, stereo_frame};
 use crate::scenario::Scenario;
 use crate::sim::{self, AdapterInfo, Analytic, Discard, Rendered};
-use crate::vision::camera::Intrinsics;
-use crate::vision::extract::{Extractor, ExtractorParams, ImageRgba};
+use crate::vision::extract::{Extractor, ExtractorParams};
 
 /// How long each figure is measured for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -88,45 +87,34 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
 
     progress("rendering the paper scene (8 views per submission)");
     let world = sim::world_at(&paper, 5.0)?;
-    let scene = Scene::from_world(&paper, &world);
-    let views = stereo_views(&paper.intrinsics, paper.mount.baseline, &world.cameras);
+    let (scene, views) = stereo_frame(&paper, &world);
     let options = RenderOptions {
         msaa: paper.render.measure_msaa,
         ..paper.render
     };
     let intr = paper.intrinsics;
     let mut renderer = Renderer::new(&ctx, intr.width, intr.height, views.len(), &options)?;
-    for _ in 0..3 {
-        renderer.render(&ctx, &scene, &views)?;
-    }
-    let per_view = |seconds: f64| (params.render_frames * views.len()) as f64 / seconds;
-    let started = Instant::now();
-    for _ in 0..params.render_frames {
-        renderer.render(&ctx, &scene, &views)?;
-    }
-    let views_per_s = per_view(started.elapsed().as_secs_f64());
-    let started = Instant::now();
-    for _ in 0..params.render_frames {
-        renderer.render_without_readback(&ctx, &scene, &views)?;
-    }
-    let views_per_s_no_readback = per_view(started.elapsed().as_secs_f64());
+    let (frames, n) = (params.render_frames, views.len());
+    let views_per_s = 1e3 / ms_per_view(frames, n, || renderer.render(&ctx, &scene, &views).map(drop))?;
+    let views_per_s_no_readback =
+        1e3 / ms_per_view(frames, n, || renderer.render_without_readback(&ctx, &scene, &views))?;
 
     progress("CPU feature extraction (one thread)");
     let images = renderer.render(&ctx, &scene, &views)?.to_vec();
-    let extract_cpu_ms_per_frame = extraction_ms(&paper, &images, &intr, params.render_frames);
+    let mut extractor = Extractor::new(ExtractorParams::default(), marker_palette(paper.robot_count()));
+    let mut blobs = 0usize;
+    let extract_cpu_ms_per_frame = ms_per_view(frames, n, || {
+        blobs += images
+            .iter()
+            .map(|img| extractor.extract(&img.view(), &intr).len())
+            .sum::<usize>();
+        Ok(())
+    })?;
+    assert!(blobs > 0, "the paper views show markers");
 
     progress("GPU feature extraction (moments)");
-    let palette: Vec<[u8; 3]> = (0..paper.robot_count())
-        .map(crate::render::scene::marker_colour)
-        .collect();
-    let classifier = Extractor::new(ExtractorParams::default(), palette);
-    let mut moments = GpuMoments::new(&ctx, &renderer, &classifier, paper.robot_count())?;
-    moments.measure(&ctx, views.len())?;
-    let started = Instant::now();
-    for _ in 0..params.render_frames {
-        moments.measure(&ctx, views.len())?;
-    }
-    let extract_gpu_ms_per_frame = started.elapsed().as_secs_f64() * 1e3 / (params.render_frames * views.len()) as f64;
+    let mut moments = GpuMoments::new(&ctx, &renderer, &extractor)?;
+    let extract_gpu_ms_per_frame = ms_per_view(frames, n, || moments.measure(&ctx, n).map(drop))?;
     drop(moments);
     drop(renderer);
     drop(ctx);
@@ -171,30 +159,15 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     })
 }
 
-/// Mean ms per image of the CPU extractor over `images`, `reps` times, on
-/// this thread.
-fn extraction_ms(sc: &Scenario, images: &[crate::render::Image], intr: &Intrinsics, reps: usize) -> f64 {
-    let palette: Vec<[u8; 3]> = (0..sc.robot_count()).map(crate::render::scene::marker_colour).collect();
-    let mut extractor = Extractor::new(ExtractorParams::default(), palette);
-    fn as_view(img: &crate::render::Image) -> ImageRgba<'_> {
-        ImageRgba {
-            width: img.width,
-            height: img.height,
-            data: &img.rgba,
-        }
-    }
-    for img in images {
-        extractor.extract(&as_view(img), intr);
-    }
+/// Wall ms per view of `frames` calls of `frame`, each over `views` views,
+/// after one call to warm up.
+fn ms_per_view(frames: usize, views: usize, mut frame: impl FnMut() -> Result<()>) -> Result<f64> {
+    frame()?;
     let started = Instant::now();
-    let mut blobs = 0usize;
-    for _ in 0..reps {
-        for img in images {
-            blobs += extractor.extract(&as_view(img), intr).len();
-        }
+    for _ in 0..frames {
+        frame()?;
     }
-    assert!(blobs > 0, "the paper views show markers");
-    started.elapsed().as_secs_f64() * 1e3 / (reps * images.len()) as f64
+    Ok(started.elapsed().as_secs_f64() * 1e3 / (frames * views) as f64)
 }
 
 impl BenchReport {

@@ -10,10 +10,10 @@ use rand::SeedableRng;
 use stereoservo::Scenario;
 use stereoservo::render::camera::stereo_views;
 use stereoservo::render::moments::{GpuMoments, blobs_from_moments};
-use stereoservo::render::scene::marker_colour;
+use stereoservo::render::scene::marker_palette;
 use stereoservo::render::{RenderOptions, Renderer, Scene};
 use stereoservo::sim::{WorldSnapshot, world_at};
-use stereoservo::vision::extract::{Extractor, ExtractorParams, ImageRgba};
+use stereoservo::vision::extract::{Extractor, ExtractorParams};
 
 /// Tolerances: the GPU rounds α to 1/4096 per pixel (errors ≤ 1/8192,
 /// unbiased), and only the rim's pixels have fractional α. The centroid
@@ -42,9 +42,8 @@ fn compare(sc: &Scenario, worlds: &[WorldSnapshot], tally: &mut Tally) {
     };
     let views = 2 * sc.followers.len();
     let mut renderer = Renderer::new(&ctx, intr.width, intr.height, views, &options).unwrap();
-    let palette: Vec<[u8; 3]> = (0..sc.robot_count()).map(marker_colour).collect();
-    let mut cpu = Extractor::new(ExtractorParams::default(), palette);
-    let mut gpu = GpuMoments::new(&ctx, &renderer, &cpu, sc.robot_count()).unwrap();
+    let mut cpu = Extractor::new(ExtractorParams::default(), marker_palette(sc.robot_count()));
+    let mut gpu = GpuMoments::new(&ctx, &renderer, &cpu).unwrap();
     for world in worlds {
         let scene = Scene::from_world(sc, world);
         let specs = stereo_views(&intr, sc.mount.baseline, &world.cameras);
@@ -52,14 +51,7 @@ fn compare(sc: &Scenario, worlds: &[WorldSnapshot], tally: &mut Tally) {
         let moments = gpu.measure(&ctx, specs.len()).unwrap();
         for (k, (img, m)) in images.iter().zip(&moments).enumerate() {
             tally.views += 1;
-            let reference = cpu.extract(
-                &ImageRgba {
-                    width: img.width,
-                    height: img.height,
-                    data: &img.rgba,
-                },
-                &intr,
-            );
+            let reference = cpu.extract(&img.view(), &intr);
             let Ok(fast) = blobs_from_moments(m, cpu.params().min_pixels, &intr) else {
                 tally.cpu_fallbacks += 1;
                 continue;

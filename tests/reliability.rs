@@ -23,6 +23,21 @@ fn stereoservo(args: &[&str], env: &[(&str, &str)]) -> Output {
         .expect("the binary runs")
 }
 
+/// `run --measure analytic --duration T --out DIR`, then `extra`.
+fn analytic_run(out: &Path, duration: &str, extra: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut args = vec![
+        "run",
+        "--measure",
+        "analytic",
+        "--duration",
+        duration,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    stereoservo(&args, env)
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -241,20 +256,7 @@ fn a_camera_farther_behind_the_tip_than_link_2_is_long_is_refused() {
 fn a_nan_stops_the_run_naming_follower_time_and_quantity_with_every_output_finished() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    let o = stereoservo(
-        &[
-            "run",
-            "--measure",
-            "analytic",
-            "--duration",
-            "2",
-            "--inject-nan-at",
-            "1.25",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &[],
-    );
+    let o = analytic_run(&out, "2", &["--inject-nan-at", "1.25"], &[]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("F1 at t = 1.2500 s: torque τ is not finite"), "{err}");
@@ -532,19 +534,7 @@ fn an_analytic_run_never_touches_the_gpu() {
     let dir = tempfile::tempdir().unwrap();
     let bogus = [("STEREOSERVO_BACKEND", "no-such-backend")];
     let out = dir.path().join("a");
-    let o = stereoservo(
-        &[
-            "run",
-            "--measure",
-            "analytic",
-            "--duration",
-            "0.2",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &bogus,
-    );
+    let o = analytic_run(&out, "0.2", &["--quiet"], &bogus);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(summary(&out)["adapter"].is_null());
     let out = dir.path().join("r");
@@ -563,21 +553,7 @@ fn an_analytic_run_never_touches_the_gpu() {
 fn an_earlier_run_is_refused_unless_forced_and_never_mixed() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
-    let o_str = out.to_str().unwrap();
-    let run = |extra: &[&str]| {
-        let mut args = vec![
-            "run",
-            "--measure",
-            "analytic",
-            "--duration",
-            "0.3",
-            "--quiet",
-            "--out",
-            o_str,
-        ];
-        args.extend_from_slice(extra);
-        stereoservo(&args, &[])
-    };
+    let run = |extra: &[&str]| analytic_run(&out, "0.3", &[&["--quiet"], extra].concat(), &[]);
     assert!(run(&[]).status.success());
     let first = std::fs::read(out.join("summary.json")).unwrap();
     std::fs::create_dir_all(out.join("frames")).unwrap();
@@ -621,19 +597,7 @@ fn an_unwritable_output_directory_is_a_clear_error_with_exit_1() {
     let dir = tempfile::tempdir().unwrap();
     let file = write(dir.path(), "a-file", "x");
     let out = file.join("out");
-    let o = stereoservo(
-        &[
-            "run",
-            "--measure",
-            "analytic",
-            "--duration",
-            "0.2",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &[],
-    );
+    let o = analytic_run(&out, "0.2", &["--quiet"], &[]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains(out.to_str().unwrap()), "the directory is named: {err}");
@@ -648,20 +612,7 @@ fn a_full_disk_is_a_clear_error_with_exit_1() {
     let out = dir.path().join("out");
     std::fs::create_dir_all(&out).unwrap();
     std::os::unix::fs::symlink("/dev/full", out.join("timeseries.csv.partial")).unwrap();
-    let o = stereoservo(
-        &[
-            "run",
-            "--measure",
-            "analytic",
-            "--duration",
-            "2",
-            "--no-mcap",
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &[],
-    );
+    let o = analytic_run(&out, "2", &["--no-mcap", "--quiet"], &[]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(

@@ -23,7 +23,7 @@ pub struct TimeseriesCsv {
 
 impl TimeseriesCsv {
     pub fn create(path: &Path, scenario: &Scenario) -> Result<Self> {
-        let tmp = path.with_extension("csv.partial");
+        let tmp = super::partial_path(path);
         let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         let mut out = BufWriter::new(file);
         let mut header = vec!["t".to_string()];

@@ -109,27 +109,18 @@ fn both(
     let size = (1000, 700);
     let png = dir.join(format!("{stem}.png"));
     let svg = dir.join(format!("{stem}.svg"));
-    // Drawn under a temporary name (plotters picks the encoder from the
-    // extension, so it stays last) and renamed when complete, so a failed
-    // write never leaves a truncated figure under the real name.
-    let (png_tmp, svg_tmp) = (
-        dir.join(format!("{stem}.partial.png")),
-        dir.join(format!("{stem}.partial.svg")),
-    );
-    {
-        let root = BitMapBackend::new(&png_tmp, size).into_drawing_area();
+    super::draw_atomic(&png, |tmp| {
+        let root = BitMapBackend::new(tmp, size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&png, e))?;
         draw_png(&root)?;
-        root.present().map_err(|e| err(&png, e))?;
-    }
-    {
-        let root = SVGBackend::new(&svg_tmp, size).into_drawing_area();
+        root.present().map_err(|e| err(&png, e))
+    })?;
+    super::draw_atomic(&svg, |tmp| {
+        let root = SVGBackend::new(tmp, size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&svg, e))?;
         draw(&root)?;
-        root.present().map_err(|e| err(&svg, e))?;
-    }
-    std::fs::rename(&png_tmp, &png).map_err(|e| Error::io(&png, e))?;
-    std::fs::rename(&svg_tmp, &svg).map_err(|e| Error::io(&svg, e))?;
+        root.present().map_err(|e| err(&svg, e))
+    })?;
     Ok(vec![png, svg])
 }
 

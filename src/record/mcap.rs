@@ -139,7 +139,7 @@ const MCAP_CHUNK_BYTES: u64 = 16 << 20;
 
 impl McapRecorder {
     pub fn create(path: &Path, scenario: &Scenario, image_every: usize) -> Result<Self> {
-        let tmp = path.with_extension("mcap.partial");
+        let tmp = super::partial_path(path);
         let context = Context::new();
         // Chunks of 16 MiB: with mcap's default 1 MiB every 1.2 MB RawImage
         // closed a chunk of its own, and the chunk indexes the summary needs

@@ -42,10 +42,8 @@ pub struct Panel<'a> {
 /// against noise; written as PNG to `path`.
 pub fn spread_figure(path: &Path, x_label: &str, panels: &[Panel]) -> Result<()> {
     register_fonts();
-    // plotters picks the encoder from the extension: keep .png last.
-    let tmp = path.with_extension("partial.png");
-    {
-        let root = BitMapBackend::new(&tmp, (560 * panels.len() as u32, 440)).into_drawing_area();
+    super::draw_atomic(path, |tmp| {
+        let root = BitMapBackend::new(tmp, (560 * panels.len() as u32, 440)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
         let areas = root.split_evenly((1, panels.len()));
         for (area, panel) in areas.iter().zip(panels) {
@@ -118,7 +116,6 @@ pub fn spread_figure(path: &Path, x_label: &str, panels: &[Panel]) -> Result<()>
                 .draw()
                 .map_err(|e| plot_error(path, e))?;
         }
-        root.present().map_err(|e| plot_error(path, e))?;
-    }
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+        root.present().map_err(|e| plot_error(path, e))
+    })
 }

@@ -93,6 +93,15 @@ pub struct Image {
 }
 
 impl Image {
+    /// The image as the extractor reads it.
+    pub fn view(&self) -> crate::vision::extract::ImageRgba<'_> {
+        crate::vision::extract::ImageRgba {
+            width: self.width,
+            height: self.height,
+            data: &self.rgba,
+        }
+    }
+
     /// The pixel at column `u`, row `v`.
     pub fn pixel(&self, u: u32, v: u32) -> [u8; 4] {
         let i = 4 * (v as usize * self.width as usize + u as usize);
@@ -457,7 +466,7 @@ impl Renderer {
     /// Renders as [`Renderer::render`] and waits for the GPU, but reads
     /// nothing back (what `bench` times as the cost of rendering alone).
     pub fn render_without_readback(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<()> {
-        self.submit(ctx, scene, views, false)?;
+        self.draw(ctx, scene, views)?;
         ctx.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| Error::Gpu(format!("waiting for the GPU: {e}")))?;
@@ -679,13 +688,19 @@ pub struct Frame {
     pub overview: Image,
 }
 
+/// The scene of `world` and every follower's left and right view of it
+/// (F1 left, F1 right, …), as one frame renders them.
+pub fn stereo_frame(scenario: &Scenario, world: &WorldSnapshot) -> (Scene, Vec<ViewSpec>) {
+    let specs = camera::stereo_views(&scenario.intrinsics, scenario.mount.baseline, &world.cameras);
+    (Scene::from_world(scenario, world), specs)
+}
+
 /// Renders every follower's stereo pair and the overview of `world`
 /// (builds the renderers; for a loop, keep [`Renderer`]s instead).
 pub fn render_frame(ctx: &GpuContext, scenario: &Scenario, world: &WorldSnapshot) -> Result<Frame> {
     check_distinct_colours(scenario)?;
     let intr = &scenario.intrinsics;
-    let scene = Scene::from_world(scenario, world);
-    let specs = camera::stereo_views(intr, scenario.mount.baseline, &world.cameras);
+    let (scene, specs) = stereo_frame(scenario, world);
     let mut stereo = Renderer::new(ctx, intr.width, intr.height, specs.len(), &scenario.render)?;
     let views = stereo.render(ctx, &scene, &specs)?.to_vec();
 
@@ -750,18 +765,13 @@ pub struct ViewTruth {
 /// Fills each marker's `u`, `v`, `area_px` with what the extractor finds
 /// in the matching view of `views` (F1 left, F1 right, …).
 pub fn add_extracted(scenario: &Scenario, truth: &mut [ViewTruth], views: &[Image]) {
-    use crate::vision::extract::{Extractor, ExtractorParams, ImageRgba};
-    let palette = (0..scenario.robot_count()).map(scene::marker_colour).collect();
-    let mut extractor = Extractor::new(ExtractorParams::default(), palette);
+    use crate::vision::extract::{Extractor, ExtractorParams};
+    let mut extractor = Extractor::new(
+        ExtractorParams::default(),
+        scene::marker_palette(scenario.robot_count()),
+    );
     for (view, img) in truth.iter_mut().zip(views) {
-        let blobs = extractor.extract(
-            &ImageRgba {
-                width: img.width,
-                height: img.height,
-                data: &img.rgba,
-            },
-            &scenario.intrinsics,
-        );
+        let blobs = extractor.extract(&img.view(), &scenario.intrinsics);
         for m in &mut view.markers {
             let robot = (0..scenario.robot_count()).find(|&j| scenario.robot_id(j) == m.robot);
             if let Some(b) = robot.and_then(|j| blobs.iter().find(|b| b.robot == j)) {

@@ -15,7 +15,9 @@
 
 use crate::error::{Error, Result};
 use crate::vision::camera::Intrinsics;
-use crate::vision::extract::{Blob, Extractor, sphere_bias_corrected};
+use crate::vision::extract::{
+    Blob, Extractor, MIN_SNAP, coverage_system, refine_window, sphere_bias_corrected, touches_border,
+};
 
 use super::{GpuContext, Renderer};
 
@@ -77,16 +79,6 @@ pub enum NeedsCpu {
     NoisyRing { robot: usize },
 }
 
-/// The window the CPU refines a blob in: its box grown by 2 px.
-fn window(bbox: [u32; 4], width: u32, height: u32) -> [u32; 4] {
-    [
-        bbox[0].saturating_sub(2),
-        bbox[1].saturating_sub(2),
-        (bbox[2] + 2).min(width - 1),
-        (bbox[3] + 2).min(height - 1),
-    ]
-}
-
 /// The blobs of one view from its moments (pure), as
 /// [`Extractor::extract`] would find them, or why the CPU must look.
 pub fn blobs_from_moments(
@@ -105,7 +97,7 @@ pub fn blobs_from_moments(
         if (m.count as f64) < MIN_FILL * box_area {
             return Err(NeedsCpu::NotCompact { robot });
         }
-        let win = window(m.bbox, w, h);
+        let win = refine_window(m.bbox, w, h);
         // The CPU's noise estimate is the median |α| of the ring: zero, as
         // the shader assumes, exactly when most of the ring has α = 0.
         let zeros = m.ring - m.ring_nonzero;
@@ -127,7 +119,7 @@ pub fn blobs_from_moments(
             centroid_u,
             centroid_v,
             bbox: m.bbox,
-            touches_border: u0 == 0 || v0 == 0 || u1 == w - 1 || v1 == h - 1,
+            touches_border: touches_border(m.bbox, w, h),
             rejected_components: 0,
         });
     }
@@ -160,9 +152,11 @@ pub struct GpuMoments {
 }
 
 impl GpuMoments {
-    /// Builds the lookup table with `extractor`'s own classifier and binds
-    /// every view of `renderer`.
-    pub fn new(ctx: &GpuContext, renderer: &Renderer, extractor: &Extractor, labels: usize) -> Result<Self> {
+    /// Builds the lookup table with `extractor`'s own classifier, for its
+    /// palette, and binds every view of `renderer`.
+    pub fn new(ctx: &GpuContext, renderer: &Renderer, extractor: &Extractor) -> Result<Self> {
+        let palette = extractor.palette();
+        let labels = palette.len();
         if labels > MAX_LABELS {
             return Err(Error::Unsupported(format!(
                 "GPU extraction holds at most {MAX_LABELS} colours, {labels} asked"
@@ -189,13 +183,15 @@ impl GpuMoments {
             contents: bytemuck::cast_slice(&lut),
             usage: wgpu::BufferUsages::STORAGE,
         });
+        // The CPU's noise-free snap threshold as the shader compares it,
+        // α < 1/n: exact for MIN_SNAP = 0.02.
+        let snap_inverse = (1.0 / MIN_SNAP).round() as u32;
+        debug_assert!((1.0 / snap_inverse as f64 - MIN_SNAP).abs() < 1e-15);
         let mut params = vec![0u32; 4 + 4 * MAX_LABELS];
-        params[..4].copy_from_slice(&[width, height, labels as u32, extractor.params().min_pixels as u32]);
-        for l in 0..labels {
-            let c = crate::render::scene::marker_colour(l).map(|v| v as u32);
-            let sum: u32 = c.iter().sum();
-            let det = 3 * c.iter().map(|v| v * v).sum::<u32>() - sum * sum;
-            params[4 + 4 * l..8 + 4 * l].copy_from_slice(&[c[0], c[1], c[2], det]);
+        params[..4].copy_from_slice(&[width, height, labels as u32, snap_inverse]);
+        for (l, c) in palette.iter().enumerate() {
+            let (_, det) = coverage_system(*c);
+            params[4 + 4 * l..8 + 4 * l].copy_from_slice(&[c[0] as u32, c[1] as u32, c[2] as u32, det]);
         }
         let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("moments parameters"),
@@ -367,7 +363,7 @@ impl GpuMoments {
                 if m.count < self.min_pixels.max(1) {
                     continue;
                 }
-                let win = window(m.bbox, self.width, self.height);
+                let win = refine_window(m.bbox, self.width, self.height);
                 extent = (extent.0.max(win[2] - win[0] + 1), extent.1.max(win[3] - win[1] + 1));
                 let job: [u32; 12] = [
                     l as u32, 0, 0, 0, win[0], win[1], win[2], win[3], m.bbox[0], m.bbox[1], m.bbox[2], m.bbox[3],

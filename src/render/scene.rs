@@ -63,6 +63,11 @@ pub fn marker_colour(index: usize) -> [u8; 3] {
     PALETTE[index % PALETTE.len()]
 }
 
+/// The colours of robots 0..`robots`, as the extractor is given them.
+pub fn marker_palette(robots: usize) -> Vec<[u8; 3]> {
+    (0..robots).map(marker_colour).collect()
+}
+
 /// One instance of a unit mesh, laid out as the shader reads it.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]

@@ -199,8 +199,7 @@ impl Scenario {
             )));
         }
         for l in &self.leaders {
-            let budget = REACH_SAMPLE_BUDGET / self.leaders.len();
-            if let Some(message) = leader_reach_error(&self.arm, &l.trajectory, duration, &l.id, budget) {
+            if let Some(message) = leader_reach_error(&self.arm, &l.trajectory, duration, &l.id, self.leaders.len()) {
                 return Err(invalid(message));
             }
         }
@@ -627,8 +626,7 @@ impl Validator<'_> {
                     RawElbow::Down => ElbowBranch::Down,
                 },
             };
-            let budget = REACH_SAMPLE_BUDGET / raw.leader.len();
-            if let Some(message) = leader_reach_error(&arm, &trajectory, raw.duration, id, budget) {
+            if let Some(message) = leader_reach_error(&arm, &trajectory, raw.duration, id, raw.leader.len()) {
                 return Err(self.err(self.line_of(&l.id), message));
             }
             leaders.push(Leader {
@@ -755,14 +753,16 @@ const REACH_SAMPLE_BUDGET: usize = 4_000_000;
 /// the annulus' edges the tip cannot leave it for μ/L: the check steps by
 /// that, which is exact wherever μ > L·h_min, and resolves trajectories
 /// that graze an edge at h_min = 1/64 of the fastest axis' period (or
-/// coarser, to stay within `budget` samples).
+/// coarser, to keep this leader's share of [`REACH_SAMPLE_BUDGET`] among
+/// the scenario's `leaders`).
 fn leader_reach_error(
     arm: &ArmGeometry,
     trajectory: &LeaderTrajectory,
     duration: f64,
     id: &str,
-    budget: usize,
+    leaders: usize,
 ) -> Option<String> {
+    let budget = REACH_SAMPLE_BUDGET / leaders.max(1);
     let (min, max) = ((arm.l1 - arm.l2).abs(), arm.l1 + arm.l2);
     let speed = trajectory.amplitude.component_mul(&trajectory.omega).norm();
     let omega_max = trajectory.omega.abs().max();

@@ -193,9 +193,8 @@ pub struct Simulation<'s> {
     /// Events already handed to the sink.
     forwarded: usize,
     camera_frames: usize,
-    /// Control steps integrated, and the time of the state they reached.
+    /// Control steps integrated: the state is at steps_done · dt.
     steps_done: usize,
-    t_now: f64,
 }
 
 impl<'s> Simulation<'s> {
@@ -270,7 +269,6 @@ impl<'s> Simulation<'s> {
             forwarded: 0,
             camera_frames: 0,
             steps_done: 0,
-            t_now: 0.0,
         }
     }
 
@@ -333,7 +331,6 @@ impl<'s> Simulation<'s> {
             self.forwarded = self.events.len();
             self.integrate(t)?;
             self.steps_done = k + 1;
-            self.t_now = (k + 1) as f64 * sc.dt;
         }
         Ok(())
     }
@@ -692,7 +689,7 @@ impl<'s> Simulation<'s> {
 
     fn report(mut self, measurement: &dyn Measurement, wall_s: f64) -> RunReport {
         let sc = self.scenario;
-        let t_end = self.t_now;
+        let t_end = self.steps_done as f64 * sc.dt;
         let final_world = self.snapshot(t_end);
         let leader_tips = self.leader_tips(t_end);
         let targets = self.scenario.graph.containment_targets(&leader_tips);

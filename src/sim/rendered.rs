@@ -10,13 +10,12 @@ use rand_chacha::ChaCha8Rng;
 use super::AdapterInfo;
 use super::measurement::{LossCause, Measurement, MeasurementSet, NeighbourMeasurement, WorldSnapshot};
 use crate::error::Result;
-use crate::render::camera::stereo_views;
 use crate::render::moments::{GpuMoments, blobs_from_moments};
-use crate::render::scene::marker_colour;
-use crate::render::{Extraction, GpuContext, Image, RenderOptions, Renderer, Scene};
+use crate::render::scene::marker_palette;
+use crate::render::{Extraction, GpuContext, Image, RenderOptions, Renderer, stereo_frame};
 use crate::scenario::Scenario;
 use crate::vision::camera::sphere_image;
-use crate::vision::extract::{Blob, Extractor, ExtractorParams, ImageRgba};
+use crate::vision::extract::{Blob, Extractor, ExtractorParams};
 use crate::vision::noise::{ImageNoise, jitter_observation};
 use crate::vision::stereo_match::{MatchParams, match_pair};
 
@@ -44,8 +43,6 @@ pub struct Rendered {
     images_every: Option<usize>,
     /// Whether this frame's images were read back.
     have_images: bool,
-    /// Views of the last frame the GPU moments left to the CPU.
-    cpu_views: usize,
 }
 
 impl Rendered {
@@ -60,20 +57,7 @@ impl Rendered {
             ..scenario.render
         };
         let renderer = Renderer::new(&ctx, intr.width, intr.height, views, &options)?;
-        let palette: Vec<[u8; 3]> = (0..scenario.robot_count()).map(marker_colour).collect();
-        let noise = &scenario.noise;
-        let host_pixels = noise.touches_pixels() || noise.exposure_s > 0.0;
-        let on_gpu = match scenario.render.extract {
-            Extraction::Gpu => true,
-            Extraction::Cpu => false,
-            Extraction::Auto => ctx.info.device_type != wgpu::DeviceType::Cpu,
-        };
-        let moments = if on_gpu && !host_pixels {
-            let classifier = Extractor::new(ExtractorParams::default(), palette.clone());
-            Some(GpuMoments::new(&ctx, &renderer, &classifier, scenario.robot_count())?)
-        } else {
-            None
-        };
+        let palette = marker_palette(scenario.robot_count());
         let workers = std::thread::available_parallelism()
             .map_or(1, |n| n.get())
             .clamp(1, views);
@@ -81,12 +65,25 @@ impl Rendered {
         pixel_rng.set_stream(3);
         let mut jitter_rng = ChaCha8Rng::seed_from_u64(scenario.seed);
         jitter_rng.set_stream(1);
+        let extractors: Vec<Extractor> = (0..workers)
+            .map(|_| Extractor::new(ExtractorParams::default(), palette.clone()))
+            .collect();
+        // Image noise and motion blur act on host images: those runs read
+        // every image back whatever the setting.
+        let on_gpu = match scenario.render.extract {
+            Extraction::Gpu => true,
+            Extraction::Cpu => false,
+            Extraction::Auto => ctx.info.device_type != wgpu::DeviceType::Cpu,
+        };
+        let moments = if on_gpu && !scenario.noise.touches_pixels() {
+            Some(GpuMoments::new(&ctx, &renderer, &extractors[0])?)
+        } else {
+            None
+        };
         Ok(Self {
             ctx,
             renderer,
-            extractors: (0..workers)
-                .map(|_| Extractor::new(ExtractorParams::default(), palette.clone()))
-                .collect(),
+            extractors,
             match_params: MatchParams::default(),
             noise: ImageNoise::new(),
             pixel_rng,
@@ -98,7 +95,6 @@ impl Rendered {
             moments,
             images_every: None,
             have_images: true,
-            cpu_views: 0,
         })
     }
 
@@ -106,16 +102,6 @@ impl Rendered {
     /// the GPU extraction reads those back too.
     pub fn keep_images_every(&mut self, n: usize) {
         self.images_every = Some(n.max(1));
-    }
-
-    /// Whether the blobs come from the GPU moments.
-    pub fn extracts_on_gpu(&self) -> bool {
-        self.moments.is_some()
-    }
-
-    /// Views of the last frame the GPU moments left to the CPU extractor.
-    pub fn cpu_views(&self) -> usize {
-        self.cpu_views
     }
 
     /// The last frame's images (F1 left, F1 right, …) as measured; empty
@@ -144,8 +130,7 @@ impl Rendered {
             1
         };
         if subframes == 1 {
-            let scene = Scene::from_world(scenario, world);
-            let specs = stereo_views(&scenario.intrinsics, scenario.mount.baseline, &world.cameras);
+            let (scene, specs) = stereo_frame(scenario, world);
             let images = self.renderer.render(&self.ctx, &scene, &specs)?;
             if noise.pixel_sigma > 0.0 || noise.full_well > 0.0 {
                 copy_images(&mut self.images, images);
@@ -159,8 +144,7 @@ impl Rendered {
             // on their trajectories; the cameras move with the followers.
             let delta = noise.exposure_s * (subframes - 1 - k) as f64 / (subframes - 1) as f64;
             let shifted = shifted_world(scenario, world, delta);
-            let scene = Scene::from_world(scenario, &shifted);
-            let specs = stereo_views(&scenario.intrinsics, scenario.mount.baseline, &shifted.cameras);
+            let (scene, specs) = stereo_frame(scenario, &shifted);
             let images = self.renderer.render(&self.ctx, &scene, &specs)?;
             if k == 0 {
                 copy_images(&mut self.images, images);
@@ -193,8 +177,7 @@ impl Rendered {
     /// moments cannot settle its blobs (then the CPU extractor decides
     /// that view).
     fn extract_on_gpu(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<()> {
-        let scene = Scene::from_world(scenario, world);
-        let specs = stereo_views(&scenario.intrinsics, scenario.mount.baseline, &world.cameras);
+        let (scene, specs) = stereo_frame(scenario, world);
         self.renderer.draw(&self.ctx, &scene, &specs)?;
         let moments = self
             .moments
@@ -207,9 +190,8 @@ impl Rendered {
             .iter()
             .map(|m| blobs_from_moments(m, min_pixels, &intr).ok())
             .collect();
-        self.cpu_views = from_moments.iter().filter(|b| b.is_none()).count();
         let wanted = self.images_every.is_some_and(|n| self.frames.is_multiple_of(n));
-        self.have_images = wanted || self.cpu_views > 0;
+        self.have_images = wanted || from_moments.iter().any(Option::is_none);
         self.images.clear();
         let images: &[Image] = if self.have_images {
             self.renderer.read_back_images(&self.ctx, specs.len())?
@@ -220,19 +202,7 @@ impl Rendered {
         self.blobs = from_moments
             .into_iter()
             .enumerate()
-            .map(|(k, blobs)| {
-                blobs.unwrap_or_else(|| {
-                    let img = &images[k];
-                    extractor.extract(
-                        &ImageRgba {
-                            width: img.width,
-                            height: img.height,
-                            data: &img.rgba,
-                        },
-                        &intr,
-                    )
-                })
-            })
+            .map(|(k, blobs)| blobs.unwrap_or_else(|| extractor.extract(&images[k].view(), &intr)))
             .collect();
         Ok(())
     }
@@ -349,14 +319,7 @@ impl Measurement for Rendered {
             {
                 scope.spawn(move || {
                     for (img, o) in imgs.iter().zip(out) {
-                        *o = ex.extract(
-                            &ImageRgba {
-                                width: img.width,
-                                height: img.height,
-                                data: &img.rgba,
-                            },
-                            &intr,
-                        );
+                        *o = ex.extract(&img.view(), &intr);
                     }
                 });
             }

@@ -76,6 +76,39 @@ pub struct Blob {
     pub rejected_components: u32,
 }
 
+/// Smallest coverage the refinement keeps, and how far from 1 it still
+/// counts as full: the snap threshold 3.5 σ̂ is clamped to at least this,
+/// so it is the threshold of a noise-free image (σ̂ = 0).
+pub const MIN_SNAP: f64 = 0.02;
+
+/// Pixels the refinement window extends past a blob's labelled box.
+const WINDOW_PAD: u32 = 2;
+
+/// The window a blob with labelled box `bbox` is refined in: the box grown
+/// by [`WINDOW_PAD`], clipped to a `width` × `height` image.
+pub fn refine_window(bbox: [u32; 4], width: u32, height: u32) -> [u32; 4] {
+    [
+        bbox[0].saturating_sub(WINDOW_PAD),
+        bbox[1].saturating_sub(WINDOW_PAD),
+        (bbox[2] + WINDOW_PAD).min(width - 1),
+        (bbox[3] + WINDOW_PAD).min(height - 1),
+    ]
+}
+
+/// Whether a labelled box reaches the image border.
+pub fn touches_border(bbox: [u32; 4], width: u32, height: u32) -> bool {
+    bbox[0] == 0 || bbox[1] == 0 || bbox[2] == width - 1 || bbox[3] == height - 1
+}
+
+/// The least-squares coverage of palette colour `c` in a pixel p = α c +
+/// γ (1, 1, 1) is α = (3 p·c − Σc Σp) / det: returns (Σc, det), with
+/// det = 3 ‖c‖² − (Σc)², exact integers.
+pub fn coverage_system(c: [u8; 3]) -> (u32, u32) {
+    let c = c.map(u32::from);
+    let sum: u32 = c.iter().sum();
+    (sum, 3 * c.iter().map(|v| v * v).sum::<u32>() - sum * sum)
+}
+
 /// Hue in degrees [0, 360) of a chroma vector (r, g, b ≥ 0).
 fn hue_deg(r: f64, g: f64, b: f64) -> f64 {
     let max = r.max(g).max(b);
@@ -159,6 +192,11 @@ impl Extractor {
 
     pub fn params(&self) -> &ExtractorParams {
         &self.params
+    }
+
+    /// Robot k's colour is entry k.
+    pub fn palette(&self) -> &[[u8; 3]] {
+        &self.palette
     }
 
     /// Finds every palette colour's marker in `img`.
@@ -267,8 +305,8 @@ impl Extractor {
         let (w, h) = (img.width, img.height);
         let own = robot as u16 + 1;
         let c = self.palette[robot].map(|v| v as f64);
-        let c_sum: f64 = c.iter().sum();
-        let det = 3.0 * c.iter().map(|v| v * v).sum::<f64>() - c_sum * c_sum;
+        let (c_sum, det) = coverage_system(self.palette[robot]);
+        let (c_sum, det) = (c_sum as f64, det as f64);
         let alpha_of = |i: usize| {
             let p = &img.data[4 * i..4 * i + 3];
             let (p_c, p_sum) = (
@@ -277,14 +315,7 @@ impl Extractor {
             );
             (3.0 * p_c - c_sum * p_sum) / det
         };
-        let pad = 2;
-        let win = [
-            bbox[0].saturating_sub(pad),
-            bbox[1].saturating_sub(pad),
-            (bbox[2] + pad).min(w - 1),
-            (bbox[3] + pad).min(h - 1),
-        ];
-        let touches_border = bbox[0] == 0 || bbox[1] == 0 || bbox[2] == w - 1 || bbox[3] == h - 1;
+        let win = refine_window(bbox, w, h);
         // Noise level of α from the ring outside the labelled box.
         let mut ring: Vec<f64> = Vec::new();
         for v in win[1]..=win[3] {
@@ -303,7 +334,7 @@ impl Extractor {
             ring.select_nth_unstable_by(mid, f64::total_cmp);
             1.4826 * ring[mid]
         };
-        let snap = (3.5 * sigma).clamp(0.02, 0.4);
+        let snap = (3.5 * sigma).clamp(MIN_SNAP, 0.4);
         let (mut sa, mut su, mut sv) = (0.0, 0.0, 0.0);
         for v in win[1]..=win[3] {
             for u in win[0]..=win[2] {
@@ -332,7 +363,7 @@ impl Extractor {
             centroid_u: su / sa,
             centroid_v: sv / sa,
             bbox,
-            touches_border,
+            touches_border: touches_border(bbox, w, h),
             rejected_components: 0,
         })
     }
