@@ -232,7 +232,7 @@ impl Renderer {
             step_mode: wgpu::VertexStepMode::Instance,
             attributes: &instance_attrs,
         };
-        let pipeline = |label, vs, fs, buffers: &[Option<wgpu::VertexBufferLayout>], blend| {
+        let pipeline = |label, vs, fs, buffers: &[Option<wgpu::VertexBufferLayout>], blend, cull_mode| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
                 layout: Some(&layout),
@@ -242,9 +242,19 @@ impl Renderer {
                     compilation_options: Default::default(),
                     buffers,
                 },
-                // No culling: the impostor squares face the camera by
-                // construction, and the meshes are closed.
-                primitive: wgpu::PrimitiveState::default(),
+                // Meshes: back faces culled. They are closed and wound
+                // counter-clockwise seen from outside (their linear parts
+                // have positive determinants), so a back face is always
+                // hidden; culling halves llvmpipe's triangle set-up (1.5 →
+                // 1.1 ms per `paper` view) and changes only the few
+                // silhouette pixels whose centres fall exactly on an edge,
+                // which a back face used to take. Impostors: not culled, the
+                // squares face the camera by construction.
+                primitive: wgpu::PrimitiveState {
+                    front_face: wgpu::FrontFace::Ccw,
+                    cull_mode,
+                    ..Default::default()
+                },
                 depth_stencil: Some(wgpu::DepthStencilState {
                     format: DEPTH_FORMAT,
                     depth_write_enabled: Some(true),
@@ -284,6 +294,7 @@ impl Renderer {
                 Some(instance_layout.clone()),
             ],
             None,
+            Some(wgpu::Face::Back),
         );
         // Coverage in alpha, composited "over" what is behind; markers are
         // drawn last and back to front, so overlaps blend correctly.
@@ -304,9 +315,10 @@ impl Renderer {
                     operation: wgpu::BlendOperation::Add,
                 },
             }),
+            None,
         );
 
-        let meshes = [Mesh::Cube, Mesh::Cylinder, Mesh::Sphere]
+        let meshes = [Mesh::Cube, Mesh::Cylinder, Mesh::CylinderCoarse, Mesh::Sphere]
             .into_iter()
             .map(|kind| {
                 let data = mesh_vertices(kind);
@@ -572,7 +584,9 @@ impl Renderer {
                 let groups: &[usize] = match mesh.kind {
                     Mesh::Cube if overview => &[0, 3],
                     Mesh::Cube => &[0],
-                    Mesh::Cylinder => &[1],
+                    Mesh::Cylinder if overview => &[1],
+                    Mesh::CylinderCoarse if !overview => &[1],
+                    Mesh::Cylinder | Mesh::CylinderCoarse => &[],
                     Mesh::Sphere if overview => &[2],
                     Mesh::Sphere => &[],
                 };

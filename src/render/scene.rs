@@ -99,7 +99,13 @@ impl Instance {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mesh {
     Cube,
+    /// 48 sides: the overview, where a joint disc is tens of pixels wide.
     Cylinder,
+    /// 24 sides: the camera views. Every side costs llvmpipe vertex and
+    /// set-up time (48 → 24 sides: 1.10 → 0.90 ms per `paper` view), and
+    /// the grey joints and posts never enter a measurement; a polygon of
+    /// 24 sides is within 0.9 % of its radius of the circle.
+    CylinderCoarse,
     Sphere,
 }
 
@@ -212,6 +218,7 @@ pub fn mesh_vertices(mesh: Mesh) -> Vec<Vertex> {
     match mesh {
         Mesh::Cube => cube(),
         Mesh::Cylinder => cylinder(48),
+        Mesh::CylinderCoarse => cylinder(24),
         Mesh::Sphere => sphere(48, 24),
     }
 }
