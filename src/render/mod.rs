@@ -20,6 +20,7 @@ pub use scene::Scene;
 use crate::scenario::Scenario;
 use crate::sim::WorldSnapshot;
 use crate::vision::camera::sphere_image;
+use crate::vision::extract::ImageRgba;
 
 use crate::error::{Error, Result};
 use scene::{Instance, Mesh, Vertex, mesh_vertices};
@@ -51,6 +52,11 @@ pub struct RenderOptions {
     pub overview_height: u32,
     /// Where the closed loop extracts its features. Default auto.
     pub extract: Extraction,
+    /// Whether the closed loop draws a frame while the one before it is
+    /// still being read and measured, where `[noise] latency_frames` ≥ 1
+    /// allows it (a frame used at once cannot wait). The measurements are
+    /// the same either way. Default true.
+    pub pipelined: bool,
 }
 
 /// Where the rendered measurement finds the marker blobs.
@@ -80,6 +86,7 @@ impl Default for RenderOptions {
             overview_width: 800,
             overview_height: 800,
             extract: Extraction::Auto,
+            pipelined: true,
         }
     }
 }
@@ -94,8 +101,8 @@ pub struct Image {
 
 impl Image {
     /// The image as the extractor reads it.
-    pub fn view(&self) -> crate::vision::extract::ImageRgba<'_> {
-        crate::vision::extract::ImageRgba {
+    pub fn view(&self) -> ImageRgba<'_> {
+        ImageRgba {
             width: self.width,
             height: self.height,
             data: &self.rgba,
@@ -160,6 +167,8 @@ pub struct Renderer {
     /// All views' padded rows, mapped once per frame.
     staging: wgpu::Buffer,
     padded_row: u32,
+    /// The copy into `staging` submitted and not yet mapped, if any.
+    readback: Option<PendingReadback>,
     /// Host copies, reused from frame to frame.
     images: Vec<Image>,
     /// Views in the last render.
@@ -431,6 +440,7 @@ impl Renderer {
             resolved_views,
             staging,
             padded_row,
+            readback: None,
             images,
             last_count: 0,
         };
@@ -447,7 +457,8 @@ impl Renderer {
         })
     }
 
-    /// The images of the last [`Renderer::render`].
+    /// The images of the last [`Renderer::render`] or
+    /// [`Renderer::finish_readback_to_host`].
     pub fn last_images(&self) -> &[Image] {
         &self.images[..self.last_count]
     }
@@ -456,23 +467,44 @@ impl Renderer {
     /// images back (at most the renderer's view count).
     pub fn render(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<&[Image]> {
         self.submit(ctx, scene, views, true)?;
-        self.read_back(ctx, views.len())
+        self.finish_readback_to_host(ctx)
     }
 
     /// Renders without reading anything back: the images stay on the GPU
-    /// (for [`moments::GpuMoments`]) until [`Renderer::read_back_images`].
+    /// (for [`moments::GpuMoments`], or for [`Renderer::start_readback`]
+    /// later, while the CPU does other work).
     pub fn draw(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<()> {
         self.submit(ctx, scene, views, false)
     }
 
-    /// Reads back the first `views` images of the last [`Renderer::draw`].
-    pub fn read_back_images(&mut self, ctx: &GpuContext, views: usize) -> Result<&[Image]> {
+    /// Submits the copy of the first `views` images of the last
+    /// [`Renderer::draw`] into the staging buffer and asks for it mapped,
+    /// without waiting: [`Renderer::finish_readback`] waits. Once this is
+    /// submitted the next frame may be drawn: the queue runs the copy
+    /// first.
+    pub fn start_readback(&mut self, ctx: &GpuContext, views: usize) -> Result<()> {
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("readback"),
         });
         self.encode_copies(&mut encoder, views);
-        ctx.queue.submit([encoder.finish()]);
-        self.read_back(ctx, views)
+        let submission = ctx.queue.submit([encoder.finish()]);
+        self.map_staging(submission, views);
+        Ok(())
+    }
+
+    /// Waits for the readback [`Renderer::start_readback`] (or a render)
+    /// submitted, and hands `read` the images where they lie: in the mapped
+    /// staging buffer, not copied, when rows need no padding (widths that
+    /// are multiples of 64 px), else in the host copies.
+    pub fn finish_readback<R>(&mut self, ctx: &GpuContext, read: impl FnOnce(&[ImageRgba<'_>]) -> R) -> Result<R> {
+        self.finish(ctx, false, read)
+    }
+
+    /// As [`Renderer::finish_readback`], but into the host images, which
+    /// [`Renderer::last_images`] then returns.
+    pub fn finish_readback_to_host(&mut self, ctx: &GpuContext) -> Result<&[Image]> {
+        let views = self.finish(ctx, true, |views| views.len())?;
+        Ok(&self.images[..views])
     }
 
     /// Renders as [`Renderer::render`] and waits for the GPU, but reads
@@ -609,8 +641,30 @@ impl Renderer {
         if readback {
             self.encode_copies(&mut encoder, views.len());
         }
-        ctx.queue.submit([encoder.finish()]);
+        let submission = ctx.queue.submit([encoder.finish()]);
+        if readback {
+            self.map_staging(submission, views.len());
+        }
         Ok(())
+    }
+
+    /// Asks for the staging buffer mapped once `submission` has copied
+    /// `views` images into it.
+    fn map_staging(&mut self, submission: wgpu::SubmissionIndex, views: usize) {
+        assert!(
+            self.readback.is_none(),
+            "a readback is already in flight: finish it before starting another"
+        );
+        let used = self.padded_row as u64 * self.height as u64 * views as u64;
+        let (tx, rx) = std::sync::mpsc::channel();
+        self.staging.slice(..used).map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.readback = Some(PendingReadback {
+            submission,
+            views,
+            mapped: rx,
+        });
     }
 
     /// Copies the first `views` resolved images into the staging buffer.
@@ -640,41 +694,71 @@ impl Renderer {
         }
     }
 
-    /// Maps the staging buffer the last submission copied `views` images
-    /// into, and copies them into the host images.
-    fn read_back(&mut self, ctx: &GpuContext, views: usize) -> Result<&[Image]> {
-        let device = &ctx.device;
-        let used = self.padded_row as u64 * self.height as u64 * views as u64;
-        let slice = self.staging.slice(..used);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        device
-            .poll(wgpu::PollType::wait_indefinitely())
+    /// Waits for the pending readback's copy (not for anything submitted
+    /// after it), then hands `read` the images: views of the host copies
+    /// with `to_host` or where rows are padded, else views of the mapped
+    /// buffer itself.
+    fn finish<R>(&mut self, ctx: &GpuContext, to_host: bool, read: impl FnOnce(&[ImageRgba<'_>]) -> R) -> Result<R> {
+        let pending = self
+            .readback
+            .take()
+            .expect("finish_readback without a readback in flight");
+        let views = pending.views;
+        ctx.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(pending.submission),
+                timeout: None,
+            })
             .map_err(|e| Error::Gpu(format!("waiting for the GPU: {e}")))?;
         ctx.take_error()?;
-        rx.recv()
+        pending
+            .mapped
+            .recv()
             .map_err(|_| Error::Gpu("the readback never completed".into()))?
             .map_err(|e| Error::Gpu(format!("mapping the readback buffer: {e}")))?;
-        {
+        let used = self.padded_row as u64 * self.height as u64 * views as u64;
+        let slice = self.staging.slice(..used);
+        let out = {
             let data = slice
                 .get_mapped_range()
                 .map_err(|e| Error::Gpu(format!("reading the readback buffer: {e}")))?;
             let row = 4 * self.width as usize;
             let padded = self.padded_row as usize;
-            for (k, image) in self.images.iter_mut().take(views).enumerate() {
-                let base = k * padded * self.height as usize;
-                for (v, dst) in image.rgba.chunks_exact_mut(row).enumerate() {
-                    let src = base + v * padded;
-                    dst.copy_from_slice(&data[src..src + row]);
+            let image_bytes = padded * self.height as usize;
+            if to_host || padded != row {
+                for (k, image) in self.images.iter_mut().take(views).enumerate() {
+                    let base = k * image_bytes;
+                    for (v, dst) in image.rgba.chunks_exact_mut(row).enumerate() {
+                        let src = base + v * padded;
+                        dst.copy_from_slice(&data[src..src + row]);
+                    }
                 }
+                self.last_count = views;
+                let images: Vec<ImageRgba<'_>> = self.images[..views].iter().map(Image::view).collect();
+                read(&images)
+            } else {
+                let images: Vec<ImageRgba<'_>> = data
+                    .chunks_exact(image_bytes)
+                    .map(|rgba| ImageRgba {
+                        width: self.width,
+                        height: self.height,
+                        data: rgba,
+                    })
+                    .collect();
+                read(&images)
             }
-        }
+        };
         self.staging.unmap();
-        self.last_count = views;
-        Ok(&self.images[..views])
+        Ok(out)
     }
+}
+
+/// A copy into the staging buffer that has been submitted, with the map
+/// request that waits on it.
+struct PendingReadback {
+    submission: wgpu::SubmissionIndex,
+    views: usize,
+    mapped: std::sync::mpsc::Receiver<std::result::Result<(), wgpu::BufferAsyncError>>,
 }
 
 /// Robots are told apart in the images by their marker's colour: a

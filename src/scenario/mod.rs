@@ -544,6 +544,7 @@ impl Validator<'_> {
             overview_width: r.overview_width,
             overview_height: r.overview_height,
             extract: r.extract,
+            pipelined: r.pipelined,
         };
 
         // Robots.

@@ -303,6 +303,7 @@ pub(super) struct RawRender {
     pub(super) overview_width: u32,
     pub(super) overview_height: u32,
     pub(super) extract: crate::render::Extraction,
+    pub(super) pipelined: bool,
 }
 
 impl Default for RawRender {
@@ -314,6 +315,7 @@ impl Default for RawRender {
             overview_width: r.overview_width,
             overview_height: r.overview_height,
             extract: r.extract,
+            pipelined: r.pipelined,
         }
     }
 }

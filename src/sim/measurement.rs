@@ -2,6 +2,8 @@
 //! neighbours at a camera frame, and its first implementation, exact
 //! projection.
 
+use std::collections::VecDeque;
+
 use nalgebra::{Vector2, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -133,22 +135,53 @@ pub struct AdapterInfo {
     pub backend: String,
 }
 
+/// A camera frame as it is collected: the true world it was taken of and
+/// what was measured in it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measured {
+    pub world: WorldSnapshot,
+    pub set: MeasurementSet,
+}
+
 /// How followers learn where their neighbours are.
+///
+/// A frame is *submitted* when it is taken and *collected* when its
+/// measurement is needed; frames are collected in the order they were
+/// taken. In between, a measurement that renders lets the GPU draw while
+/// the loop integrates: the time stamps are those of the worlds
+/// submitted, whatever the order of the work (latency is modelled by
+/// `[noise] latency_frames`, never caused by the pipeline).
 pub trait Measurement {
     /// The `--measure` name of this implementation.
     fn name(&self) -> &'static str;
-    /// Measures every follower's neighbours at one camera frame.
-    fn measure(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<MeasurementSet>;
+    /// Takes the frame of `world`. Fails only for faults (a lost GPU).
+    fn submit(&mut self, scenario: &Scenario, world: WorldSnapshot) -> Result<()>;
+    /// Measures the oldest frame submitted and not yet collected (`None`:
+    /// there is none).
+    fn collect(&mut self, scenario: &Scenario) -> Result<Option<Measured>>;
+    /// Frames submitted and not yet collected.
+    fn in_flight(&self) -> usize;
+    /// How many frames may be in flight at once (the loop collects before
+    /// it would submit more).
+    fn max_in_flight(&self) -> usize {
+        1
+    }
+    /// Measures one frame now; nothing may be in flight.
+    fn measure(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<MeasurementSet> {
+        assert_eq!(self.in_flight(), 0, "measure with frames in flight");
+        self.submit(scenario, world.clone())?;
+        Ok(self.collect(scenario)?.expect("a frame was just submitted").set)
+    }
     /// The GPU adapter, if this measurement renders.
     fn adapter(&self) -> Option<AdapterInfo> {
         None
     }
-    /// Frames rendered so far.
+    /// Frames rendered and measured so far.
     fn frames_rendered(&self) -> usize {
         0
     }
-    /// The images of the last frame, F1 left, F1 right, … (none if this
-    /// measurement does not render).
+    /// The images of the last frame collected, F1 left, F1 right, … (none
+    /// if this measurement does not render or did not read them back).
     fn images(&self) -> &[crate::render::Image] {
         &[]
     }
@@ -159,13 +192,18 @@ pub trait Measurement {
 /// (`[noise] centroid_sigma_px`). The target velocity is exact.
 pub struct Analytic {
     rng: ChaCha8Rng,
+    /// Frames submitted, measured when collected.
+    submitted: VecDeque<WorldSnapshot>,
 }
 
 impl Analytic {
     pub fn new(seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(1);
-        Self { rng }
+        Self {
+            rng,
+            submitted: VecDeque::new(),
+        }
     }
 }
 
@@ -174,7 +212,19 @@ impl Measurement for Analytic {
         "analytic"
     }
 
-    fn measure(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<MeasurementSet> {
+    fn submit(&mut self, _scenario: &Scenario, world: WorldSnapshot) -> Result<()> {
+        self.submitted.push_back(world);
+        Ok(())
+    }
+
+    fn in_flight(&self) -> usize {
+        self.submitted.len()
+    }
+
+    fn collect(&mut self, scenario: &Scenario) -> Result<Option<Measured>> {
+        let Some(world) = self.submitted.pop_front() else {
+            return Ok(None);
+        };
         let stereo = scenario.stereo();
         let sigma = scenario.noise.centroid_sigma_px;
         let followers = (0..scenario.followers.len())
@@ -196,10 +246,11 @@ impl Measurement for Analytic {
                     .collect()
             })
             .collect();
-        Ok(MeasurementSet {
+        let set = MeasurementSet {
             t: world.t,
             followers,
             cameras: world.cameras.clone(),
-        })
+        };
+        Ok(Some(Measured { world, set }))
     }
 }

@@ -18,7 +18,8 @@ mod rendered;
 mod report;
 
 pub use measurement::{
-    AdapterInfo, Analytic, LossCause, Measurement, MeasurementSet, NeighbourMeasurement, RobotState, WorldSnapshot,
+    AdapterInfo, Analytic, LossCause, Measured, Measurement, MeasurementSet, NeighbourMeasurement, RobotState,
+    WorldSnapshot,
 };
 pub use rendered::{Rendered, loss_cause};
 pub use report::{
@@ -288,6 +289,16 @@ impl<'s> Simulation<'s> {
     pub fn run_to_end(mut self, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Ended {
         let started = Instant::now();
         let failure = self.steps(measurement, sink).err();
+        // Frames still in flight were taken: every output gets them, as in
+        // an unpipelined run (after a GPU fault this fails again, and the
+        // first failure is the one reported).
+        let drained = (|| {
+            while measurement.in_flight() > 0 {
+                self.collect_frame(measurement, sink)?;
+            }
+            Ok::<(), Error>(())
+        })();
+        let failure = failure.or(drained.err());
         let unforwarded = &self.events[self.forwarded..];
         let sink_failure = unforwarded.iter().try_for_each(|e| sink.event(e)).err();
         self.forwarded = self.events.len();
@@ -354,16 +365,32 @@ impl<'s> Simulation<'s> {
 
     /// Stage 1: measure, apply frame drops and latency, update tracks and
     /// target points.
+    ///
+    /// With `latency_frames` = L ≥ 1 the frame taken now is needed only L
+    /// frames later, so (when `[render] pipelined`) it stays in flight,
+    /// drawing on the GPU while the loop runs on, and is collected at the
+    /// next frame; the frame used now is the one taken L frames ago either
+    /// way.
     fn camera_frame(&mut self, t: f64, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<()> {
+        let sc = self.scenario;
+        let latency = sc.noise.latency_frames as usize;
+        let max = measurement.max_in_flight().max(1);
+        let keep = if sc.render.pipelined { latency.min(max - 1) } else { 0 };
+        while measurement.in_flight() >= max {
+            self.collect_frame(measurement, sink)?;
+        }
         let world = self.snapshot(t);
-        let set = measurement.measure(self.scenario, &world)?;
-        sink.camera_frame(self.camera_frames, &world, &set, measurement.images())?;
-        self.camera_frames += 1;
-        self.pending.push_back(set);
-        if self.pending.len() <= self.scenario.noise.latency_frames as usize {
+        measurement.submit(sc, world)?;
+        while measurement.in_flight() > keep {
+            self.collect_frame(measurement, sink)?;
+        }
+        if self.pending.len() + measurement.in_flight() <= latency {
             return Ok(());
         }
-        let set = self.pending.pop_front().expect("a set was just queued");
+        let set = self
+            .pending
+            .pop_front()
+            .expect("the frame taken L frames ago is collected");
         for i in 0..self.followers.len() {
             if self.scenario.noise.drop_prob > 0.0 && self.drop_rng.random::<f64>() < self.scenario.noise.drop_prob {
                 let f = &mut self.followers[i];
@@ -380,6 +407,18 @@ impl<'s> Simulation<'s> {
             self.update_tracks(i, t, set.t, &set.followers[i], &set.cameras);
             self.update_target(i, t);
         }
+        Ok(())
+    }
+
+    /// Collects the oldest frame in flight: hands it to the sink and queues
+    /// its measurements for the latency model.
+    fn collect_frame(&mut self, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<()> {
+        let Measured { world, set } = measurement
+            .collect(self.scenario)?
+            .expect("collect_frame with a frame in flight");
+        sink.camera_frame(self.camera_frames, &world, &set, measurement.images())?;
+        self.camera_frames += 1;
+        self.pending.push_back(set);
         Ok(())
     }
 

@@ -2,20 +2,29 @@
 //! submission), apply the image noise models, extract the marker blobs,
 //! match them into (x1, x2, y). Every loss is checked against the true
 //! scene so that a user can tell an occlusion from an extractor failure.
+//!
+//! Frames are pipelined one deep: a frame is drawn when it is submitted,
+//! and its readout (the copy of its images, or the GPU moments) is
+//! submitted before the next frame is drawn into the same targets, so
+//! that the CPU extracts frame k while the GPU draws frame k + 1. The work
+//! per frame and its order are the same either way, so a pipelined run
+//! measures exactly what an unpipelined one does.
+
+use std::collections::VecDeque;
 
 use nalgebra::Vector2;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::AdapterInfo;
-use super::measurement::{LossCause, Measurement, MeasurementSet, NeighbourMeasurement, WorldSnapshot};
+use super::measurement::{LossCause, Measured, Measurement, MeasurementSet, NeighbourMeasurement, WorldSnapshot};
 use crate::error::Result;
 use crate::render::moments::{GpuMoments, blobs_from_moments};
 use crate::render::scene::marker_palette;
 use crate::render::{Extraction, GpuContext, Image, RenderOptions, Renderer, stereo_frame};
 use crate::scenario::Scenario;
-use crate::vision::camera::sphere_image;
-use crate::vision::extract::{Blob, Extractor, ExtractorParams};
+use crate::vision::camera::{Intrinsics, sphere_image};
+use crate::vision::extract::{Blob, Extractor, ExtractorParams, ImageRgba};
 use crate::vision::noise::{ImageNoise, jitter_observation};
 use crate::vision::stereo_match::{MatchParams, match_pair};
 
@@ -29,10 +38,18 @@ pub struct Rendered {
     noise: ImageNoise,
     pixel_rng: ChaCha8Rng,
     jitter_rng: ChaCha8Rng,
+    /// Frames submitted so far (the index of the next).
+    submitted: usize,
+    /// Frames collected so far.
     frames: usize,
-    /// The last frame's images with noise or blur applied (empty when
-    /// neither is on: the renderer's own images are measured).
+    /// Frames submitted and not collected, oldest first: at most two, the
+    /// one whose readout is in flight and the one drawn after it.
+    in_flight: VecDeque<InFlight>,
+    /// The last collected frame's images as measured (with noise or blur
+    /// applied), when they were read back to the host.
     images: Vec<Image>,
+    /// Whether `images` holds the last collected frame.
+    have_images: bool,
     /// The last frame's blobs, per view.
     blobs: Vec<Vec<Blob>>,
     /// Sub-frame accumulator for motion blur.
@@ -41,8 +58,32 @@ pub struct Rendered {
     moments: Option<GpuMoments>,
     /// Frames (index mod n = 0) whose images an output wants.
     images_every: Option<usize>,
-    /// Whether this frame's images were read back.
-    have_images: bool,
+}
+
+/// A frame submitted and not yet collected.
+struct InFlight {
+    world: WorldSnapshot,
+    /// Its index among the frames submitted.
+    index: usize,
+    stage: Stage,
+}
+
+/// How far a frame in flight has got on the GPU.
+enum Stage {
+    /// Drawn; nothing read yet. The render targets hold it.
+    Drawn,
+    /// The copy of its images is in flight (CPU extraction).
+    Copying,
+    /// Its moments are read (per view: the blobs, or `None` where the CPU
+    /// extractor must decide), and with `images` the copy of its images is
+    /// in flight.
+    Moments {
+        blobs: Vec<Option<Vec<Blob>>>,
+        images: bool,
+    },
+    /// Not drawn: a motion-blurred frame renders its sub-frames, each read
+    /// back at once, when it is collected.
+    Blurred,
 }
 
 impl Rendered {
@@ -88,13 +129,15 @@ impl Rendered {
             noise: ImageNoise::new(),
             pixel_rng,
             jitter_rng,
+            submitted: 0,
             frames: 0,
+            in_flight: VecDeque::new(),
             images: Vec::new(),
+            have_images: false,
             blobs: Vec::new(),
             accumulator: Vec::new(),
             moments,
             images_every: None,
-            have_images: true,
         })
     }
 
@@ -104,45 +147,129 @@ impl Rendered {
         self.images_every = Some(n.max(1));
     }
 
-    /// The last frame's images (F1 left, F1 right, …) as measured; empty
-    /// when the GPU extraction did not need them and no output asked.
+    /// The last collected frame's images (F1 left, F1 right, …) as
+    /// measured; empty when the GPU extraction did not need them and no
+    /// output asked.
     pub fn images(&self) -> &[Image] {
-        if !self.have_images {
-            &[]
-        } else if self.images.is_empty() {
-            self.renderer.last_images()
-        } else {
-            &self.images
-        }
+        if self.have_images { &self.images } else { &[] }
     }
 
-    /// The last frame's blobs, per view.
+    /// The last collected frame's blobs, per view.
     pub fn blobs(&self) -> &[Vec<Blob>] {
         &self.blobs
     }
 
-    /// Renders the frame, averaging sub-frames over the exposure.
-    fn render_views(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<()> {
-        let noise = &scenario.noise;
-        let subframes = if noise.exposure_s > 0.0 {
-            noise.blur_subframes.max(1)
-        } else {
-            1
-        };
-        if subframes == 1 {
-            let (scene, specs) = stereo_frame(scenario, world);
-            let images = self.renderer.render(&self.ctx, &scene, &specs)?;
-            if noise.pixel_sigma > 0.0 || noise.full_well > 0.0 {
-                copy_images(&mut self.images, images);
-            } else {
-                self.images.clear();
-            }
+    fn wants_images(&self, index: usize) -> bool {
+        self.images_every.is_some_and(|n| index.is_multiple_of(n))
+    }
+
+    /// Submits the readout of a drawn frame: the copy of its images, or on
+    /// the GPU path its moments (read now, while the targets still hold
+    /// it) and the copy where the moments cannot settle a view or an
+    /// output wants the images.
+    fn start_readout(&mut self, scenario: &Scenario, frame: &mut InFlight) -> Result<()> {
+        let views = 2 * scenario.followers.len();
+        let Some(moments) = self.moments.as_mut() else {
+            self.renderer.start_readback(&self.ctx, views)?;
+            frame.stage = Stage::Copying;
             return Ok(());
+        };
+        let intr = scenario.intrinsics;
+        let min_pixels = self.extractors[0].params().min_pixels;
+        let blobs: Vec<Option<Vec<Blob>>> = moments
+            .measure(&self.ctx, views)?
+            .iter()
+            .map(|m| blobs_from_moments(m, min_pixels, &intr).ok())
+            .collect();
+        let images = self.wants_images(frame.index) || blobs.iter().any(Option::is_none);
+        if images {
+            self.renderer.start_readback(&self.ctx, views)?;
         }
+        frame.stage = Stage::Moments { blobs, images };
+        Ok(())
+    }
+
+    /// Waits for a frame's readout and finds its blobs.
+    fn finish_readout(&mut self, scenario: &Scenario, frame: InFlight) -> Result<WorldSnapshot> {
+        let intr = scenario.intrinsics;
+        let noise = scenario.noise;
+        let wanted = self.wants_images(frame.index);
+        match frame.stage {
+            Stage::Drawn => unreachable!("the readout was started"),
+            Stage::Blurred => {
+                self.render_blurred(scenario, &frame.world)?;
+                self.apply_pixel_noise(scenario);
+                let views: Vec<ImageRgba<'_>> = self.images.iter().map(Image::view).collect();
+                self.blobs = extract_all(&mut self.extractors, &views, &intr);
+                self.have_images = true;
+            }
+            Stage::Copying if noise.pixel_sigma > 0.0 || noise.full_well > 0.0 => {
+                let images = &mut self.images;
+                self.renderer
+                    .finish_readback(&self.ctx, |views| copy_views(images, views))?;
+                self.apply_pixel_noise(scenario);
+                let views: Vec<ImageRgba<'_>> = self.images.iter().map(Image::view).collect();
+                self.blobs = extract_all(&mut self.extractors, &views, &intr);
+                self.have_images = true;
+            }
+            Stage::Copying => {
+                // Extracted where the images lie (the mapped buffer); copied
+                // to the host only for the outputs that want them.
+                let (extractors, images) = (&mut self.extractors, &mut self.images);
+                self.blobs = self.renderer.finish_readback(&self.ctx, |views| {
+                    if wanted {
+                        copy_views(images, views);
+                    }
+                    extract_all(extractors, views, &intr)
+                })?;
+                self.have_images = wanted;
+            }
+            Stage::Moments { blobs, images: false } => {
+                self.blobs = blobs.into_iter().map(|b| b.expect("every view settled")).collect();
+                self.have_images = false;
+            }
+            Stage::Moments { blobs, images: true } => {
+                let (extractor, images) = (&mut self.extractors[0], &mut self.images);
+                self.blobs = self.renderer.finish_readback(&self.ctx, |views| {
+                    if wanted {
+                        copy_views(images, views);
+                    }
+                    blobs
+                        .into_iter()
+                        .zip(views)
+                        .map(|(b, view)| b.unwrap_or_else(|| extractor.extract(view, &intr)))
+                        .collect()
+                })?;
+                self.have_images = wanted;
+            }
+        }
+        self.frames += 1;
+        Ok(frame.world)
+    }
+
+    fn apply_pixel_noise(&mut self, scenario: &Scenario) {
+        let noise = scenario.noise;
+        if noise.pixel_sigma > 0.0 || noise.full_well > 0.0 {
+            for img in &mut self.images {
+                self.noise
+                    .apply(&mut img.rgba, noise.pixel_sigma, noise.full_well, &mut self.pixel_rng);
+            }
+        }
+    }
+
+    /// Renders a frame as the average of sub-frames over the exposure into
+    /// the host images.
+    fn render_blurred(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<()> {
+        let noise = &scenario.noise;
+        let subframes = noise.blur_subframes.max(1);
         for k in 0..subframes {
             // Sub-frame k at t − δ: followers stepped back along q̇, leaders
             // on their trajectories; the cameras move with the followers.
-            let delta = noise.exposure_s * (subframes - 1 - k) as f64 / (subframes - 1) as f64;
+            let delta = if subframes > 1 {
+                noise.exposure_s * (subframes - 1 - k) as f64 / (subframes - 1) as f64
+            } else {
+                0.0
+            };
             let shifted = shifted_world(scenario, world, delta);
             let (scene, specs) = stereo_frame(scenario, &shifted);
             let images = self.renderer.render(&self.ctx, &scene, &specs)?;
@@ -167,43 +294,6 @@ impl Rendered {
                 *v = ((a + n / 2) / n) as u8;
             }
         }
-        Ok(())
-    }
-}
-
-impl Rendered {
-    /// The GPU path: draw, reduce every view to moments, read back the
-    /// images only where an output wants them this frame or a view's
-    /// moments cannot settle its blobs (then the CPU extractor decides
-    /// that view).
-    fn extract_on_gpu(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<()> {
-        let (scene, specs) = stereo_frame(scenario, world);
-        self.renderer.draw(&self.ctx, &scene, &specs)?;
-        let moments = self
-            .moments
-            .as_mut()
-            .expect("the GPU path has moments")
-            .measure(&self.ctx, specs.len())?;
-        let intr = scenario.intrinsics;
-        let min_pixels = self.extractors[0].params().min_pixels;
-        let from_moments: Vec<Option<Vec<Blob>>> = moments
-            .iter()
-            .map(|m| blobs_from_moments(m, min_pixels, &intr).ok())
-            .collect();
-        let wanted = self.images_every.is_some_and(|n| self.frames.is_multiple_of(n));
-        self.have_images = wanted || from_moments.iter().any(Option::is_none);
-        self.images.clear();
-        let images: &[Image] = if self.have_images {
-            self.renderer.read_back_images(&self.ctx, specs.len())?
-        } else {
-            &[]
-        };
-        let extractor = &mut self.extractors[0];
-        self.blobs = from_moments
-            .into_iter()
-            .enumerate()
-            .map(|(k, blobs)| blobs.unwrap_or_else(|| extractor.extract(&images[k].view(), &intr)))
-            .collect();
         Ok(())
     }
 
@@ -249,6 +339,38 @@ impl Rendered {
     }
 }
 
+/// The blobs of every view, the views split over the workers (one
+/// extractor each).
+fn extract_all(extractors: &mut [Extractor], views: &[ImageRgba<'_>], intr: &Intrinsics) -> Vec<Vec<Blob>> {
+    let per = views.len().div_ceil(extractors.len()).max(1);
+    let mut blobs: Vec<Vec<Blob>> = vec![Vec::new(); views.len()];
+    std::thread::scope(|scope| {
+        for ((ex, imgs), out) in extractors.iter_mut().zip(views.chunks(per)).zip(blobs.chunks_mut(per)) {
+            scope.spawn(move || {
+                for (img, o) in imgs.iter().zip(out) {
+                    *o = ex.extract(img, intr);
+                }
+            });
+        }
+    });
+    blobs
+}
+
+/// Copies views (wherever they lie) into reused host images.
+fn copy_views(dst: &mut Vec<Image>, src: &[ImageRgba<'_>]) {
+    dst.resize_with(src.len(), || Image {
+        width: 0,
+        height: 0,
+        rgba: Vec::new(),
+    });
+    for (d, s) in dst.iter_mut().zip(src) {
+        d.width = s.width;
+        d.height = s.height;
+        d.rgba.clear();
+        d.rgba.extend_from_slice(s.data);
+    }
+}
+
 /// Copies rendered images into reused host buffers.
 fn copy_images(dst: &mut Vec<Image>, src: &[Image]) {
     if dst.len() != src.len() || dst.iter().zip(src).any(|(d, s)| d.rgba.len() != s.rgba.len()) {
@@ -282,50 +404,49 @@ impl Measurement for Rendered {
         "rendered"
     }
 
-    fn measure(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<MeasurementSet> {
+    fn submit(&mut self, scenario: &Scenario, world: WorldSnapshot) -> Result<()> {
+        assert!(self.in_flight.len() < 2, "at most two frames in flight");
         if scenario.inject_gpu_loss_at.is_some_and(|at| world.t >= at) {
             self.ctx.device.destroy();
         }
-        if self.moments.is_some() {
-            self.extract_on_gpu(scenario, world)?;
-            self.frames += 1;
-            return Ok(self.matched(scenario, world));
-        }
-        self.render_views(scenario, world)?;
-        self.have_images = true;
-        self.frames += 1;
-        let noise = scenario.noise;
-        if noise.pixel_sigma > 0.0 || noise.full_well > 0.0 {
-            for img in &mut self.images {
-                self.noise
-                    .apply(&mut img.rgba, noise.pixel_sigma, noise.full_well, &mut self.pixel_rng);
+        // The frame drawn last is read out before this one is drawn over it.
+        if let Some(mut last) = self.in_flight.pop_back() {
+            if matches!(last.stage, Stage::Drawn) {
+                self.start_readout(scenario, &mut last)?;
             }
+            self.in_flight.push_back(last);
         }
-        let intr = scenario.intrinsics;
-        let images: &[Image] = if self.images.is_empty() {
-            self.renderer.last_images()
+        let index = self.submitted;
+        self.submitted += 1;
+        let stage = if scenario.noise.exposure_s > 0.0 && scenario.noise.blur_subframes > 1 {
+            Stage::Blurred
         } else {
-            &self.images
+            let (scene, specs) = stereo_frame(scenario, &world);
+            self.renderer.draw(&self.ctx, &scene, &specs)?;
+            Stage::Drawn
         };
-        // Views split over the workers, one extractor each.
-        let per = images.len().div_ceil(self.extractors.len());
-        let mut blobs: Vec<Vec<Blob>> = vec![Vec::new(); images.len()];
-        std::thread::scope(|scope| {
-            for ((ex, imgs), out) in self
-                .extractors
-                .iter_mut()
-                .zip(images.chunks(per))
-                .zip(blobs.chunks_mut(per))
-            {
-                scope.spawn(move || {
-                    for (img, o) in imgs.iter().zip(out) {
-                        *o = ex.extract(&img.view(), &intr);
-                    }
-                });
-            }
-        });
-        self.blobs = blobs;
-        Ok(self.matched(scenario, world))
+        self.in_flight.push_back(InFlight { world, index, stage });
+        Ok(())
+    }
+
+    fn collect(&mut self, scenario: &Scenario) -> Result<Option<Measured>> {
+        let Some(mut frame) = self.in_flight.pop_front() else {
+            return Ok(None);
+        };
+        if matches!(frame.stage, Stage::Drawn) {
+            self.start_readout(scenario, &mut frame)?;
+        }
+        let world = self.finish_readout(scenario, frame)?;
+        let set = self.matched(scenario, &world);
+        Ok(Some(Measured { world, set }))
+    }
+
+    fn in_flight(&self) -> usize {
+        self.in_flight.len()
+    }
+
+    fn max_in_flight(&self) -> usize {
+        2
     }
 
     fn adapter(&self) -> Option<AdapterInfo> {
