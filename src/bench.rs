@@ -11,7 +11,8 @@
 //!   second, no outputs);
 //! - the rendered closed loops of `paper` (8 views per frame) and `large`
 //!   (32 views) at 100 Hz, no outputs, for a few simulated seconds: the
-//!   real-time factor.
+//!   real-time factor; and `paper` with one frame of latency, pipelined
+//!   (frame k + 1 drawn while frame k is extracted) and not.
 
 use std::time::Instant;
 
@@ -60,7 +61,7 @@ pub struct BenchReport {
     pub extract_cpu_ms_per_frame: f64,
     /// GPU extractor (`shaders/moments.wgsl`, both passes and their two
     /// small readbacks), ms per view, the images already rendered.
-    pub extract_gpu_ms_per_frame: Option<f64>,
+    pub extract_gpu_ms_per_frame: f64,
     /// Analytic `paper` closed loop, follower control steps per second.
     pub analytic_follower_steps_per_s: f64,
     /// Simulated seconds per wall second, `paper` rendered at 100 Hz.
@@ -72,6 +73,11 @@ pub struct BenchReport {
     /// the number of views.
     pub ms_per_view_paper_rendered: f64,
     pub ms_per_view_large_rendered: f64,
+    /// Simulated seconds per wall second, `paper` rendered with
+    /// `latency_frames = 1`, pipelined (`[render] pipelined`, the default)
+    /// and not: what the overlap of drawing and extraction buys.
+    pub realtime_factor_paper_latency1_pipelined: f64,
+    pub realtime_factor_paper_latency1_unpipelined: f64,
     /// Simulated seconds of each rendered closed loop.
     pub rendered_seconds: f64,
     /// Peak resident memory of the process over the benchmark, MiB.
@@ -140,6 +146,13 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     };
     let (realtime_factor_paper_rendered, ms_per_view_paper_rendered) = rendered(&paper)?;
     let (realtime_factor_large_rendered, ms_per_view_large_rendered) = rendered(&large)?;
+    let mut latency1 = paper.clone();
+    latency1.noise.latency_frames = 1;
+    latency1.name = "paper, latency_frames = 1, pipelined".into();
+    let (realtime_factor_paper_latency1_pipelined, _) = rendered(&latency1)?;
+    latency1.render.pipelined = false;
+    latency1.name = "paper, latency_frames = 1, unpipelined".into();
+    let (realtime_factor_paper_latency1_unpipelined, _) = rendered(&latency1)?;
 
     Ok(BenchReport {
         adapter,
@@ -148,12 +161,14 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         render_msaa: options.msaa,
         view_size: [intr.width, intr.height],
         extract_cpu_ms_per_frame,
-        extract_gpu_ms_per_frame: Some(extract_gpu_ms_per_frame),
+        extract_gpu_ms_per_frame,
         analytic_follower_steps_per_s,
         realtime_factor_paper_rendered,
         realtime_factor_large_rendered,
         ms_per_view_paper_rendered,
         ms_per_view_large_rendered,
+        realtime_factor_paper_latency1_pipelined,
+        realtime_factor_paper_latency1_unpipelined,
         rendered_seconds: params.rendered_seconds,
         peak_rss_mb: crate::record::memory::memory_use().map(|m| m.peak_rss_mb),
     })
@@ -173,18 +188,16 @@ fn ms_per_view(frames: usize, views: usize, mut frame: impl FnMut() -> Result<()
 impl BenchReport {
     /// The report as the terminal shows it.
     pub fn to_text(&self) -> String {
-        let gpu_extract = self.extract_gpu_ms_per_frame.map_or("not measured".to_string(), |ms| {
-            format!("{ms:.3} ms per view (moments only)")
-        });
         format!(
             "adapter: {} ({})\n\
              rendering, {}×{} views, {} per submission, MSAA ×{}:\n\
              \x20 {:.0} views/s with readback ({:.3} ms per view), {:.0} views/s without ({:.3} ms)\n\
-             feature extraction: CPU {:.3} ms per view (one thread); GPU {gpu_extract}\n\
+             feature extraction: CPU {:.3} ms per view (one thread); GPU {:.3} ms per view (moments only)\n\
              analytic closed loop (paper): {:.3e} follower control steps/s\n\
              rendered closed loop, 100 Hz, {} s simulated, no outputs:\n\
              \x20 paper (8 views/frame):  {:.3}× real time, {:.3} ms per view for everything\n\
              \x20 large (32 views/frame): {:.3}× real time, {:.3} ms per view for everything\n\
+             \x20 paper, latency_frames = 1: {:.3}× real time pipelined, {:.3}× unpipelined\n\
              peak memory: {}",
             self.adapter.name,
             self.adapter.backend,
@@ -197,12 +210,15 @@ impl BenchReport {
             self.views_per_s_no_readback,
             1e3 / self.views_per_s_no_readback,
             self.extract_cpu_ms_per_frame,
+            self.extract_gpu_ms_per_frame,
             self.analytic_follower_steps_per_s,
             self.rendered_seconds,
             self.realtime_factor_paper_rendered,
             self.ms_per_view_paper_rendered,
             self.realtime_factor_large_rendered,
             self.ms_per_view_large_rendered,
+            self.realtime_factor_paper_latency1_pipelined,
+            self.realtime_factor_paper_latency1_unpipelined,
             self.peak_rss_mb.map_or("unknown".into(), |m| format!("{m:.1} MB")),
         )
     }

@@ -177,3 +177,31 @@ fn frames_in_flight_are_collected_in_order_with_their_own_time() {
         assert_eq!(got.set, alone[k], "frame {k} measures what it measures alone");
     }
 }
+
+/// A GPU lost with a frame in flight fails the run as an unpipelined one
+/// does: exit 1 naming the fault, no panic, every output finished.
+#[test]
+fn a_gpu_lost_with_a_frame_in_flight_fails_cleanly() {
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("latency1.toml");
+    std::fs::write(&file, edited(&[("latency_frames", "latency_frames = 1")])).unwrap();
+    let out = dir.path().join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_stereoservo"))
+        .args(["run", "--quiet", "--duration", "0.3", "--inject-gpu-loss-at", "0.1"])
+        .arg("--scenario")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("device lost") && !err.contains("panicked"), "{err}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "failed");
+    assert_eq!(s["ended_at_s"], 0.1);
+    let bytes = std::fs::read(out.join("run.mcap")).unwrap();
+    assert!(mcap::Summary::read(&bytes).unwrap().is_some(), "run.mcap is finished");
+}

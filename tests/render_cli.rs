@@ -202,6 +202,9 @@ fn bench_json_has_every_contract_key_measured() {
         "analytic_follower_steps_per_s",
         "realtime_factor_paper_rendered",
         "realtime_factor_large_rendered",
+        "realtime_factor_paper_latency1_pipelined",
+        "realtime_factor_paper_latency1_unpipelined",
+        "extract_gpu_ms_per_frame",
         "peak_rss_mb",
     ] {
         let x = v[key]
@@ -209,9 +212,4 @@ fn bench_json_has_every_contract_key_measured() {
             .unwrap_or_else(|| panic!("{key} missing or not a number: {v}"));
         assert!(x.is_finite() && x > 0.0, "{key} = {x}");
     }
-    // Present, and null until the GPU extraction path exists.
-    assert!(
-        v.get("extract_gpu_ms_per_frame")
-            .is_some_and(|x| x.is_null() || x.as_f64().is_some())
-    );
 }

@@ -3,9 +3,12 @@
 //!
 //! Setup apart from work, as in wgpu's examples: [`GpuContext`] once per
 //! process, a [`Renderer`] once per image size and view count (pipelines,
-//! meshes, targets and staging buffers all made up front), then
-//! [`Renderer::render`] per camera frame: one instance upload, one pass per
-//! view, all in one command submission, one mapped readback.
+//! meshes, targets and staging buffers all made up front), then per camera
+//! frame one instance upload, one pass per view, all in one command
+//! submission, one mapped readback: [`Renderer::render`], or in steps
+//! ([`Renderer::draw`], [`Renderer::start_readback`],
+//! [`Renderer::finish_readback`]) so that the CPU can work while the GPU
+//! draws.
 
 pub mod camera;
 pub mod context;

@@ -143,6 +143,21 @@ pub struct Extractor {
     seen: Vec<bool>,
 }
 
+/// Whether every RGBA pixel of `px` is exactly grey (r = g = b), two
+/// pixels per 64-bit word: in `w ^ (w >> 8)` bytes 0, 1 (and 4, 5) are
+/// r ⊕ g and g ⊕ b of the first (second) pixel.
+fn all_grey(px: &[u8]) -> bool {
+    const MASK: u64 = 0x0000_ffff_0000_ffff;
+    let mut words = px.chunks_exact(8);
+    let mut diff = 0u64;
+    for w in &mut words {
+        let w = u64::from_le_bytes(w.try_into().expect("8 bytes"));
+        diff |= (w ^ (w >> 8)) & MASK;
+    }
+    let tail = words.remainder();
+    diff == 0 && tail.chunks_exact(4).all(|p| p[0] == p[1] && p[1] == p[2])
+}
+
 impl Extractor {
     /// `palette[k]` is robot k's colour; every colour must be saturated
     /// (one channel 0).
@@ -221,10 +236,7 @@ impl Extractor {
         // the compiler vectorises; only runs holding colour are classified.
         const RUN: usize = 16;
         for (run, chunk) in img.data[..4 * n].chunks(4 * RUN).enumerate() {
-            let colourful = chunk
-                .chunks_exact(4)
-                .fold(0u8, |acc, px| acc | (px[0] ^ px[1]) | (px[1] ^ px[2]));
-            if colourful == 0 && threshold > 0 {
+            if threshold > 0 && all_grey(chunk) {
                 continue;
             }
             for (k, px) in chunk.chunks_exact(4).enumerate() {
