@@ -84,6 +84,27 @@ impl GpuContext {
         }
     }
 
+    /// Blocks until `submission` (or, with `None`, everything submitted)
+    /// has run. A fault wgpu reported (a lost device) is the error, before
+    /// what the wait itself says of it (a submission that never happened).
+    pub fn wait(&self, submission: Option<wgpu::SubmissionIndex>) -> Result<()> {
+        let waited = self.device.poll(wgpu::PollType::Wait {
+            submission_index: submission,
+            timeout: None,
+        });
+        if waited.is_err() {
+            // A wait that fails returns before wgpu runs its callbacks (a
+            // lost device's submissions are never "successful", so waiting
+            // for one fails first): waiting for what did run lets the
+            // device-lost callback say what happened.
+            let _ = self.device.poll(wgpu::PollType::wait_indefinitely());
+        }
+        self.take_error()?;
+        waited
+            .map(drop)
+            .map_err(|e| Error::Gpu(format!("waiting for `{}`: {e}", self.info.name)))
+    }
+
     /// Name and backend for summary.json and the log.
     pub fn adapter_info(&self) -> AdapterInfo {
         AdapterInfo {

@@ -514,10 +514,7 @@ impl Renderer {
     /// nothing back (what `bench` times as the cost of rendering alone).
     pub fn render_without_readback(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<()> {
         self.draw(ctx, scene, views)?;
-        ctx.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| Error::Gpu(format!("waiting for the GPU: {e}")))?;
-        ctx.take_error()
+        ctx.wait(None)
     }
 
     /// Encodes and submits every view's pass, and with `readback` the
@@ -707,13 +704,7 @@ impl Renderer {
             .take()
             .expect("finish_readback without a readback in flight");
         let views = pending.views;
-        ctx.device
-            .poll(wgpu::PollType::Wait {
-                submission_index: Some(pending.submission),
-                timeout: None,
-            })
-            .map_err(|e| Error::Gpu(format!("waiting for the GPU: {e}")))?;
-        ctx.take_error()?;
+        ctx.wait(Some(pending.submission))?;
         pending
             .mapped
             .recv()

@@ -421,10 +421,7 @@ impl GpuMoments {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
-        ctx.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| Error::Gpu(format!("waiting for the GPU: {e}")))?;
-        ctx.take_error()?;
+        ctx.wait(None)?;
         rx.recv()
             .map_err(|_| Error::Gpu("the moments readback never completed".into()))?
             .map_err(|e| Error::Gpu(format!("mapping the moments buffer: {e}")))?;
