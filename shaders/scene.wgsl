@@ -30,8 +30,11 @@ struct InstanceIn {
 
 struct MeshOut {
     @builtin(position) clip: vec4<f32>,
-    @location(0) normal: vec3<f32>,
-    @location(1) colour: vec4<f32>,
+    // Lit colour: flat faces (every cube face) shade alike at each vertex,
+    // so lighting per vertex is lighting per fragment for them, and on the
+    // 24-sided cylinders the interpolation is within a grey level or so;
+    // per fragment it cost llvmpipe ~0.15 ms of every 640 × 640 view.
+    @location(0) colour: vec3<f32>,
 };
 
 @vertex
@@ -45,8 +48,11 @@ fn vs_mesh(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>, ins
           + normal.z * cross(inst.m0.xyz, inst.m1.xyz);
     var out: MeshOut;
     out.clip = view.proj * (view.view * vec4<f32>(world, 1.0));
-    out.normal = n;
-    out.colour = inst.colour;
+    if (inst.colour.a > 0.5) {
+        out.colour = inst.colour.rgb;
+    } else {
+        out.colour = inst.colour.rgb * (AMBIENT + DIFFUSE * abs(dot(normalize(n), normalize(LIGHT_DIR))));
+    }
     return out;
 }
 
@@ -57,12 +63,7 @@ const DIFFUSE: f32 = 0.65;
 
 @fragment
 fn fs_mesh(in: MeshOut) -> @location(0) vec4<f32> {
-    if (in.colour.a > 0.5) {
-        return vec4<f32>(in.colour.rgb, 1.0);
-    }
-    let n = normalize(in.normal);
-    let shade = AMBIENT + DIFFUSE * abs(dot(n, normalize(LIGHT_DIR)));
-    return vec4<f32>(in.colour.rgb * shade, 1.0);
+    return vec4<f32>(in.colour, 1.0);
 }
 
 struct MarkerOut {
