@@ -259,12 +259,13 @@ fn gpu_extraction_closes_the_loop_like_the_cpu_and_ignores_which_outputs_are_on(
         let path = dir.path().join(format!("{extract}.toml"));
         std::fs::write(
             &path,
-            paper.replacen("[render]", &format!("[render]\nextract = \"{extract}\""), 1),
+            paper.replacen("extract = \"auto\"", &format!("extract = \"{extract}\""), 1),
         )
         .unwrap();
         path
     };
     let (gpu, cpu) = (with("gpu"), with("cpu"));
+    assert!(std::fs::read_to_string(&gpu).unwrap().contains("extract = \"gpu\""));
     let series = |scenario: &std::path::Path, name: &str, extra: &[&str]| {
         let out = dir.path().join(name);
         let mut args = vec!["--scenario", scenario.to_str().unwrap(), "--duration", "0.5"];

@@ -87,7 +87,7 @@ fn frame_files(out: &Path) -> BTreeMap<String, Vec<u8>> {
 
 fn assert_same_outputs(dir: &Path, name: &str, edits: &[(&str, &str)]) {
     let mut unpipelined_edits = edits.to_vec();
-    unpipelined_edits.push(("measure_msaa", "measure_msaa = 1\npipelined = false"));
+    unpipelined_edits.push(("pipelined", "pipelined = false"));
     let a = run(dir, &format!("{name}-pipelined"), &edited(edits));
     let b = run(dir, &format!("{name}-unpipelined"), &edited(&unpipelined_edits));
     let series = std::fs::read(a.join("timeseries.csv")).unwrap();
@@ -144,7 +144,7 @@ fn pipelined_and_unpipelined_runs_give_the_same_outputs_with_gpu_extraction() {
         "gpu",
         &[
             ("latency_frames", "latency_frames = 1"),
-            ("measure_msaa", "measure_msaa = 1\nextract = \"gpu\""),
+            ("extract", "extract = \"gpu\""),
         ],
     );
 }
