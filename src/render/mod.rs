@@ -174,8 +174,6 @@ pub struct Renderer {
     readback: Option<PendingReadback>,
     /// Host copies, reused from frame to frame.
     images: Vec<Image>,
-    /// Views in the last render.
-    last_count: usize,
 }
 
 impl Renderer {
@@ -445,7 +443,6 @@ impl Renderer {
             padded_row,
             readback: None,
             images,
-            last_count: 0,
         };
         ctx.take_error()?;
         Ok(renderer)
@@ -458,12 +455,6 @@ impl Renderer {
             usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         })
-    }
-
-    /// The images of the last [`Renderer::render`] or
-    /// [`Renderer::finish_readback_to_host`].
-    pub fn last_images(&self) -> &[Image] {
-        &self.images[..self.last_count]
     }
 
     /// Renders `scene` once per view, in one submission, and reads the
@@ -503,8 +494,8 @@ impl Renderer {
         self.finish(ctx, false, read)
     }
 
-    /// As [`Renderer::finish_readback`], but into the host images, which
-    /// [`Renderer::last_images`] then returns.
+    /// As [`Renderer::finish_readback`], but copied into the host images
+    /// (kept until the next readback).
     pub fn finish_readback_to_host(&mut self, ctx: &GpuContext) -> Result<&[Image]> {
         let views = self.finish(ctx, true, |views| views.len())?;
         Ok(&self.images[..views])
@@ -727,7 +718,6 @@ impl Renderer {
                         dst.copy_from_slice(&data[src..src + row]);
                     }
                 }
-                self.last_count = views;
                 let images: Vec<ImageRgba<'_>> = self.images[..views].iter().map(Image::view).collect();
                 read(&images)
             } else {

@@ -148,8 +148,10 @@ impl Rendered {
     }
 
     /// The last collected frame's images (F1 left, F1 right, …) as
-    /// measured; empty when the GPU extraction did not need them and no
-    /// output asked.
+    /// measured. Only host copies are kept: those of the frames
+    /// [`Rendered::keep_images_every`] asks for, and of every frame that
+    /// image noise or motion blur alters; otherwise empty (the extractor
+    /// read the images where the readback left them).
     pub fn images(&self) -> &[Image] {
         if self.have_images { &self.images } else { &[] }
     }
