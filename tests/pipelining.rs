@@ -9,7 +9,7 @@
 mod common;
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use stereoservo::Scenario;
@@ -30,26 +30,37 @@ fn edited(edits: &[(&str, &str)]) -> String {
     out
 }
 
-fn run(dir: &Path, name: &str, toml: &str) -> std::path::PathBuf {
+/// `stereoservo run` of scenario text `toml` into `dir/name`, with `args`.
+fn run_with(dir: &Path, name: &str, toml: &str, args: &[&str]) -> (std::process::Output, PathBuf) {
     let file = dir.join(format!("{name}.toml"));
     std::fs::write(&file, toml).unwrap();
     let out = dir.join(name);
     let o = Command::new(env!("CARGO_BIN_EXE_stereoservo"))
-        .args(["run", "--quiet", "--duration", "1", "--frames", "--image-every", "10"])
+        .args(["run", "--quiet"])
+        .args(args)
         .arg("--scenario")
         .arg(&file)
         .arg("--out")
         .arg(&out)
         .output()
         .unwrap();
+    (o, out)
+}
+
+/// A 1 s run with image sequences (every 10th frame) that must succeed.
+fn run(dir: &Path, name: &str, toml: &str) -> PathBuf {
+    let (o, out) = run_with(dir, name, toml, &["--duration", "1", "--frames", "--image-every", "10"]);
     assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
     out
 }
 
+fn summary_json(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
 /// summary.json without what depends on the machine (timing, memory).
 fn summary(out: &Path) -> serde_json::Value {
-    let mut s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let mut s = summary_json(out);
     let map = s.as_object_mut().unwrap();
     map.remove("timing");
     map.remove("memory");
@@ -85,7 +96,11 @@ fn frame_files(out: &Path) -> BTreeMap<String, Vec<u8>> {
         .collect()
 }
 
-fn assert_same_outputs(dir: &Path, name: &str, edits: &[(&str, &str)]) {
+/// Runs the edited scenario pipelined and not, and compares every output.
+fn assert_same_outputs(name: &str, edits: &[(&str, &str)]) {
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let dir = dir.path();
     let mut unpipelined_edits = edits.to_vec();
     unpipelined_edits.push(("pipelined", "pipelined = false"));
     let a = run(dir, &format!("{name}-pipelined"), &edited(edits));
@@ -98,11 +113,7 @@ fn assert_same_outputs(dir: &Path, name: &str, edits: &[(&str, &str)]) {
     );
     let (sa, sb) = (summary(&a), summary(&b));
     assert_eq!(sa, sb, "{name}: the summaries differ");
-    let frames_rendered = |out: &Path| {
-        let s: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-        s["timing"]["frames_rendered"].as_u64().unwrap()
-    };
+    let frames_rendered = |out: &Path| summary_json(out)["timing"]["frames_rendered"].as_u64().unwrap();
     assert_eq!(frames_rendered(&a), 101, "{name}: every frame taken was measured");
     assert_eq!(frames_rendered(&b), 101);
     let (fa, fb) = (frame_files(&a), frame_files(&b));
@@ -121,10 +132,7 @@ fn assert_same_outputs(dir: &Path, name: &str, edits: &[(&str, &str)]) {
 
 #[test]
 fn pipelined_and_unpipelined_runs_give_the_same_outputs_with_every_random_model_on() {
-    let Some(_ctx) = common::gpu() else { return };
-    let dir = tempfile::tempdir().unwrap();
     assert_same_outputs(
-        dir.path(),
         "noisy",
         &[
             ("latency_frames", "latency_frames = 2"),
@@ -137,10 +145,7 @@ fn pipelined_and_unpipelined_runs_give_the_same_outputs_with_every_random_model_
 
 #[test]
 fn pipelined_and_unpipelined_runs_give_the_same_outputs_with_gpu_extraction() {
-    let Some(_ctx) = common::gpu() else { return };
-    let dir = tempfile::tempdir().unwrap();
     assert_same_outputs(
-        dir.path(),
         "gpu",
         &[
             ("latency_frames", "latency_frames = 1"),
@@ -184,22 +189,16 @@ fn frames_in_flight_are_collected_in_order_with_their_own_time() {
 fn a_gpu_lost_with_a_frame_in_flight_fails_cleanly() {
     let Some(_ctx) = common::gpu() else { return };
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("latency1.toml");
-    std::fs::write(&file, edited(&[("latency_frames", "latency_frames = 1")])).unwrap();
-    let out = dir.path().join("out");
-    let o = Command::new(env!("CARGO_BIN_EXE_stereoservo"))
-        .args(["run", "--quiet", "--duration", "0.3", "--inject-gpu-loss-at", "0.1"])
-        .arg("--scenario")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let (o, out) = run_with(
+        dir.path(),
+        "latency1",
+        &edited(&[("latency_frames", "latency_frames = 1")]),
+        &["--duration", "0.3", "--inject-gpu-loss-at", "0.1"],
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("device lost") && !err.contains("panicked"), "{err}");
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let s = summary_json(&out);
     assert_eq!(s["status"], "failed");
     assert_eq!(s["ended_at_s"], 0.1);
     let bytes = std::fs::read(out.join("run.mcap")).unwrap();

@@ -105,6 +105,21 @@ impl GpuContext {
             .map_err(|e| Error::Gpu(format!("waiting for `{}`: {e}", self.info.name)))
     }
 
+    /// Asks for the first `size` bytes of `buffer` mapped for reading once
+    /// `submission` (which writes them) has run, without waiting.
+    pub fn map_after(&self, buffer: &wgpu::Buffer, size: u64, submission: wgpu::SubmissionIndex) -> PendingMap {
+        let (tx, rx) = std::sync::mpsc::channel();
+        buffer.slice(..size).map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        PendingMap {
+            buffer: buffer.clone(),
+            size,
+            submission,
+            mapped: rx,
+        }
+    }
+
     /// Name and backend for summary.json and the log.
     pub fn adapter_info(&self) -> AdapterInfo {
         AdapterInfo {
@@ -151,4 +166,35 @@ fn backend_names(b: wgpu::Backends) -> String {
     .map(|(_, n)| *n)
     .collect();
     names.join(", ")
+}
+
+/// A readback in flight: a buffer asked mapped once the submission that
+/// fills it has run ([`GpuContext::map_after`]). The one mechanism behind
+/// the image and the moments readbacks.
+pub struct PendingMap {
+    buffer: wgpu::Buffer,
+    size: u64,
+    submission: wgpu::SubmissionIndex,
+    mapped: std::sync::mpsc::Receiver<std::result::Result<(), wgpu::BufferAsyncError>>,
+}
+
+impl PendingMap {
+    /// Waits for that submission only (not for anything submitted after
+    /// it), hands `read` the mapped bytes and unmaps them.
+    pub fn read<R>(self, ctx: &GpuContext, read: impl FnOnce(&[u8]) -> R) -> Result<R> {
+        ctx.wait(Some(self.submission))?;
+        self.mapped
+            .recv()
+            .map_err(|_| Error::Gpu("a readback never completed".into()))?
+            .map_err(|e| Error::Gpu(format!("mapping a readback buffer: {e}")))?;
+        let out = {
+            let data = self
+                .buffer
+                .get_mapped_range(..self.size)
+                .map_err(|e| Error::Gpu(format!("reading a readback buffer: {e}")))?;
+            read(&data)
+        };
+        self.buffer.unmap();
+        Ok(out)
+    }
 }

@@ -68,8 +68,8 @@ pub struct RenderOptions {
 pub enum Extraction {
     /// GPU moments on a hardware adapter, the CPU extractor on a software
     /// rasterizer (llvmpipe, lavapipe), where the "GPU" is the same CPU
-    /// and the CPU extractor is about ten times faster (`stereoservo
-    /// bench`: 0.48 vs 5.3 ms per view on llvmpipe).
+    /// and the CPU extractor is over ten times faster (`stereoservo
+    /// bench`: 0.24 vs 3.9 ms per view on llvmpipe).
     #[default]
     Auto,
     /// `shaders/moments.wgsl`: only the per-robot sums are read back; the
@@ -171,9 +171,11 @@ pub struct Renderer {
     staging: wgpu::Buffer,
     padded_row: u32,
     /// The copy into `staging` submitted and not yet mapped, if any.
-    readback: Option<PendingReadback>,
-    /// Host copies, reused from frame to frame.
+    readback: Option<(context::PendingMap, usize)>,
+    /// Host copies for [`Renderer::render`], reused from frame to frame.
     images: Vec<Image>,
+    /// The readback without its row padding, where rows are padded.
+    unpadded: Vec<u8>,
 }
 
 impl Renderer {
@@ -417,13 +419,6 @@ impl Renderer {
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let images = (0..views)
-            .map(|_| Image {
-                width,
-                height,
-                rgba: vec![0; 4 * width as usize * height as usize],
-            })
-            .collect();
         let renderer = Self {
             width,
             height,
@@ -442,7 +437,8 @@ impl Renderer {
             staging,
             padded_row,
             readback: None,
-            images,
+            images: Vec::new(),
+            unpadded: Vec::new(),
         };
         ctx.take_error()?;
         Ok(renderer)
@@ -458,10 +454,14 @@ impl Renderer {
     }
 
     /// Renders `scene` once per view, in one submission, and reads the
-    /// images back (at most the renderer's view count).
+    /// images back into host images (at most the renderer's view count).
     pub fn render(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<&[Image]> {
         self.submit(ctx, scene, views, true)?;
-        self.finish_readback_to_host(ctx)
+        let mut images = std::mem::take(&mut self.images);
+        let copied = self.finish_readback(ctx, |views| copy_views(&mut images, views));
+        self.images = images;
+        copied?;
+        Ok(&self.images[..views.len()])
     }
 
     /// Renders without reading anything back: the images stay on the GPU
@@ -476,29 +476,45 @@ impl Renderer {
     /// without waiting: [`Renderer::finish_readback`] waits. Once this is
     /// submitted the next frame may be drawn: the queue runs the copy
     /// first.
-    pub fn start_readback(&mut self, ctx: &GpuContext, views: usize) -> Result<()> {
+    pub fn start_readback(&mut self, ctx: &GpuContext, views: usize) {
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("readback"),
         });
         self.encode_copies(&mut encoder, views);
         let submission = ctx.queue.submit([encoder.finish()]);
-        self.map_staging(submission, views);
-        Ok(())
+        self.map_staging(ctx, submission, views);
     }
 
     /// Waits for the readback [`Renderer::start_readback`] (or a render)
-    /// submitted, and hands `read` the images where they lie: in the mapped
-    /// staging buffer, not copied, when rows need no padding (widths that
-    /// are multiples of 64 px), else in the host copies.
+    /// submitted, and hands `read` the images where they lie, in the mapped
+    /// staging buffer: not copied when rows need no padding (widths that
+    /// are multiples of 64 px), else copied without it.
     pub fn finish_readback<R>(&mut self, ctx: &GpuContext, read: impl FnOnce(&[ImageRgba<'_>]) -> R) -> Result<R> {
-        self.finish(ctx, false, read)
-    }
-
-    /// As [`Renderer::finish_readback`], but copied into the host images
-    /// (kept until the next readback).
-    pub fn finish_readback_to_host(&mut self, ctx: &GpuContext) -> Result<&[Image]> {
-        let views = self.finish(ctx, true, |views| views.len())?;
-        Ok(&self.images[..views])
+        let (pending, views) = self
+            .readback
+            .take()
+            .expect("finish_readback without a readback in flight");
+        let (width, height) = (self.width, self.height);
+        let (row, padded) = (4 * width as usize, self.padded_row as usize);
+        let unpadded = &mut self.unpadded;
+        pending.read(ctx, |data| {
+            let mut bytes = data;
+            if padded != row {
+                unpadded.clear();
+                unpadded.extend(data.chunks_exact(padded).flat_map(|r| &r[..row]));
+                bytes = unpadded;
+            }
+            let images: Vec<ImageRgba<'_>> = bytes
+                .chunks_exact(row * height as usize)
+                .take(views)
+                .map(|rgba| ImageRgba {
+                    width,
+                    height,
+                    data: rgba,
+                })
+                .collect();
+            read(&images)
+        })
     }
 
     /// Renders as [`Renderer::render`] and waits for the GPU, but reads
@@ -634,28 +650,20 @@ impl Renderer {
         }
         let submission = ctx.queue.submit([encoder.finish()]);
         if readback {
-            self.map_staging(submission, views.len());
+            self.map_staging(ctx, submission, views.len());
         }
         Ok(())
     }
 
     /// Asks for the staging buffer mapped once `submission` has copied
     /// `views` images into it.
-    fn map_staging(&mut self, submission: wgpu::SubmissionIndex, views: usize) {
+    fn map_staging(&mut self, ctx: &GpuContext, submission: wgpu::SubmissionIndex, views: usize) {
         assert!(
             self.readback.is_none(),
             "a readback is already in flight: finish it before starting another"
         );
         let used = self.padded_row as u64 * self.height as u64 * views as u64;
-        let (tx, rx) = std::sync::mpsc::channel();
-        self.staging.slice(..used).map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.readback = Some(PendingReadback {
-            submission,
-            views,
-            mapped: rx,
-        });
+        self.readback = Some((ctx.map_after(&self.staging, used, submission), views));
     }
 
     /// Copies the first `views` resolved images into the staging buffer.
@@ -684,65 +692,21 @@ impl Renderer {
             );
         }
     }
-
-    /// Waits for the pending readback's copy (not for anything submitted
-    /// after it), then hands `read` the images: views of the host copies
-    /// with `to_host` or where rows are padded, else views of the mapped
-    /// buffer itself.
-    fn finish<R>(&mut self, ctx: &GpuContext, to_host: bool, read: impl FnOnce(&[ImageRgba<'_>]) -> R) -> Result<R> {
-        let pending = self
-            .readback
-            .take()
-            .expect("finish_readback without a readback in flight");
-        let views = pending.views;
-        ctx.wait(Some(pending.submission))?;
-        pending
-            .mapped
-            .recv()
-            .map_err(|_| Error::Gpu("the readback never completed".into()))?
-            .map_err(|e| Error::Gpu(format!("mapping the readback buffer: {e}")))?;
-        let used = self.padded_row as u64 * self.height as u64 * views as u64;
-        let slice = self.staging.slice(..used);
-        let out = {
-            let data = slice
-                .get_mapped_range()
-                .map_err(|e| Error::Gpu(format!("reading the readback buffer: {e}")))?;
-            let row = 4 * self.width as usize;
-            let padded = self.padded_row as usize;
-            let image_bytes = padded * self.height as usize;
-            if to_host || padded != row {
-                for (k, image) in self.images.iter_mut().take(views).enumerate() {
-                    let base = k * image_bytes;
-                    for (v, dst) in image.rgba.chunks_exact_mut(row).enumerate() {
-                        let src = base + v * padded;
-                        dst.copy_from_slice(&data[src..src + row]);
-                    }
-                }
-                let images: Vec<ImageRgba<'_>> = self.images[..views].iter().map(Image::view).collect();
-                read(&images)
-            } else {
-                let images: Vec<ImageRgba<'_>> = data
-                    .chunks_exact(image_bytes)
-                    .map(|rgba| ImageRgba {
-                        width: self.width,
-                        height: self.height,
-                        data: rgba,
-                    })
-                    .collect();
-                read(&images)
-            }
-        };
-        self.staging.unmap();
-        Ok(out)
-    }
 }
 
-/// A copy into the staging buffer that has been submitted, with the map
-/// request that waits on it.
-struct PendingReadback {
-    submission: wgpu::SubmissionIndex,
-    views: usize,
-    mapped: std::sync::mpsc::Receiver<std::result::Result<(), wgpu::BufferAsyncError>>,
+/// Copies views (wherever they lie) into reused host images.
+pub fn copy_views(dst: &mut Vec<Image>, src: &[ImageRgba<'_>]) {
+    dst.resize_with(src.len(), || Image {
+        width: 0,
+        height: 0,
+        rgba: Vec::new(),
+    });
+    for (d, s) in dst.iter_mut().zip(src) {
+        d.width = s.width;
+        d.height = s.height;
+        d.rgba.clear();
+        d.rgba.extend_from_slice(s.data);
+    }
 }
 
 /// Robots are told apart in the images by their marker's colour: a

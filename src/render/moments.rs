@@ -54,6 +54,12 @@ pub struct LabelMoments {
 }
 
 impl LabelMoments {
+    /// Whether this colour has enough pixels to be a blob (the CPU
+    /// extractor's `min_pixels`, at least one).
+    pub fn found(&self, min_pixels: usize) -> bool {
+        self.count as usize >= min_pixels.max(1)
+    }
+
     fn from_words(w: &[u32]) -> Self {
         let wide = |i: usize| w[i] as u64 | ((w[i + 1] as u64) << 32);
         Self {
@@ -89,7 +95,7 @@ pub fn blobs_from_moments(
     let (w, h) = (intrinsics.width, intrinsics.height);
     let mut blobs = Vec::new();
     for (robot, m) in moments.iter().enumerate() {
-        if (m.count as usize) < min_pixels.max(1) {
+        if !m.found(min_pixels) {
             continue;
         }
         let [u0, v0, u1, v1] = m.bbox;
@@ -140,7 +146,7 @@ pub struct GpuMoments {
     /// Every view's windows to sum, `job_stride` bytes apart.
     jobs: wgpu::Buffer,
     job_stride: u64,
-    min_pixels: u32,
+    min_pixels: usize,
     /// The used labels' stats of every view, packed, mapped by the host.
     staging: wgpu::Buffer,
     /// What every frame resets the stats to.
@@ -284,6 +290,14 @@ impl GpuMoments {
             })
         };
         let (classify, moments) = (pipeline("classify"), pipeline("moments"));
+        // View k's slice of a buffer of per-view blocks.
+        let block = |buffer, k: usize, stride: u64, size: u64| {
+            wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                buffer,
+                offset: k as u64 * stride,
+                size: wgpu::BufferSize::new(size),
+            })
+        };
         let bind_groups = (0..views)
             .map(|k| {
                 device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -300,11 +314,7 @@ impl GpuMoments {
                         },
                         wgpu::BindGroupEntry {
                             binding: 2,
-                            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                                buffer: &stats,
-                                offset: k as u64 * view_stride,
-                                size: wgpu::BufferSize::new(view_bytes),
-                            }),
+                            resource: block(&stats, k, view_stride, view_bytes),
                         },
                         wgpu::BindGroupEntry {
                             binding: 3,
@@ -312,11 +322,7 @@ impl GpuMoments {
                         },
                         wgpu::BindGroupEntry {
                             binding: 4,
-                            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                                buffer: &jobs,
-                                offset: k as u64 * job_stride,
-                                size: wgpu::BufferSize::new(jobs_bytes),
-                            }),
+                            resource: block(&jobs, k, job_stride, jobs_bytes),
                         },
                     ],
                 })
@@ -331,7 +337,7 @@ impl GpuMoments {
             view_stride,
             jobs,
             job_stride,
-            min_pixels: extractor.params().min_pixels as u32,
+            min_pixels: extractor.params().min_pixels,
             staging,
             reset: bytemuck::cast_slice(&reset).to_vec(),
             labels,
@@ -360,7 +366,7 @@ impl GpuMoments {
             let mut bytes = Vec::with_capacity(MAX_LABELS * JOB_BYTES);
             let mut extent = (0u32, 0u32);
             for (l, m) in view.iter().enumerate() {
-                if m.count < self.min_pixels.max(1) {
+                if !m.found(self.min_pixels) {
                     continue;
                 }
                 let win = refine_window(m.bbox, self.width, self.height);
@@ -415,21 +421,10 @@ impl GpuMoments {
                 used,
             );
         }
-        ctx.queue.submit([encoder.finish()]);
-        let slice = self.staging.slice(..(used * views as u64).max(4));
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        ctx.wait(None)?;
-        rx.recv()
-            .map_err(|_| Error::Gpu("the moments readback never completed".into()))?
-            .map_err(|e| Error::Gpu(format!("mapping the moments buffer: {e}")))?;
-        let out = {
-            let data = slice
-                .get_mapped_range()
-                .map_err(|e| Error::Gpu(format!("reading the moments buffer: {e}")))?;
-            let words: &[u32] = bytemuck::cast_slice(&data);
+        let submission = ctx.queue.submit([encoder.finish()]);
+        let size = (used * views as u64).max(4);
+        ctx.map_after(&self.staging, size, submission).read(ctx, |data| {
+            let words: &[u32] = bytemuck::cast_slice(data);
             (0..views)
                 .map(|k| {
                     (0..self.labels)
@@ -437,8 +432,6 @@ impl GpuMoments {
                         .collect()
                 })
                 .collect()
-        };
-        self.staging.unmap();
-        Ok(out)
+        })
     }
 }

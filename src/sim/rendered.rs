@@ -21,7 +21,7 @@ use super::measurement::{LossCause, Measured, Measurement, MeasurementSet, Neigh
 use crate::error::Result;
 use crate::render::moments::{GpuMoments, blobs_from_moments};
 use crate::render::scene::marker_palette;
-use crate::render::{Extraction, GpuContext, Image, RenderOptions, Renderer, stereo_frame};
+use crate::render::{Extraction, GpuContext, Image, RenderOptions, Renderer, copy_views, stereo_frame};
 use crate::scenario::Scenario;
 use crate::vision::camera::{Intrinsics, sphere_image};
 use crate::vision::extract::{Blob, Extractor, ExtractorParams, ImageRgba};
@@ -40,8 +40,6 @@ pub struct Rendered {
     jitter_rng: ChaCha8Rng,
     /// Frames submitted so far (the index of the next).
     submitted: usize,
-    /// Frames collected so far.
-    frames: usize,
     /// Frames submitted and not collected, oldest first: at most two, the
     /// one whose readout is in flight and the one drawn after it.
     in_flight: VecDeque<InFlight>,
@@ -130,7 +128,6 @@ impl Rendered {
             pixel_rng,
             jitter_rng,
             submitted: 0,
-            frames: 0,
             in_flight: VecDeque::new(),
             images: Vec::new(),
             have_images: false,
@@ -172,7 +169,7 @@ impl Rendered {
     fn start_readout(&mut self, scenario: &Scenario, frame: &mut InFlight) -> Result<()> {
         let views = 2 * scenario.followers.len();
         let Some(moments) = self.moments.as_mut() else {
-            self.renderer.start_readback(&self.ctx, views)?;
+            self.renderer.start_readback(&self.ctx, views);
             frame.stage = Stage::Copying;
             return Ok(());
         };
@@ -185,7 +182,7 @@ impl Rendered {
             .collect();
         let images = self.wants_images(frame.index) || blobs.iter().any(Option::is_none);
         if images {
-            self.renderer.start_readback(&self.ctx, views)?;
+            self.renderer.start_readback(&self.ctx, views);
         }
         frame.stage = Stage::Moments { blobs, images };
         Ok(())
@@ -200,19 +197,13 @@ impl Rendered {
             Stage::Drawn => unreachable!("the readout was started"),
             Stage::Blurred => {
                 self.render_blurred(scenario, &frame.world)?;
-                self.apply_pixel_noise(scenario);
-                let views: Vec<ImageRgba<'_>> = self.images.iter().map(Image::view).collect();
-                self.blobs = extract_all(&mut self.extractors, &views, &intr);
-                self.have_images = true;
+                self.extract_host_images(scenario);
             }
-            Stage::Copying if noise.pixel_sigma > 0.0 || noise.full_well > 0.0 => {
+            Stage::Copying if noise.adds_image_noise() => {
                 let images = &mut self.images;
                 self.renderer
                     .finish_readback(&self.ctx, |views| copy_views(images, views))?;
-                self.apply_pixel_noise(scenario);
-                let views: Vec<ImageRgba<'_>> = self.images.iter().map(Image::view).collect();
-                self.blobs = extract_all(&mut self.extractors, &views, &intr);
-                self.have_images = true;
+                self.extract_host_images(scenario);
             }
             Stage::Copying => {
                 // Extracted where the images lie (the mapped buffer); copied
@@ -245,50 +236,53 @@ impl Rendered {
                 self.have_images = wanted;
             }
         }
-        self.frames += 1;
         Ok(frame.world)
     }
 
-    fn apply_pixel_noise(&mut self, scenario: &Scenario) {
+    /// The host images with the image noise added, and their blobs.
+    fn extract_host_images(&mut self, scenario: &Scenario) {
         let noise = scenario.noise;
-        if noise.pixel_sigma > 0.0 || noise.full_well > 0.0 {
+        if noise.adds_image_noise() {
             for img in &mut self.images {
                 self.noise
                     .apply(&mut img.rgba, noise.pixel_sigma, noise.full_well, &mut self.pixel_rng);
             }
         }
+        let views: Vec<ImageRgba<'_>> = self.images.iter().map(Image::view).collect();
+        self.blobs = extract_all(&mut self.extractors, &views, &scenario.intrinsics);
+        self.have_images = true;
     }
 
     /// Renders a frame as the average of sub-frames over the exposure into
     /// the host images.
     fn render_blurred(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<()> {
         let noise = &scenario.noise;
-        let subframes = noise.blur_subframes.max(1);
+        let subframes = noise.blur_subframes;
         for k in 0..subframes {
             // Sub-frame k at t − δ: followers stepped back along q̇, leaders
             // on their trajectories; the cameras move with the followers.
-            let delta = if subframes > 1 {
-                noise.exposure_s * (subframes - 1 - k) as f64 / (subframes - 1) as f64
-            } else {
-                0.0
-            };
+            let delta = noise.exposure_s * (subframes - 1 - k) as f64 / (subframes - 1) as f64;
             let shifted = shifted_world(scenario, world, delta);
             let (scene, specs) = stereo_frame(scenario, &shifted);
-            let images = self.renderer.render(&self.ctx, &scene, &specs)?;
-            if k == 0 {
-                copy_images(&mut self.images, images);
-                self.accumulator.resize_with(images.len(), Vec::new);
-                for (acc, img) in self.accumulator.iter_mut().zip(images) {
-                    acc.clear();
-                    acc.extend(img.rgba.iter().map(|&v| v as u32));
-                }
-            } else {
-                for (acc, img) in self.accumulator.iter_mut().zip(images) {
-                    for (a, &v) in acc.iter_mut().zip(&img.rgba) {
-                        *a += v as u32;
+            self.renderer.draw(&self.ctx, &scene, &specs)?;
+            self.renderer.start_readback(&self.ctx, specs.len());
+            let (images, accumulator) = (&mut self.images, &mut self.accumulator);
+            self.renderer.finish_readback(&self.ctx, |views| {
+                if k == 0 {
+                    copy_views(images, views);
+                    accumulator.resize_with(views.len(), Vec::new);
+                    for (acc, view) in accumulator.iter_mut().zip(views) {
+                        acc.clear();
+                        acc.extend(view.data.iter().map(|&v| v as u32));
+                    }
+                } else {
+                    for (acc, view) in accumulator.iter_mut().zip(views) {
+                        for (a, &v) in acc.iter_mut().zip(view.data) {
+                            *a += v as u32;
+                        }
                     }
                 }
-            }
+            })?;
         }
         let n = subframes;
         for (img, acc) in self.images.iter_mut().zip(&self.accumulator) {
@@ -358,32 +352,6 @@ fn extract_all(extractors: &mut [Extractor], views: &[ImageRgba<'_>], intr: &Int
     blobs
 }
 
-/// Copies views (wherever they lie) into reused host images.
-fn copy_views(dst: &mut Vec<Image>, src: &[ImageRgba<'_>]) {
-    dst.resize_with(src.len(), || Image {
-        width: 0,
-        height: 0,
-        rgba: Vec::new(),
-    });
-    for (d, s) in dst.iter_mut().zip(src) {
-        d.width = s.width;
-        d.height = s.height;
-        d.rgba.clear();
-        d.rgba.extend_from_slice(s.data);
-    }
-}
-
-/// Copies rendered images into reused host buffers.
-fn copy_images(dst: &mut Vec<Image>, src: &[Image]) {
-    if dst.len() != src.len() || dst.iter().zip(src).any(|(d, s)| d.rgba.len() != s.rgba.len()) {
-        *dst = src.to_vec();
-    } else {
-        for (d, s) in dst.iter_mut().zip(src) {
-            d.rgba.copy_from_slice(&s.rgba);
-        }
-    }
-}
-
 /// The world `delta` seconds earlier, to first order for the followers.
 fn shifted_world(scenario: &Scenario, world: &WorldSnapshot, delta: f64) -> WorldSnapshot {
     let m = scenario.followers.len();
@@ -407,7 +375,7 @@ impl Measurement for Rendered {
     }
 
     fn submit(&mut self, scenario: &Scenario, world: WorldSnapshot) -> Result<()> {
-        assert!(self.in_flight.len() < 2, "at most two frames in flight");
+        assert!(self.in_flight.len() < self.max_in_flight(), "too many frames in flight");
         if scenario.inject_gpu_loss_at.is_some_and(|at| world.t >= at) {
             self.ctx.device.destroy();
         }
@@ -420,7 +388,7 @@ impl Measurement for Rendered {
         }
         let index = self.submitted;
         self.submitted += 1;
-        let stage = if scenario.noise.exposure_s > 0.0 && scenario.noise.blur_subframes > 1 {
+        let stage = if scenario.noise.blurs() {
             Stage::Blurred
         } else {
             let (scene, specs) = stereo_frame(scenario, &world);
@@ -456,7 +424,7 @@ impl Measurement for Rendered {
     }
 
     fn frames_rendered(&self) -> usize {
-        self.frames
+        self.submitted - self.in_flight.len()
     }
 
     fn images(&self) -> &[Image] {

@@ -50,9 +50,19 @@ impl Default for NoiseParams {
 }
 
 impl NoiseParams {
+    /// Whether read or shot noise is added to the rendered images.
+    pub fn adds_image_noise(&self) -> bool {
+        self.pixel_sigma > 0.0 || self.full_well > 0.0
+    }
+
+    /// Whether a frame averages sub-frames over an exposure.
+    pub fn blurs(&self) -> bool {
+        self.exposure_s > 0.0 && self.blur_subframes > 1
+    }
+
     /// Whether anything acts on the rendered pixels.
     pub fn touches_pixels(&self) -> bool {
-        self.pixel_sigma > 0.0 || self.full_well > 0.0 || (self.exposure_s > 0.0 && self.blur_subframes > 1)
+        self.adds_image_noise() || self.blurs()
     }
 }
 
