@@ -14,14 +14,16 @@
 //!   real-time factor; and `paper` with one frame of latency, pipelined
 //!   (frame k + 1 drawn while frame k is extracted) and not.
 
+use std::sync::Arc;
 use std::time::Instant;
 
 use crate::error::Result;
 use crate::render::moments::GpuMoments;
 use crate::render::scene::marker_palette;
-use crate::render::{GpuContext, RenderOptions, Renderer, stereo_frame};
-use crate::scenario::Scenario;
-use crate::sim::{self, AdapterInfo, Analytic, Discard, Rendered};
+use crate::render::{GpuContext, Renderer, stereo_frame};
+use crate::rendered::{Rendered, adapter_info};
+use crate::scenario::{Override, RenderOptions, Scenario};
+use crate::sim::{self, AdapterInfo, Analytic, Discard};
 use crate::vision::extract::{Extractor, ExtractorParams};
 
 /// How long each figure is measured for.
@@ -88,17 +90,17 @@ pub struct BenchReport {
 pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchReport> {
     let paper = Scenario::paper();
     let large = Scenario::from_builtin("large")?;
-    let ctx = GpuContext::new()?;
-    let adapter = ctx.adapter_info();
+    let ctx = Arc::new(GpuContext::new()?);
+    let adapter = adapter_info(&ctx);
 
     progress("rendering the paper scene (8 views per submission)");
     let world = sim::world_at(&paper, 5.0)?;
     let (scene, views) = stereo_frame(&paper, &world);
     let options = RenderOptions {
-        msaa: paper.render.measure_msaa,
-        ..paper.render
+        msaa: paper.render().measure_msaa,
+        ..*paper.render()
     };
-    let intr = paper.intrinsics;
+    let intr = *paper.intrinsics();
     let mut renderer = Renderer::new(&ctx, intr.width, intr.height, views.len(), &options)?;
     let (frames, n) = (params.render_frames, views.len());
     let views_per_s = 1e3 / ms_per_view(frames, n, || renderer.render(&ctx, &scene, &views).map(drop))?;
@@ -123,22 +125,20 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     let extract_gpu_ms_per_frame = ms_per_view(frames, n, || moments.measure(&ctx, n).map(drop))?;
     drop(moments);
     drop(renderer);
-    drop(ctx);
 
     progress("analytic closed loop (paper)");
-    let mut sc = paper.clone();
-    sc.set_duration(params.analytic_seconds)?;
-    let report = sim::run(&sc, &mut Analytic::new(sc.seed), &mut Discard)?;
+    let sc = paper.with_overrides(&[Override::flag("--analytic-seconds", "duration", params.analytic_seconds)])?;
+    let report = sim::run(&sc, &mut Analytic::new(sc.seed()), &mut Discard)?;
     let analytic_follower_steps_per_s =
-        (report.timing.control_steps * sc.followers.len()) as f64 / report.timing.wall_s.max(1e-9);
+        (report.timing.control_steps * sc.followers().len()) as f64 / report.timing.wall_s.max(1e-9);
 
     let rendered = |scenario: &Scenario| -> Result<(f64, f64)> {
-        progress(&format!("rendered closed loop ({})", scenario.name));
-        let mut sc = scenario.clone();
-        sc.set_duration(params.rendered_seconds)?;
-        let mut m = Rendered::new(&sc)?;
+        progress(&format!("rendered closed loop ({})", scenario.name()));
+        let sc =
+            scenario.with_overrides(&[Override::flag("--rendered-seconds", "duration", params.rendered_seconds)])?;
+        let mut m = Rendered::new(ctx.clone(), &sc)?;
         let report = sim::run(&sc, &mut m, &mut Discard)?;
-        let views = (report.timing.frames_rendered * 2 * sc.followers.len()) as f64;
+        let views = (report.timing.frames_rendered * 2 * sc.followers().len()) as f64;
         Ok((
             report.timing.realtime_factor,
             report.timing.wall_s * 1e3 / views.max(1.0),
@@ -146,13 +146,19 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     };
     let (realtime_factor_paper_rendered, ms_per_view_paper_rendered) = rendered(&paper)?;
     let (realtime_factor_large_rendered, ms_per_view_large_rendered) = rendered(&large)?;
-    let mut latency1 = paper.clone();
-    latency1.noise.latency_frames = 1;
-    latency1.name = "paper, latency_frames = 1, pipelined".into();
-    let (realtime_factor_paper_latency1_pipelined, _) = rendered(&latency1)?;
-    latency1.render.pipelined = false;
-    latency1.name = "paper, latency_frames = 1, unpipelined".into();
-    let (realtime_factor_paper_latency1_unpipelined, _) = rendered(&latency1)?;
+    let latency1 = |pipelined: bool| {
+        let name = format!(
+            "paper, latency_frames = 1, {}",
+            if pipelined { "pipelined" } else { "unpipelined" }
+        );
+        paper.with_overrides(&[
+            Override::flag("bench", "noise.latency_frames", 1),
+            Override::flag("bench", "render.pipelined", pipelined),
+            Override::flag("bench", "name", name),
+        ])
+    };
+    let (realtime_factor_paper_latency1_pipelined, _) = rendered(&latency1(true)?)?;
+    let (realtime_factor_paper_latency1_unpipelined, _) = rendered(&latency1(false)?)?;
 
     Ok(BenchReport {
         adapter,

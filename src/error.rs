@@ -1,4 +1,5 @@
-//! The library's one error type.
+//! The library's one error type. It names nothing else in the crate: each
+//! variant carries the data its message needs.
 
 use std::path::PathBuf;
 
@@ -20,8 +21,12 @@ pub enum Error {
     },
 
     /// `--scenario` names neither a file nor a built-in scenario.
-    #[error("no scenario file or built-in scenario named `{0}` (built-ins: {builtins})", builtins = crate::scenario::BUILTIN_NAMES.join(", "))]
-    UnknownScenario(String),
+    #[error("no scenario file or built-in scenario named `{name}` (built-ins: {list})", list = builtins.join(", "))]
+    UnknownScenario {
+        name: String,
+        /// The names that would have been accepted.
+        builtins: &'static [&'static str],
+    },
 
     /// A valid request this build cannot serve yet or in this combination.
     #[error("{0}")]
@@ -64,7 +69,7 @@ impl Error {
         match self {
             Error::ScenarioSyntax { .. }
             | Error::ScenarioInvalid { .. }
-            | Error::UnknownScenario(_)
+            | Error::UnknownScenario { .. }
             | Error::Unsupported(_)
             | Error::OutputExists { .. } => 2,
             Error::Gpu(_) | Error::NonFinite { .. } | Error::Interrupted { .. } | Error::Io { .. } => 1,

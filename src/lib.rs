@@ -10,18 +10,27 @@
 //! with RK4 and, at the camera rate, asks a [`sim::Measurement`] what each
 //! follower sees of its neighbours as stereo features (x1, x2, y). The
 //! controllers act on those measurements only, never on the true state.
-//! The pure core lives in [`model`] (math) and [`vision`] (camera model,
-//! sensor noise); file and GPU I/O live at the edges ([`record`]).
+//!
+//! Layers, each naming only those below it (docs/design.md §6):
+//! [`error`]; [`model`] (the paper's math) → [`vision`] (camera model,
+//! ground truth, images, extraction, noise) → [`scenario`] (TOML →
+//! validated configuration) → [`world`] (the true state at an instant) →
+//! [`sim`] (the loop and its `Measurement` and `SampleSink` seams, the
+//! analytic measurement; no GPU) → [`render`] (wgpu) → [`rendered`] (the
+//! measurement through pixels) → [`record`] (files) → [`sweep`],
+//! [`bench`] and the command line.
 
 pub mod bench;
 pub mod error;
 pub mod model;
 pub mod record;
 pub mod render;
+pub mod rendered;
 pub mod scenario;
 pub mod sim;
 pub mod sweep;
 pub mod vision;
+pub mod world;
 
 pub use error::{Error, Result};
 pub use scenario::Scenario;

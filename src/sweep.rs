@@ -4,11 +4,13 @@
 
 use std::fmt::Write as _;
 use std::path::Path;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use crate::error::{Error, Result};
-use crate::scenario::Scenario;
-use crate::sim::{self, Analytic, Discard, Measurement, Rendered};
+use crate::render::GpuContext;
+use crate::rendered::Rendered;
+use crate::scenario::{Override, Scenario};
+use crate::sim::{self, Analytic, Discard, Measurement};
 
 /// Which noise the sweep varies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,10 +37,19 @@ impl NoiseKind {
         }
     }
 
-    fn apply(&self, scenario: &mut Scenario, level: f64) {
+    /// The command-line flag of this kind.
+    pub fn flag(&self) -> &'static str {
         match self {
-            NoiseKind::CentroidPx => scenario.noise.centroid_sigma_px = level,
-            NoiseKind::PixelSigma => scenario.noise.pixel_sigma = level,
+            NoiseKind::CentroidPx => "--noise-px",
+            NoiseKind::PixelSigma => "--pixel-sigma",
+        }
+    }
+
+    /// The scenario key this kind sets.
+    pub fn key(&self) -> &'static str {
+        match self {
+            NoiseKind::CentroidPx => "noise.centroid_sigma_px",
+            NoiseKind::PixelSigma => "noise.pixel_sigma",
         }
     }
 }
@@ -144,15 +155,21 @@ impl SweepSpec {
 }
 
 fn one_run(scenario: &Scenario, spec: &SweepSpec, level: f64, seed: u64) -> SweepRow {
-    let mut sc = scenario.clone();
-    sc.seed = seed;
-    spec.kind.apply(&mut sc, level);
     let started = std::time::Instant::now();
     let result = (|| {
+        let seed_value = i64::try_from(seed).map_err(|_| Error::ScenarioInvalid {
+            file: "--seeds".into(),
+            line: None,
+            message: format!("seed {seed} is beyond TOML's 64-bit signed integers"),
+        })?;
+        let sc = scenario.with_overrides(&[
+            Override::flag("--seeds", "seed", seed_value),
+            Override::flag(spec.kind.flag(), spec.kind.key(), level),
+        ])?;
         let mut m: Box<dyn Measurement> = if spec.rendered {
-            Box::new(Rendered::new(&sc)?)
+            Box::new(Rendered::new(Arc::new(GpuContext::new()?), &sc)?)
         } else {
-            Box::new(Analytic::new(sc.seed))
+            Box::new(Analytic::new(sc.seed()))
         };
         sim::run(&sc, m.as_mut(), &mut Discard)
     })();
@@ -195,7 +212,7 @@ pub fn run_sweep(
     spec: &SweepSpec,
     progress: &(dyn Fn(usize, usize, &SweepRow) + Sync),
 ) -> Vec<SweepRow> {
-    let grid = spec.grid(scenario.seed);
+    let grid = spec.grid(scenario.seed());
     let total = grid.len();
     let next = Mutex::new(0usize);
     let rows: Mutex<Vec<Option<SweepRow>>> = Mutex::new(vec![None; total]);

@@ -27,7 +27,7 @@ impl TimeseriesCsv {
         let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         let mut out = BufWriter::new(file);
         let mut header = vec!["t".to_string()];
-        for f in &scenario.followers {
+        for f in scenario.followers() {
             for col in [
                 "q1",
                 "q2",
@@ -46,7 +46,7 @@ impl TimeseriesCsv {
                 header.push(format!("{}_{col}", f.id));
             }
         }
-        for l in &scenario.leaders {
+        for l in scenario.leaders() {
             header.push(format!("{}_x", l.id));
             header.push(format!("{}_y", l.id));
         }

@@ -3,13 +3,15 @@
 //! encoding runs on a background thread so the loop does not wait on it.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::JoinHandle;
 
 use crate::error::{Error, Result};
-use crate::render::{GpuContext, Image, Renderer, Scene, overview_camera};
+use crate::render::{GpuContext, Renderer, Scene, overview_camera};
 use crate::scenario::Scenario;
-use crate::sim::WorldSnapshot;
+use crate::vision::image::Image;
+use crate::world::WorldSnapshot;
 
 /// A PNG to write: where, and what.
 type Job = (PathBuf, Image);
@@ -20,23 +22,23 @@ pub struct FrameWriter {
     every: usize,
     written: usize,
     names: Vec<String>,
-    /// The overview is rendered here (its own context: the measurement's
-    /// renderer is sized for the cameras).
-    ctx: GpuContext,
+    /// The process's GPU context (the measurement's), and the overview's
+    /// own renderer: the measurement's is sized for the cameras.
+    ctx: Arc<GpuContext>,
     overview: Renderer,
     queue: Option<SyncSender<Job>>,
     worker: Option<JoinHandle<Result<()>>>,
 }
 
 impl FrameWriter {
-    /// Frames go to `dir` (created), one in `every` camera frames.
-    pub fn new(dir: &Path, scenario: &Scenario, every: usize) -> Result<Self> {
+    /// Frames go to `dir` (created), one in `every` camera frames; the
+    /// overviews are drawn on `ctx`.
+    pub fn new(ctx: Arc<GpuContext>, dir: &Path, scenario: &Scenario, every: usize) -> Result<Self> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        let ctx = GpuContext::new()?;
-        let opts = &scenario.render;
+        let opts = scenario.render();
         let overview = Renderer::new(&ctx, opts.overview_width, opts.overview_height, 1, opts)?;
         let names = scenario
-            .followers
+            .followers()
             .iter()
             .flat_map(|f| [format!("{}_left", f.id), format!("{}_right", f.id)])
             .collect();

@@ -27,11 +27,12 @@ use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector2, Vect
 use crate::error::{Error, Result};
 use crate::model::hull::convex_hull;
 use crate::model::kinematics;
-use crate::render::Image;
 use crate::render::scene::{LINK_HEIGHT, LINK_WIDTH, marker_colour};
 use crate::scenario::Scenario;
-use crate::sim::{Event, EventKind, MeasurementSet, Sample, WorldSnapshot};
+use crate::sim::{Event, EventKind, MeasurementSet, Sample};
 use crate::vision::camera::project_stereo;
+use crate::vision::image::Image;
+use crate::world::WorldSnapshot;
 
 /// `/F/state`: one follower's controller at a camera frame.
 #[derive(Debug, Clone, Default, foxglove::Encode)]
@@ -155,7 +156,7 @@ impl McapRecorder {
             .map_err(|e| Error::io(&tmp, std::io::Error::other(e.to_string())))?;
         let channel = |topic: String| context.channel_builder(topic);
         let followers = scenario
-            .followers
+            .followers()
             .iter()
             .map(|f| FollowerChannels {
                 left: channel(format!("/{}/left/image", f.id)).build(),
@@ -204,7 +205,7 @@ impl McapRecorder {
                 msg.measured_x1.push(x1);
                 msg.measured_x2.push(x2);
                 msg.measured_y.push(y);
-                let truth = project_stereo(&scenario.intrinsics, &stereo, &cam, &world.robots[nm.robot].marker);
+                let truth = project_stereo(scenario.intrinsics(), &stereo, &cam, &world.robots[nm.robot].marker);
                 let (x1, x2, y) = truth.map_or((f64::NAN, f64::NAN, f64::NAN), |o| (o.x1, o.x2, o.y));
                 msg.true_x1.push(x1);
                 msg.true_x2.push(x2);
@@ -216,7 +217,7 @@ impl McapRecorder {
                     ("left", &images[2 * i], &ch.left_calibration),
                     ("right", &images[2 * i + 1], &ch.right_calibration),
                 ] {
-                    let frame_id = format!("{}_{side}", scenario.followers[i].id);
+                    let frame_id = format!("{}_{side}", scenario.followers()[i].id);
                     let channel = if side == "left" { &ch.left } else { &ch.right };
                     channel.log_with_meta(&raw_image(img, &frame_id, t), at(t));
                     calib.log_with_meta(&calibration(scenario, &frame_id, side == "right", t), at(t));
@@ -299,9 +300,9 @@ fn raw_image(img: &Image, frame_id: &str, t: f64) -> RawImage {
 }
 
 fn calibration(sc: &Scenario, frame_id: &str, right: bool, t: f64) -> CameraCalibration {
-    let i = &sc.intrinsics;
+    let i = sc.intrinsics();
     let (f, cx, cy) = (i.focal_px, i.cx, i.cy);
-    let tx = if right { -f * sc.mount.baseline } else { 0.0 };
+    let tx = if right { -f * sc.mount().baseline } else { 0.0 };
     CameraCalibration {
         timestamp: stamp(t),
         frame_id: frame_id.into(),
@@ -346,19 +347,19 @@ fn transforms(sc: &Scenario, world: &WorldSnapshot) -> FrameTransforms {
         out.push(tf(
             format!("{id}_link1"),
             format!("{id}_link2"),
-            v3(sc.arm.l1, 0.0, 0.0),
+            v3(sc.arm().l1, 0.0, 0.0),
             yaw(r.q[1]),
         ));
-        if k < sc.followers.len() {
+        if k < sc.followers().len() {
             // The cameras come from the model's camera pose (one source of
             // geometry): link2 → left = (world → link2)⁻¹ (world → left).
             let link2 = Isometry3::from_parts(
                 Translation3::new(r.base[0], r.base[1], 0.0),
                 UnitQuaternion::from_axis_angle(&Vector3::z_axis(), r.q[0] - std::f64::consts::FRAC_PI_2),
-            ) * Isometry3::translation(sc.arm.l1, 0.0, 0.0)
+            ) * Isometry3::translation(sc.arm().l1, 0.0, 0.0)
                 * Isometry3::rotation(Vector3::z() * r.q[1]);
             let left = world.cameras[k];
-            let right = left.right_of(sc.mount.baseline);
+            let right = left.right_of(sc.mount().baseline);
             let left_in_link2 = link2.inverse() * world_from_cam(&left);
             let right_in_left = world_from_cam(&left).inverse() * world_from_cam(&right);
             out.push(tf(
@@ -411,7 +412,7 @@ fn scene(sc: &Scenario, world: &WorldSnapshot) -> SceneUpdate {
     });
     let mut entities = Vec::new();
     for (k, r) in world.robots.iter().enumerate() {
-        let elbow = kinematics::elbow(&sc.arm, &r.base, &r.q);
+        let elbow = kinematics::elbow(sc.arm(), &r.base, &r.q);
         let tip = Vector2::new(r.marker[0], r.marker[1]);
         let cubes = [(r.base, elbow), (elbow, tip)]
             .iter()
@@ -428,7 +429,7 @@ fn scene(sc: &Scenario, world: &WorldSnapshot) -> SceneUpdate {
                 }
             })
             .collect();
-        let d = 2.0 * sc.marker.radius;
+        let d = 2.0 * sc.marker().radius;
         entities.push(SceneEntity {
             timestamp: stamp(t),
             frame_id: "world".into(),
@@ -446,11 +447,11 @@ fn scene(sc: &Scenario, world: &WorldSnapshot) -> SceneUpdate {
             ..Default::default()
         });
     }
-    let m = sc.followers.len();
+    let m = sc.followers().len();
     let leaders: Vec<Vector2<f64>> = world.robots[m..].iter().map(|r| r.marker.xy()).collect();
     let hull = convex_hull(&leaders);
     let targets: Vec<Point3> = sc
-        .graph
+        .graph()
         .containment_targets(&leaders)
         .iter()
         .map(|p| Point3 {

@@ -1,7 +1,10 @@
-//! Outputs of a run: summary.json and timeseries.csv. Files are written
-//! under a temporary name and renamed when complete.
+//! Outputs: a run's summary.json, timeseries.csv, run.mcap, image
+//! sequences and figures; `render`'s PNGs and features.json. Every file is
+//! written under a temporary name and renamed when complete, and an output
+//! directory is prepared so that two runs are never mixed.
 
 pub mod csv;
+pub mod features;
 pub mod figures;
 pub mod frames;
 pub mod mcap;

@@ -7,7 +7,7 @@ use image::codecs::png::PngEncoder;
 
 use super::write_atomic;
 use crate::error::Result;
-use crate::render::Image;
+use crate::vision::image::Image;
 
 /// Writes `image` as an RGB PNG (the alpha channel is always opaque).
 pub fn write_png(path: &Path, image: &Image) -> Result<()> {

@@ -4,7 +4,6 @@
 use std::sync::{Arc, Mutex};
 
 use crate::error::{Error, Result};
-use crate::sim::AdapterInfo;
 
 /// Environment variable that forces a backend: vulkan, gl, metal or dx12.
 pub const BACKEND_ENV: &str = "STEREOSERVO_BACKEND";
@@ -117,14 +116,6 @@ impl GpuContext {
             size,
             submission,
             mapped: rx,
-        }
-    }
-
-    /// Name and backend for summary.json and the log.
-    pub fn adapter_info(&self) -> AdapterInfo {
-        AdapterInfo {
-            name: self.info.name.clone(),
-            backend: format!("{:?}", self.info.backend),
         }
     }
 }

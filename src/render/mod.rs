@@ -20,12 +20,10 @@ use nalgebra::Matrix4;
 pub use context::GpuContext;
 pub use scene::Scene;
 
-use crate::scenario::Scenario;
-use crate::sim::WorldSnapshot;
-use crate::vision::camera::sphere_image;
-use crate::vision::extract::ImageRgba;
-
 use crate::error::{Error, Result};
+use crate::scenario::{RenderOptions, Scenario};
+use crate::vision::image::{Image, ImageRgba, copy_views};
+use crate::world::WorldSnapshot;
 use scene::{Instance, Mesh, Vertex, mesh_vertices};
 
 /// Colour format of every target: 8-bit linear RGBA, so a palette colour
@@ -37,87 +35,6 @@ const ROW_ALIGN: u32 = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
 /// Per-view uniforms sit at multiples of this (≥ every adapter's
 /// min_uniform_buffer_offset_alignment).
 const UNIFORM_STRIDE: u64 = 256;
-
-/// The scenario's `[render]` table.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RenderOptions {
-    /// Samples per pixel of the pictures (`render`): 1 (no antialiasing),
-    /// 4 or 8 (what the adapter supports). Default 4.
-    pub msaa: u32,
-    /// Samples per pixel of the frames the controllers measure in the
-    /// closed loop. Default 1: markers carry their exact coverage at any
-    /// sample count (the impostors), and the grey link edges that MSAA
-    /// smooths do not enter the measurement, so 4× would only cost time
-    /// (about 4× the rendering time on llvmpipe).
-    pub measure_msaa: u32,
-    /// Overview image size, px. Default 800 × 800.
-    pub overview_width: u32,
-    pub overview_height: u32,
-    /// Where the closed loop extracts its features. Default auto.
-    pub extract: Extraction,
-    /// Whether the closed loop draws a frame while the one before it is
-    /// still being read and measured, where `[noise] latency_frames` ≥ 1
-    /// allows it (a frame used at once cannot wait). The measurements are
-    /// the same either way. Default true.
-    pub pipelined: bool,
-}
-
-/// Where the rendered measurement finds the marker blobs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Extraction {
-    /// GPU moments on a hardware adapter, the CPU extractor on a software
-    /// rasterizer (llvmpipe, lavapipe), where the "GPU" is the same CPU
-    /// and the CPU extractor is over ten times faster (`stereoservo
-    /// bench`: 0.24 vs 3.9 ms per view on llvmpipe).
-    #[default]
-    Auto,
-    /// `shaders/moments.wgsl`: only the per-robot sums are read back; the
-    /// images only on frames an output needs and for views the moments
-    /// cannot settle (see [`moments`]). Runs with image noise or motion
-    /// blur, which act on host images, use the CPU.
-    Gpu,
-    /// The CPU extractor (the reference) on every image read back.
-    Cpu,
-}
-
-impl Default for RenderOptions {
-    fn default() -> Self {
-        Self {
-            msaa: 4,
-            measure_msaa: 1,
-            overview_width: 800,
-            overview_height: 800,
-            extract: Extraction::Auto,
-            pipelined: true,
-        }
-    }
-}
-
-/// One rendered view: tightly packed RGBA8 rows, top row first.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Image {
-    pub width: u32,
-    pub height: u32,
-    pub rgba: Vec<u8>,
-}
-
-impl Image {
-    /// The image as the extractor reads it.
-    pub fn view(&self) -> ImageRgba<'_> {
-        ImageRgba {
-            width: self.width,
-            height: self.height,
-            data: &self.rgba,
-        }
-    }
-
-    /// The pixel at column `u`, row `v`.
-    pub fn pixel(&self, u: u32, v: u32) -> [u8; 4] {
-        let i = 4 * (v as usize * self.width as usize + u as usize);
-        [self.rgba[i], self.rgba[i + 1], self.rgba[i + 2], self.rgba[i + 3]]
-    }
-}
 
 /// One view to render.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -694,21 +611,6 @@ impl Renderer {
     }
 }
 
-/// Copies views (wherever they lie) into reused host images.
-pub fn copy_views(dst: &mut Vec<Image>, src: &[ImageRgba<'_>]) {
-    dst.resize_with(src.len(), || Image {
-        width: 0,
-        height: 0,
-        rgba: Vec::new(),
-    });
-    for (d, s) in dst.iter_mut().zip(src) {
-        d.width = s.width;
-        d.height = s.height;
-        d.rgba.clear();
-        d.rgba.extend_from_slice(s.data);
-    }
-}
-
 /// Robots are told apart in the images by their marker's colour: a
 /// scenario with more robots than the palette has colours cannot be
 /// measured from pixels (two robots would share a colour and the
@@ -719,7 +621,7 @@ pub fn check_distinct_colours(scenario: &Scenario) -> Result<()> {
         return Err(Error::Unsupported(format!(
             "`{}` has {n} robots, but rendered frames tell robots apart by marker colour and the palette has {} \
              distinct colours: use --measure analytic, or at most {} robots",
-            scenario.name,
+            scenario.name(),
             scene::PALETTE.len(),
             scene::PALETTE.len()
         )));
@@ -737,7 +639,7 @@ pub struct Frame {
 /// The scene of `world` and every follower's left and right view of it
 /// (F1 left, F1 right, …), as one frame renders them.
 pub fn stereo_frame(scenario: &Scenario, world: &WorldSnapshot) -> (Scene, Vec<ViewSpec>) {
-    let specs = camera::stereo_views(&scenario.intrinsics, scenario.mount.baseline, &world.cameras);
+    let specs = camera::stereo_views(scenario.intrinsics(), scenario.mount().baseline, &world.cameras);
     (Scene::from_world(scenario, world), specs)
 }
 
@@ -745,12 +647,12 @@ pub fn stereo_frame(scenario: &Scenario, world: &WorldSnapshot) -> (Scene, Vec<V
 /// (builds the renderers; for a loop, keep [`Renderer`]s instead).
 pub fn render_frame(ctx: &GpuContext, scenario: &Scenario, world: &WorldSnapshot) -> Result<Frame> {
     check_distinct_colours(scenario)?;
-    let intr = &scenario.intrinsics;
+    let intr = scenario.intrinsics();
     let (scene, specs) = stereo_frame(scenario, world);
-    let mut stereo = Renderer::new(ctx, intr.width, intr.height, specs.len(), &scenario.render)?;
+    let mut stereo = Renderer::new(ctx, intr.width, intr.height, specs.len(), scenario.render())?;
     let views = stereo.render(ctx, &scene, &specs)?.to_vec();
 
-    let opts = &scenario.render;
+    let opts = scenario.render();
     let overview = overview_camera(scenario, world);
     let scene = scene.with_overview_overlay(scenario, world, overview.pixel_size() * 2.0);
     let mut top = Renderer::new(ctx, opts.overview_width, opts.overview_height, 1, opts)?;
@@ -764,109 +666,13 @@ pub fn render_frame(ctx: &GpuContext, scenario: &Scenario, world: &WorldSnapshot
 /// The overview camera framing every base, elbow and tip with a margin.
 pub fn overview_camera(scenario: &Scenario, world: &WorldSnapshot) -> camera::Overview {
     let points = world.robots.iter().flat_map(|r| {
-        let e = crate::model::kinematics::elbow(&scenario.arm, &r.base, &r.q);
+        let e = crate::model::kinematics::elbow(scenario.arm(), &r.base, &r.q);
         [[r.base[0], r.base[1]], [e[0], e[1]], [r.marker[0], r.marker[1]]]
     });
     camera::Overview::fitting(
-        scenario.render.overview_width,
-        scenario.render.overview_height,
+        scenario.render().overview_width,
+        scenario.render().overview_height,
         points,
         0.08,
     )
-}
-
-/// Ground truth of every marker in every view: the exact projection of
-/// its centre and its image ellipse (`features.json`).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct MarkerTruth {
-    pub robot: String,
-    /// Whether this is the observing follower's own marker.
-    pub own: bool,
-    /// Projection of the sphere centre, px.
-    pub truth_u: f64,
-    pub truth_v: f64,
-    /// Radius of the disc with the image ellipse's area, px.
-    pub truth_radius_px: f64,
-    /// Centre and semi-axes of the image ellipse, px.
-    pub ellipse_u: f64,
-    pub ellipse_v: f64,
-    pub semi_major_px: f64,
-    pub semi_minor_px: f64,
-    /// What the extractor found in the rendered image (projection of the
-    /// centre, sphere bias corrected) and the blob's area; `None` where it
-    /// found no blob of this colour or none was run.
-    pub u: Option<f64>,
-    pub v: Option<f64>,
-    pub area_px: Option<f64>,
-}
-
-/// One view's ground truth.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct ViewTruth {
-    pub follower: String,
-    pub camera: &'static str,
-    pub markers: Vec<MarkerTruth>,
-}
-
-/// Fills each marker's `u`, `v`, `area_px` with what the extractor finds
-/// in the matching view of `views` (F1 left, F1 right, …).
-pub fn add_extracted(scenario: &Scenario, truth: &mut [ViewTruth], views: &[Image]) {
-    use crate::vision::extract::{Extractor, ExtractorParams};
-    let mut extractor = Extractor::new(
-        ExtractorParams::default(),
-        scene::marker_palette(scenario.robot_count()),
-    );
-    for (view, img) in truth.iter_mut().zip(views) {
-        let blobs = extractor.extract(&img.view(), &scenario.intrinsics);
-        for m in &mut view.markers {
-            let robot = (0..scenario.robot_count()).find(|&j| scenario.robot_id(j) == m.robot);
-            if let Some(b) = robot.and_then(|j| blobs.iter().find(|b| b.robot == j)) {
-                m.u = Some(b.u);
-                m.v = Some(b.v);
-                m.area_px = Some(b.area_px);
-            }
-        }
-    }
-}
-
-/// What each camera sees: every marker whose image ellipse lies in front
-/// of the camera and whose centre falls inside the image (occlusion is
-/// not considered here).
-pub fn ground_truth(scenario: &Scenario, world: &WorldSnapshot) -> Vec<ViewTruth> {
-    let intr = &scenario.intrinsics;
-    let mut out = Vec::new();
-    for (i, f) in scenario.followers.iter().enumerate() {
-        let left = world.cameras[i];
-        for (camera, pose) in [("left", left), ("right", left.right_of(scenario.mount.baseline))] {
-            let markers = world
-                .robots
-                .iter()
-                .enumerate()
-                .filter_map(|(j, r)| {
-                    let img = sphere_image(intr, &pose.to_camera(&r.marker), scenario.marker.radius)?;
-                    let [u, v] = img.centre_projection;
-                    intr.contains(u - intr.cx, v - intr.cy).then(|| MarkerTruth {
-                        robot: scenario.robot_id(j).to_string(),
-                        own: j == i,
-                        truth_u: u,
-                        truth_v: v,
-                        truth_radius_px: img.equivalent_radius(),
-                        ellipse_u: img.centre[0],
-                        ellipse_v: img.centre[1],
-                        semi_major_px: img.semi_major,
-                        semi_minor_px: img.semi_minor,
-                        u: None,
-                        v: None,
-                        area_px: None,
-                    })
-                })
-                .collect();
-            out.push(ViewTruth {
-                follower: f.id.clone(),
-                camera,
-                markers,
-            });
-        }
-    }
-    out
 }

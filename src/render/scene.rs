@@ -7,7 +7,7 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 
 use crate::model::hull::convex_hull;
 use crate::scenario::Scenario;
-use crate::sim::WorldSnapshot;
+use crate::world::WorldSnapshot;
 
 /// Link cross-section: width in the arm plane and height along z, m.
 pub const LINK_WIDTH: f64 = 0.03;
@@ -147,9 +147,9 @@ impl Scene {
     /// The arms and markers of every robot, as they are in `world`.
     pub fn from_world(scenario: &Scenario, world: &WorldSnapshot) -> Self {
         let mut scene = Scene::default();
-        let arm = &scenario.arm;
-        let r = scenario.marker.radius;
-        let h = scenario.marker.height;
+        let arm = scenario.arm();
+        let r = scenario.marker().radius;
+        let h = scenario.marker().height;
         for (index, robot) in world.robots.iter().enumerate() {
             let elbow = crate::model::kinematics::elbow(arm, &robot.base, &robot.q);
             let tip = Vector2::new(robot.marker[0], robot.marker[1]);
@@ -181,7 +181,7 @@ impl Scene {
     /// Adds the overview's overlay: the leaders' convex hull as a white line
     /// loop and each follower's containment target as a cross in its colour.
     pub fn with_overview_overlay(mut self, scenario: &Scenario, world: &WorldSnapshot, line_width: f64) -> Self {
-        let m = scenario.followers.len();
+        let m = scenario.followers().len();
         let leaders: Vec<Vector2<f64>> = world.robots[m..]
             .iter()
             .map(|r| Vector2::new(r.marker[0], r.marker[1]))
@@ -193,7 +193,7 @@ impl Scene {
             let (mat, t) = planar_box(&a, &b, z, line_width, line_width);
             self.overlay.push(Instance::new(&mat, &t, [1.0, 1.0, 1.0], true));
         }
-        for (i, target) in scenario.graph.containment_targets(&leaders).into_iter().enumerate() {
+        for (i, target) in scenario.graph().containment_targets(&leaders).into_iter().enumerate() {
             let colour = marker_colour(i).map(|c| c as f32 / 255.0);
             let arm = 3.0 * line_width;
             for d in [Vector2::new(arm, arm), Vector2::new(arm, -arm)] {

@@ -1,16 +1,18 @@
 //! The scenario file's shape, exactly: serde structs with unknown keys
 //! refused and every default documented (the `paper` scenario's values).
+//! Tables whose fields are already their validated form (`[noise]`,
+//! `[render]`) are deserialized as those types ([`super::options`]); the
+//! others are converted table by table in [`super::validate`].
 
 use serde::Deserialize;
 use toml::Spanned;
 
 use super::MarkerParams;
+use super::options::{BetweenFrames, NoiseParams, RenderOptions};
 use crate::model::control::ControllerParams;
 use crate::model::dynamics::PlantParams;
 use crate::model::kinematics::{ArmGeometry, StereoMount};
-use crate::render::RenderOptions;
 use crate::vision::camera::Intrinsics;
-use crate::vision::noise::NoiseParams;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -24,8 +26,8 @@ pub(super) struct RawScenario {
     pub(super) marker: RawMarker,
     pub(super) plant: RawPlant,
     pub(super) controller: RawController,
-    pub(super) noise: RawNoise,
-    pub(super) render: RawRender,
+    pub(super) noise: NoiseParams,
+    pub(super) render: RenderOptions,
     pub(super) leader: Vec<RawLeader>,
     pub(super) follower: Vec<RawFollower>,
     pub(super) edge: Vec<RawEdge>,
@@ -43,8 +45,8 @@ impl Default for RawScenario {
             marker: RawMarker::default(),
             plant: RawPlant::default(),
             controller: RawController::default(),
-            noise: RawNoise::default(),
-            render: RawRender::default(),
+            noise: NoiseParams::default(),
+            render: RenderOptions::default(),
             leader: Vec::new(),
             follower: Vec::new(),
             edge: Vec::new(),
@@ -152,17 +154,6 @@ pub(super) enum RawRbfInput {
     QddotR,
 }
 
-/// What the controller uses between camera frames.
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum BetweenFrames {
-    /// Keep the last frame's target features (zero-order hold). Default.
-    #[default]
-    Hold,
-    /// Integrate ṁ = J q̇ + J_o V_o from the last frame (10).
-    Predict,
-}
-
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub(super) struct RawController {
@@ -206,37 +197,6 @@ impl Default for RawController {
             between_frames: BetweenFrames::Hold,
             lost_hold_s: 0.5,
             velocity_window_s: 0.5,
-        }
-    }
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub(super) struct RawNoise {
-    pub(super) pixel_sigma: f64,
-    pub(super) full_well: f64,
-    pub(super) centroid_sigma_px: f64,
-    pub(super) drop_prob: f64,
-    pub(super) latency_frames: u32,
-    pub(super) exposure_s: f64,
-    pub(super) blur_subframes: u32,
-    pub(super) focal_scale: f64,
-    pub(super) baseline_scale: f64,
-}
-
-impl Default for RawNoise {
-    fn default() -> Self {
-        let n = NoiseParams::default();
-        Self {
-            pixel_sigma: n.pixel_sigma,
-            full_well: n.full_well,
-            centroid_sigma_px: n.centroid_sigma_px,
-            drop_prob: n.drop_prob,
-            latency_frames: n.latency_frames,
-            exposure_s: n.exposure_s,
-            blur_subframes: n.blur_subframes,
-            focal_scale: n.focal_scale,
-            baseline_scale: n.baseline_scale,
         }
     }
 }
@@ -293,29 +253,4 @@ pub(super) struct RawEdge {
 
 pub(super) fn default_weight() -> f64 {
     1.0
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub(super) struct RawRender {
-    pub(super) msaa: u32,
-    pub(super) measure_msaa: u32,
-    pub(super) overview_width: u32,
-    pub(super) overview_height: u32,
-    pub(super) extract: crate::render::Extraction,
-    pub(super) pipelined: bool,
-}
-
-impl Default for RawRender {
-    fn default() -> Self {
-        let r = RenderOptions::default();
-        Self {
-            msaa: r.msaa,
-            measure_msaa: r.measure_msaa,
-            overview_width: r.overview_width,
-            overview_height: r.overview_height,
-            extract: r.extract,
-            pipelined: r.pipelined,
-        }
-    }
 }

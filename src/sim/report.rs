@@ -3,8 +3,10 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use super::measurement::{AdapterInfo, WorldSnapshot};
+use super::measurement::{AdapterInfo, MeasurementSet};
 use crate::error::Result;
+use crate::vision::image::Image;
+use crate::world::WorldSnapshot;
 
 /// Something a user wants to know happened, with its time.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -208,8 +210,8 @@ pub trait SampleSink {
         &mut self,
         _index: usize,
         _world: &WorldSnapshot,
-        _set: &super::MeasurementSet,
-        _images: &[crate::render::Image],
+        _set: &MeasurementSet,
+        _images: &[Image],
     ) -> Result<()> {
         Ok(())
     }

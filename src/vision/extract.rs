@@ -20,14 +20,7 @@
 //! projection of the sphere centre).
 
 use super::camera::Intrinsics;
-
-/// An RGBA8 image, rows top to bottom, tightly packed.
-#[derive(Debug, Clone, Copy)]
-pub struct ImageRgba<'a> {
-    pub width: u32,
-    pub height: u32,
-    pub data: &'a [u8],
-}
+use super::image::ImageRgba;
 
 /// Parameters of the extractor. Defaults suit the palette and noise up to
 /// σ ≈ 10 grey levels.

@@ -1,8 +1,11 @@
-//! Vision on the CPU: the camera model and projection. Feature extraction,
-//! stereo matching and noise models on image buffers join here as the
-//! rendered measurement lands; this module never touches files or the GPU.
+//! Vision on the CPU: the camera model and exact projection, the ground
+//! truth it gives, images, feature extraction, stereo matching and the
+//! sensor noise models. Numbers and buffers in, numbers out: this module
+//! never touches files or the GPU.
 
 pub mod camera;
 pub mod extract;
+pub mod image;
 pub mod noise;
 pub mod stereo_match;
+pub mod truth;

@@ -1,7 +1,9 @@
 //! Measurement through pixels: render every follower's stereo pair (one
 //! submission), apply the image noise models, extract the marker blobs,
 //! match them into (x1, x2, y). Every loss is checked against the true
-//! scene so that a user can tell an occlusion from an extractor failure.
+//! scene (`vision::truth`) so that a user can tell an occlusion from an
+//! extractor failure. This layer joins the loop's [`Measurement`] trait
+//! to the renderer; neither of them names the other.
 //!
 //! Frames are pipelined one deep: a frame is drawn when it is submitted,
 //! and its readout (the copy of its images, or the GPU moments) is
@@ -11,26 +13,37 @@
 //! measures exactly what an unpipelined one does.
 
 use std::collections::VecDeque;
+use std::sync::Arc;
 
-use nalgebra::Vector2;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::AdapterInfo;
-use super::measurement::{LossCause, Measured, Measurement, MeasurementSet, NeighbourMeasurement, WorldSnapshot};
 use crate::error::Result;
 use crate::render::moments::{GpuMoments, blobs_from_moments};
 use crate::render::scene::marker_palette;
-use crate::render::{Extraction, GpuContext, Image, RenderOptions, Renderer, copy_views, stereo_frame};
-use crate::scenario::Scenario;
-use crate::vision::camera::{Intrinsics, sphere_image};
-use crate::vision::extract::{Blob, Extractor, ExtractorParams, ImageRgba};
+use crate::render::{GpuContext, Renderer, stereo_frame};
+use crate::scenario::{Extraction, RenderOptions, Scenario};
+use crate::sim::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement};
+use crate::vision::camera::Intrinsics;
+use crate::vision::extract::{Blob, Extractor, ExtractorParams};
+use crate::vision::image::{Image, ImageRgba, copy_views};
 use crate::vision::noise::{ImageNoise, jitter_observation};
 use crate::vision::stereo_match::{MatchParams, match_pair};
+use crate::vision::truth::loss_cause;
+use crate::world::WorldSnapshot;
+
+/// Name and backend of the adapter, for summary.json and the log.
+pub fn adapter_info(ctx: &GpuContext) -> AdapterInfo {
+    AdapterInfo {
+        name: ctx.info.name.clone(),
+        backend: format!("{:?}", ctx.info.backend),
+    }
+}
 
 /// The rendered measurement and the GPU objects it keeps between frames.
 pub struct Rendered {
-    ctx: GpuContext,
+    /// The process's one GPU context, shared with the frame writer.
+    ctx: Arc<GpuContext>,
     renderer: Renderer,
     /// One extractor (scratch buffers) per worker thread.
     extractors: Vec<Extractor>,
@@ -56,6 +69,9 @@ pub struct Rendered {
     moments: Option<GpuMoments>,
     /// Frames (index mod n = 0) whose images an output wants.
     images_every: Option<usize>,
+    /// Test hook: the device is destroyed at the first frame at or after
+    /// this simulated time, as a driver reset or a lost eGPU would.
+    gpu_loss_at: Option<f64>,
 }
 
 /// A frame submitted and not yet collected.
@@ -85,36 +101,36 @@ enum Stage {
 }
 
 impl Rendered {
-    /// Sets up the GPU (adapter, pipelines, targets for 2m views).
-    pub fn new(scenario: &Scenario) -> Result<Self> {
+    /// Sets up the pipelines and targets for the scenario's 2m views on
+    /// `ctx`.
+    pub fn new(ctx: Arc<GpuContext>, scenario: &Scenario) -> Result<Self> {
         crate::render::check_distinct_colours(scenario)?;
-        let ctx = GpuContext::new()?;
-        let intr = &scenario.intrinsics;
-        let views = 2 * scenario.followers.len();
+        let intr = scenario.intrinsics();
+        let views = 2 * scenario.followers().len();
         let options = RenderOptions {
-            msaa: scenario.render.measure_msaa,
-            ..scenario.render
+            msaa: scenario.render().measure_msaa,
+            ..*scenario.render()
         };
         let renderer = Renderer::new(&ctx, intr.width, intr.height, views, &options)?;
         let palette = marker_palette(scenario.robot_count());
         let workers = std::thread::available_parallelism()
             .map_or(1, |n| n.get())
             .clamp(1, views);
-        let mut pixel_rng = ChaCha8Rng::seed_from_u64(scenario.seed);
+        let mut pixel_rng = ChaCha8Rng::seed_from_u64(scenario.seed());
         pixel_rng.set_stream(3);
-        let mut jitter_rng = ChaCha8Rng::seed_from_u64(scenario.seed);
+        let mut jitter_rng = ChaCha8Rng::seed_from_u64(scenario.seed());
         jitter_rng.set_stream(1);
         let extractors: Vec<Extractor> = (0..workers)
             .map(|_| Extractor::new(ExtractorParams::default(), palette.clone()))
             .collect();
         // Image noise and motion blur act on host images: those runs read
         // every image back whatever the setting.
-        let on_gpu = match scenario.render.extract {
+        let on_gpu = match scenario.render().extract {
             Extraction::Gpu => true,
             Extraction::Cpu => false,
             Extraction::Auto => ctx.info.device_type != wgpu::DeviceType::Cpu,
         };
-        let moments = if on_gpu && !scenario.noise.touches_pixels() {
+        let moments = if on_gpu && !scenario.noise().touches_pixels() {
             Some(GpuMoments::new(&ctx, &renderer, &extractors[0])?)
         } else {
             None
@@ -135,7 +151,14 @@ impl Rendered {
             accumulator: Vec::new(),
             moments,
             images_every: None,
+            gpu_loss_at: None,
         })
+    }
+
+    /// Test hook: destroys the GPU device at the first frame at or after
+    /// simulated time `t`.
+    pub fn inject_gpu_loss_at(&mut self, t: Option<f64>) {
+        self.gpu_loss_at = t;
     }
 
     /// Outputs will want the images of every n-th frame (from the first):
@@ -167,13 +190,13 @@ impl Rendered {
     /// it) and the copy where the moments cannot settle a view or an
     /// output wants the images.
     fn start_readout(&mut self, scenario: &Scenario, frame: &mut InFlight) -> Result<()> {
-        let views = 2 * scenario.followers.len();
+        let views = 2 * scenario.followers().len();
         let Some(moments) = self.moments.as_mut() else {
             self.renderer.start_readback(&self.ctx, views);
             frame.stage = Stage::Copying;
             return Ok(());
         };
-        let intr = scenario.intrinsics;
+        let intr = *scenario.intrinsics();
         let min_pixels = self.extractors[0].params().min_pixels;
         let blobs: Vec<Option<Vec<Blob>>> = moments
             .measure(&self.ctx, views)?
@@ -190,8 +213,8 @@ impl Rendered {
 
     /// Waits for a frame's readout and finds its blobs.
     fn finish_readout(&mut self, scenario: &Scenario, frame: InFlight) -> Result<WorldSnapshot> {
-        let intr = scenario.intrinsics;
-        let noise = scenario.noise;
+        let intr = *scenario.intrinsics();
+        let noise = *scenario.noise();
         let wanted = self.wants_images(frame.index);
         match frame.stage {
             Stage::Drawn => unreachable!("the readout was started"),
@@ -241,7 +264,7 @@ impl Rendered {
 
     /// The host images with the image noise added, and their blobs.
     fn extract_host_images(&mut self, scenario: &Scenario) {
-        let noise = scenario.noise;
+        let noise = scenario.noise();
         if noise.adds_image_noise() {
             for img in &mut self.images {
                 self.noise
@@ -249,20 +272,20 @@ impl Rendered {
             }
         }
         let views: Vec<ImageRgba<'_>> = self.images.iter().map(Image::view).collect();
-        self.blobs = extract_all(&mut self.extractors, &views, &scenario.intrinsics);
+        self.blobs = extract_all(&mut self.extractors, &views, scenario.intrinsics());
         self.have_images = true;
     }
 
     /// Renders a frame as the average of sub-frames over the exposure into
     /// the host images.
     fn render_blurred(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<()> {
-        let noise = &scenario.noise;
+        let noise = scenario.noise();
         let subframes = noise.blur_subframes;
         for k in 0..subframes {
             // Sub-frame k at t − δ: followers stepped back along q̇, leaders
             // on their trajectories; the cameras move with the followers.
             let delta = noise.exposure_s * (subframes - 1 - k) as f64 / (subframes - 1) as f64;
-            let shifted = shifted_world(scenario, world, delta);
+            let shifted = world.earlier(scenario, delta);
             let (scene, specs) = stereo_frame(scenario, &shifted);
             self.renderer.draw(&self.ctx, &scene, &specs)?;
             self.renderer.start_readback(&self.ctx, specs.len());
@@ -296,15 +319,16 @@ impl Rendered {
     /// Stereo matching of the last frame's blobs, with the ground truth of
     /// every loss.
     fn matched(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> MeasurementSet {
-        let noise = scenario.noise;
-        let intr = scenario.intrinsics;
+        let noise = scenario.noise();
+        let intr = *scenario.intrinsics();
         let stereo = scenario.controller_stereo();
-        let r = scenario.marker.radius;
-        let followers = (0..scenario.followers.len())
+        let r = scenario.marker().radius;
+        let baseline = scenario.mount().baseline;
+        let followers = (0..scenario.followers().len())
             .map(|i| {
                 let find = |view: usize, j: usize| self.blobs[view].iter().find(|b| b.robot == j);
                 scenario
-                    .graph
+                    .graph()
                     .neighbours(i)
                     .map(|(j, _)| {
                         let observation = match_pair(
@@ -316,7 +340,9 @@ impl Rendered {
                             &self.match_params,
                         )
                         .map(|o| jitter_observation(&o, noise.centroid_sigma_px, &mut self.jitter_rng));
-                        let ground_truth = observation.is_err().then(|| loss_cause(scenario, world, i, j));
+                        let ground_truth = observation
+                            .is_err()
+                            .then(|| loss_cause(&intr, baseline, r, &world.cameras[i], &world.markers(), j));
                         NeighbourMeasurement {
                             robot: j,
                             observation,
@@ -352,23 +378,6 @@ fn extract_all(extractors: &mut [Extractor], views: &[ImageRgba<'_>], intr: &Int
     blobs
 }
 
-/// The world `delta` seconds earlier, to first order for the followers.
-fn shifted_world(scenario: &Scenario, world: &WorldSnapshot, delta: f64) -> WorldSnapshot {
-    let m = scenario.followers.len();
-    let t = world.t - delta;
-    let followers: Vec<(Vector2<f64>, Vector2<f64>)> = world.robots[..m]
-        .iter()
-        .map(|r| (r.q - r.qdot * delta, r.qdot))
-        .collect();
-    let leader_q: Vec<Vector2<f64>> = scenario
-        .leaders
-        .iter()
-        .zip(&world.robots[m..])
-        .map(|(l, r)| l.trajectory.joint_angles(&scenario.arm, t).unwrap_or(r.q))
-        .collect();
-    WorldSnapshot::new(scenario, t, &followers, &leader_q)
-}
-
 impl Measurement for Rendered {
     fn name(&self) -> &'static str {
         "rendered"
@@ -376,7 +385,7 @@ impl Measurement for Rendered {
 
     fn submit(&mut self, scenario: &Scenario, world: WorldSnapshot) -> Result<()> {
         assert!(self.in_flight.len() < self.max_in_flight(), "too many frames in flight");
-        if scenario.inject_gpu_loss_at.is_some_and(|at| world.t >= at) {
+        if self.gpu_loss_at.is_some_and(|at| world.t >= at) {
             self.ctx.device.destroy();
         }
         // The frame drawn last is read out before this one is drawn over it.
@@ -388,7 +397,7 @@ impl Measurement for Rendered {
         }
         let index = self.submitted;
         self.submitted += 1;
-        let stage = if scenario.noise.blurs() {
+        let stage = if scenario.noise().blurs() {
             Stage::Blurred
         } else {
             let (scene, specs) = stereo_frame(scenario, &world);
@@ -420,7 +429,7 @@ impl Measurement for Rendered {
     }
 
     fn adapter(&self) -> Option<AdapterInfo> {
-        Some(self.ctx.adapter_info())
+        Some(adapter_info(&self.ctx))
     }
 
     fn frames_rendered(&self) -> usize {
@@ -430,44 +439,4 @@ impl Measurement for Rendered {
     fn images(&self) -> &[Image] {
         Rendered::images(self)
     }
-}
-
-/// What the true scene says about follower i not measuring robot j: out of
-/// view if j's image ellipse is not inside both images, occluded if a
-/// nearer marker's ellipse overlaps it, else unexplained.
-pub fn loss_cause(scenario: &Scenario, world: &WorldSnapshot, i: usize, j: usize) -> LossCause {
-    let intr = &scenario.intrinsics;
-    let r = scenario.marker.radius;
-    let left = world.cameras[i];
-    for pose in [left, left.right_of(scenario.mount.baseline)] {
-        let xj = pose.to_camera(&world.robots[j].marker);
-        let Some(ej) = sphere_image(intr, &xj, r) else {
-            return LossCause::OutOfView;
-        };
-        let reach = ej.semi_major + 1.0;
-        let [u, v] = ej.centre;
-        if u - reach < 0.0
-            || v - reach < 0.0
-            || u + reach > intr.width as f64 - 1.0
-            || v + reach > intr.height as f64 - 1.0
-        {
-            return LossCause::OutOfView;
-        }
-        for (k, other) in world.robots.iter().enumerate() {
-            if k == j {
-                continue;
-            }
-            let xk = pose.to_camera(&other.marker);
-            if xk.norm() >= xj.norm() {
-                continue;
-            }
-            if let Some(ek) = sphere_image(intr, &xk, r) {
-                let d = ((ek.centre[0] - u).powi(2) + (ek.centre[1] - v).powi(2)).sqrt();
-                if d < ej.semi_major + ek.semi_major + 1.0 {
-                    return LossCause::Occluded { by: k };
-                }
-            }
-        }
-    }
-    LossCause::Unexplained
 }

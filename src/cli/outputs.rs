@@ -1,0 +1,145 @@
+//! The sink of a `run`: everything the run writes as it goes
+//! (timeseries.csv, run.mcap, frames/), the progress bar, the memory
+//! record and the Ctrl-C check.
+
+use stereoservo::Error;
+use stereoservo::record::csv::TimeseriesCsv;
+use stereoservo::record::frames::FrameWriter;
+use stereoservo::record::mcap::McapRecorder;
+use stereoservo::record::memory::{MemoryUse, memory_use};
+use stereoservo::scenario::Scenario;
+use stereoservo::sim::{self, MeasurementSet};
+use stereoservo::vision::image::Image;
+use stereoservo::world::WorldSnapshot;
+
+use super::run::keep;
+
+/// Everything a run writes as it goes.
+pub(super) struct Outputs<'a> {
+    scenario: &'a Scenario,
+    csv: TimeseriesCsv,
+    frames: Option<FrameWriter>,
+    mcap: Option<McapRecorder>,
+    progress: Option<indicatif::ProgressBar>,
+    started: std::time::Instant,
+    /// Memory use every simulated minute (a long run must stay flat).
+    memory: Vec<(f64, MemoryUse)>,
+    next_memory_t: f64,
+    interrupted: fn() -> bool,
+}
+
+impl<'a> Outputs<'a> {
+    /// A progress bar with `progress` on a terminal; `interrupted` says
+    /// when the user asked the run to stop.
+    pub fn new(
+        scenario: &'a Scenario,
+        csv: TimeseriesCsv,
+        frames: Option<FrameWriter>,
+        mcap: Option<McapRecorder>,
+        progress: bool,
+        interrupted: fn() -> bool,
+    ) -> Self {
+        let progress = (progress && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
+            let bar = indicatif::ProgressBar::new((scenario.duration() * 1000.0) as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template("{bar:40} t = {pos} / {len} ms simulated  {msg}  ETA {eta}")
+                    .expect("a valid template"),
+            );
+            bar
+        });
+        Self {
+            scenario,
+            csv,
+            frames,
+            mcap,
+            progress,
+            started: std::time::Instant::now(),
+            memory: Vec::new(),
+            next_memory_t: 0.0,
+            interrupted,
+        }
+    }
+
+    /// Finishes every file (the first failure kept in `failure`) and
+    /// returns the memory record, its last entry at `ended_at_s`.
+    pub fn finish(self, failure: &mut Option<Error>, ended_at_s: f64) -> Vec<(f64, MemoryUse)> {
+        let Self {
+            csv,
+            frames,
+            mcap,
+            progress,
+            mut memory,
+            ..
+        } = self;
+        if let Some(bar) = progress {
+            bar.finish_and_clear();
+        }
+        keep(failure, csv.finish());
+        if let Some(mut f) = frames {
+            keep(failure, f.finish());
+        }
+        if let Some(m) = mcap {
+            keep(failure, m.finish());
+        }
+        if let Some(m) = memory_use() {
+            memory.push((ended_at_s, m));
+        }
+        memory
+    }
+}
+
+impl sim::SampleSink for Outputs<'_> {
+    fn sample(&mut self, sample: &sim::Sample) -> stereoservo::Result<()> {
+        if sample.t >= self.next_memory_t {
+            self.next_memory_t += 60.0;
+            if let Some(m) = memory_use() {
+                self.memory.push((sample.t, m));
+            }
+        }
+        if let Some(m) = &mut self.mcap {
+            m.sample(sample);
+        }
+        if let Some(bar) = &self.progress {
+            let wall = self.started.elapsed().as_secs_f64();
+            bar.set_position((sample.t * 1000.0) as u64);
+            if wall > 0.0 {
+                bar.set_message(format!("{:.2}× real time", sample.t / wall));
+            }
+        }
+        self.csv.sample(sample)
+    }
+
+    fn interrupted(&self) -> bool {
+        (self.interrupted)()
+    }
+
+    fn event(&mut self, event: &sim::Event) -> stereoservo::Result<()> {
+        log::info!(
+            "t = {:.3} s {}: {:?} {}",
+            event.t,
+            event.follower,
+            event.kind,
+            event.detail
+        );
+        if let Some(m) = &mut self.mcap {
+            m.event(event);
+        }
+        Ok(())
+    }
+
+    fn camera_frame(
+        &mut self,
+        index: usize,
+        world: &WorldSnapshot,
+        set: &MeasurementSet,
+        images: &[Image],
+    ) -> stereoservo::Result<()> {
+        if let Some(m) = &mut self.mcap {
+            m.camera_frame(index, self.scenario, world, set, images);
+        }
+        match &mut self.frames {
+            Some(f) => f.frame(index, self.scenario, world, images),
+            None => Ok(()),
+        }
+    }
+}

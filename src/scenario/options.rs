@@ -1,0 +1,188 @@
+//! The scenario's plain-configuration tables, deserialized as they are
+//! (each field listed once: its doc, its default, its check): `[noise]`
+//! ([`NoiseParams`]), `[render]` ([`RenderOptions`]), and the
+//! controller's choice between frames ([`BetweenFrames`]).
+
+use serde::Deserialize;
+
+/// The `[noise]` table: sensor and calibration errors. Default: all off.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseParams {
+    /// Std of additive Gaussian noise on rendered images, 8-bit grey levels.
+    pub pixel_sigma: f64,
+    /// Full-well capacity for Poisson shot noise, electrons at grey level
+    /// 255 (a pixel at level g holds g/255 of it); 0 = no shot noise.
+    pub full_well: f64,
+    /// Std of Gaussian jitter on every extracted centroid coordinate, px.
+    pub centroid_sigma_px: f64,
+    /// Probability that a camera frame of a follower is lost (the
+    /// controller keeps what it had).
+    pub drop_prob: f64,
+    /// Measurements reach the controller this many camera frames late.
+    pub latency_frames: u32,
+    /// Exposure time, s: each frame averages `blur_subframes` renders
+    /// spread over the `exposure_s` before it (motion blur). 0 = sharp.
+    pub exposure_s: f64,
+    /// Sub-frames averaged over the exposure. Default 1.
+    pub blur_subframes: u32,
+    /// The controller's f̂ = f × this (calibration error). Default 1.
+    pub focal_scale: f64,
+    /// The controller's B̂ = B × this. Default 1.
+    pub baseline_scale: f64,
+}
+
+impl Default for NoiseParams {
+    fn default() -> Self {
+        Self {
+            pixel_sigma: 0.0,
+            full_well: 0.0,
+            centroid_sigma_px: 0.0,
+            drop_prob: 0.0,
+            latency_frames: 0,
+            exposure_s: 0.0,
+            blur_subframes: 1,
+            focal_scale: 1.0,
+            baseline_scale: 1.0,
+        }
+    }
+}
+
+impl NoiseParams {
+    /// Whether read or shot noise is added to the rendered images.
+    pub fn adds_image_noise(&self) -> bool {
+        self.pixel_sigma > 0.0 || self.full_well > 0.0
+    }
+
+    /// Whether a frame averages sub-frames over an exposure.
+    pub fn blurs(&self) -> bool {
+        self.exposure_s > 0.0 && self.blur_subframes > 1
+    }
+
+    /// Whether anything acts on the rendered pixels.
+    pub fn touches_pixels(&self) -> bool {
+        self.adds_image_noise() || self.blurs()
+    }
+
+    /// The table's own checks; `camera_period` = 1/`camera.rate_hz`, s.
+    pub(super) fn check(&self, camera_period: f64) -> Result<(), String> {
+        use super::validate::{finite, non_negative, positive};
+        non_negative("noise.pixel_sigma", self.pixel_sigma)?;
+        non_negative("noise.centroid_sigma_px", self.centroid_sigma_px)?;
+        finite("noise.drop_prob", &[self.drop_prob])?;
+        if !(0.0..=1.0).contains(&self.drop_prob) {
+            return Err(format!("`noise.drop_prob` must be in [0, 1], got {}", self.drop_prob));
+        }
+        if self.latency_frames > 1000 {
+            return Err(format!(
+                "`noise.latency_frames` must be at most 1000, got {}",
+                self.latency_frames
+            ));
+        }
+        non_negative("noise.full_well", self.full_well)?;
+        non_negative("noise.exposure_s", self.exposure_s)?;
+        positive("noise.focal_scale", self.focal_scale)?;
+        positive("noise.baseline_scale", self.baseline_scale)?;
+        if self.blur_subframes == 0 || self.blur_subframes > 64 {
+            return Err(format!(
+                "`noise.blur_subframes` must be in 1..=64, got {}",
+                self.blur_subframes
+            ));
+        }
+        if self.exposure_s > camera_period {
+            return Err(format!(
+                "`noise.exposure_s` ({} s) exceeds the camera period 1/rate_hz ({} s)",
+                self.exposure_s, camera_period
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The `[render]` table.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RenderOptions {
+    /// Samples per pixel of the pictures (`render`): 1 (no antialiasing),
+    /// 4 or 8 (what the adapter supports). Default 4.
+    pub msaa: u32,
+    /// Samples per pixel of the frames the controllers measure in the
+    /// closed loop. Default 1: markers carry their exact coverage at any
+    /// sample count (the impostors), and the grey link edges that MSAA
+    /// smooths do not enter the measurement, so 4× would only cost time
+    /// (about 4× the rendering time on llvmpipe).
+    pub measure_msaa: u32,
+    /// Overview image size, px. Default 800 × 800.
+    pub overview_width: u32,
+    pub overview_height: u32,
+    /// Where the closed loop extracts its features. Default auto.
+    pub extract: Extraction,
+    /// Whether the closed loop draws a frame while the one before it is
+    /// still being read and measured, where `[noise] latency_frames` ≥ 1
+    /// allows it (a frame used at once cannot wait). The measurements are
+    /// the same either way. Default true.
+    pub pipelined: bool,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        Self {
+            msaa: 4,
+            measure_msaa: 1,
+            overview_width: 800,
+            overview_height: 800,
+            extract: Extraction::Auto,
+            pipelined: true,
+        }
+    }
+}
+
+impl RenderOptions {
+    /// The table's own checks; `max_side` bounds the overview, px.
+    pub(super) fn check(&self, max_side: u32) -> Result<(), String> {
+        for (key, n) in [("render.msaa", self.msaa), ("render.measure_msaa", self.measure_msaa)] {
+            if !matches!(n, 1 | 4 | 8) {
+                return Err(format!("`{key}` must be 1, 4 or 8, got {n}"));
+            }
+        }
+        for (key, side) in [
+            ("render.overview_width", self.overview_width),
+            ("render.overview_height", self.overview_height),
+        ] {
+            if side == 0 || side > max_side {
+                return Err(format!("`{key}` must be in 1..={max_side} px, got {side}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Where the rendered measurement finds the marker blobs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Extraction {
+    /// GPU moments on a hardware adapter, the CPU extractor on a software
+    /// rasterizer (llvmpipe, lavapipe), where the "GPU" is the same CPU
+    /// and the CPU extractor is over ten times faster (`stereoservo
+    /// bench`: 0.24 vs 3.9 ms per view on llvmpipe).
+    #[default]
+    Auto,
+    /// `shaders/moments.wgsl`: only the per-robot sums are read back; the
+    /// images only on frames an output needs and for views the moments
+    /// cannot settle. Runs with image noise or motion blur, which act on
+    /// host images, use the CPU.
+    Gpu,
+    /// The CPU extractor (the reference) on every image read back.
+    Cpu,
+}
+
+/// What the controller uses between camera frames.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BetweenFrames {
+    /// Keep the last frame's target features (zero-order hold). Default.
+    #[default]
+    Hold,
+    /// Integrate ṁ = J q̇ + J_o V_o from the last frame (10).
+    Predict,
+}

@@ -1,0 +1,572 @@
+//! Raw tables → their validated form, one table at a time (`TryFrom` for
+//! the tables that stand alone), then the checks that span tables, the
+//! robots and the graph (which need the file's lines to name an entry).
+//! [`Validator::validate`] is the one way to a [`Scenario`].
+
+use nalgebra::Vector2;
+use toml::Spanned;
+
+use super::raw::{RawArm, RawCamera, RawController, RawElbow, RawMarker, RawPlant, RawRbfInput, RawScenario};
+use super::{Follower, Leader, MarkerParams, Scenario};
+use crate::error::{Error, Result};
+use crate::model::control::{ControllerParams, RbfInput};
+use crate::model::dynamics::PlantParams;
+use crate::model::graph::{Edge, Graph, GraphError};
+use crate::model::kinematics::{ArmGeometry, ElbowBranch, StereoMount, tip};
+use crate::model::leaders::LeaderTrajectory;
+use crate::model::rbf::RbfParams;
+use crate::model::stereo::Damping;
+use crate::vision::camera::Intrinsics;
+
+/// Upper bounds that keep a typo from asking for days of work or memory.
+pub(super) const MAX_CONTROL_STEPS: f64 = 1e9;
+pub(super) const MAX_IMAGE_SIDE: u32 = 32768;
+/// The containment weights −L1⁻¹L2 are a dense solve, O(n³): 1000
+/// followers validate in 0.2 s, while `check` of 4000 ran for minutes.
+const MAX_ROBOTS: usize = 1024;
+const MAX_RBF_NODES: usize = 4096;
+
+pub(super) fn finite(key: &str, values: &[f64]) -> Result<(), String> {
+    match values.iter().find(|v| !v.is_finite()) {
+        Some(v) => Err(format!("`{key}` must be a finite number, got {v}")),
+        None => Ok(()),
+    }
+}
+
+pub(super) fn positive(key: &str, v: f64) -> Result<(), String> {
+    finite(key, &[v])?;
+    if v > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("`{key}` must be > 0, got {v}"))
+    }
+}
+
+pub(super) fn non_negative(key: &str, v: f64) -> Result<(), String> {
+    finite(key, &[v])?;
+    if v >= 0.0 {
+        Ok(())
+    } else {
+        Err(format!("`{key}` must be ≥ 0, got {v}"))
+    }
+}
+
+impl TryFrom<&RawArm> for ArmGeometry {
+    type Error = String;
+    fn try_from(a: &RawArm) -> Result<Self, String> {
+        positive("arm.l1", a.l1)?;
+        positive("arm.l2", a.l2)?;
+        Ok(ArmGeometry { l1: a.l1, l2: a.l2 })
+    }
+}
+
+/// The `[camera]` table: the intrinsics, the mast and the frame rate.
+pub(super) struct Camera {
+    pub intrinsics: Intrinsics,
+    pub mount: StereoMount,
+    /// Frames per second.
+    pub rate_hz: f64,
+}
+
+impl TryFrom<&RawCamera> for Camera {
+    type Error = String;
+    fn try_from(c: &RawCamera) -> Result<Self, String> {
+        for (key, side) in [("camera.width", c.width), ("camera.height", c.height)] {
+            if side == 0 || side > MAX_IMAGE_SIDE {
+                return Err(format!("`{key}` must be in 1..={MAX_IMAGE_SIDE} px, got {side}"));
+            }
+        }
+        positive("camera.focal_px", c.focal_px)?;
+        positive("camera.near", c.near)?;
+        positive("camera.baseline", c.baseline)?;
+        positive("camera.mount_behind_tip", c.mount_behind_tip)?;
+        finite("camera.mount_height", &[c.mount_height])?;
+        positive("camera.rate_hz", c.rate_hz)?;
+        let mut intrinsics = Intrinsics::centred(c.width, c.height, c.focal_px);
+        intrinsics.near = c.near;
+        if let Some(cx) = c.cx {
+            finite("camera.cx", &[cx])?;
+            intrinsics.cx = cx;
+        }
+        if let Some(cy) = c.cy {
+            finite("camera.cy", &[cy])?;
+            intrinsics.cy = cy;
+        }
+        Ok(Camera {
+            intrinsics,
+            mount: StereoMount {
+                behind_tip: c.mount_behind_tip,
+                height: c.mount_height,
+                baseline: c.baseline,
+            },
+            rate_hz: c.rate_hz,
+        })
+    }
+}
+
+impl TryFrom<&RawMarker> for MarkerParams {
+    type Error = String;
+    fn try_from(m: &RawMarker) -> Result<Self, String> {
+        positive("marker.radius", m.radius)?;
+        finite("marker.height", &[m.height])?;
+        Ok(MarkerParams {
+            radius: m.radius,
+            height: m.height,
+        })
+    }
+}
+
+impl TryFrom<&RawPlant> for PlantParams {
+    type Error = String;
+    fn try_from(p: &RawPlant) -> Result<Self, String> {
+        positive("plant.inertia_scale", p.inertia_scale)?;
+        non_negative("plant.viscous", p.viscous)?;
+        non_negative("plant.coulomb", p.coulomb)?;
+        positive("plant.coulomb_smoothing", p.coulomb_smoothing)?;
+        finite("plant.disturbance_amplitude", &p.disturbance_amplitude)?;
+        finite("plant.disturbance_omega", &p.disturbance_omega)?;
+        Ok(PlantParams {
+            inertia_scale: p.inertia_scale,
+            viscous: p.viscous,
+            coulomb: p.coulomb,
+            coulomb_smoothing: p.coulomb_smoothing,
+            disturbance_amplitude: p.disturbance_amplitude.into(),
+            disturbance_omega: p.disturbance_omega.into(),
+        })
+    }
+}
+
+/// The `[controller]` table: the gains, and how the loop feeds the law.
+pub(super) struct Controller {
+    pub params: ControllerParams,
+    pub between_frames: super::BetweenFrames,
+    pub lost_hold_s: f64,
+    pub velocity_window_s: f64,
+}
+
+impl TryFrom<&RawController> for Controller {
+    type Error = String;
+    fn try_from(k: &RawController) -> Result<Self, String> {
+        positive("controller.lambda", k.lambda)?;
+        positive("controller.kv", k.kv)?;
+        positive("controller.gamma", k.gamma)?;
+        non_negative("controller.eta", k.eta)?;
+        positive("controller.rbf_width", k.rbf_width)?;
+        finite("controller.rbf_centre_span", &k.rbf_centre_span)?;
+        positive("controller.rbf_weight_bound", k.rbf_weight_bound)?;
+        non_negative("controller.rbf_sigma", k.rbf_sigma)?;
+        non_negative("controller.damping_threshold", k.damping_threshold)?;
+        non_negative("controller.damping_max", k.damping_max)?;
+        non_negative("controller.accel_filter_s", k.accel_filter_s)?;
+        non_negative("controller.lost_hold_s", k.lost_hold_s)?;
+        positive("controller.velocity_window_s", k.velocity_window_s)?;
+        if k.rbf_nodes == 0 || k.rbf_nodes > MAX_RBF_NODES {
+            return Err(format!(
+                "`controller.rbf_nodes` must be in 1..={MAX_RBF_NODES}, got {}",
+                k.rbf_nodes
+            ));
+        }
+        if k.rbf_inputs.is_empty() {
+            return Err("`controller.rbf_inputs` must name at least one input".into());
+        }
+        let params = ControllerParams {
+            lambda: k.lambda,
+            kv: k.kv,
+            gamma: k.gamma,
+            rbf: RbfParams {
+                nodes: k.rbf_nodes,
+                width: k.rbf_width,
+                centre_span: k.rbf_centre_span,
+                eta: k.eta,
+                weight_bound: k.rbf_weight_bound,
+                sigma: k.rbf_sigma,
+            },
+            rbf_inputs: k
+                .rbf_inputs
+                .iter()
+                .map(|i| match i {
+                    RawRbfInput::Q => RbfInput::JointOffset,
+                    RawRbfInput::Qdot => RbfInput::JointVelocity,
+                    RawRbfInput::QdotR => RbfInput::ReferenceVelocity,
+                    RawRbfInput::QddotR => RbfInput::ReferenceAcceleration,
+                })
+                .collect(),
+            use_rbf: k.rbf,
+            damping: Damping {
+                threshold: k.damping_threshold,
+                max: k.damping_max,
+            },
+            accel_filter_s: k.accel_filter_s,
+        };
+        Ok(Controller {
+            params,
+            between_frames: k.between_frames,
+            lost_hold_s: k.lost_hold_s,
+            velocity_window_s: k.velocity_window_s,
+        })
+    }
+}
+
+/// Validation of one scenario source: `src` (for line numbers) named
+/// `file` in errors.
+pub(super) struct Validator<'a> {
+    pub src: &'a str,
+    pub file: &'a str,
+}
+
+/// Robot ids in the paper's order (followers, then leaders), with the
+/// spans that name their lines.
+type Ids<'r> = Vec<(&'r Spanned<String>, &'static str)>;
+
+impl Validator<'_> {
+    fn err(&self, line: Option<usize>, message: impl Into<String>) -> Error {
+        Error::ScenarioInvalid {
+            file: self.file.into(),
+            line,
+            message: message.into(),
+        }
+    }
+
+    /// A table's own error, which names its key rather than a line.
+    fn table<T>(&self, checked: Result<T, String>) -> Result<T> {
+        checked.map_err(|message| self.err(None, message))
+    }
+
+    fn line_of<T>(&self, s: &Spanned<T>) -> Option<usize> {
+        let offset = s.span().start.min(self.src.len());
+        Some(self.src[..offset].matches('\n').count() + 1)
+    }
+
+    pub fn validate(&self, raw: RawScenario) -> Result<Scenario> {
+        self.table(check_time(raw.duration, raw.dt))?;
+        let arm = self.table(ArmGeometry::try_from(&raw.arm))?;
+        let camera = self.table(Camera::try_from(&raw.camera))?;
+        self.table(check_camera_on_arm(&camera, &arm, raw.dt))?;
+        let marker = self.table(MarkerParams::try_from(&raw.marker))?;
+        if marker.height >= camera.mount.height {
+            return Err(self.err(
+                None,
+                format!(
+                    "`marker.height` ({} m) must be below `camera.mount_height` ({} m): the cameras look down on the markers",
+                    marker.height, camera.mount.height
+                ),
+            ));
+        }
+        let plant = self.table(PlantParams::try_from(&raw.plant))?;
+        let controller = self.table(Controller::try_from(&raw.controller))?;
+        self.table(raw.noise.check(1.0 / camera.rate_hz))?;
+        self.table(raw.render.check(MAX_IMAGE_SIDE))?;
+        let ids = self.ids(&raw)?;
+        let followers = self.followers(&raw, &arm)?;
+        let leaders = self.leaders(&raw, &arm)?;
+        self.check_starts_apart(&ids, &arm, &followers, &leaders, marker.radius)?;
+        let graph = self.graph(&raw, &ids)?;
+        Ok(Scenario {
+            name: raw.name,
+            duration: raw.duration,
+            dt: raw.dt,
+            seed: raw.seed,
+            arm,
+            intrinsics: camera.intrinsics,
+            mount: camera.mount,
+            camera_rate_hz: camera.rate_hz,
+            marker,
+            plant,
+            controller: controller.params,
+            between_frames: controller.between_frames,
+            lost_hold_s: controller.lost_hold_s,
+            velocity_window_s: controller.velocity_window_s,
+            noise: raw.noise,
+            render: raw.render,
+            followers,
+            leaders,
+            graph,
+            source: self.src.to_string(),
+            file: self.file.to_string(),
+        })
+    }
+
+    /// Every robot's id, checked for being printable and unique.
+    fn ids<'r>(&self, raw: &'r RawScenario) -> Result<Ids<'r>> {
+        if raw.follower.is_empty() {
+            return Err(self.err(None, "the scenario has no [[follower]]"));
+        }
+        if raw.leader.is_empty() {
+            return Err(self.err(None, "the scenario has no [[leader]]: containment needs at least one"));
+        }
+        if raw.follower.len() + raw.leader.len() > MAX_ROBOTS {
+            return Err(self.err(
+                None,
+                format!(
+                    "{} robots; at most {MAX_ROBOTS} are allowed",
+                    raw.follower.len() + raw.leader.len()
+                ),
+            ));
+        }
+        let ids: Ids<'r> = (raw.follower.iter().map(|f| (&f.id, "follower")))
+            .chain(raw.leader.iter().map(|l| (&l.id, "leader")))
+            .collect();
+        for (k, (id, kind)) in ids.iter().enumerate() {
+            let name = id.get_ref();
+            if name.trim().is_empty() || name.chars().any(|c| c.is_control()) {
+                return Err(self.err(
+                    self.line_of(id),
+                    format!("{kind} id {name:?} must be a non-empty printable name"),
+                ));
+            }
+            if let Some((first, _)) = ids[..k].iter().find(|(other, _)| other.get_ref() == name) {
+                return Err(self.err(
+                    self.line_of(id),
+                    format!(
+                        "duplicate id `{name}` (first used on line {})",
+                        self.line_of(first).unwrap_or(0)
+                    ),
+                ));
+            }
+        }
+        Ok(ids)
+    }
+
+    /// `[[follower]]`: the base is derived as tip0 − FK(q0) (docs/design.md §3).
+    fn followers(&self, raw: &RawScenario, arm: &ArmGeometry) -> Result<Vec<Follower>> {
+        raw.follower
+            .iter()
+            .map(|f| {
+                let id = f.id.get_ref();
+                self.table(finite(&format!("follower {id}: tip0"), &f.tip0))?;
+                self.table(finite(&format!("follower {id}: q0_deg"), &f.q0_deg))?;
+                let q0 = Vector2::new(f.q0_deg[0].to_radians(), f.q0_deg[1].to_radians());
+                let base = Vector2::from(f.tip0) - tip(arm, &Vector2::zeros(), &q0);
+                Ok(Follower {
+                    id: id.clone(),
+                    base,
+                    q0,
+                })
+            })
+            .collect()
+    }
+
+    /// `[[leader]]`, each within the arm's reach for the whole run.
+    fn leaders(&self, raw: &RawScenario, arm: &ArmGeometry) -> Result<Vec<Leader>> {
+        raw.leader
+            .iter()
+            .map(|l| {
+                let id = l.id.get_ref();
+                for (key, v) in [
+                    ("base", &l.base),
+                    ("tip0", &l.tip0),
+                    ("amplitude", &l.amplitude),
+                    ("omega", &l.omega),
+                    ("phase", &l.phase),
+                ] {
+                    self.table(finite(&format!("leader {id}: {key}"), v))?;
+                }
+                let trajectory = LeaderTrajectory {
+                    base: l.base.into(),
+                    tip0: l.tip0.into(),
+                    amplitude: l.amplitude.into(),
+                    omega: l.omega.into(),
+                    phase: l.phase.into(),
+                    elbow: match l.elbow {
+                        RawElbow::Up => ElbowBranch::Up,
+                        RawElbow::Down => ElbowBranch::Down,
+                    },
+                };
+                if let Some(message) = leader_reach_error(arm, &trajectory, raw.duration, id, raw.leader.len()) {
+                    return Err(self.err(self.line_of(&l.id), message));
+                }
+                Ok(Leader {
+                    id: id.clone(),
+                    trajectory,
+                })
+            })
+            .collect()
+    }
+
+    /// Two markers in the same place at t = 0: physically impossible, and
+    /// what one camera measures would be ambiguous.
+    fn check_starts_apart(
+        &self,
+        ids: &Ids<'_>,
+        arm: &ArmGeometry,
+        followers: &[Follower],
+        leaders: &[Leader],
+        radius: f64,
+    ) -> Result<()> {
+        let starts: Vec<Vector2<f64>> = followers
+            .iter()
+            .map(|f| tip(arm, &f.base, &f.q0))
+            .chain(leaders.iter().map(|l| l.trajectory.tip(0.0)))
+            .collect();
+        let diameter = 2.0 * radius;
+        for a in 0..starts.len() {
+            for b in a + 1..starts.len() {
+                let gap = (starts[a] - starts[b]).norm();
+                if gap < diameter {
+                    let (id_a, id_b) = (ids[a].0, ids[b].0);
+                    return Err(self.err(
+                        self.line_of(id_b),
+                        format!(
+                            "{} and {} start with their markers {gap:.4} m apart, less than a marker's diameter \
+                             ({diameter} m): the spheres would overlap",
+                            id_a.get_ref(),
+                            id_b.get_ref()
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// `[[edge]]`: indices follow the paper, followers first (Lemma 1).
+    fn graph(&self, raw: &RawScenario, ids: &Ids<'_>) -> Result<Graph> {
+        let index_of = |name: &str| ids.iter().position(|(id, _)| id.get_ref() == name);
+        let edge_label = |k: usize| {
+            let e = &raw.edge[k];
+            format!("edge {} ({} → {})", k + 1, e.from.get_ref(), e.to.get_ref())
+        };
+        let mut edges = Vec::with_capacity(raw.edge.len());
+        for (k, e) in raw.edge.iter().enumerate() {
+            let endpoint = |id: &Spanned<String>| {
+                index_of(id.get_ref()).ok_or_else(|| {
+                    self.err(
+                        self.line_of(id),
+                        format!("{}: unknown id `{}`", edge_label(k), id.get_ref()),
+                    )
+                })
+            };
+            let from = endpoint(&e.from)?;
+            let to = endpoint(&e.to)?;
+            edges.push(Edge {
+                from,
+                to,
+                weight: e.weight,
+            });
+        }
+        Graph::new(raw.follower.len(), raw.leader.len(), &edges).map_err(|g| {
+            let edge_line = |k: usize| self.line_of(&raw.edge[k].from);
+            match g {
+                GraphError::OutOfRange { edge } => self.err(edge_line(edge), format!("{}: unknown id", edge_label(edge))),
+                GraphError::SelfEdge { edge, .. } => {
+                    self.err(edge_line(edge), format!("{}: a robot cannot observe itself", edge_label(edge)))
+                }
+                GraphError::LeaderObserves { edge, .. } => self.err(
+                    edge_line(edge),
+                    format!(
+                        "{}: `to` is a leader; leaders observe no one, so an edge may only end at a follower",
+                        edge_label(edge)
+                    ),
+                ),
+                GraphError::BadWeight { edge, weight } => self.err(
+                    edge_line(edge),
+                    format!("{}: weight must be finite and > 0, got {weight}", edge_label(edge)),
+                ),
+                GraphError::Duplicate { edge, first } => self.err(
+                    edge_line(edge),
+                    format!("{}: repeats {}", edge_label(edge), edge_label(first)),
+                ),
+                GraphError::NoLeaderPath { follower } => self.err(
+                    self.line_of(&raw.follower[follower].id),
+                    format!(
+                        "follower {} has no directed path from any leader, so its containment target is undefined (Lemma 1)",
+                        raw.follower[follower].id.get_ref()
+                    ),
+                ),
+            }
+        })
+    }
+}
+
+/// `duration` and `dt`: positive, a whole number of steps, not too many.
+fn check_time(duration: f64, dt: f64) -> Result<(), String> {
+    positive("duration", duration)?;
+    positive("dt", dt)?;
+    if dt > duration {
+        return Err(format!("`dt` ({dt}) exceeds `duration` ({duration})"));
+    }
+    let steps = duration / dt;
+    if (steps - steps.round()).abs() > 1e-6 * steps.max(1.0) {
+        return Err(format!(
+            "`duration` ({duration} s) must be a whole number of `dt` steps ({dt} s)"
+        ));
+    }
+    if duration / dt > MAX_CONTROL_STEPS {
+        return Err(format!(
+            "`duration`/`dt` = {:.3e} control steps; at most {MAX_CONTROL_STEPS:.0e} are allowed",
+            duration / dt
+        ));
+    }
+    Ok(())
+}
+
+/// The mast stands on link 2, and a camera cannot outrun the control loop.
+fn check_camera_on_arm(camera: &Camera, arm: &ArmGeometry, dt: f64) -> Result<(), String> {
+    if camera.mount.behind_tip >= arm.l2 {
+        return Err(format!(
+            "`camera.mount_behind_tip` ({} m) must be shorter than link 2 (`arm.l2` = {} m): the mast stands on link 2",
+            camera.mount.behind_tip, arm.l2
+        ));
+    }
+    if camera.rate_hz * dt > 1.0 + 1e-9 {
+        return Err(format!(
+            "`camera.rate_hz` ({} Hz) exceeds the control rate 1/dt ({} Hz)",
+            camera.rate_hz,
+            1.0 / dt
+        ));
+    }
+    Ok(())
+}
+
+/// Total samples the reach checks of one scenario may take, shared by its
+/// leaders, so that validation stays well under a second however many
+/// leaders a file declares.
+const REACH_SAMPLE_BUDGET: usize = 4_000_000;
+
+/// Checks that a leader's tip stays inside the arm's reachable annulus
+/// [|l1 − l2|, l1 + l2] over [0, duration]. The distance d(t) from the base
+/// changes no faster than L = ‖A ∘ ω‖, so from a sample with margin μ to
+/// the annulus' edges the tip cannot leave it for μ/L: the check steps by
+/// that, which is exact wherever μ > L·h_min, and resolves trajectories
+/// that graze an edge at h_min = 1/64 of the fastest axis' period (or
+/// coarser, to keep this leader's share of [`REACH_SAMPLE_BUDGET`] among
+/// the scenario's `leaders`).
+fn leader_reach_error(
+    arm: &ArmGeometry,
+    trajectory: &LeaderTrajectory,
+    duration: f64,
+    id: &str,
+    leaders: usize,
+) -> Option<String> {
+    let budget = REACH_SAMPLE_BUDGET / leaders.max(1);
+    let (min, max) = ((arm.l1 - arm.l2).abs(), arm.l1 + arm.l2);
+    let speed = trajectory.amplitude.component_mul(&trajectory.omega).norm();
+    let omega_max = trajectory.omega.abs().max();
+    let h_min = if omega_max > 0.0 {
+        (std::f64::consts::TAU / omega_max / 64.0).max(duration / budget.max(1) as f64)
+    } else {
+        duration
+    };
+    let mut t = 0.0;
+    loop {
+        let p = trajectory.tip(t);
+        let d = (p - trajectory.base).norm();
+        let margin = (d - min).min(max - d);
+        if margin.is_nan() || margin < 0.0 {
+            return Some(format!(
+                "leader {id}: tip ({:.4}, {:.4}) at t = {t:.3} s is {d:.4} m from its base, outside the arm's reach \
+                 [{min:.4}, {max:.4}] m",
+                p[0], p[1]
+            ));
+        }
+        if t >= duration {
+            return None;
+        }
+        let step = if speed > 0.0 {
+            (margin / speed).max(h_min)
+        } else {
+            duration
+        };
+        t = (t + step).min(duration);
+    }
+}

@@ -1,0 +1,82 @@
+//! The analytic measurement: exact pinhole projection of each marker
+//! centre into both cameras, with field-of-view and behind-camera checks,
+//! plus optional centroid jitter (`[noise] centroid_sigma_px`). The target
+//! velocity is exact.
+
+use std::collections::VecDeque;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::measurement::{Measured, Measurement, MeasurementSet, NeighbourMeasurement};
+use crate::error::Result;
+use crate::scenario::Scenario;
+use crate::vision::camera::project_stereo;
+use crate::vision::noise::jitter_observation;
+use crate::world::WorldSnapshot;
+
+/// Exact projection (see the module's doc).
+pub struct Analytic {
+    rng: ChaCha8Rng,
+    /// Frames submitted, measured when collected.
+    submitted: VecDeque<WorldSnapshot>,
+}
+
+impl Analytic {
+    pub fn new(seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(1);
+        Self {
+            rng,
+            submitted: VecDeque::new(),
+        }
+    }
+}
+
+impl Measurement for Analytic {
+    fn name(&self) -> &'static str {
+        "analytic"
+    }
+
+    fn submit(&mut self, _scenario: &Scenario, world: WorldSnapshot) -> Result<()> {
+        self.submitted.push_back(world);
+        Ok(())
+    }
+
+    fn in_flight(&self) -> usize {
+        self.submitted.len()
+    }
+
+    fn collect(&mut self, scenario: &Scenario) -> Result<Option<Measured>> {
+        let Some(world) = self.submitted.pop_front() else {
+            return Ok(None);
+        };
+        let stereo = scenario.stereo();
+        let sigma = scenario.noise().centroid_sigma_px;
+        let followers = (0..scenario.followers().len())
+            .map(|i| {
+                let cam = &world.cameras[i];
+                scenario
+                    .graph()
+                    .neighbours(i)
+                    .map(|(j, _)| {
+                        let r = &world.robots[j];
+                        NeighbourMeasurement {
+                            robot: j,
+                            observation: project_stereo(scenario.intrinsics(), &stereo, cam, &r.marker)
+                                .map(|o| jitter_observation(&o, sigma, &mut self.rng)),
+                            velocity_cam: Some(cam.rotate_to_camera(&r.marker_velocity)),
+                            ground_truth: None,
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let set = MeasurementSet {
+            t: world.t,
+            followers,
+            cameras: world.cameras.clone(),
+        };
+        Ok(Some(Measured { world, set }))
+    }
+}

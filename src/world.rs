@@ -1,0 +1,95 @@
+//! The true state of the world at an instant, as the loop hands it to a
+//! measurement and the renderer draws it: every robot's joints, marker and
+//! velocity, and every follower's camera pose. Below both the loop and the
+//! renderer, so that neither needs the other.
+
+use nalgebra::{Vector2, Vector3};
+
+use crate::model::kinematics::{self, CameraPose};
+use crate::scenario::Scenario;
+
+/// One robot as the world has it at a camera frame (true state).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotState {
+    pub base: Vector2<f64>,
+    /// Joint angles (leaders: by inverse kinematics), rad.
+    pub q: Vector2<f64>,
+    /// Joint velocities, rad/s (zero for the kinematic leaders' arms).
+    pub qdot: Vector2<f64>,
+    /// Marker centre in the world, m.
+    pub marker: Vector3<f64>,
+    /// Marker velocity in the world, m/s.
+    pub marker_velocity: Vector3<f64>,
+}
+
+/// The true world at a camera frame: what a measurement may look at.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorldSnapshot {
+    /// Simulated time, s.
+    pub t: f64,
+    /// Every robot, followers first (the paper's numbering).
+    pub robots: Vec<RobotState>,
+    /// Left camera pose of each follower.
+    pub cameras: Vec<CameraPose>,
+}
+
+impl WorldSnapshot {
+    /// The world with the followers at joint states (q, q̇) and the leaders
+    /// on their trajectories at time `t`, their arms at `leader_q`.
+    pub fn new(
+        scenario: &Scenario,
+        t: f64,
+        followers: &[(Vector2<f64>, Vector2<f64>)],
+        leader_q: &[Vector2<f64>],
+    ) -> Self {
+        let sc = scenario;
+        let (arm, h) = (sc.arm(), sc.marker().height);
+        let on_plane = |p: Vector2<f64>, z: f64| Vector3::new(p[0], p[1], z);
+        let mut robots = Vec::with_capacity(sc.robot_count());
+        let mut cameras = Vec::with_capacity(sc.followers().len());
+        for (f, (q, qdot)) in sc.followers().iter().zip(followers) {
+            robots.push(RobotState {
+                base: f.base,
+                q: *q,
+                qdot: *qdot,
+                marker: on_plane(kinematics::tip(arm, &f.base, q), h),
+                marker_velocity: on_plane(kinematics::tip_velocity(arm, q, qdot), 0.0),
+            });
+            cameras.push(kinematics::left_camera_pose(arm, sc.mount(), &f.base, q));
+        }
+        for (l, q) in sc.leaders().iter().zip(leader_q) {
+            robots.push(RobotState {
+                base: l.trajectory.base,
+                q: *q,
+                qdot: Vector2::zeros(),
+                marker: on_plane(l.trajectory.tip(t), h),
+                marker_velocity: on_plane(l.trajectory.tip_velocity(t), 0.0),
+            });
+        }
+        Self { t, robots, cameras }
+    }
+
+    /// The world `delta` seconds earlier, to first order for the followers
+    /// (q − q̇ δ, the cameras moving with them), the leaders on their
+    /// trajectories (motion blur's sub-frames).
+    pub fn earlier(&self, scenario: &Scenario, delta: f64) -> WorldSnapshot {
+        let m = scenario.followers().len();
+        let t = self.t - delta;
+        let followers: Vec<(Vector2<f64>, Vector2<f64>)> = self.robots[..m]
+            .iter()
+            .map(|r| (r.q - r.qdot * delta, r.qdot))
+            .collect();
+        let leader_q: Vec<Vector2<f64>> = scenario
+            .leaders()
+            .iter()
+            .zip(&self.robots[m..])
+            .map(|(l, r)| l.trajectory.joint_angles(scenario.arm(), t).unwrap_or(r.q))
+            .collect();
+        WorldSnapshot::new(scenario, t, &followers, &leader_q)
+    }
+
+    /// Every marker centre, robots in order.
+    pub fn markers(&self) -> Vec<Vector3<f64>> {
+        self.robots.iter().map(|r| r.marker).collect()
+    }
+}
