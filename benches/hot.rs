@@ -38,42 +38,42 @@ fn time(name: &str, budget_s: f64, mut f: impl FnMut()) {
 fn main() {
     let sc = Scenario::paper();
     let model = NominalDynamics;
-    let plant = Plant { params: sc.plant };
+    let plant = Plant { params: *sc.plant() };
     let stereo = sc.controller_stereo();
     let m_d = sc.desired_features(&stereo);
-    let q = sc.followers[0].q0;
+    let q = sc.followers()[0].q0;
     let qdot = Vector2::new(0.1, -0.2);
     let m = m_d + Vector3::new(3.0, -2.0, 1.0);
     let feedback = TargetFeedback {
         m,
         robot_jacobian: robot_jacobian(
             &image_jacobian(&stereo, &m),
-            &camera_twist_jacobian(&sc.arm, &sc.mount, &q),
+            &camera_twist_jacobian(sc.arm(), sc.mount(), &q),
         ),
         object_jacobian: object_jacobian(&stereo, &m),
         target_velocity: Vector3::new(0.01, 0.0, -0.02),
     };
-    let mut controller = FollowerController::new(sc.controller.clone(), q);
+    let mut controller = FollowerController::new(sc.controller().clone(), q);
     println!("per follower and control step:");
     time("controller step (11), (12), (18), RBF (15)-(17)", 0.5, || {
-        black_box(controller.step(&model, black_box(&q), &qdot, &m_d, Some(&feedback), sc.dt));
+        black_box(controller.step(&model, black_box(&q), &qdot, &m_d, Some(&feedback), sc.dt()));
     });
     time("robot Jacobian J_i of (10)", 0.5, || {
         black_box(robot_jacobian(
             &image_jacobian(&stereo, black_box(&m)),
-            &camera_twist_jacobian(&sc.arm, &sc.mount, &q),
+            &camera_twist_jacobian(sc.arm(), sc.mount(), &q),
         ));
     });
     let tau = Vector2::new(1.0, -0.5);
     time("RK4 step of the true plant (1)", 0.5, || {
-        black_box(plant.rk4_step(0.3, sc.dt, black_box(&q), &qdot, &tau));
+        black_box(plant.rk4_step(0.3, sc.dt(), black_box(&q), &qdot, &tau));
     });
-    let targets = sc.graph.containment_targets(&[Vector2::new(0.6, 0.4); 3]);
+    let targets = sc.graph().containment_targets(&[Vector2::new(0.6, 0.4); 3]);
     time(
         "containment targets −(L1⁻¹L2 ⊗ I) x_L (all followers)",
         0.5,
         || {
-            black_box(sc.graph.containment_targets(black_box(&[Vector2::new(0.6, 0.4); 3])));
+            black_box(sc.graph().containment_targets(black_box(&[Vector2::new(0.6, 0.4); 3])));
         },
     );
     black_box(targets);
@@ -94,12 +94,11 @@ fn main() {
         })
         .collect();
     time("blobs from one view's GPU moments (7 robots)", 0.5, || {
-        black_box(blobs_from_moments(black_box(&moments), 4, &sc.intrinsics).ok());
+        black_box(blobs_from_moments(black_box(&moments), 4, sc.intrinsics()).ok());
     });
 
     println!("whole loop:");
-    let mut short = sc.clone();
-    short.set_duration(2.0).unwrap();
+    let short = sc.with_set("duration", "2.0").unwrap();
     let started = Instant::now();
     let report = sim::run(&short, &mut Analytic::new(0), &mut Discard).unwrap();
     let s = started.elapsed().as_secs_f64();

@@ -6,7 +6,9 @@ use std::time::Instant;
 
 use stereoservo::Scenario;
 use stereoservo::render::camera::stereo_views;
-use stereoservo::render::{GpuContext, RenderOptions, Renderer, Scene};
+use stereoservo::render::{GpuContext, Renderer, Scene};
+use stereoservo::rendered::adapter_info;
+use stereoservo::scenario::RenderOptions;
 
 fn main() {
     let ctx = match GpuContext::new() {
@@ -16,19 +18,19 @@ fn main() {
             std::process::exit(1);
         }
     };
-    let info = ctx.adapter_info();
+    let info = adapter_info(&ctx);
     println!("adapter: {} ({})", info.name, info.backend);
     let sc = Scenario::paper();
     let world = stereoservo::sim::world_at(&sc, 5.0).expect("paper runs");
     let scene = Scene::from_world(&sc, &world);
-    let views = stereo_views(&sc.intrinsics, sc.mount.baseline, &world.cameras);
+    let views = stereo_views(sc.intrinsics(), sc.mount().baseline, &world.cameras);
     for msaa in [4, 1] {
         let opts = RenderOptions {
             msaa,
             ..RenderOptions::default()
         };
-        let mut r =
-            Renderer::new(&ctx, sc.intrinsics.width, sc.intrinsics.height, views.len(), &opts).expect("renderer");
+        let intr = sc.intrinsics();
+        let mut r = Renderer::new(&ctx, intr.width, intr.height, views.len(), &opts).expect("renderer");
         for _ in 0..5 {
             r.render(&ctx, &scene, &views).expect("warm-up frame");
         }

@@ -1,4 +1,4 @@
-//! `stereoservo bench`: the throughput figures of DESIGN.md §7 for this
+//! `stereoservo bench`: the throughput figures of docs/design.md §7 for this
 //! machine and adapter, each measured the way a run uses it.
 //!
 //! - rendering: the `paper` scene at t = 5 s, all 8 views in one
@@ -127,15 +127,22 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     drop(renderer);
 
     progress("analytic closed loop (paper)");
-    let sc = paper.with_overrides(&[Override::flag("--analytic-seconds", "duration", params.analytic_seconds)])?;
+    let sc = paper.with_overrides(&[Override::flag(
+        "--analytic-seconds",
+        "duration",
+        params.analytic_seconds,
+    )])?;
     let report = sim::run(&sc, &mut Analytic::new(sc.seed()), &mut Discard)?;
     let analytic_follower_steps_per_s =
         (report.timing.control_steps * sc.followers().len()) as f64 / report.timing.wall_s.max(1e-9);
 
     let rendered = |scenario: &Scenario| -> Result<(f64, f64)> {
         progress(&format!("rendered closed loop ({})", scenario.name()));
-        let sc =
-            scenario.with_overrides(&[Override::flag("--rendered-seconds", "duration", params.rendered_seconds)])?;
+        let sc = scenario.with_overrides(&[Override::flag(
+            "--rendered-seconds",
+            "duration",
+            params.rendered_seconds,
+        )])?;
         let mut m = Rendered::new(ctx.clone(), &sc)?;
         let report = sim::run(&sc, &mut m, &mut Discard)?;
         let views = (report.timing.frames_rendered * 2 * sc.followers().len()) as f64;

@@ -14,7 +14,7 @@ use stereoservo::record::frames::FrameWriter;
 use stereoservo::record::mcap::McapRecorder;
 use stereoservo::record::summary::{sight_statement, summary_json};
 use stereoservo::record::{prepare_output_dir, write_atomic};
-use stereoservo::render::GpuContext;
+use stereoservo::render::{self, GpuContext};
 use stereoservo::rendered::Rendered;
 use stereoservo::scenario::{Override, Scenario};
 use stereoservo::sim::{self, Analytic, Measurement};
@@ -117,8 +117,12 @@ fn configured_scenario(args: &RunArgs) -> Result<Scenario> {
         shorthands.push(Override::flag("--duration", "duration", d));
     }
     if let Some(seed) = args.seed {
-        let seed = i64::try_from(seed)
-            .map_err(|_| bad_input(format!("--seed {seed}: at most {} (TOML integers are 64-bit signed)", i64::MAX)))?;
+        let seed = i64::try_from(seed).map_err(|_| {
+            bad_input(format!(
+                "--seed {seed}: at most {} (TOML integers are 64-bit signed)",
+                i64::MAX
+            ))
+        })?;
         shorthands.push(Override::flag("--seed", "seed", seed));
     }
     if let Some(p) = args.noise_px {
@@ -166,6 +170,7 @@ pub(super) fn run(args: RunArgs) -> Result<()> {
     let (mut measurement, ctx): (Box<dyn Measurement>, Option<Arc<GpuContext>>) = match args.measure {
         Measure::Analytic => (Box::new(Analytic::new(scenario.seed())), None),
         Measure::Rendered => {
+            render::check_distinct_colours(&scenario)?;
             let ctx = Arc::new(GpuContext::new()?);
             let mut rendered = Rendered::new(ctx.clone(), &scenario)?;
             rendered.inject_gpu_loss_at(args.inject_gpu_loss_at);

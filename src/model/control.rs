@@ -22,7 +22,7 @@ pub enum RbfInput {
 }
 
 /// Gains and options of one follower's controller. `Default` gives the
-/// `paper` scenario's values (DESIGN.md §3).
+/// `paper` scenario's values (docs/design.md §3).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerParams {
     /// Λ = λ I in (11)–(12), 1/s. Default 1.0.

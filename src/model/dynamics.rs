@@ -39,7 +39,7 @@ impl NominalDynamics {
     }
 }
 
-/// Parameters of the true plant (DESIGN.md section 2).
+/// Parameters of the true plant (docs/design.md §2).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantParams {
     /// Factor applied to the nominal M, C and G. Default 1.10.

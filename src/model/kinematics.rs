@@ -1,6 +1,6 @@
 //! Planar 2-DOF arm kinematics and the eye-in-hand stereo mount.
 //!
-//! Conventions (DESIGN.md section 2): the arm moves in the plane z = 0 with
+//! Conventions (docs/design.md §2): the arm moves in the plane z = 0 with
 //! gravity along −y; joint angles are measured from the downward vertical,
 //! as the paper's J_A and G imply, so a link at angle θ points along
 //! (sin θ, −cos θ). The left camera sits `behind_tip` (Z_d) behind the tip
@@ -85,7 +85,7 @@ pub fn tip_velocity(arm: &ArmGeometry, q: &Vector2<f64>, qdot: &Vector2<f64>) ->
 /// its rows are the camera axes in world coordinates:
 /// x_c = world +z, y_c = (−cos q12, −sin q12, 0), z_c = a.
 /// The paper prints the last row as (sin q12, cos q12, 0), which is not
-/// orthogonal to the second; this is the corrected matrix (DESIGN.md §2).
+/// orthogonal to the second; this is the corrected matrix (docs/design.md §2).
 pub fn cam_from_world_rotation(q: &Vector2<f64>) -> Matrix3<f64> {
     let (s, c) = (q[0] + q[1]).sin_cos();
     Matrix3::new(0.0, 0.0, 1.0, -c, -s, 0.0, s, -c, 0.0)
@@ -133,7 +133,7 @@ pub fn left_camera_pose(arm: &ArmGeometry, mount: &StereoMount, base: &Vector2<f
 
 /// Jacobian of the camera origin c = p − Z_d a with respect to q, in world
 /// coordinates (z row zero). Replaces the paper's end-effector J_A in (8):
-/// the camera is Z_d behind the tip, so ċ = ṗ − Z_d ȧ (DESIGN.md §2).
+/// the camera is Z_d behind the tip, so ċ = ṗ − Z_d ȧ (docs/design.md §2).
 pub fn camera_origin_jacobian(arm: &ArmGeometry, mount: &StereoMount, q: &Vector2<f64>) -> Matrix3x2<f64> {
     let q12 = q[0] + q[1];
     // ∂a/∂q1 = ∂a/∂q2 = (cos q12, sin q12).

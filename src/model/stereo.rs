@@ -2,7 +2,7 @@
 //! section 4.1.
 //!
 //! Image coordinates are the paper's: x = u − cx, y = v − cy in pixels, f in
-//! pixels (DESIGN.md §2). A rectified pair: x1 and x2 are the left and
+//! pixels (docs/design.md §2). A rectified pair: x1 and x2 are the left and
 //! right columns of the same point, y its common row offset, and the
 //! pseudo-depth is σ = x1 − x2 = f B / Z. The feature vector of a point is
 //! m = (x1, y, σ). Error convention, stated once: e = m_d − m.

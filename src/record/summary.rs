@@ -1,4 +1,4 @@
-//! summary.json (DESIGN.md §5: the keys are a contract; more may be added).
+//! summary.json (docs/design.md §5: the keys are a contract; more may be added).
 
 use serde_json::{Value, json};
 

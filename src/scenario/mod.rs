@@ -102,10 +102,23 @@ pub struct Scenario {
     followers: Vec<Follower>,
     leaders: Vec<Leader>,
     graph: Graph,
-    /// The TOML this scenario was validated from, and what names it in
-    /// messages (the file, and any overrides applied).
-    source: String,
-    file: String,
+    source: Source,
+}
+
+/// The TOML a scenario was validated from, and what names it in messages
+/// (the file, and any overrides applied). Its `Debug` gives the size only,
+/// so that a scenario's `Debug` shows the values it holds, whatever text
+/// they came from.
+#[derive(Clone)]
+struct Source {
+    text: String,
+    label: String,
+}
+
+impl std::fmt::Debug for Source {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Source({} bytes)", self.text.len())
+    }
 }
 
 impl Scenario {
@@ -161,10 +174,15 @@ impl Scenario {
 
     /// Parses and validates TOML source; `file` names it in errors.
     pub fn from_toml(src: &str, file: &str) -> Result<Self> {
-        let raw: raw::RawScenario = toml::from_str(src).map_err(|e| Error::ScenarioSyntax {
+        let syntax = |message: String| Error::ScenarioSyntax {
             file: file.into(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+            message: message.trim_end().to_string(),
+        };
+        let raw: raw::RawScenario = toml::from_str(src).map_err(|e| syntax(e.to_string()))?;
+        // TOML's own rules, which the deserializer above lets pass where
+        // the target is a float (an integer beyond 64 bits): the document
+        // must also be one that can be edited by key (`--set`).
+        overrides::check_document(src).map_err(syntax)?;
         validate::Validator { src, file }.validate(raw)
     }
 
@@ -175,9 +193,9 @@ impl Scenario {
         if overrides.is_empty() {
             return Ok(self.clone());
         }
-        let source = overrides::apply(&self.source, overrides)?;
+        let source = overrides::apply(&self.source.text, overrides)?;
         let origins: Vec<&str> = overrides.iter().map(|o| o.origin.as_str()).collect();
-        let file = format!("{} with {}", self.file, origins.join(", "));
+        let file = format!("{} with {}", self.source.label, origins.join(", "));
         Self::from_toml(&source, &file)
     }
 
@@ -189,7 +207,7 @@ impl Scenario {
 
     /// The TOML source this scenario was validated from (overrides applied).
     pub fn to_toml(&self) -> &str {
-        &self.source
+        &self.source.text
     }
 
     pub fn name(&self) -> &str {
@@ -362,7 +380,10 @@ mod tests {
         let err = paper.with_set("noise.bogus", "1").unwrap_err().to_string();
         assert!(err.contains("unknown field `bogus`"), "{err}");
         let err = paper.with_set("camera.width", "\"wide\"").unwrap_err().to_string();
-        assert!(err.contains("--set camera.width=\"wide\"") && err.contains("invalid type"), "{err}");
+        assert!(
+            err.contains("--set camera.width=\"wide\"") && err.contains("invalid type"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -27,7 +27,10 @@ impl Override {
     pub fn parse_set(arg: &str) -> Result<Override> {
         let origin = format!("--set {arg}");
         let Some((key, value)) = arg.split_once('=') else {
-            return Err(invalid(&origin, "expected KEY=VALUE, e.g. noise.latency_frames=2".into()));
+            return Err(invalid(
+                &origin,
+                "expected KEY=VALUE, e.g. noise.latency_frames=2".into(),
+            ));
         };
         let (key, value) = (key.trim(), value.trim());
         check_key(key).map_err(|m| invalid(&origin, m))?;
@@ -84,6 +87,12 @@ fn parse_value(text: &str) -> Result<Value, String> {
             }
         }
     }
+}
+
+/// Whether `source` is a TOML document by the spec (its integers fit in 64
+/// signed bits), with the parser's message if not.
+pub(super) fn check_document(source: &str) -> Result<(), String> {
+    source.parse::<DocumentMut>().map(drop).map_err(|e| e.to_string())
 }
 
 /// `source` with every override applied in order.
@@ -154,7 +163,11 @@ fn set(table: &mut dyn TableLike, inline: bool, parts: &[&str], prefix: &str, va
                 _ => {
                     return Err(format!(
                         "no [[{path}]] entry `{selector}`: give an id ({}) or a position 1..={}",
-                        ids.iter().filter(|id| !id.is_empty()).cloned().collect::<Vec<_>>().join(", "),
+                        ids.iter()
+                            .filter(|id| !id.is_empty())
+                            .cloned()
+                            .collect::<Vec<_>>()
+                            .join(", "),
                         entries.len()
                     ));
                 }
@@ -182,7 +195,10 @@ mod tests {
     fn a_set_replaces_the_value_and_keeps_its_comment_and_every_other_line() {
         let src = "name = \"x\"\n\n[noise]\nlatency_frames = 0   # frames\ndrop_prob = 0.0\n";
         let out = set_one(src, "noise.latency_frames=2").unwrap();
-        assert_eq!(out, "name = \"x\"\n\n[noise]\nlatency_frames = 2   # frames\ndrop_prob = 0.0\n");
+        assert_eq!(
+            out,
+            "name = \"x\"\n\n[noise]\nlatency_frames = 2   # frames\ndrop_prob = 0.0\n"
+        );
     }
 
     #[test]
@@ -207,7 +223,10 @@ mod tests {
         assert_eq!(doc["leader"][1]["omega"].as_array().unwrap().len(), 2);
         assert_eq!(doc["edge"][0]["weight"].as_float(), Some(2.5));
         let err = set_one(src, "leader.L9.omega=[0, 0]").unwrap_err().to_string();
-        assert!(err.contains("no [[leader]] entry `L9`") && err.contains("L1, L2"), "{err}");
+        assert!(
+            err.contains("no [[leader]] entry `L9`") && err.contains("L1, L2"),
+            "{err}"
+        );
     }
 
     #[test]
@@ -237,6 +256,9 @@ mod tests {
         let o = Override::flag("--duration", "duration", 2.5);
         assert_eq!(o.value, "2.5");
         assert_eq!(o.origin, "--duration 2.5 (--set duration=2.5)");
-        assert_eq!(Override::flag("--noise-px", "noise.centroid_sigma_px", f64::NAN).value, "nan");
+        assert_eq!(
+            Override::flag("--noise-px", "noise.centroid_sigma_px", f64::NAN).value,
+            "nan"
+        );
     }
 }

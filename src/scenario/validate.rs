@@ -281,8 +281,10 @@ impl Validator<'_> {
             followers,
             leaders,
             graph,
-            source: self.src.to_string(),
-            file: self.file.to_string(),
+            source: super::Source {
+                text: self.src.to_string(),
+                label: self.file.to_string(),
+            },
         })
     }
 

@@ -452,11 +452,7 @@ impl<'s> Simulation<'s> {
                     qdot: f.qdot,
                     tau: terms.map_or(Vector2::zeros(), |c| c.tau),
                     tip,
-                    e: if seen.is_some() {
-                        self.m_d - m
-                    } else {
-                        Vector3::zeros()
-                    },
+                    e: if seen.is_some() { self.m_d - m } else { Vector3::zeros() },
                     m,
                     s: terms.map_or(Vector2::zeros(), |c| c.s),
                     v_o: seen.map_or(Vector3::repeat(f64::NAN), |t| t.velocity),

@@ -281,7 +281,11 @@ mod tests {
     /// The paper at t = 0, and F2's (follower 1's) measurements of its
     /// neighbours F1, F3, L2 exactly, with `missing` not seen.
     fn frame(sc: &Scenario, missing: Option<usize>) -> (Vec<NeighbourMeasurement>, CameraPose) {
-        let followers: Vec<_> = sc.followers().iter().map(|f| (f.q0, nalgebra::Vector2::zeros())).collect();
+        let followers: Vec<_> = sc
+            .followers()
+            .iter()
+            .map(|f| (f.q0, nalgebra::Vector2::zeros()))
+            .collect();
         let leader_q: Vec<_> = sc
             .leaders()
             .iter()
@@ -342,9 +346,17 @@ mod tests {
         let kinds: Vec<EventKind> = events.iter().map(|e| e.kind).collect();
         assert_eq!(
             kinds,
-            [EventKind::NeighbourLost, EventKind::NeighbourDropped, EventKind::NeighbourRecovered]
+            [
+                EventKind::NeighbourLost,
+                EventKind::NeighbourDropped,
+                EventKind::NeighbourRecovered
+            ]
         );
-        assert!(events[0].detail.contains("ground truth: occluded by F4"), "{}", events[0].detail);
+        assert!(
+            events[0].detail.contains("ground truth: occluded by F4"),
+            "{}",
+            events[0].detail
+        );
         let losses = tracker.losses(&sc, 10.0);
         assert_eq!(losses.len(), 1);
         assert_eq!(losses[0].neighbour, "F1");
@@ -374,7 +386,10 @@ mod tests {
         tracker.update(&sc, 1, 0.5, 0.5, &seen, &pose, &mut events);
         assert!(tracker.target().is_some());
         let blind = tracker.blind(1.0);
-        assert_eq!((blind[0].from_s, blind[0].to_s, blind[0].duration_s), (0.0, Some(0.5), 0.5));
+        assert_eq!(
+            (blind[0].from_s, blind[0].to_s, blind[0].duration_s),
+            (0.0, Some(0.5), 0.5)
+        );
         assert!(events.iter().any(|e| e.kind == EventKind::NoTarget));
         assert!(events.iter().any(|e| e.kind == EventKind::TargetRegained));
     }

@@ -118,7 +118,7 @@ pub fn project_stereo(
 }
 
 /// The image of a sphere: an ellipse whose centre is not the projection of
-/// the sphere's centre (DESIGN.md §2). All in pixels.
+/// the sphere's centre (docs/design.md §2). All in pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SphereImage {
     /// Centre of the ellipse (u, v).

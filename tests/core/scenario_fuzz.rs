@@ -12,17 +12,18 @@
 //! `target/fuzz-findings/` for a regression test.
 //!
 //! In the suite: 20 000 executions. The long campaign:
-//! `FUZZ_ITERS=200000 cargo test --release --test scenario_fuzz -- --ignored`.
+//! `FUZZ_ITERS=200000 cargo test --release --test core -- --ignored long_fuzz_campaign`.
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use stereoservo::scenario::Override;
 use stereoservo::sim::{self, Analytic, Discard};
 use stereoservo::{Error, Scenario};
 
-const PAPER: &str = include_str!("../scenarios/paper.toml");
+use crate::common::PAPER;
 
 /// Numbers a careless or hostile file might hold.
 const HOSTILE: &[&str] = &[
@@ -163,13 +164,13 @@ fn check_one(bytes: &[u8]) -> Option<String> {
         return Some("a valid scenario holds a non-finite number".into());
     }
     // Its first 20 control steps (or all of them, if fewer).
-    let mut sc = scenario;
-    let short = (20.0 * sc.dt).min(sc.duration);
-    if let Err(e) = sc.set_duration(short) {
-        return Some(format!("a valid scenario refused its own dt as duration: {e}"));
-    }
+    let short = (20.0 * scenario.dt()).min(scenario.duration());
+    let sc = match scenario.with_overrides(&[Override::flag("--duration", "duration", short)]) {
+        Ok(sc) => sc,
+        Err(e) => return Some(format!("a valid scenario refused 20 of its steps as duration: {e}")),
+    };
     let run = catch_unwind(AssertUnwindSafe(|| {
-        sim::run(&sc, &mut Analytic::new(sc.seed), &mut Discard)
+        sim::run(&sc, &mut Analytic::new(sc.seed()), &mut Discard)
     }));
     match run {
         Err(_) => Some("the simulation of a valid scenario panicked".into()),
@@ -227,7 +228,7 @@ fn any_input_is_a_valid_scenario_or_an_exit_2_error_never_a_panic_hang_or_nan() 
 }
 
 #[test]
-#[ignore = "long campaign: FUZZ_ITERS=200000 cargo test --release --test scenario_fuzz -- --ignored"]
+#[ignore = "long campaign: FUZZ_ITERS=200000 cargo test --release --test core -- --ignored long_fuzz_campaign"]
 fn long_fuzz_campaign() {
     let iterations = std::env::var("FUZZ_ITERS")
         .ok()

@@ -1,16 +1,17 @@
 //! Golden images: the `paper` scenario at t = 0 and t = 5 s (analytic run),
 //! every follower's two views and the overview, against the references in
-//! golden_images/. `BLESS=1 cargo test --release --test golden` rewrites
+//! golden_images/. `BLESS=1 cargo test --release --test gpu golden` rewrites
 //! them; a missing reference fails. On a mismatch the test writes
 //! `<name>-actual.png` and `<name>-diff.png` beside the reference.
-
-mod common;
 
 use std::path::{Path, PathBuf};
 
 use stereoservo::Scenario;
 use stereoservo::record::png::{read_png, write_png};
-use stereoservo::render::{Image, render_frame};
+use stereoservo::render::render_frame;
+use stereoservo::vision::image::Image;
+
+use crate::common;
 
 /// Mean absolute difference over all RGB values, grey levels. Mesa's
 /// llvmpipe renders the same frame bit for bit on every run; another
@@ -80,7 +81,7 @@ fn paper_frames_match_the_golden_images() {
         let world = stereoservo::sim::world_at(&sc, t).unwrap();
         let frame = render_frame(&ctx, &sc, &world).unwrap();
         let mut named: Vec<(String, &Image)> = Vec::new();
-        for (i, f) in sc.followers.iter().enumerate() {
+        for (i, f) in sc.followers().iter().enumerate() {
             named.push((format!("paper_t{t}_{}_left", f.id), &frame.views[2 * i]));
             named.push((format!("paper_t{t}_{}_right", f.id), &frame.views[2 * i + 1]));
         }

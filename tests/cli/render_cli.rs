@@ -1,17 +1,9 @@
-//! `stereoservo render`: its files, and refused render requests (exit 2).
+//! `stereoservo render`, `--frames` and `bench`: their files, and refused
+//! render requests (exit 2).
 
-mod common;
+use std::process::Output;
 
-use std::process::{Command, Output};
-
-const PAPER: &str = include_str!("../scenarios/paper.toml");
-
-fn stereoservo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_stereoservo"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+use crate::common::{self, PAPER, stereoservo, stereoservo_with_env};
 
 fn render_with(text: &str, extra: &[&str]) -> (Output, tempfile::TempDir) {
     let dir = tempfile::tempdir().unwrap();
@@ -120,22 +112,15 @@ fn a_forced_backend_without_an_adapter_says_what_was_tried() {
     let dir = tempfile::tempdir().unwrap();
     // No Metal on Linux, no GL or Vulkan on macOS: pick one that is absent.
     let absent = if cfg!(target_os = "macos") { "gl" } else { "metal" };
-    let o = Command::new(env!("CARGO_BIN_EXE_stereoservo"))
-        .args(["render", "--quiet", "--out", dir.path().to_str().unwrap()])
-        .env("STEREOSERVO_BACKEND", absent)
-        .output()
-        .unwrap();
+    let args = ["render", "--quiet", "--out", dir.path().to_str().unwrap()];
+    let o = stereoservo_with_env(&args, &[("STEREOSERVO_BACKEND", absent)]);
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("no GPU adapter found (backends tried: "), "{err}");
     assert!(err.contains("llvmpipe") && err.contains("lavapipe"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 
-    let o = Command::new(env!("CARGO_BIN_EXE_stereoservo"))
-        .args(["render", "--quiet", "--out", dir.path().to_str().unwrap()])
-        .env("STEREOSERVO_BACKEND", "glide")
-        .output()
-        .unwrap();
+    let o = stereoservo_with_env(&args, &[("STEREOSERVO_BACKEND", "glide")]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("STEREOSERVO_BACKEND=\"glide\""));
 }

@@ -2,15 +2,17 @@
 //! model says, rows agree between the rectified cameras, occlusion works,
 //! bad render requests are refused.
 
-mod common;
-
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use stereoservo::Scenario;
 use stereoservo::render::camera::{FAR_PLANE, pinhole_projection, project_through, stereo_views, view_matrix};
 use stereoservo::render::scene::marker_colour;
-use stereoservo::render::{Image, RenderOptions, Renderer, Scene, ViewSpec, ground_truth};
+use stereoservo::render::{Renderer, Scene, ViewSpec};
+use stereoservo::scenario::RenderOptions;
+use stereoservo::vision::image::Image;
+
+use crate::common;
 
 /// Coverage α of `colour` in a pixel that holds that colour plus any grey
 /// (background, links, posts are all grey): p = α c + γ (1, 1, 1), solved
@@ -52,21 +54,17 @@ fn centroid(img: &Image, colour: [u8; 3], bbox: [i64; 4]) -> Option<[f64; 2]> {
 fn projection_matrix_reproduces_the_model_pinhole() {
     let sc = Scenario::paper();
     let world = stereoservo::sim::world_at(&sc, 0.0).unwrap();
-    let proj = pinhole_projection(&sc.intrinsics, FAR_PLANE);
+    let intr = sc.intrinsics();
+    let proj = pinhole_projection(intr, FAR_PLANE);
     for (i, cam) in world.cameras.iter().enumerate() {
         for r in &world.robots {
             let x = cam.to_camera(&r.marker);
-            if x[2] <= sc.intrinsics.near {
+            if x[2] <= intr.near {
                 continue;
             }
-            let uv = project_through(
-                &(proj * view_matrix(cam)),
-                sc.intrinsics.width,
-                sc.intrinsics.height,
-                &r.marker,
-            );
-            let u = sc.intrinsics.cx + sc.intrinsics.focal_px * x[0] / x[2];
-            let v = sc.intrinsics.cy + sc.intrinsics.focal_px * x[1] / x[2];
+            let uv = project_through(&(proj * view_matrix(cam)), intr.width, intr.height, &r.marker);
+            let u = intr.cx + intr.focal_px * x[0] / x[2];
+            let v = intr.cy + intr.focal_px * x[1] / x[2];
             assert!(
                 (uv[0] - u).abs() < 1e-9 && (uv[1] - v).abs() < 1e-9,
                 "follower {i}: {uv:?} vs ({u}, {v})"
@@ -79,12 +77,12 @@ fn projection_matrix_reproduces_the_model_pinhole() {
 fn rendered_markers_are_centred_on_the_projected_ellipse_in_both_cameras() {
     let Some(ctx) = common::gpu() else { return };
     let sc = Scenario::paper();
-    let intr = sc.intrinsics;
+    let intr = *sc.intrinsics();
     let mut renderer = Renderer::new(
         &ctx,
         intr.width,
         intr.height,
-        2 * sc.followers.len(),
+        2 * sc.followers().len(),
         &RenderOptions::default(),
     )
     .unwrap();
@@ -93,10 +91,10 @@ fn rendered_markers_are_centred_on_the_projected_ellipse_in_both_cameras() {
     for _ in 0..12 {
         let world = common::random_world(&sc, &mut rng, 0.25);
         let scene = Scene::from_world(&sc, &world);
-        let views = stereo_views(&intr, sc.mount.baseline, &world.cameras);
+        let views = stereo_views(&intr, sc.mount().baseline, &world.cameras);
         let images = renderer.render(&ctx, &scene, &views).unwrap();
-        let truth = ground_truth(&sc, &world);
-        for pair in 0..sc.followers.len() {
+        let truth = crate::truth(&sc, &world);
+        for pair in 0..sc.followers().len() {
             let mut rows = [Vec::new(), Vec::new()];
             for side in 0..2 {
                 let view = &truth[2 * pair + side];
@@ -114,8 +112,7 @@ fn rendered_markers_are_centred_on_the_projected_ellipse_in_both_cameras() {
                     if bbox[0] < 0 || bbox[2] < 0 || bbox[1] >= intr.width as i64 || bbox[3] >= intr.height as i64 {
                         continue;
                     }
-                    let index = (0..sc.robot_count()).find(|&j| sc.robot_id(j) == m.robot).unwrap();
-                    if let Some(c) = centroid(&images[2 * pair + side], marker_colour(index), bbox) {
+                    if let Some(c) = centroid(&images[2 * pair + side], marker_colour(m.robot), bbox) {
                         let err = ((c[0] - m.ellipse_u).powi(2) + (c[1] - m.ellipse_v).powi(2)).sqrt();
                         if err > 0.2 {
                             println!(
@@ -124,7 +121,7 @@ fn rendered_markers_are_centred_on_the_projected_ellipse_in_both_cameras() {
                             );
                         }
                         errors.push(err);
-                        rows[side].push((m.robot.clone(), c[1], m.ellipse_v));
+                        rows[side].push((m.robot, c[1], m.ellipse_v));
                     }
                 }
             }
@@ -168,8 +165,8 @@ fn a_marker_behind_another_on_the_same_line_of_sight_is_hidden() {
     scene.add_marker(&(cam.origin + 0.3 * ray), 0.008, front_c);
     let view = ViewSpec {
         view: view_matrix(&cam),
-        proj: pinhole_projection(&sc.intrinsics, FAR_PLANE),
-        pinhole: Some(sc.intrinsics),
+        proj: pinhole_projection(sc.intrinsics(), FAR_PLANE),
+        pinhole: Some(*sc.intrinsics()),
     };
     let mut renderer = Renderer::new(&ctx, 640, 640, 1, &RenderOptions::default()).unwrap();
     let img = &renderer.render(&ctx, &scene, &[view]).unwrap()[0];

@@ -1,46 +1,11 @@
 //! The command line: outputs of `run`, `check`, and every refused input
 //! with its exit code 2 and a message that names the problem.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use crate::common::{self, PAPER, refused, stderr, stereoservo};
 
-const PAPER: &str = include_str!("../scenarios/paper.toml");
-
-fn stereoservo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_stereoservo"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// Writes a variant of the paper scenario and returns its path.
-fn scenario_file(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let path = dir.join(name);
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
+/// paper.toml with the first `from` replaced by `to`.
 fn replaced(from: &str, to: &str) -> String {
-    assert!(PAPER.contains(from), "paper.toml has no {from:?}");
-    PAPER.replacen(from, to, 1)
-}
-
-/// Runs `check` on `text`, expects exit 2 and every `needles` in stderr.
-fn refused(text: &str, needles: &[&str]) {
-    let dir = tempfile::tempdir().unwrap();
-    let path = scenario_file(dir.path(), "bad.toml", text);
-    let out = stereoservo(&["check", "--scenario", path.to_str().unwrap()]);
-    let err = stderr(&out);
-    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
-    assert!(err.contains("bad.toml"), "the file is not named: {err}");
-    for n in needles {
-        assert!(err.contains(n), "{n:?} missing from: {err}");
-    }
-    assert!(!err.contains("panicked"), "{err}");
+    common::replaced(PAPER, from, to)
 }
 
 #[test]

@@ -4,16 +4,18 @@
 //! every blob's centroid agrees within 1e-3 px and its area within 1e-3
 //! px², or the GPU path says the view needs the CPU.
 
-mod common;
-
 use rand::SeedableRng;
 use stereoservo::Scenario;
 use stereoservo::render::camera::stereo_views;
 use stereoservo::render::moments::{GpuMoments, blobs_from_moments};
 use stereoservo::render::scene::marker_palette;
-use stereoservo::render::{RenderOptions, Renderer, Scene};
-use stereoservo::sim::{WorldSnapshot, world_at};
+use stereoservo::render::{Renderer, Scene};
+use stereoservo::scenario::RenderOptions;
+use stereoservo::sim::world_at;
 use stereoservo::vision::extract::{Extractor, ExtractorParams};
+use stereoservo::world::WorldSnapshot;
+
+use crate::common;
 
 /// Tolerances: the GPU rounds α to 1/4096 per pixel (errors ≤ 1/8192,
 /// unbiased), and only the rim's pixels have fractional α. The centroid
@@ -35,18 +37,18 @@ struct Tally {
 
 fn compare(sc: &Scenario, worlds: &[WorldSnapshot], tally: &mut Tally) {
     let ctx = common::gpu().expect("checked by the caller");
-    let intr = sc.intrinsics;
+    let intr = *sc.intrinsics();
     let options = RenderOptions {
-        msaa: sc.render.measure_msaa,
-        ..sc.render
+        msaa: sc.render().measure_msaa,
+        ..*sc.render()
     };
-    let views = 2 * sc.followers.len();
+    let views = 2 * sc.followers().len();
     let mut renderer = Renderer::new(&ctx, intr.width, intr.height, views, &options).unwrap();
     let mut cpu = Extractor::new(ExtractorParams::default(), marker_palette(sc.robot_count()));
     let mut gpu = GpuMoments::new(&ctx, &renderer, &cpu).unwrap();
     for world in worlds {
         let scene = Scene::from_world(sc, world);
-        let specs = stereo_views(&intr, sc.mount.baseline, &world.cameras);
+        let specs = stereo_views(&intr, sc.mount().baseline, &world.cameras);
         let images = renderer.render(&ctx, &scene, &specs).unwrap().to_vec();
         let moments = gpu.measure(&ctx, specs.len()).unwrap();
         for (k, (img, m)) in images.iter().zip(&moments).enumerate() {

@@ -4,19 +4,14 @@
 //! minute on llvmpipe), the noisy ones 10 s, which is past every
 //! follower's hull entry.
 
-mod common;
-
-use std::process::Command;
+use crate::common::{self, PAPER};
 
 fn run(out: &std::path::Path, extra: &[&str]) -> serde_json::Value {
     let mut args = vec!["run", "--quiet", "--out", out.to_str().unwrap()];
     args.extend_from_slice(extra);
-    let o = Command::new(env!("CARGO_BIN_EXE_stereoservo"))
-        .args(&args)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+    let o = common::stereoservo(&args);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    common::summary(out)
 }
 
 fn followers(s: &serde_json::Value) -> &Vec<serde_json::Value> {
@@ -158,12 +153,14 @@ fn run_mcap_holds_every_topic_with_simulated_log_times() {
 fn exposure_blur_smears_a_moving_marker_along_its_motion() {
     use nalgebra::Vector2;
     use stereoservo::Scenario;
-    use stereoservo::sim::{Measurement, Rendered, WorldSnapshot};
-    let Some(_ctx) = common::gpu() else { return };
-    let mut sc = Scenario::paper();
+    use stereoservo::rendered::Rendered;
+    use stereoservo::sim::Measurement;
+    use stereoservo::world::WorldSnapshot;
+    let Some(ctx) = common::gpu() else { return };
+    let sc = Scenario::paper();
     // F2 swings its elbow fast; everyone else is still.
     let followers: Vec<_> = sc
-        .followers
+        .followers()
         .iter()
         .enumerate()
         .map(|(i, f)| {
@@ -178,20 +175,21 @@ fn exposure_blur_smears_a_moving_marker_along_its_motion() {
         })
         .collect();
     let leader_q: Vec<_> = sc
-        .leaders
+        .leaders()
         .iter()
-        .map(|l| l.trajectory.joint_angles(&sc.arm, 0.0).unwrap())
+        .map(|l| l.trajectory.joint_angles(sc.arm(), 0.0).unwrap())
         .collect();
     let world = WorldSnapshot::new(&sc, 0.01, &followers, &leader_q);
     let blobs_with = |sc: &Scenario| {
-        let mut m = Rendered::new(sc).unwrap();
+        let mut m = Rendered::new(ctx.clone(), sc).unwrap();
         m.measure(sc, &world).unwrap();
         m.blobs()[0].clone()
     };
     let sharp = blobs_with(&sc);
-    sc.noise.exposure_s = 0.01;
-    sc.noise.blur_subframes = 8;
-    let blurred = blobs_with(&sc);
+    let blurred = blobs_with(&common::with(
+        &sc,
+        &[("noise.exposure_s", "0.01"), ("noise.blur_subframes", "8")],
+    ));
     let find =
         |blobs: &[stereoservo::vision::extract::Blob], robot: usize| *blobs.iter().find(|b| b.robot == robot).unwrap();
     // In F1's left view: F2 (robot 1) moves, L1 (robot 4) does not.
@@ -222,7 +220,7 @@ fn large_runs_through_pixels_with_32_views_per_frame() {
     let fs = followers(&s);
     assert_eq!(fs.len(), 16);
     let sc = stereoservo::Scenario::from_builtin("large").unwrap();
-    let observations: usize = (0..16).map(|i| sc.graph.neighbours(i).count() * 101).sum();
+    let observations: usize = (0..16).map(|i| sc.graph().neighbours(i).count() * 101).sum();
     let lost: u64 = fs.iter().map(|f| f["lost_measurements"].as_u64().unwrap()).sum();
     assert!(
         (lost as f64) < 0.05 * observations as f64,
@@ -254,12 +252,11 @@ fn gpu_extraction_closes_the_loop_like_the_cpu_and_ignores_which_outputs_are_on(
     // single measurement.
     let Some(_ctx) = common::gpu() else { return };
     let dir = tempfile::tempdir().unwrap();
-    let paper = include_str!("../scenarios/paper.toml");
     let with = |extract: &str| {
         let path = dir.path().join(format!("{extract}.toml"));
         std::fs::write(
             &path,
-            paper.replacen("extract = \"auto\"", &format!("extract = \"{extract}\""), 1),
+            PAPER.replacen("extract = \"auto\"", &format!("extract = \"{extract}\""), 1),
         )
         .unwrap();
         path

@@ -14,18 +14,20 @@ use stereoservo::model::stereo::{
 use stereoservo::sim::{self, Analytic, EventKind};
 use stereoservo::vision::camera::{Intrinsics, NotSeen, project_stereo};
 
+use crate::common::paper_with;
+
 #[test]
 fn desired_features_put_the_target_point_on_the_own_tip() {
     let sc = Scenario::paper();
     let md = sc.desired_features(&sc.stereo());
     assert!((md - Vector3::new(-120.0, 0.0, 80.0)).norm() < 1e-12);
     // The follower's own marker, seen from its own left camera, has m = m_d.
-    let f = &sc.followers[0];
-    let pose = left_camera_pose(&sc.arm, &sc.mount, &f.base, &f.q0);
-    let p = tip(&sc.arm, &f.base, &f.q0);
+    let f = &sc.followers()[0];
+    let pose = left_camera_pose(sc.arm(), sc.mount(), &f.base, &f.q0);
+    let p = tip(sc.arm(), &f.base, &f.q0);
     let m = features_of_point(
         &sc.stereo(),
-        &pose.to_camera(&Vector3::new(p[0], p[1], sc.marker.height)),
+        &pose.to_camera(&Vector3::new(p[0], p[1], sc.marker().height)),
     );
     assert!((m - md).norm() < 1e-9, "{m:?}");
 }
@@ -40,8 +42,15 @@ fn error_is_desired_minus_measured_and_the_reference_velocity_reduces_it() {
     let md = sc.desired_features(&sc.stereo());
     // A target at σ = 96 px, 30 px off-row, at the markers' height.
     let sigma = 96.0;
-    let m = Vector3::new(sigma * (sc.marker.height - sc.mount.height) / p.baseline, 30.0, sigma);
-    let j = robot_jacobian(&image_jacobian(&p, &m), &camera_twist_jacobian(&sc.arm, &sc.mount, &q));
+    let m = Vector3::new(
+        sigma * (sc.marker().height - sc.mount().height) / p.baseline,
+        30.0,
+        sigma,
+    );
+    let j = robot_jacobian(
+        &image_jacobian(&p, &m),
+        &camera_twist_jacobian(sc.arm(), sc.mount(), &q),
+    );
     let feedback = TargetFeedback {
         m,
         robot_jacobian: j,
@@ -207,21 +216,21 @@ fn hull_contains_its_interior_and_boundary_only() {
 #[test]
 fn projection_refuses_points_behind_or_outside_the_image() {
     let sc = Scenario::paper();
-    let f = &sc.followers[0];
-    let pose = left_camera_pose(&sc.arm, &sc.mount, &f.base, &f.q0);
+    let f = &sc.followers()[0];
+    let pose = left_camera_pose(sc.arm(), sc.mount(), &f.base, &f.q0);
     let behind = pose.origin - 0.5 * pose.cam_from_world.row(2).transpose();
     assert_eq!(
-        project_stereo(&sc.intrinsics, &sc.stereo(), &pose, &behind),
+        project_stereo(sc.intrinsics(), &sc.stereo(), &pose, &behind),
         Err(NotSeen::Behind)
     );
     let aside =
         pose.origin + 0.3 * pose.cam_from_world.row(2).transpose() + 0.5 * pose.cam_from_world.row(1).transpose();
     assert_eq!(
-        project_stereo(&sc.intrinsics, &sc.stereo(), &pose, &aside),
+        project_stereo(sc.intrinsics(), &sc.stereo(), &pose, &aside),
         Err(NotSeen::OutOfView)
     );
     let ahead = pose.origin + 0.3 * pose.cam_from_world.row(2).transpose();
-    let obs = project_stereo(&sc.intrinsics, &sc.stereo(), &pose, &ahead).unwrap();
+    let obs = project_stereo(sc.intrinsics(), &sc.stereo(), &pose, &ahead).unwrap();
     assert!(obs.x1.abs() < 1e-9 && obs.y.abs() < 1e-9 && (obs.sigma() - 80.0).abs() < 1e-9);
     // Pixel extents: u ∈ [−0.5, W − 0.5].
     let i = Intrinsics::centred(640, 480, 400.0);
@@ -231,9 +240,8 @@ fn projection_refuses_points_behind_or_outside_the_image() {
 #[test]
 fn a_neighbour_out_of_view_is_a_counted_lost_measurement_never_a_nan() {
     // A 300-row image: F1's view of F2 (row offset −160 px at t = 0) is lost.
-    let mut sc = Scenario::paper();
-    sc.intrinsics = Intrinsics::centred(640, 300, 400.0);
-    sc.duration = 3.0;
+    let sc = paper_with(&[("camera.height", "300"), ("duration", "3.0")]);
+    assert_eq!(*sc.intrinsics(), Intrinsics::centred(640, 300, 400.0));
     let mut series = Vec::new();
     let report = sim::run(&sc, &mut Analytic::new(0), &mut series).expect("the run survives");
     let f1 = &report.followers[0];
@@ -259,14 +267,12 @@ fn a_follower_that_sees_nobody_holds_its_joint_position() {
     // error and the disturbance on, a velocity damper (q̇_r = 0) creeps until
     // the RBF has learnt G − Ĝ (measured: 4.8 mrad after 5 s); the position
     // hold brings the arm back (0.7 mrad).
-    let mut sc = Scenario::paper();
-    sc.intrinsics = Intrinsics::centred(50, 50, 400.0);
-    sc.set_duration(5.0).unwrap();
+    let sc = paper_with(&[("camera.width", "50"), ("camera.height", "50"), ("duration", "5.0")]);
     let mut series = Vec::new();
     let report = sim::run(&sc, &mut Analytic::new(0), &mut series).expect("the run survives");
     for (k, f) in report.followers.iter().enumerate() {
         assert!(f.final_image_error_px.is_nan(), "{} should have no target", f.id);
-        let start = sc.followers[k].q0;
+        let start = sc.followers()[k].q0;
         let end = series.last().unwrap().1[k].q;
         let worst = series
             .iter()

@@ -6,45 +6,24 @@
 //! jitter, frame drops, whose random streams are consumed in frame order)
 //! and for the GPU extraction.
 
-mod common;
-
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use stereoservo::Scenario;
-use stereoservo::sim::{Measurement, Rendered, world_at};
+use stereoservo::rendered::Rendered;
+use stereoservo::sim::{Measurement, world_at};
 
-const PAPER: &str = include_str!("../scenarios/paper.toml");
-
-/// `paper.toml` with `(line start, replacement line)` edits.
-fn edited(edits: &[(&str, &str)]) -> String {
-    let mut out = String::new();
-    for line in PAPER.lines() {
-        match edits.iter().find(|(start, _)| line.starts_with(start)) {
-            Some((_, new)) => out.push_str(new),
-            None => out.push_str(line),
-        }
-        out.push('\n');
-    }
-    out
-}
+use crate::common::{self, edited};
 
 /// `stereoservo run` of scenario text `toml` into `dir/name`, with `args`.
 fn run_with(dir: &Path, name: &str, toml: &str, args: &[&str]) -> (std::process::Output, PathBuf) {
     let file = dir.join(format!("{name}.toml"));
     std::fs::write(&file, toml).unwrap();
     let out = dir.join(name);
-    let o = Command::new(env!("CARGO_BIN_EXE_stereoservo"))
-        .args(["run", "--quiet"])
-        .args(args)
-        .arg("--scenario")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    (o, out)
+    let mut all = vec!["run", "--quiet"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--scenario", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    (common::stereoservo(&all), out)
 }
 
 /// A 1 s run with image sequences (every 10th frame) that must succeed.
@@ -158,14 +137,14 @@ fn pipelined_and_unpipelined_runs_give_the_same_outputs_with_gpu_extraction() {
 /// own time and world, and measure what a frame measured alone does.
 #[test]
 fn frames_in_flight_are_collected_in_order_with_their_own_time() {
-    let Some(_ctx) = common::gpu() else { return };
+    let Some(ctx) = common::gpu() else { return };
     let sc = Scenario::paper();
     let worlds: Vec<_> = [0.0, 2.5, 5.0].iter().map(|&t| world_at(&sc, t).unwrap()).collect();
     let alone: Vec<_> = worlds
         .iter()
-        .map(|w| Rendered::new(&sc).unwrap().measure(&sc, w).unwrap())
+        .map(|w| Rendered::new(ctx.clone(), &sc).unwrap().measure(&sc, w).unwrap())
         .collect();
-    let mut m = Rendered::new(&sc).unwrap();
+    let mut m = Rendered::new(ctx, &sc).unwrap();
     assert_eq!(m.max_in_flight(), 2);
     m.submit(&sc, worlds[0].clone()).unwrap();
     m.submit(&sc, worlds[1].clone()).unwrap();

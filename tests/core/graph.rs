@@ -45,7 +45,7 @@ fn random_connected(rng: &mut impl Rng, m: usize, leaders: usize, undirected: bo
 #[test]
 fn paper_containment_weights_are_the_documented_elevenths() {
     let paper = Scenario::paper();
-    let w = paper.graph.containment_weights();
+    let w = paper.graph().containment_weights();
     let expected = DMatrix::from_row_slice(4, 3, &[7., 3., 1., 3., 6., 2., 2., 4., 5., 1., 2., 8.]) / 11.0;
     assert!((w - expected).abs().max() < 1e-12);
 }
@@ -126,7 +126,7 @@ fn a_follower_cut_off_from_every_leader_is_refused() {
 
 #[test]
 fn laplacian_rows_sum_to_zero() {
-    let l = Scenario::paper().graph.laplacian();
+    let l = Scenario::paper().graph().laplacian();
     for row in l.row_iter() {
         assert!(row.sum().abs() < 1e-12);
     }

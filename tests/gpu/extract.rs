@@ -2,15 +2,18 @@
 //! of the marker centres, scatter under pixel noise against the
 //! Cramér–Rao bound, and stereo matching.
 
-mod common;
-
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use stereoservo::Scenario;
 use stereoservo::render::camera::stereo_views;
 use stereoservo::render::scene::marker_colour;
-use stereoservo::render::{RenderOptions, Renderer, Scene, ground_truth};
-use stereoservo::vision::extract::{Extractor, ExtractorParams, ImageRgba};
+use stereoservo::render::{Renderer, Scene};
+use stereoservo::scenario::RenderOptions;
+use stereoservo::vision::extract::{Extractor, ExtractorParams};
+use stereoservo::vision::image::ImageRgba;
+use stereoservo::vision::truth::ViewTruth;
+
+use crate::common;
 
 fn percentile(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -19,7 +22,7 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
 
 /// Whether marker `m` of view `view` is unoccluded and wholly inside the
 /// image: no other marker's ellipse comes within 2 px of it.
-fn isolated(view: &stereoservo::render::ViewTruth, k: usize, w: u32, h: u32) -> bool {
+fn isolated(view: &ViewTruth, k: usize, w: u32, h: u32) -> bool {
     let m = &view.markers[k];
     let reach = m.semi_major_px + 2.0;
     if m.ellipse_u - reach < 0.0
@@ -40,7 +43,7 @@ fn isolated(view: &stereoservo::render::ViewTruth, k: usize, w: u32, h: u32) -> 
 fn extracted_centres_match_the_true_projections_over_200_random_states() {
     let Some(ctx) = common::gpu() else { return };
     let sc = Scenario::paper();
-    let intr = sc.intrinsics;
+    let intr = *sc.intrinsics();
     let opts = RenderOptions {
         msaa: 1,
         ..RenderOptions::default()
@@ -54,9 +57,9 @@ fn extracted_centres_match_the_true_projections_over_200_random_states() {
     for _ in 0..200 {
         let world = common::random_world(&sc, &mut rng, 0.3);
         let scene = Scene::from_world(&sc, &world);
-        let views = stereo_views(&intr, sc.mount.baseline, &world.cameras);
+        let views = stereo_views(&intr, sc.mount().baseline, &world.cameras);
         let images = renderer.render(&ctx, &scene, &views).unwrap();
-        let truth = ground_truth(&sc, &world);
+        let truth = crate::truth(&sc, &world);
         let blobs: Vec<_> = images
             .iter()
             .map(|img| {
@@ -70,23 +73,23 @@ fn extracted_centres_match_the_true_projections_over_200_random_states() {
                 )
             })
             .collect();
-        for pair in 0..sc.followers.len() {
+        for pair in 0..sc.followers().len() {
             // Per robot: extracted u and true u in the left camera.
-            let mut left_u: Vec<(String, f64, f64)> = Vec::new();
+            let mut left_u: Vec<(usize, f64, f64)> = Vec::new();
             for side in 0..2 {
                 let view = &truth[2 * pair + side];
                 for (k, m) in view.markers.iter().enumerate() {
                     if m.truth_radius_px < 5.0 || !isolated(view, k, intr.width, intr.height) {
                         continue;
                     }
-                    let robot = (0..sc.robot_count()).find(|&j| sc.robot_id(j) == m.robot).unwrap();
+                    let robot = m.robot;
                     let blob = blobs[2 * pair + side]
                         .iter()
                         .find(|b| b.robot == robot)
                         .expect("an isolated marker is found");
                     errors[side].push(((blob.u - m.truth_u).powi(2) + (blob.v - m.truth_v).powi(2)).sqrt());
                     if side == 0 {
-                        left_u.push((m.robot.clone(), blob.u, m.truth_u));
+                        left_u.push((m.robot, blob.u, m.truth_u));
                     } else if let Some((_, ul, tl)) = left_u.iter().find(|(r, _, _)| *r == m.robot) {
                         sigma_errors.push(((ul - blob.u) - (tl - m.truth_u)).abs());
                     }
@@ -144,16 +147,16 @@ fn coverage_model(
 fn centroid_scatter_under_pixel_noise_is_within_1_5_times_the_cramer_rao_bound() {
     let Some(ctx) = common::gpu() else { return };
     let sc = Scenario::paper();
-    let intr = sc.intrinsics;
+    let intr = *sc.intrinsics();
     let world = stereoservo::sim::world_at(&sc, 5.0).unwrap();
     let opts = RenderOptions {
         msaa: 1,
         ..RenderOptions::default()
     };
     let mut renderer = Renderer::new(&ctx, intr.width, intr.height, 8, &opts).unwrap();
-    let views = stereo_views(&intr, sc.mount.baseline, &world.cameras);
+    let views = stereo_views(&intr, sc.mount().baseline, &world.cameras);
     let clean = renderer.render(&ctx, &Scene::from_world(&sc, &world), &views).unwrap()[0].clone();
-    let truth = ground_truth(&sc, &world);
+    let truth = crate::truth(&sc, &world);
     let view = &truth[0];
     let k = (0..view.markers.len())
         .find(|&k| {
@@ -161,13 +164,13 @@ fn centroid_scatter_under_pixel_noise_is_within_1_5_times_the_cramer_rao_bound()
         })
         .expect("an isolated neighbour in F1's left view");
     let m = &view.markers[k];
-    let robot = (0..sc.robot_count()).find(|&j| sc.robot_id(j) == m.robot).unwrap();
+    let robot = m.robot;
     let colour = marker_colour(robot).map(|c| c as f64);
 
     // Fisher information from the coverage model.
     let x_cam = world.cameras[0].to_camera(&world.robots[robot].marker);
     let axis = x_cam.normalize();
-    let sin_a = sc.marker.radius / x_cam.norm();
+    let sin_a = sc.marker().radius / x_cam.norm();
     let sigma = 2.0;
     let c_perp2 = colour.iter().map(|c| c * c).sum::<f64>() - colour.iter().sum::<f64>().powi(2) / 3.0;
     let h = 1e-4;
@@ -213,7 +216,7 @@ fn centroid_scatter_under_pixel_noise_is_within_1_5_times_the_cramer_rao_bound()
     let (su, sv) = (std(&us), std(&vs));
     println!(
         "{} (r = {:.2} px) under σ = {sigma}: std u {su:.5} px (CRB {crb_u:.5}, ratio {:.2}), std v {sv:.5} px (CRB {crb_v:.5}, ratio {:.2})",
-        m.robot,
+        sc.robot_id(m.robot),
         m.truth_radius_px,
         su / crb_u,
         sv / crb_v

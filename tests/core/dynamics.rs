@@ -93,7 +93,7 @@ fn angles_are_measured_from_the_downward_vertical() {
     let q = Vector2::new(std::f64::consts::FRAC_PI_2, 0.0);
     assert!((tip(&arm, &o, &q) - Vector2::new(0.75, 0.0)).norm() < 1e-15);
     // The paper's F1: q = (240°, −150°) from a base at the origin puts the
-    // tip at (0.36, 0.23) with l1 = 0.46, l2 = 0.76 (DESIGN.md §3).
+    // tip at (0.36, 0.23) with l1 = 0.46, l2 = 0.76 (docs/design.md §3).
     let f1 = tip(
         &ArmGeometry::default(),
         &o,

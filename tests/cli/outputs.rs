@@ -2,10 +2,7 @@
 //! frames, /tf against the model's camera pose), an MCAP left by a run that
 //! failed halfway, and the figures.
 
-mod common;
-
 use std::collections::BTreeMap;
-use std::process::Command;
 
 use foxglove::Decode;
 use foxglove::messages::{FrameTransforms, RawImage};
@@ -13,12 +10,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use stereoservo::Scenario;
 use stereoservo::model::kinematics::left_camera_pose;
 
-fn stereoservo(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_stereoservo"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+use crate::common::{self, stereoservo};
 
 struct Read {
     topic: String,
@@ -145,7 +137,8 @@ fn run_mcap_round_trips_images_transforms_and_counts() {
         parent = child.to_string();
     }
     let sc = Scenario::paper();
-    let model = left_camera_pose(&sc.arm, &sc.mount, &sc.followers[0].base, &sc.followers[0].q0);
+    let f1 = &sc.followers()[0];
+    let model = left_camera_pose(sc.arm(), sc.mount(), &f1.base, &f1.q0);
     assert!(
         (pose.translation.vector - model.origin).norm() < 1e-9,
         "{:?} vs {:?}",
@@ -156,7 +149,7 @@ fn run_mcap_round_trips_images_transforms_and_counts() {
     let world_from_cam = pose.rotation.to_rotation_matrix().into_inner();
     assert!((world_from_cam.transpose() - model.cam_from_world).abs().max() < 1e-9);
     let right = tf.transforms.iter().find(|t| t.child_frame_id == "F1_right").unwrap();
-    assert!((isometry(right).translation.vector - Vector3::new(sc.mount.baseline, 0.0, 0.0)).norm() < 1e-12);
+    assert!((isometry(right).translation.vector - Vector3::new(sc.mount().baseline, 0.0, 0.0)).norm() < 1e-12);
 }
 
 #[test]

@@ -1,13 +1,13 @@
 //! The paper's closed loop with analytic (exact-projection) measurements.
 
-use nalgebra::Vector2;
 use stereoservo::Scenario;
-use stereoservo::model::dynamics::PlantParams;
 use stereoservo::sim::{self, Analytic, FollowerSample, RunReport};
+
+use crate::common::paper_with;
 
 fn run(scenario: &Scenario) -> (RunReport, Vec<(f64, Vec<FollowerSample>)>) {
     let mut series = Vec::new();
-    let report = sim::run(scenario, &mut Analytic::new(scenario.seed), &mut series).expect("run succeeds");
+    let report = sim::run(scenario, &mut Analytic::new(scenario.seed()), &mut series).expect("run succeeds");
     (report, series)
 }
 
@@ -53,11 +53,17 @@ fn paper_keeps_every_graph_edge_in_view_for_the_whole_run() {
 
 #[test]
 fn static_leaders_with_an_exact_model_converge_to_within_0_05_mm() {
-    let mut sc = Scenario::paper();
-    sc.plant = PlantParams::exact();
-    for l in &mut sc.leaders {
-        l.trajectory.amplitude = Vector2::zeros();
-    }
+    // PlantParams::exact(): no scaling, friction or disturbance.
+    let sc = paper_with(&[
+        ("plant.inertia_scale", "1.0"),
+        ("plant.viscous", "0.0"),
+        ("plant.coulomb", "0.0"),
+        ("plant.disturbance_amplitude", "[0.0, 0.0]"),
+        ("leader.L1.amplitude", "[0.0, 0.0]"),
+        ("leader.L2.amplitude", "[0.0, 0.0]"),
+        ("leader.L3.amplitude", "[0.0, 0.0]"),
+    ]);
+    assert_eq!(*sc.plant(), stereoservo::model::dynamics::PlantParams::exact());
     let (report, _) = run(&sc);
     for f in &report.followers {
         println!("{}: {:.6} mm", f.id, f.final_containment_error_m * 1e3);
@@ -73,9 +79,7 @@ fn static_leaders_with_an_exact_model_converge_to_within_0_05_mm() {
 #[test]
 fn rbf_term_reduces_the_image_error_under_model_error_and_disturbance() {
     let with = run(&Scenario::paper()).0;
-    let mut sc = Scenario::paper();
-    sc.controller.use_rbf = false;
-    let without = run(&sc).0;
+    let without = run(&paper_with(&[("controller.rbf", "false")])).0;
     for (a, b) in with.followers.iter().zip(&without.followers) {
         println!(
             "{}: RMS |e| over the last 10 s {:.4} px with RBF, {:.4} px without; containment {:.4} vs {:.4} mm",
@@ -106,9 +110,7 @@ fn rbf_term_reduces_the_image_error_under_model_error_and_disturbance() {
 #[test]
 fn theorem_1_l2_gain_bound_holds_in_the_ideal_case() {
     let ideal = |dt: f64| {
-        let mut sc = Scenario::paper();
-        sc.dt = dt;
-        sc.camera_rate_hz = 1.0 / dt;
+        let sc = paper_with(&[("dt", &dt.to_string()), ("camera.rate_hz", &(1.0 / dt).to_string())]);
         run(&sc).0
     };
     let coarse = ideal(0.001);
@@ -144,9 +146,7 @@ fn theorem_1_l2_gain_bound_holds_in_the_ideal_case() {
 #[test]
 fn latency_delivers_each_frame_exactly_k_frames_late() {
     let (_, prompt) = run(&Scenario::paper());
-    let mut sc = Scenario::paper();
-    sc.noise.latency_frames = 5;
-    let (report, late) = run(&sc);
+    let (report, late) = run(&paper_with(&[("noise.latency_frames", "5")]));
     // No measurement has arrived during the first five frames …
     for (t, samples) in &late[..5] {
         assert!(samples.iter().all(|s| s.m[2].is_nan()), "a target at t = {t}");
@@ -168,9 +168,7 @@ fn latency_delivers_each_frame_exactly_k_frames_late() {
 
 #[test]
 fn dropped_frames_are_counted_and_the_loop_rides_through_them() {
-    let mut sc = Scenario::paper();
-    sc.noise.drop_prob = 0.3;
-    let (report, _) = run(&sc);
+    let (report, _) = run(&paper_with(&[("noise.drop_prob", "0.3")]));
     let frames = report.timing.camera_frames as f64;
     let events = report
         .events
@@ -193,14 +191,15 @@ fn dropped_frames_are_counted_and_the_loop_rides_through_them() {
 
 #[test]
 fn predicting_between_frames_beats_holding_at_a_low_camera_rate() {
-    let at_20_hz = |mode| {
-        let mut sc = Scenario::paper();
-        sc.camera_rate_hz = 20.0;
-        sc.between_frames = mode;
-        run(&sc).0
+    let at_20_hz = |mode: &str| {
+        run(&paper_with(&[
+            ("camera.rate_hz", "20.0"),
+            ("controller.between_frames", mode),
+        ]))
+        .0
     };
-    let hold = at_20_hz(stereoservo::scenario::BetweenFrames::Hold);
-    let predict = at_20_hz(stereoservo::scenario::BetweenFrames::Predict);
+    let hold = at_20_hz("hold");
+    let predict = at_20_hz("predict");
     for (h, p) in hold.followers.iter().zip(&predict.followers) {
         println!(
             "{}: RMS ‖e‖ last 10 s at 20 Hz: hold {:.4} px, predict {:.4} px",

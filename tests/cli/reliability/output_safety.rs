@@ -1,0 +1,79 @@
+//! The output directory: an earlier run is never mixed with a new one,
+//! and an unwritable or full disk is a clear error.
+
+use super::analytic_run;
+use crate::common::{stderr, summary, write};
+
+#[test]
+fn an_earlier_run_is_refused_unless_forced_and_never_mixed() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = |extra: &[&str]| analytic_run(&out, "0.3", &[&["--quiet"], extra].concat(), &[]);
+    assert!(run(&[]).status.success());
+    let first = std::fs::read(out.join("summary.json")).unwrap();
+    std::fs::create_dir_all(out.join("frames")).unwrap();
+    std::fs::write(out.join("frames/F1_left_000000.png"), b"stale").unwrap();
+    std::fs::write(out.join("notes.txt"), b"mine").unwrap();
+
+    let o = run(&["--seed", "7"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("already holds output of an earlier run") && err.contains("--force"),
+        "{err}"
+    );
+    assert!(err.contains("summary.json") && err.contains("frames"), "{err}");
+    assert_eq!(
+        std::fs::read(out.join("summary.json")).unwrap(),
+        first,
+        "the earlier run is untouched"
+    );
+
+    // Bad input with --force: refused before anything is removed.
+    let o = run(&["--force", "--noise-px", "-1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(std::fs::read(out.join("summary.json")).unwrap(), first);
+
+    let o = run(&["--force", "--seed", "7"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(summary(&out)["seed"], 7);
+    assert!(!out.join("frames").exists(), "the earlier run's frames are gone");
+    assert_eq!(
+        std::fs::read(out.join("notes.txt")).unwrap(),
+        b"mine",
+        "what stereoservo did not write stays"
+    );
+}
+
+#[test]
+fn an_unwritable_output_directory_is_a_clear_error_with_exit_1() {
+    // (Tests may run as root, which ignores permissions: a path through a
+    // regular file cannot be created by anyone.)
+    let dir = tempfile::tempdir().unwrap();
+    let file = write(dir.path(), "a-file", "x");
+    let out = file.join("out");
+    let o = analytic_run(&out, "0.2", &["--quiet"], &[]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains(out.to_str().unwrap()), "the directory is named: {err}");
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_disk_is_a_clear_error_with_exit_1() {
+    // The time series' temporary file is a link to /dev/full, where every
+    // write fails with ENOSPC, as on a full disk.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::os::unix::fs::symlink("/dev/full", out.join("timeseries.csv.partial")).unwrap();
+    let o = analytic_run(&out, "2", &["--no-mcap", "--quiet"], &[]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("timeseries.csv") && err.contains("No space left on device"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert_ne!(summary(&out)["status"], "complete");
+}

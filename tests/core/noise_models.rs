@@ -1,0 +1,76 @@
+//! Sensor models: image noise statistics and calibration error.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use stereoservo::sim::{self, Analytic};
+use stereoservo::vision::noise::{ImageNoise, inverse_normal_cdf};
+
+fn mean_std(v: &[u8]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().map(|&x| x as f64).sum::<f64>() / n;
+    let var = v.iter().map(|&x| (x as f64 - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, var.sqrt())
+}
+
+#[test]
+fn inverse_normal_cdf_matches_known_quantiles() {
+    for (p, z) in [
+        (0.5, 0.0),
+        (0.975, 1.959963984540054),
+        (0.8413447460685429, 1.0),
+        (0.001, -3.090232306167813),
+    ] {
+        assert!(
+            (inverse_normal_cdf(p) - z).abs() < 1e-8,
+            "Φ⁻¹({p}) = {}",
+            inverse_normal_cdf(p)
+        );
+    }
+}
+
+#[test]
+fn image_noise_has_the_requested_spread_and_no_bias() {
+    let mut noise = ImageNoise::new();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut img = vec![128u8; 4 * 200_000];
+    noise.apply(&mut img, 5.0, 0.0, &mut rng);
+    let rgb: Vec<u8> = img.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    let (mean, std) = mean_std(&rgb);
+    // Rounding to integers adds 1/12 to the variance.
+    let expected = (25.0f64 + 1.0 / 12.0).sqrt();
+    assert!((mean - 128.0).abs() < 0.02, "mean {mean}");
+    assert!((std / expected - 1.0).abs() < 0.01, "std {std} vs {expected}");
+    assert!(img.chunks_exact(4).all(|p| p[3] == 128), "alpha untouched");
+
+    // Shot noise: variance = level × 255 / full well, in grey levels².
+    let mut img = vec![200u8; 4 * 200_000];
+    noise.apply(&mut img, 0.0, 5000.0, &mut rng);
+    let rgb: Vec<u8> = img.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    let (mean, std) = mean_std(&rgb);
+    let expected = (200.0 * 255.0 / 5000.0 + 1.0 / 12.0f64).sqrt();
+    assert!((mean - 200.0).abs() < 0.05, "mean {mean}");
+    assert!((std / expected - 1.0).abs() < 0.02, "std {std} vs {expected}");
+}
+
+#[test]
+fn a_focal_length_error_biases_the_containment_it_reaches() {
+    let run = |scale: f64| {
+        let sc = crate::common::paper_with(&[("noise.focal_scale", &scale.to_string())]);
+        sim::run(&sc, &mut Analytic::new(0), &mut Vec::new()).unwrap()
+    };
+    let exact = run(1.0);
+    let wrong = run(1.05);
+    for (a, b) in exact.followers.iter().zip(&wrong.followers) {
+        println!(
+            "{}: containment {:.3} mm calibrated, {:.3} mm with f̂ = 1.05 f (final |e| {:.3} px)",
+            a.id,
+            a.final_containment_error_m * 1e3,
+            b.final_containment_error_m * 1e3,
+            b.final_image_error_px
+        );
+        // The controller still zeroes its own image error…
+        assert!(b.final_image_error_px < 1.0);
+        // …but m_d computed with f̂ is not where the own marker is seen.
+        assert!(b.final_containment_error_m > 2.0 * a.final_containment_error_m);
+    }
+}

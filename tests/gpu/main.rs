@@ -1,0 +1,31 @@
+//! Pixels: the renderer against the pinhole model, the golden images, the
+//! CPU and GPU extractors against the ground truth, pipelined frames, and
+//! the closed loop through rendered frames. Every test needs a GPU adapter
+//! (llvmpipe on a machine without one); under `CI=true` a missing adapter
+//! fails instead of skipping.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod closed_loop_rendered;
+mod extract;
+mod golden;
+mod gpu_moments;
+mod pipelining;
+mod render;
+
+use stereoservo::Scenario;
+use stereoservo::vision::truth::{ViewTruth, stereo_truth};
+use stereoservo::world::WorldSnapshot;
+
+/// Every marker's ground truth in every view of `world` (F1 left, F1
+/// right, …).
+fn truth(sc: &Scenario, world: &WorldSnapshot) -> Vec<ViewTruth> {
+    stereo_truth(
+        sc.intrinsics(),
+        sc.mount().baseline,
+        sc.marker().radius,
+        &world.cameras,
+        &world.markers(),
+    )
+}
