@@ -18,13 +18,12 @@
 // wider are left to the CPU) make one pixel's term < 2^23; the sums are
 // 64-bit, two u32 words with the carry added by hand, so no window can
 // overflow them.
+//
+// MAX_LABELS, ALPHA_ONE, TILE, and the layout of one label's stats
+// (STATS_STRIDE words; the STAT_* word offsets of `LabelStats`) are
+// declared above this text by src/render/gpu_types.rs, which owns them.
 
-const STRIDE: u32 = 13u;
-// Per label: 0 u_min, 1 v_min, 2 u_max, 3 v_max, 4 count,
-// 5/6 Σα lo/hi, 7/8 Σα·du lo/hi, 9/10 Σα·dv lo/hi, 11 ring, 12 ring with α ≠ 0.
-const MAX_LABELS: u32 = 24u;
-const ALPHA_ONE: u32 = 4096u;
-
+// Mirrors `MomentsParams` of src/render/gpu_types.rs.
 struct Params {
     width: u32,
     height: u32,
@@ -51,7 +50,7 @@ fn label_of(rgb: vec3<u32>) -> u32 {
     return (lut[index >> 2u] >> (8u * (index & 3u))) & 0xffu;
 }
 
-@compute @workgroup_size(16, 16)
+@compute @workgroup_size(TILE, TILE)
 fn classify(@builtin(global_invocation_id) gid: vec3<u32>) {
     if gid.x >= params.width || gid.y >= params.height {
         return;
@@ -60,16 +59,17 @@ fn classify(@builtin(global_invocation_id) gid: vec3<u32>) {
     if label == 0u || label > params.labels {
         return;
     }
-    let base = (label - 1u) * STRIDE;
-    atomicMin(&stats[base + 0u], gid.x);
-    atomicMin(&stats[base + 1u], gid.y);
-    atomicMax(&stats[base + 2u], gid.x);
-    atomicMax(&stats[base + 3u], gid.y);
-    atomicAdd(&stats[base + 4u], 1u);
+    let base = (label - 1u) * STATS_STRIDE;
+    atomicMin(&stats[base + STAT_U_MIN], gid.x);
+    atomicMin(&stats[base + STAT_V_MIN], gid.y);
+    atomicMax(&stats[base + STAT_U_MAX], gid.x);
+    atomicMax(&stats[base + STAT_V_MAX], gid.y);
+    atomicAdd(&stats[base + STAT_COUNT], 1u);
 }
 
 // One window to sum: robot `label` (0-based) of this view, its window and
 // its box, as the host computed them from `classify`'s counts.
+// Mirrors `MomentsJob` of src/render/gpu_types.rs.
 struct Job {
     label: u32,
     window: vec4<u32>,
@@ -86,10 +86,10 @@ fn add64(index: u32, value: u32) {
 }
 
 // Dispatched as (tiles across, tiles down, jobs): workgroup z is the job,
-// x and y the 16×16 tile of its window. No workgroup memory and no
+// x and y the TILE × TILE tile of its window. No workgroup memory and no
 // barriers: on a software rasterizer a barrier costs a context switch per
 // invocation, which made a full-image tile reduction 80 ms per view.
-@compute @workgroup_size(16, 16)
+@compute @workgroup_size(TILE, TILE)
 fn moments(@builtin(global_invocation_id) gid: vec3<u32>) {
     let job = jobs[gid.z];
     let p = job.window.xy + gid.xy;
@@ -99,15 +99,15 @@ fn moments(@builtin(global_invocation_id) gid: vec3<u32>) {
     let rgb = rgb_at(p);
     let label = label_of(rgb);
     let l = job.label;
-    let base = l * STRIDE;
+    let base = l * STATS_STRIDE;
     let c = params.palette[l];
     let c_sum = c.x + c.y + c.z;
     let numerator = 3 * i32(dot(rgb, c.xyz)) - i32(c_sum * (rgb.x + rgb.y + rgb.z));
     let in_box = all(p >= job.bbox.xy) && all(p <= job.bbox.zw);
     if !in_box && label == 0u {
-        atomicAdd(&stats[base + 11u], 1u);
+        atomicAdd(&stats[base + STAT_RING], 1u);
         if numerator != 0 {
-            atomicAdd(&stats[base + 12u], 1u);
+            atomicAdd(&stats[base + STAT_RING_NONZERO], 1u);
         }
     }
     if label != 0u && label != l + 1u {
@@ -122,7 +122,7 @@ fn moments(@builtin(global_invocation_id) gid: vec3<u32>) {
     if n * numerator <= (n - 1) * det {
         alpha = (u32(numerator) * ALPHA_ONE + u32(det) / 2u) / u32(det);
     }
-    add64(base + 5u, alpha);
-    add64(base + 7u, alpha * (p.x - job.window.x));
-    add64(base + 9u, alpha * (p.y - job.window.y));
+    add64(base + STAT_S0, alpha);
+    add64(base + STAT_SU, alpha * (p.x - job.window.x));
+    add64(base + STAT_SV, alpha * (p.y - job.window.y));
 }

@@ -6,6 +6,7 @@
 // uniformly coloured ellipse. Everything else is grey, lit by one
 // directional light plus ambient so the arms read as solids.
 
+// Mirrors `ViewUniform` of src/render/gpu_types.rs.
 struct View {
     // Camera (or, for the overview, world) -> clip space.
     proj: mat4x4<f32>,

@@ -19,18 +19,8 @@ use crate::vision::extract::{
     Blob, Extractor, MIN_SNAP, coverage_system, refine_window, sphere_bias_corrected, touches_border,
 };
 
+use super::gpu_types::{ALPHA_ONE, LabelStats, MAX_LABELS, MomentsJob, MomentsParams, TILE, moments_shader};
 use super::{GpuContext, Renderer};
-
-/// u32 words per robot in the shader's stats (see the shader).
-const STRIDE: usize = 13;
-/// Colours the shader's uniform holds (the palette's size).
-const MAX_LABELS: usize = 24;
-/// α = 1 in the shader's fixed point.
-const ALPHA_ONE: f64 = 4096.0;
-/// Bytes of one `Job` of the shader (label, window, box; WGSL layout).
-const JOB_BYTES: usize = 48;
-/// Pixels per workgroup side.
-const TILE: u32 = 16;
 /// A blob is taken as one compact component when its pixels fill at
 /// least this share of their bounding box (a disc fills π/4 ≈ 0.79, an
 /// ellipse as seen here ≥ 0.7; two pieces or a far speck much less).
@@ -60,16 +50,16 @@ impl LabelMoments {
         self.count as usize >= min_pixels.max(1)
     }
 
-    fn from_words(w: &[u32]) -> Self {
-        let wide = |i: usize| w[i] as u64 | ((w[i + 1] as u64) << 32);
+    fn from_stats(s: &LabelStats) -> Self {
+        let wide = |w: [u32; 2]| w[0] as u64 | ((w[1] as u64) << 32);
         Self {
-            bbox: [w[0], w[1], w[2], w[3]],
-            count: w[4],
-            s0: wide(5),
-            su: wide(7),
-            sv: wide(9),
-            ring: w[11],
-            ring_nonzero: w[12],
+            bbox: s.bbox,
+            count: s.count,
+            s0: wide(s.s0),
+            su: wide(s.su),
+            sv: wide(s.sv),
+            ring: s.ring,
+            ring_nonzero: s.ring_nonzero,
         }
     }
 }
@@ -113,7 +103,7 @@ pub fn blobs_from_moments(
         if m.s0 == 0 {
             continue;
         }
-        let area_px = m.s0 as f64 / ALPHA_ONE;
+        let area_px = m.s0 as f64 / ALPHA_ONE as f64;
         let centroid_u = win[0] as f64 + m.su as f64 / m.s0 as f64;
         let centroid_v = win[1] as f64 + m.sv as f64 / m.s0 as f64;
         let [u, v] = sphere_bias_corrected(intrinsics, centroid_u, centroid_v, area_px);
@@ -193,19 +183,24 @@ impl GpuMoments {
         // α < 1/n: exact for MIN_SNAP = 0.02.
         let snap_inverse = (1.0 / MIN_SNAP).round() as u32;
         debug_assert!((1.0 / snap_inverse as f64 - MIN_SNAP).abs() < 1e-15);
-        let mut params = vec![0u32; 4 + 4 * MAX_LABELS];
-        params[..4].copy_from_slice(&[width, height, labels as u32, snap_inverse]);
-        for (l, c) in palette.iter().enumerate() {
+        let mut params = MomentsParams {
+            width,
+            height,
+            labels: labels as u32,
+            snap_inverse,
+            palette: [[0; 4]; MAX_LABELS],
+        };
+        for (slot, c) in params.palette.iter_mut().zip(palette) {
             let (_, det) = coverage_system(*c);
-            params[4 + 4 * l..8 + 4 * l].copy_from_slice(&[c[0] as u32, c[1] as u32, c[2] as u32, det]);
+            *slot = [c[0] as u32, c[1] as u32, c[2] as u32, det];
         }
         let params = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("moments parameters"),
-            contents: bytemuck::cast_slice(&params),
+            contents: bytemuck::bytes_of(&params),
             usage: wgpu::BufferUsages::UNIFORM,
         });
         let align = device.limits().min_storage_buffer_offset_alignment as u64;
-        let view_bytes = (MAX_LABELS * STRIDE * 4) as u64;
+        let view_bytes = (MAX_LABELS * std::mem::size_of::<LabelStats>()) as u64;
         let view_stride = view_bytes.div_ceil(align) * align;
         let stats = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("moments stats"),
@@ -213,7 +208,7 @@ impl GpuMoments {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let jobs_bytes = (MAX_LABELS * JOB_BYTES) as u64;
+        let jobs_bytes = (MAX_LABELS * std::mem::size_of::<MomentsJob>()) as u64;
         let job_stride = jobs_bytes.div_ceil(align) * align;
         let jobs = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("moments windows"),
@@ -223,21 +218,23 @@ impl GpuMoments {
         });
         let staging = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("moments readback"),
-            size: (views * labels * STRIDE * 4).max(4) as u64,
+            size: (views * labels * std::mem::size_of::<LabelStats>()).max(4) as u64,
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let mut reset = vec![0u32; (view_stride / 4) as usize * views];
-        for v in 0..views {
-            for l in 0..MAX_LABELS {
-                let at = v * (view_stride / 4) as usize + l * STRIDE;
-                reset[at] = u32::MAX;
-                reset[at + 1] = u32::MAX;
+        // Each view's block: MAX_LABELS empty stats, zero-padded to the
+        // stride.
+        let mut reset = Vec::with_capacity((view_stride * views as u64) as usize);
+        for _ in 0..views {
+            let start = reset.len();
+            for _ in 0..MAX_LABELS {
+                reset.extend_from_slice(bytemuck::bytes_of(&LabelStats::RESET));
             }
+            reset.resize(start + view_stride as usize, 0);
         }
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("moments.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/moments.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(moments_shader().into()),
         });
         let entry = |binding, ty| wgpu::BindGroupLayoutEntry {
             binding,
@@ -306,7 +303,7 @@ impl GpuMoments {
                     entries: &[
                         wgpu::BindGroupEntry {
                             binding: 0,
-                            resource: wgpu::BindingResource::TextureView(&renderer.resolved_views[k]),
+                            resource: wgpu::BindingResource::TextureView(&renderer.targets.resolved_views[k]),
                         },
                         wgpu::BindGroupEntry {
                             binding: 1,
@@ -339,7 +336,7 @@ impl GpuMoments {
             job_stride,
             min_pixels: extractor.params().min_pixels,
             staging,
-            reset: bytemuck::cast_slice(&reset).to_vec(),
+            reset,
             labels,
             views,
             width,
@@ -363,24 +360,29 @@ impl GpuMoments {
         // The windows: every colour with enough pixels, its box grown by 2.
         let mut dispatches = Vec::with_capacity(views);
         for (k, view) in boxes.iter().enumerate() {
-            let mut bytes = Vec::with_capacity(MAX_LABELS * JOB_BYTES);
+            let mut jobs: Vec<MomentsJob> = Vec::with_capacity(MAX_LABELS);
             let mut extent = (0u32, 0u32);
             for (l, m) in view.iter().enumerate() {
                 if !m.found(self.min_pixels) {
                     continue;
                 }
-                let win = refine_window(m.bbox, self.width, self.height);
-                extent = (extent.0.max(win[2] - win[0] + 1), extent.1.max(win[3] - win[1] + 1));
-                let job: [u32; 12] = [
-                    l as u32, 0, 0, 0, win[0], win[1], win[2], win[3], m.bbox[0], m.bbox[1], m.bbox[2], m.bbox[3],
-                ];
-                bytes.extend_from_slice(bytemuck::cast_slice(&job));
+                let window = refine_window(m.bbox, self.width, self.height);
+                extent = (
+                    extent.0.max(window[2] - window[0] + 1),
+                    extent.1.max(window[3] - window[1] + 1),
+                );
+                jobs.push(MomentsJob {
+                    label: l as u32,
+                    _pad: [0; 3],
+                    window,
+                    bbox: m.bbox,
+                });
             }
-            let jobs = (bytes.len() / JOB_BYTES) as u32;
-            if jobs > 0 {
-                ctx.queue.write_buffer(&self.jobs, k as u64 * self.job_stride, &bytes);
+            if !jobs.is_empty() {
+                ctx.queue
+                    .write_buffer(&self.jobs, k as u64 * self.job_stride, bytemuck::cast_slice(&jobs));
             }
-            dispatches.push((jobs, extent.0.div_ceil(TILE), extent.1.div_ceil(TILE)));
+            dispatches.push((jobs.len() as u32, extent.0.div_ceil(TILE), extent.1.div_ceil(TILE)));
         }
         self.run(ctx, views, |pass, bind_groups, _, moments| {
             pass.set_pipeline(moments);
@@ -411,7 +413,7 @@ impl GpuMoments {
             });
             encode(&mut pass, &self.bind_groups[..views], &self.classify, &self.moments);
         }
-        let used = (self.labels * STRIDE * 4) as u64;
+        let used = (self.labels * std::mem::size_of::<LabelStats>()) as u64;
         for k in 0..views {
             encoder.copy_buffer_to_buffer(
                 &self.stats,
@@ -424,13 +426,10 @@ impl GpuMoments {
         let submission = ctx.queue.submit([encoder.finish()]);
         let size = (used * views as u64).max(4);
         ctx.map_after(&self.staging, size, submission).read(ctx, |data| {
-            let words: &[u32] = bytemuck::cast_slice(data);
-            (0..views)
-                .map(|k| {
-                    (0..self.labels)
-                        .map(|l| LabelMoments::from_words(&words[(k * self.labels + l) * STRIDE..]))
-                        .collect()
-                })
+            let stats: &[LabelStats] = bytemuck::cast_slice(&data[..views * used as usize]);
+            stats
+                .chunks_exact(self.labels)
+                .map(|view| view.iter().map(LabelMoments::from_stats).collect())
                 .collect()
         })
     }

@@ -5,6 +5,7 @@
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 
+use super::gpu_types::{Instance, Vertex};
 use crate::model::hull::convex_hull;
 use crate::scenario::Scenario;
 use crate::world::WorldSnapshot;
@@ -66,16 +67,6 @@ pub fn marker_colour(index: usize) -> [u8; 3] {
 /// The colours of robots 0..`robots`, as the extractor is given them.
 pub fn marker_palette(robots: usize) -> Vec<[u8; 3]> {
     (0..robots).map(marker_colour).collect()
-}
-
-/// One instance of a unit mesh, laid out as the shader reads it.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct Instance {
-    /// Columns of the 3×3 linear part, then the translation (w unused).
-    pub model: [[f32; 4]; 4],
-    /// Linear RGB; alpha 1 = emissive (unlit), 0 = lit.
-    pub colour: [f32; 4],
 }
 
 impl Instance {
@@ -203,14 +194,6 @@ impl Scene {
         }
         self
     }
-}
-
-/// Vertex of a unit mesh: position and normal.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct Vertex {
-    pub position: [f32; 3],
-    pub normal: [f32; 3],
 }
 
 /// Triangle list of a unit mesh (counter-clockwise seen from outside).

@@ -1,0 +1,367 @@
+//! The renderer's set-up, done once per image size and view count: the
+//! adapter checks, the two pipelines, the unit meshes, the per-view
+//! uniforms, the render targets and the staging buffer. The per-frame work
+//! is in `render/mod.rs`.
+
+use super::gpu_types::{Instance, Vertex, ViewUniform, scene_shader};
+use super::scene::{Mesh, mesh_vertices};
+use super::{COLOUR_FORMAT, DEPTH_FORMAT, GpuContext};
+use crate::error::{Error, Result};
+
+/// wgpu requires texture-to-buffer copies to have rows padded to 256 bytes.
+const ROW_ALIGN: u32 = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+/// Per-view uniforms sit at multiples of this (≥ every adapter's
+/// min_uniform_buffer_offset_alignment).
+pub(super) const UNIFORM_STRIDE: u64 = 256;
+const _: () = assert!(std::mem::size_of::<ViewUniform>() as u64 <= UNIFORM_STRIDE);
+
+/// Refuses sizes, view counts and sample counts the adapter cannot serve,
+/// as input errors that name the adapter.
+pub(super) fn check_support(ctx: &GpuContext, width: u32, height: u32, views: usize, msaa: u32) -> Result<()> {
+    let max = ctx.device.limits().max_texture_dimension_2d;
+    if width == 0 || height == 0 || width > max || height > max {
+        return Err(Error::Unsupported(format!(
+            "image size {width}×{height} px: each side must be in 1..={max} on adapter `{}`",
+            ctx.info.name
+        )));
+    }
+    if views == 0 {
+        return Err(Error::Unsupported("nothing to render: zero views".into()));
+    }
+    let flags = ctx.adapter.get_texture_format_features(COLOUR_FORMAT).flags;
+    let depth_flags = ctx.adapter.get_texture_format_features(DEPTH_FORMAT).flags;
+    let supported = |n: u32| flags.sample_count_supported(n) && depth_flags.sample_count_supported(n);
+    if !matches!(msaa, 1 | 2 | 4 | 8 | 16) || !supported(msaa) {
+        let offered: Vec<String> = [1, 2, 4, 8, 16]
+            .into_iter()
+            .filter(|&n| supported(n))
+            .map(|n| n.to_string())
+            .collect();
+        return Err(Error::Unsupported(format!(
+            "MSAA ×{msaa} is not supported on adapter `{}` ({:?}); supported: {}",
+            ctx.info.name,
+            ctx.info.backend,
+            offered.join(", ")
+        )));
+    }
+    Ok(())
+}
+
+/// Vertex attributes of [`Vertex`] (buffer 0 of the mesh pipeline).
+const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 2] = [
+    wgpu::VertexAttribute {
+        format: wgpu::VertexFormat::Float32x3,
+        offset: std::mem::offset_of!(Vertex, position) as u64,
+        shader_location: 0,
+    },
+    wgpu::VertexAttribute {
+        format: wgpu::VertexFormat::Float32x3,
+        offset: std::mem::offset_of!(Vertex, normal) as u64,
+        shader_location: 1,
+    },
+];
+
+/// Instance attributes of [`Instance`]: the model matrix's four columns and
+/// the colour (`InstanceIn` in scene.wgsl, locations 2 to 6).
+const INSTANCE_ATTRIBUTES: [wgpu::VertexAttribute; 5] = [
+    model_column(0),
+    model_column(1),
+    model_column(2),
+    model_column(3),
+    wgpu::VertexAttribute {
+        format: wgpu::VertexFormat::Float32x4,
+        offset: std::mem::offset_of!(Instance, colour) as u64,
+        shader_location: 6,
+    },
+];
+
+/// Column `k` of [`Instance::model`], at location 2 + k.
+const fn model_column(k: u32) -> wgpu::VertexAttribute {
+    wgpu::VertexAttribute {
+        format: wgpu::VertexFormat::Float32x4,
+        offset: std::mem::offset_of!(Instance, model) as u64 + 16 * k as u64,
+        shader_location: 2 + k,
+    }
+}
+
+/// The two ways the scene is drawn, and the layout of the uniforms they
+/// share.
+pub(super) struct ScenePipelines {
+    /// Opaque instanced meshes, lit or emissive.
+    pub mesh: wgpu::RenderPipeline,
+    /// Marker impostors with analytic coverage, blended over what is drawn.
+    pub marker: wgpu::RenderPipeline,
+    /// One uniform block per view, bound with a dynamic offset.
+    pub bind_layout: wgpu::BindGroupLayout,
+}
+
+impl ScenePipelines {
+    pub fn new(device: &wgpu::Device, msaa: u32) -> Self {
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("scene.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(scene_shader().into()),
+        });
+        let bind_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("view"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX | wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<ViewUniform>() as u64),
+                },
+                count: None,
+            }],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("scene"),
+            bind_group_layouts: &[Some(&bind_layout)],
+            immediate_size: 0,
+        });
+        let instance_layout = wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<Instance>() as u64,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: &INSTANCE_ATTRIBUTES,
+        };
+        let pipeline = |label, vs, fs, buffers: &[Option<wgpu::VertexBufferLayout>], blend, cull_mode| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &shader,
+                    entry_point: Some(vs),
+                    compilation_options: Default::default(),
+                    buffers,
+                },
+                // Meshes: back faces culled. They are closed and wound
+                // counter-clockwise seen from outside (their linear parts
+                // have positive determinants), so a back face is always
+                // hidden; culling halves llvmpipe's triangle set-up (1.5 →
+                // 1.1 ms per `paper` view) and changes only the few
+                // silhouette pixels whose centres fall exactly on an edge,
+                // which a back face used to take. Impostors: not culled, the
+                // squares face the camera by construction.
+                primitive: wgpu::PrimitiveState {
+                    front_face: wgpu::FrontFace::Ccw,
+                    cull_mode,
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: wgpu::MultisampleState {
+                    count: msaa,
+                    mask: !0,
+                    alpha_to_coverage_enabled: false,
+                },
+                fragment: Some(wgpu::FragmentState {
+                    module: &shader,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format: COLOUR_FORMAT,
+                        blend,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let mesh = pipeline(
+            "meshes",
+            "vs_mesh",
+            "fs_mesh",
+            &[
+                Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &VERTEX_ATTRIBUTES,
+                }),
+                Some(instance_layout.clone()),
+            ],
+            None,
+            Some(wgpu::Face::Back),
+        );
+        // Coverage in alpha, composited "over" what is behind; markers are
+        // drawn last and back to front, so overlaps blend correctly.
+        let marker = pipeline(
+            "marker impostors",
+            "vs_marker",
+            "fs_marker",
+            &[None, Some(instance_layout)],
+            Some(wgpu::BlendState {
+                color: wgpu::BlendComponent {
+                    src_factor: wgpu::BlendFactor::SrcAlpha,
+                    dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+                    operation: wgpu::BlendOperation::Add,
+                },
+                alpha: wgpu::BlendComponent {
+                    src_factor: wgpu::BlendFactor::One,
+                    dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+                    operation: wgpu::BlendOperation::Add,
+                },
+            }),
+            None,
+        );
+        Self {
+            mesh,
+            marker,
+            bind_layout,
+        }
+    }
+}
+
+/// A unit mesh on the GPU, uploaded once; every instance refers to one.
+pub(super) struct MeshBuffer {
+    pub kind: Mesh,
+    pub vertices: wgpu::Buffer,
+    pub count: u32,
+}
+
+/// Every unit mesh, in the order the passes draw them.
+pub(super) fn upload_meshes(ctx: &GpuContext) -> Vec<MeshBuffer> {
+    [Mesh::Cube, Mesh::Cylinder, Mesh::CylinderCoarse, Mesh::Sphere]
+        .into_iter()
+        .map(|kind| {
+            let data = mesh_vertices(kind);
+            let vertices = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("unit mesh"),
+                size: std::mem::size_of_val(data.as_slice()) as u64,
+                usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            ctx.queue.write_buffer(&vertices, 0, bytemuck::cast_slice(&data));
+            MeshBuffer {
+                kind,
+                vertices,
+                count: data.len() as u32,
+            }
+        })
+        .collect()
+}
+
+/// The per-frame instances; grown when a scene needs more room.
+pub(super) fn instance_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("instances"),
+        size: (capacity * std::mem::size_of::<Instance>()) as u64,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+/// Each view's [`ViewUniform`], at [`UNIFORM_STRIDE`] offsets, bound with a
+/// dynamic offset so one bind group serves every pass.
+pub(super) struct ViewUniforms {
+    pub buffer: wgpu::Buffer,
+    pub bind_group: wgpu::BindGroup,
+}
+
+impl ViewUniforms {
+    pub fn new(device: &wgpu::Device, layout: &wgpu::BindGroupLayout, views: usize) -> Self {
+        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("view uniforms"),
+            size: UNIFORM_STRIDE * views as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("view"),
+            layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &buffer,
+                    offset: 0,
+                    size: wgpu::BufferSize::new(std::mem::size_of::<ViewUniform>() as u64),
+                }),
+            }],
+        });
+        Self { buffer, bind_group }
+    }
+}
+
+/// What the passes draw into and the readback copies from.
+pub(super) struct Targets {
+    /// Multisampled colour target, reused by every pass of a frame (each
+    /// pass resolves it into that view's own texture); `None` at 1×.
+    pub msaa_colour: Option<wgpu::TextureView>,
+    /// Depth target, reused by every pass (cleared at each).
+    pub depth: wgpu::TextureView,
+    /// The resolved image of each view: the source of the readback copy
+    /// and what the GPU extraction reads.
+    pub resolved: Vec<wgpu::Texture>,
+    pub resolved_views: Vec<wgpu::TextureView>,
+    /// All views' padded rows, mapped once per frame.
+    pub staging: wgpu::Buffer,
+    /// Bytes per row in `staging`.
+    pub padded_row: u32,
+}
+
+impl Targets {
+    pub fn new(device: &wgpu::Device, width: u32, height: u32, views: usize, msaa: u32) -> Self {
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
+        let target = |label, format, samples, usage| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size,
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let msaa_colour = (msaa > 1).then(|| {
+            target(
+                "msaa colour",
+                COLOUR_FORMAT,
+                msaa,
+                wgpu::TextureUsages::RENDER_ATTACHMENT,
+            )
+            .create_view(&Default::default())
+        });
+        let depth = target("depth", DEPTH_FORMAT, msaa, wgpu::TextureUsages::RENDER_ATTACHMENT)
+            .create_view(&Default::default());
+        let resolved: Vec<wgpu::Texture> = (0..views)
+            .map(|_| {
+                target(
+                    "resolved view",
+                    COLOUR_FORMAT,
+                    1,
+                    // TEXTURE_BINDING: the GPU extraction reads it.
+                    wgpu::TextureUsages::RENDER_ATTACHMENT
+                        | wgpu::TextureUsages::COPY_SRC
+                        | wgpu::TextureUsages::TEXTURE_BINDING,
+                )
+            })
+            .collect();
+        let resolved_views = resolved.iter().map(|t| t.create_view(&Default::default())).collect();
+        let padded_row = (4 * width).div_ceil(ROW_ALIGN) * ROW_ALIGN;
+        let staging = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: padded_row as u64 * height as u64 * views as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Self {
+            msaa_colour,
+            depth,
+            resolved,
+            resolved_views,
+            staging,
+            padded_row,
+        }
+    }
+}
