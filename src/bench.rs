@@ -60,10 +60,10 @@ pub struct BenchReport {
     /// Pixels of each view, width × height.
     pub view_size: [u32; 2],
     /// CPU extractor, one thread, ms per 640 × 640 view.
-    pub extract_cpu_ms_per_frame: f64,
+    pub extract_cpu_ms_per_view: f64,
     /// GPU extractor (`shaders/moments.wgsl`, both passes and their two
     /// small readbacks), ms per view, the images already rendered.
-    pub extract_gpu_ms_per_frame: f64,
+    pub extract_gpu_ms_per_view: f64,
     /// Analytic `paper` closed loop, follower control steps per second.
     pub analytic_follower_steps_per_s: f64,
     /// Simulated seconds per wall second, `paper` rendered at 100 Hz.
@@ -111,7 +111,7 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     let images = renderer.render(&ctx, &scene, &views)?.to_vec();
     let mut extractor = Extractor::new(ExtractorParams::default(), marker_palette(paper.robot_count()));
     let mut blobs = 0usize;
-    let extract_cpu_ms_per_frame = ms_per_view(frames, n, || {
+    let extract_cpu_ms_per_view = ms_per_view(frames, n, || {
         blobs += images
             .iter()
             .map(|img| extractor.extract(&img.view(), &intr).len())
@@ -122,7 +122,7 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
 
     progress("GPU feature extraction (moments)");
     let mut moments = GpuMoments::new(&ctx, &renderer, &extractor)?;
-    let extract_gpu_ms_per_frame = ms_per_view(frames, n, || moments.measure(&ctx, n).map(drop))?;
+    let extract_gpu_ms_per_view = ms_per_view(frames, n, || moments.measure(&ctx, n).map(drop))?;
     drop(moments);
     drop(renderer);
 
@@ -173,8 +173,8 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         views_per_s_no_readback,
         render_msaa: options.msaa,
         view_size: [intr.width, intr.height],
-        extract_cpu_ms_per_frame,
-        extract_gpu_ms_per_frame,
+        extract_cpu_ms_per_view,
+        extract_gpu_ms_per_view,
         analytic_follower_steps_per_s,
         realtime_factor_paper_rendered,
         realtime_factor_large_rendered,
@@ -199,6 +199,18 @@ fn ms_per_view(frames: usize, views: usize, mut frame: impl FnMut() -> Result<()
 }
 
 impl BenchReport {
+    /// The report as `bench --json` prints it: every field, and the
+    /// extraction figures also under their first names,
+    /// `extract_cpu_ms_per_frame` and `extract_gpu_ms_per_frame` (a
+    /// "frame" there is one 640 × 640 image, i.e. a view), which scripts of
+    /// the first release read.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut json = serde_json::to_value(self).expect("plain numbers serialise");
+        json["extract_cpu_ms_per_frame"] = self.extract_cpu_ms_per_view.into();
+        json["extract_gpu_ms_per_frame"] = self.extract_gpu_ms_per_view.into();
+        json
+    }
+
     /// The report as the terminal shows it.
     pub fn to_text(&self) -> String {
         format!(
@@ -222,8 +234,8 @@ impl BenchReport {
             1e3 / self.views_per_s,
             self.views_per_s_no_readback,
             1e3 / self.views_per_s_no_readback,
-            self.extract_cpu_ms_per_frame,
-            self.extract_gpu_ms_per_frame,
+            self.extract_cpu_ms_per_view,
+            self.extract_gpu_ms_per_view,
             self.analytic_follower_steps_per_s,
             self.rendered_seconds,
             self.realtime_factor_paper_rendered,

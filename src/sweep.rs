@@ -167,6 +167,8 @@ fn one_run(scenario: &Scenario, spec: &SweepSpec, level: f64, seed: u64) -> Swee
             Override::flag(spec.kind.flag(), spec.kind.key(), level),
         ])?;
         let mut m: Box<dyn Measurement> = if spec.rendered {
+            // A context per run: runs on parallel threads sharing one
+            // device wait for each other (docs/design.md §6).
             crate::render::check_distinct_colours(&sc)?;
             Box::new(Rendered::new(Arc::new(GpuContext::new()?), &sc)?)
         } else {

@@ -43,7 +43,7 @@ pub(super) fn bench(args: BenchArgs) -> Result<()> {
     if args.json {
         println!(
             "{}",
-            serde_json::to_string_pretty(&report).expect("plain numbers serialise")
+            serde_json::to_string_pretty(&report.to_json()).expect("plain numbers serialise")
         );
     } else {
         println!("{}", report.to_text());

@@ -184,6 +184,8 @@ fn bench_json_has_every_contract_key_measured() {
         "views_per_s",
         "views_per_s_no_readback",
         "extract_cpu_ms_per_frame",
+        "extract_cpu_ms_per_view",
+        "extract_gpu_ms_per_view",
         "analytic_follower_steps_per_s",
         "realtime_factor_paper_rendered",
         "realtime_factor_large_rendered",
@@ -197,4 +199,7 @@ fn bench_json_has_every_contract_key_measured() {
             .unwrap_or_else(|| panic!("{key} missing or not a number: {v}"));
         assert!(x.is_finite() && x > 0.0, "{key} = {x}");
     }
+    // The round-1 names carry the same figures as the names per view.
+    assert_eq!(v["extract_cpu_ms_per_frame"], v["extract_cpu_ms_per_view"]);
+    assert_eq!(v["extract_gpu_ms_per_frame"], v["extract_gpu_ms_per_view"]);
 }

@@ -3,7 +3,7 @@
 use crate::common::{self, stderr, stereoservo, summary};
 
 #[test]
-#[ignore = "25 min on a 2-core machine: cargo test --release --test cli -- --ignored ten_minute"]
+#[ignore = "32 min on a 2-core machine (0.31× real time): cargo test --release --test cli -- --ignored ten_minute"]
 fn a_ten_minute_rendered_run_keeps_its_memory_flat() {
     // 600 s simulated at 100 Hz, rendered, with run.mcap: summary.json's
     // memory samples (every simulated minute) must not grow after the
