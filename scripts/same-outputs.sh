@@ -12,7 +12,8 @@
 # (20 s); large rendered (1 s); latency 2 with pixel noise, centroid jitter
 # and frame drops; motion blur with latency 1; GPU extraction with latency
 # 1; `render` at t = 0 and t = 5 s; `check` of both built-ins; an analytic
-# sweep; and the messages and exit codes of refused scenario files.
+# sweep; and the messages and exit codes of refused scenario files (a bad
+# value, an unknown robot, an unknown key, a leader out of reach mid-run).
 # Exit 0 when everything matched, 1 otherwise.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -45,8 +46,9 @@ import sys
 src, dst, *pairs = sys.argv[1:]
 lines = open(src, encoding="utf-8").read().split("\n")
 for prefix, new in zip(pairs[::2], pairs[1::2]):
+    # The first line that starts with the prefix (L1's, for a leader key).
     hits = [i for i, l in enumerate(lines) if l.startswith(prefix)]
-    assert len(hits) == 1, f"{prefix!r} is on {len(hits)} lines of paper.toml"
+    assert hits, f"no line of paper.toml starts with {prefix!r}"
     lines[hits[0]] = new
 open(dst, "w", encoding="utf-8").write("\n".join(lines))
 PY
@@ -61,6 +63,7 @@ edit bad_noise "drop_prob =" "drop_prob = 1.5"
 edit bad_edge 'from = "L3"' 'from = "L9"'
 edit bad_key "latency_frames =" "latency_frames = 0
 jitter = 1"
+edit bad_reach "amplitude =" "amplitude = [0.7, 0.04]"
 
 # Each case: a name and the arguments after the binary; `OUT` is replaced by
 # the case's output directory.
@@ -79,6 +82,7 @@ cases=(
   "bad_noise|check --scenario $work/bad_noise.toml"
   "bad_edge|check --scenario $work/bad_edge.toml"
   "bad_key|check --scenario $work/bad_key.toml"
+  "bad_reach|check --scenario $work/bad_reach.toml"
 )
 
 normalise() { # canonical form of a file for comparison, on stdout

@@ -1,4 +1,4 @@
-//! `stereoservo bench`: the throughput figures of docs/design.md §7 for this
+//! `stereoservo bench`: the throughput figures of docs/design.md §11 for this
 //! machine and adapter, each measured the way a run uses it.
 //!
 //! - rendering: the `paper` scene at t = 5 s, all 8 views in one

@@ -43,4 +43,44 @@ impl LeaderTrajectory {
     pub fn joint_angles(&self, arm: &ArmGeometry, t: f64) -> Result<Vector2<f64>, Unreachable> {
         inverse_kinematics(arm, &self.base, &self.tip(t), self.elbow)
     }
+
+    /// The first time in [0, `duration`] at which the tip leaves the arm's
+    /// reachable annulus [|l1 − l2|, l1 + l2], with the tip there, or
+    /// `None` if it never does, looking at no more than about `samples`
+    /// instants.
+    ///
+    /// The distance d(t) from the base changes no faster than L = ‖A ∘ ω‖,
+    /// so from a sample with margin μ to the annulus' edges the tip cannot
+    /// leave it for μ/L: the search steps by that, which is exact wherever
+    /// μ > L·h_min, and resolves trajectories that graze an edge at h_min =
+    /// 1/64 of the fastest axis' period (or coarser, to stay within
+    /// `samples`).
+    pub fn leaves_reach(&self, arm: &ArmGeometry, duration: f64, samples: usize) -> Option<(f64, Vector2<f64>)> {
+        let (min, max) = ((arm.l1 - arm.l2).abs(), arm.l1 + arm.l2);
+        let speed = self.amplitude.component_mul(&self.omega).norm();
+        let omega_max = self.omega.abs().max();
+        let h_min = if omega_max > 0.0 {
+            (std::f64::consts::TAU / omega_max / 64.0).max(duration / samples.max(1) as f64)
+        } else {
+            duration
+        };
+        let mut t = 0.0;
+        loop {
+            let p = self.tip(t);
+            let d = (p - self.base).norm();
+            let margin = (d - min).min(max - d);
+            if margin.is_nan() || margin < 0.0 {
+                return Some((t, p));
+            }
+            if t >= duration {
+                return None;
+            }
+            let step = if speed > 0.0 {
+                (margin / speed).max(h_min)
+            } else {
+                duration
+            };
+            t = (t + step).min(duration);
+        }
+    }
 }

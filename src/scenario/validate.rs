@@ -525,14 +525,9 @@ fn check_camera_on_arm(camera: &Camera, arm: &ArmGeometry, dt: f64) -> Result<()
 /// leaders a file declares.
 const REACH_SAMPLE_BUDGET: usize = 4_000_000;
 
-/// Checks that a leader's tip stays inside the arm's reachable annulus
-/// [|l1 − l2|, l1 + l2] over [0, duration]. The distance d(t) from the base
-/// changes no faster than L = ‖A ∘ ω‖, so from a sample with margin μ to
-/// the annulus' edges the tip cannot leave it for μ/L: the check steps by
-/// that, which is exact wherever μ > L·h_min, and resolves trajectories
-/// that graze an edge at h_min = 1/64 of the fastest axis' period (or
-/// coarser, to keep this leader's share of [`REACH_SAMPLE_BUDGET`] among
-/// the scenario's `leaders`).
+/// The message for a leader whose tip leaves its arm's reach during the
+/// run, if it does ([`LeaderTrajectory::leaves_reach`], with this leader's
+/// share of [`REACH_SAMPLE_BUDGET`] among the scenario's `leaders`).
 fn leader_reach_error(
     arm: &ArmGeometry,
     trajectory: &LeaderTrajectory,
@@ -540,35 +535,12 @@ fn leader_reach_error(
     id: &str,
     leaders: usize,
 ) -> Option<String> {
-    let budget = REACH_SAMPLE_BUDGET / leaders.max(1);
+    let (t, p) = trajectory.leaves_reach(arm, duration, REACH_SAMPLE_BUDGET / leaders.max(1))?;
+    let d = (p - trajectory.base).norm();
     let (min, max) = ((arm.l1 - arm.l2).abs(), arm.l1 + arm.l2);
-    let speed = trajectory.amplitude.component_mul(&trajectory.omega).norm();
-    let omega_max = trajectory.omega.abs().max();
-    let h_min = if omega_max > 0.0 {
-        (std::f64::consts::TAU / omega_max / 64.0).max(duration / budget.max(1) as f64)
-    } else {
-        duration
-    };
-    let mut t = 0.0;
-    loop {
-        let p = trajectory.tip(t);
-        let d = (p - trajectory.base).norm();
-        let margin = (d - min).min(max - d);
-        if margin.is_nan() || margin < 0.0 {
-            return Some(format!(
-                "leader {id}: tip ({:.4}, {:.4}) at t = {t:.3} s is {d:.4} m from its base, outside the arm's reach \
-                 [{min:.4}, {max:.4}] m",
-                p[0], p[1]
-            ));
-        }
-        if t >= duration {
-            return None;
-        }
-        let step = if speed > 0.0 {
-            (margin / speed).max(h_min)
-        } else {
-            duration
-        };
-        t = (t + step).min(duration);
-    }
+    Some(format!(
+        "leader {id}: tip ({:.4}, {:.4}) at t = {t:.3} s is {d:.4} m from its base, outside the arm's reach \
+         [{min:.4}, {max:.4}] m",
+        p[0], p[1]
+    ))
 }

@@ -9,6 +9,7 @@ mod closed_loop;
 mod dynamics;
 mod graph;
 mod jacobians;
+mod layers;
 mod noise_models;
 mod scenario;
 mod scenario_fuzz;
