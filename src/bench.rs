@@ -159,9 +159,9 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
             if pipelined { "pipelined" } else { "unpipelined" }
         );
         paper.with_overrides(&[
-            Override::flag("bench", "noise.latency_frames", 1),
-            Override::flag("bench", "render.pipelined", pipelined),
-            Override::flag("bench", "name", name),
+            Override::set("noise.latency_frames", 1),
+            Override::set("render.pipelined", pipelined),
+            Override::set("name", name),
         ])
     };
     let (realtime_factor_paper_latency1_pipelined, _) = rendered(&latency1(true)?)?;

@@ -41,6 +41,17 @@ impl Override {
         })
     }
 
+    /// `key = value`, set from code (a sweep's level, a benchmark's
+    /// setting), named in messages as `--set` would be.
+    pub fn set(key: &str, value: impl Into<Value>) -> Override {
+        let value = value.into().to_string();
+        Override {
+            origin: format!("--set {key}={value}"),
+            key: key.into(),
+            value,
+        }
+    }
+
     /// A shorthand flag for one key: `--duration 2` is `duration = 2.0`.
     pub fn flag(flag: &str, key: &str, value: impl Into<Value>) -> Override {
         let value = value.into().to_string();

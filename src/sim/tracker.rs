@@ -276,22 +276,11 @@ impl Tracker {
 mod tests {
     use super::*;
     use crate::vision::camera::{NotSeen, project_stereo};
-    use crate::world::WorldSnapshot;
 
     /// The paper at t = 0, and F2's (follower 1's) measurements of its
     /// neighbours F1, F3, L2 exactly, with `missing` not seen.
     fn frame(sc: &Scenario, missing: Option<usize>) -> (Vec<NeighbourMeasurement>, CameraPose) {
-        let followers: Vec<_> = sc
-            .followers()
-            .iter()
-            .map(|f| (f.q0, nalgebra::Vector2::zeros()))
-            .collect();
-        let leader_q: Vec<_> = sc
-            .leaders()
-            .iter()
-            .map(|l| l.trajectory.joint_angles(sc.arm(), 0.0).unwrap())
-            .collect();
-        let world = WorldSnapshot::new(sc, 0.0, &followers, &leader_q);
+        let world = crate::sim::world_at(sc, 0.0).unwrap();
         let pose = world.cameras[1];
         let seen = sc
             .graph()

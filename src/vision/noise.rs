@@ -1,70 +1,12 @@
-//! Sensor noise models that act on measurements (seeded, deterministic).
-//! Image-level noise (grey-level Gaussian, shot noise) acts on rendered
-//! frames and arrives with the rendered measurement.
+//! Sensor noise models (seeded, deterministic): centroid jitter on a
+//! stereo observation, and read and shot noise on 8-bit images. Their
+//! settings are the scenario's `[noise]` table
+//! (`scenario::NoiseParams`).
 
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
 use crate::model::stereo::StereoObservation;
-
-/// The `[noise]` table: sensor and calibration errors. Default: all off.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NoiseParams {
-    /// Std of additive Gaussian noise on rendered images, 8-bit grey levels.
-    pub pixel_sigma: f64,
-    /// Full-well capacity for Poisson shot noise, electrons at grey level
-    /// 255 (a pixel at level g holds g/255 of it); 0 = no shot noise.
-    pub full_well: f64,
-    /// Std of Gaussian jitter on every extracted centroid coordinate, px.
-    pub centroid_sigma_px: f64,
-    /// Probability that a camera frame of a follower is lost (the
-    /// controller keeps what it had).
-    pub drop_prob: f64,
-    /// Measurements reach the controller this many camera frames late.
-    pub latency_frames: u32,
-    /// Exposure time, s: each frame averages `blur_subframes` renders
-    /// spread over the `exposure_s` before it (motion blur). 0 = sharp.
-    pub exposure_s: f64,
-    /// Sub-frames averaged over the exposure. Default 1.
-    pub blur_subframes: u32,
-    /// The controller's f̂ = f × this (calibration error). Default 1.
-    pub focal_scale: f64,
-    /// The controller's B̂ = B × this. Default 1.
-    pub baseline_scale: f64,
-}
-
-impl Default for NoiseParams {
-    fn default() -> Self {
-        Self {
-            pixel_sigma: 0.0,
-            full_well: 0.0,
-            centroid_sigma_px: 0.0,
-            drop_prob: 0.0,
-            latency_frames: 0,
-            exposure_s: 0.0,
-            blur_subframes: 1,
-            focal_scale: 1.0,
-            baseline_scale: 1.0,
-        }
-    }
-}
-
-impl NoiseParams {
-    /// Whether read or shot noise is added to the rendered images.
-    pub fn adds_image_noise(&self) -> bool {
-        self.pixel_sigma > 0.0 || self.full_well > 0.0
-    }
-
-    /// Whether a frame averages sub-frames over an exposure.
-    pub fn blurs(&self) -> bool {
-        self.exposure_s > 0.0 && self.blur_subframes > 1
-    }
-
-    /// Whether anything acts on the rendered pixels.
-    pub fn touches_pixels(&self) -> bool {
-        self.adds_image_noise() || self.blurs()
-    }
-}
 
 /// Adds centroid jitter to one stereo observation: independent N(0, σ²) on
 /// the left and right columns, and σ/√2 on the row, which stereo matching
