@@ -90,7 +90,7 @@ pub struct BenchReport {
 pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchReport> {
     let paper = Scenario::paper();
     let large = Scenario::from_builtin("large")?;
-    let ctx = Arc::new(GpuContext::new()?);
+    let ctx = GpuContext::new()?;
     let adapter = adapter_info(&ctx);
 
     progress("rendering the paper scene (8 views per submission)");
@@ -123,8 +123,12 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     progress("GPU feature extraction (moments)");
     let mut moments = GpuMoments::new(&ctx, &renderer, &extractor)?;
     let extract_gpu_ms_per_view = ms_per_view(frames, n, || moments.measure(&ctx, n).map(drop))?;
+    // Each closed loop below opens its context as a run does, with no GPU
+    // object of the figures above alive (their contexts held ~25 MB more
+    // at the peak when shared).
     drop(moments);
     drop(renderer);
+    drop(ctx);
 
     progress("analytic closed loop (paper)");
     let sc = paper.with_overrides(&[Override::flag(
@@ -143,7 +147,7 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
             "duration",
             params.rendered_seconds,
         )])?;
-        let mut m = Rendered::new(ctx.clone(), &sc)?;
+        let mut m = Rendered::new(Arc::new(GpuContext::new()?), &sc)?;
         let report = sim::run(&sc, &mut m, &mut Discard)?;
         let views = (report.timing.frames_rendered * 2 * sc.followers().len()) as f64;
         Ok((

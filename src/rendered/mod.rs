@@ -42,7 +42,7 @@ pub fn adapter_info(ctx: &GpuContext) -> AdapterInfo {
 
 /// The rendered measurement and the GPU objects it keeps between frames.
 pub struct Rendered {
-    /// The process's one GPU context, shared with the frame writer.
+    /// The run's GPU context, shared with the frame writer.
     ctx: Arc<GpuContext>,
     renderer: Renderer,
     /// One extractor (scratch buffers) per worker thread.
