@@ -11,12 +11,14 @@
 //!    tracks and its target point (6)–(7) ([`tracker`]);
 //! 2. `predict_targets` — between frames, hold the target features or
 //!    integrate (10), as the scenario says;
-//! 3. `control` — the torque (18) of every follower;
+//! 3. `control` — the torque (18) of every follower (each follower's
+//!    state, controller and report in [`follower`]);
 //! 4. `bookkeeping` — containment, hull and Theorem 1 statistics
 //!    ([`stats`]);
 //! 5. `integrate` — one RK4 step of every true plant.
 
 mod analytic;
+mod follower;
 mod measurement;
 mod report;
 mod stats;
@@ -39,27 +41,15 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{Error, Result};
-use crate::model::control::{ControlTerms, FollowerController, TargetFeedback};
+use crate::model::control::TargetFeedback;
 use crate::model::dynamics::{NominalDynamics, Plant};
 use crate::model::hull::{convex_hull, hull_contains};
 use crate::model::kinematics;
 use crate::model::stereo::{image_jacobian, object_jacobian, robot_jacobian};
 use crate::scenario::{BetweenFrames, Scenario};
 use crate::world::WorldSnapshot;
-use stats::{FollowerStats, Gains, StepRecord};
-use tracker::Tracker;
-
-/// One follower in a run: its true joint state, its controller, what it
-/// knows of its neighbours, and its statistics.
-struct FollowerRun {
-    q: Vector2<f64>,
-    qdot: Vector2<f64>,
-    controller: FollowerController,
-    tracker: Tracker,
-    terms: Option<ControlTerms>,
-    was_damped: bool,
-    stats: FollowerStats,
-}
+use follower::FollowerRun;
+use stats::{Gains, StepRecord};
 
 /// The world at time `t` of an analytic run of `scenario` (the state the
 /// `render` command and the golden images show). A `t` between control
@@ -110,19 +100,8 @@ pub struct Simulation<'s> {
 
 impl<'s> Simulation<'s> {
     pub fn new(scenario: &'s Scenario) -> Self {
-        let followers = scenario
-            .followers()
-            .iter()
-            .enumerate()
-            .map(|(i, f)| FollowerRun {
-                q: f.q0,
-                qdot: Vector2::zeros(),
-                controller: FollowerController::new(scenario.controller().clone(), f.q0),
-                tracker: Tracker::new(scenario.graph(), i),
-                terms: None,
-                was_damped: false,
-                stats: FollowerStats::default(),
-            })
+        let followers = (0..scenario.followers().len())
+            .map(|i| FollowerRun::new(scenario, i))
             .collect();
         let leader_q = scenario
             .leaders()
@@ -442,24 +421,7 @@ impl<'s> Simulation<'s> {
             .iter()
             .zip(&self.followers)
             .zip(&targets)
-            .map(|((spec, f), target)| {
-                let tip = kinematics::tip(sc.arm(), &spec.base, &f.q);
-                let terms = f.terms.as_ref();
-                let seen = f.tracker.target();
-                let m = seen.map_or(Vector3::repeat(f64::NAN), |t| t.m);
-                FollowerSample {
-                    q: f.q,
-                    qdot: f.qdot,
-                    tau: terms.map_or(Vector2::zeros(), |c| c.tau),
-                    tip,
-                    e: if seen.is_some() { self.m_d - m } else { Vector3::zeros() },
-                    m,
-                    s: terms.map_or(Vector2::zeros(), |c| c.s),
-                    v_o: seen.map_or(Vector3::repeat(f64::NAN), |t| t.velocity),
-                    containment_error: (tip - target).norm(),
-                    rbf_weight_norm: f.controller.network().weight_norm(),
-                }
-            })
+            .map(|((spec, f), target)| f.sample(sc, spec, target, &self.m_d))
             .collect();
         sink.sample(&Sample {
             t,
@@ -479,32 +441,7 @@ impl<'s> Simulation<'s> {
             .iter()
             .zip(&self.followers)
             .zip(&targets)
-            .map(|((spec, f), target)| {
-                let tip = kinematics::tip(sc.arm(), &spec.base, &f.q);
-                let (final_e, final_sigma) = match f.tracker.target() {
-                    Some(t) => ((self.m_d - t.m).norm(), t.m[2]),
-                    None => (f64::NAN, f64::NAN),
-                };
-                FollowerReport {
-                    id: spec.id.clone(),
-                    final_position: tip.into(),
-                    containment_target: (*target).into(),
-                    final_containment_error_m: (tip - target).norm(),
-                    hull_entry_time_s: f.stats.hull_entry_time_s(sc.dt()),
-                    final_image_error_px: final_e,
-                    max_image_error_px: f.stats.max_image_error_px(final_e),
-                    rms_image_error_last_half_px: f.stats.rms_image_error_last_half_px(),
-                    final_sigma_px: final_sigma,
-                    lost_measurements: f.tracker.lost,
-                    dropped_frames: f.tracker.dropped_frames,
-                    damped_steps: f.stats.damped_steps,
-                    rbf_bounded_steps: f.stats.bounded_steps,
-                    l2_gain: f.stats.l2_gain(),
-                    final_rbf_weight_norm: f.controller.network().weight_norm(),
-                    losses: f.tracker.losses(sc, t_end),
-                    blind: f.tracker.blind(t_end),
-                }
-            })
+            .map(|((spec, f), target)| f.report(sc, spec, target, &self.m_d, t_end))
             .collect();
         RunReport {
             followers,

@@ -1,0 +1,99 @@
+//! One follower in a run: its true joint state, its controller, what it
+//! knows of its neighbours ([`Tracker`]), its statistics, and what it
+//! reports — a row of the time series at every frame, its results at the
+//! end.
+
+use nalgebra::{Vector2, Vector3};
+
+use super::report::{FollowerReport, FollowerSample};
+use super::stats::FollowerStats;
+use super::tracker::Tracker;
+use crate::model::control::{ControlTerms, FollowerController};
+use crate::model::kinematics;
+use crate::scenario::{Follower, Scenario};
+
+pub(super) struct FollowerRun {
+    pub q: Vector2<f64>,
+    pub qdot: Vector2<f64>,
+    pub controller: FollowerController,
+    pub tracker: Tracker,
+    /// What the controller computed at the latest step (none before the
+    /// first).
+    pub terms: Option<ControlTerms>,
+    /// Whether J⁺ was damped at the latest step (for the on/off events).
+    pub was_damped: bool,
+    pub stats: FollowerStats,
+}
+
+impl FollowerRun {
+    /// Follower `i` of `sc` at rest in its start configuration.
+    pub fn new(sc: &Scenario, i: usize) -> Self {
+        let q0 = sc.followers()[i].q0;
+        Self {
+            q: q0,
+            qdot: Vector2::zeros(),
+            controller: FollowerController::new(sc.controller().clone(), q0),
+            tracker: Tracker::new(sc.graph(), i),
+            terms: None,
+            was_damped: false,
+            stats: FollowerStats::default(),
+        }
+    }
+
+    /// This follower's row of the time series; `target` is its
+    /// containment target −(L1⁻¹L2 ⊗ I) x_L now, `m_d` its desired
+    /// features.
+    pub fn sample(&self, sc: &Scenario, spec: &Follower, target: &Vector2<f64>, m_d: &Vector3<f64>) -> FollowerSample {
+        let tip = kinematics::tip(sc.arm(), &spec.base, &self.q);
+        let terms = self.terms.as_ref();
+        let seen = self.tracker.target();
+        let m = seen.map_or(Vector3::repeat(f64::NAN), |t| t.m);
+        FollowerSample {
+            q: self.q,
+            qdot: self.qdot,
+            tau: terms.map_or(Vector2::zeros(), |c| c.tau),
+            tip,
+            e: if seen.is_some() { m_d - m } else { Vector3::zeros() },
+            m,
+            s: terms.map_or(Vector2::zeros(), |c| c.s),
+            v_o: seen.map_or(Vector3::repeat(f64::NAN), |t| t.velocity),
+            containment_error: (tip - target).norm(),
+            rbf_weight_norm: self.controller.network().weight_norm(),
+        }
+    }
+
+    /// This follower's results at the end of the run, `t_end`.
+    pub fn report(
+        &self,
+        sc: &Scenario,
+        spec: &Follower,
+        target: &Vector2<f64>,
+        m_d: &Vector3<f64>,
+        t_end: f64,
+    ) -> FollowerReport {
+        let tip = kinematics::tip(sc.arm(), &spec.base, &self.q);
+        let (final_e, final_sigma) = match self.tracker.target() {
+            Some(t) => ((m_d - t.m).norm(), t.m[2]),
+            None => (f64::NAN, f64::NAN),
+        };
+        FollowerReport {
+            id: spec.id.clone(),
+            final_position: tip.into(),
+            containment_target: (*target).into(),
+            final_containment_error_m: (tip - target).norm(),
+            hull_entry_time_s: self.stats.hull_entry_time_s(sc.dt()),
+            final_image_error_px: final_e,
+            max_image_error_px: self.stats.max_image_error_px(final_e),
+            rms_image_error_last_half_px: self.stats.rms_image_error_last_half_px(),
+            final_sigma_px: final_sigma,
+            lost_measurements: self.tracker.lost,
+            dropped_frames: self.tracker.dropped_frames,
+            damped_steps: self.stats.damped_steps,
+            rbf_bounded_steps: self.stats.bounded_steps,
+            l2_gain: self.stats.l2_gain(),
+            final_rbf_weight_norm: self.controller.network().weight_norm(),
+            losses: self.tracker.losses(sc, t_end),
+            blind: self.tracker.blind(t_end),
+        }
+    }
+}
