@@ -310,18 +310,30 @@ fn make_video(out: &Path, scenario: &Scenario, every: usize, quiet: bool) {
 
 fn print_report(report: &sim::RunReport, out: &Path) {
     println!(
-        "{:<6} {:>14} {:>12} {:>12} {:>10} {:>6}",
-        "robot", "containment mm", "hull entry s", "final |e| px", "σ px", "lost"
+        "{:<6} {:>14} {:>12} {:>12} {:>10} {:>6} {:>9} {:>11} {:>9}",
+        "robot", "containment mm", "hull entry s", "final |e| px", "σ px", "lost", "settle s", "min dist mm", "peak τ"
     );
+    let time = |t: Option<f64>| t.map_or("never".into(), |t| format!("{t:.3}"));
     for f in &report.followers {
         println!(
-            "{:<6} {:>14.4} {:>12} {:>12.4} {:>10.3} {:>6}",
+            "{:<6} {:>14.4} {:>12} {:>12.4} {:>10.3} {:>6} {:>9} {:>11} {:>9.2}",
             f.id,
             f.final_containment_error_m * 1e3,
-            f.hull_entry_time_s.map_or("never".into(), |t| format!("{t:.3}")),
+            time(f.hull_entry_time_s),
             f.final_image_error_px,
             f.final_sigma_px,
-            f.lost_measurements
+            f.lost_measurements,
+            time(f.image_settling_time_s),
+            f.min_distance
+                .as_ref()
+                .map_or("-".into(), |m| format!("{:.1} {}", m.distance_m * 1e3, m.robot)),
+            f.peak_torque_nm,
+        );
+    }
+    if report.path_crossings > 0 {
+        println!(
+            "{} follower path crossings (summary.json: path_crossings)",
+            report.path_crossings
         );
     }
     let t = &report.timing;

@@ -1,6 +1,6 @@
-//! `stereoservo sweep`: the scenario over noise levels × seeds in
-//! parallel (`stereoservo::sweep`), sharded for job arrays, and `sweep
-//! merge` to join the shards.
+//! `stereoservo sweep`: the scenario over the product of `--vary` axes ×
+//! seeds in parallel (`stereoservo::sweep`), sharded for job arrays, and
+//! `sweep merge` to join the shards.
 
 use std::path::PathBuf;
 
@@ -9,24 +9,29 @@ use clap::{Args, Subcommand};
 
 use stereoservo::record::{prepare_output_dir, write_atomic};
 use stereoservo::scenario::Override;
-use stereoservo::sweep::{self as sw, NoiseKind, SweepSpec};
+use stereoservo::sweep::{self as sw, Axis, SweepSpec};
 
 use super::{Measure, ScenarioArgs, bad_input};
 
 #[derive(Debug, Args)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
-#[command(group(clap::ArgGroup::new("noise").required(true).args(["noise_px", "pixel_sigma"])))]
+#[command(group(clap::ArgGroup::new("axes").required(true).multiple(true).args(["vary", "noise_px", "pixel_sigma"])))]
 pub(super) struct SweepArgs {
     #[command(subcommand)]
     action: Option<SweepAction>,
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// Centroid jitter levels, px, comma-separated (e.g. 0,0.5,1,2).
-    #[arg(long, value_delimiter = ',', value_name = "LIST")]
-    noise_px: Option<Vec<f64>>,
-    /// Image noise levels, grey levels, comma-separated (e.g. 0,4,8).
-    #[arg(long, value_delimiter = ',', value_name = "LIST")]
-    pixel_sigma: Option<Vec<f64>>,
+    /// An axis: a scenario key and its values as TOML literals,
+    /// comma-separated (`--vary noise.latency_frames=0,1,2`). Repeatable:
+    /// the grid is the product of the axes, the first outermost.
+    #[arg(long, value_name = "KEY=V1,V2,…")]
+    vary: Vec<String>,
+    /// Centroid jitter levels, px (`--vary noise.centroid_sigma_px=LIST`).
+    #[arg(long, value_name = "LIST")]
+    noise_px: Option<String>,
+    /// Image noise levels, grey levels (`--vary noise.pixel_sigma=LIST`).
+    #[arg(long, value_name = "LIST")]
+    pixel_sigma: Option<String>,
     /// Seeds per level: the scenario's seed, seed + 1, …
     #[arg(long, default_value_t = 3)]
     seeds: u64,
@@ -72,13 +77,16 @@ enum SweepAction {
 fn merge(inputs: &[PathBuf], out: &std::path::Path, force: bool) -> Result<()> {
     let files = inputs
         .iter()
-        .map(|p| Ok((p.clone(), sw::read_csv(p)?)))
+        .map(|p| {
+            let (keys, rows) = sw::read_csv(p)?;
+            Ok((p.clone(), keys, rows))
+        })
         .collect::<stereoservo::Result<Vec<_>>>()?;
-    let rows = sw::merge(&files)?;
+    let (keys, rows) = sw::merge(&files)?;
     prepare_output_dir(out, &|n| n == "sweep.csv" || n == "sweep.png", force)?;
-    let csv = sw::to_csv(&rows);
+    let csv = sw::to_csv(&keys, &rows);
     write_atomic(&out.join("sweep.csv"), |w| w.write_all(csv.as_bytes()))?;
-    sw::plot(&out.join("sweep.png"), &rows)?;
+    sw::plot(&out.join("sweep.png"), &keys, &rows)?;
     println!(
         "{} rows from {} files → {}",
         rows.len(),
@@ -103,24 +111,34 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
     if let Some(SweepAction::Merge { inputs, out, force }) = &args.action {
         return merge(inputs, out, *force);
     }
-    let (kind, levels) = match (&args.noise_px, &args.pixel_sigma) {
-        (Some(l), None) => (NoiseKind::CentroidPx, l.clone()),
-        (None, Some(l)) => (NoiseKind::PixelSigma, l.clone()),
-        _ => return Err(bad_input("give exactly one of --noise-px and --pixel-sigma".into())),
-    };
-    if levels.is_empty() || levels.iter().any(|l| !(l.is_finite() && *l >= 0.0)) {
+    let mut axes = Vec::new();
+    for (flag, key, list) in [
+        ("--noise-px", "noise.centroid_sigma_px", &args.noise_px),
+        ("--pixel-sigma", "noise.pixel_sigma", &args.pixel_sigma),
+    ] {
+        if let Some(list) = list {
+            let axis = Axis::parse(&format!("{key}={list}"))
+                .map_err(|_| bad_input(format!("{flag} {list}: expected comma-separated levels, e.g. 0,0.5,1")))?;
+            axes.push(axis);
+        }
+    }
+    for arg in &args.vary {
+        axes.push(Axis::parse(arg)?);
+    }
+    if let Some((a, b)) = axes
+        .iter()
+        .enumerate()
+        .find_map(|(i, a)| axes[i + 1..].iter().find(|b| b.key == a.key).map(|b| (a, b)))
+    {
         return Err(bad_input(format!(
-            "{} levels must be finite numbers ≥ 0, got {levels:?}",
-            kind.flag()
+            "`{}` is varied twice ({} and {}): give it one axis",
+            a.key,
+            a.values.join(","),
+            b.values.join(",")
         )));
     }
     if args.seeds == 0 {
         return Err(bad_input("--seeds must be at least 1".into()));
-    }
-    if kind == NoiseKind::PixelSigma && args.measure == Measure::Analytic {
-        return Err(bad_input(
-            "--pixel-sigma acts on rendered images: use --measure rendered".into(),
-        ));
     }
     let shard = args.shard.as_deref().map(parse_shard).transpose()?;
     let shorthands = args
@@ -133,13 +151,21 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let spec = SweepSpec {
-        kind,
-        levels,
+        axes,
         seeds: args.seeds,
         shard,
         rendered: args.measure == Measure::Rendered,
         jobs: jobs.max(1),
     };
+    // Every point validated before anything runs or is written.
+    for sc in spec.check(&scenario)? {
+        if !spec.rendered && sc.noise().touches_pixels() {
+            return Err(bad_input(
+                "[noise] pixel_sigma, full_well and exposure_s act on rendered images: use --measure rendered".into(),
+            ));
+        }
+    }
+    let keys: Vec<String> = spec.axes.iter().map(|a| a.key.clone()).collect();
     // Shards of one sweep share a directory: each owns only its own files.
     let name = match shard {
         Some((i, n)) => format!("sweep_shard_{i}_of_{n}"),
@@ -157,13 +183,19 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
         );
         bar
     });
+    let point = |row: &sw::SweepRow| {
+        keys.iter()
+            .zip(&row.values)
+            .map(|(k, v)| format!("{k} = {v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     let rows = sw::run_sweep(&scenario, &spec, &|done, total, row| {
         let line = format!(
-            "[{done}/{total}] {} = {} seed {}: max containment {:.3} mm, {:.1} s wall{}",
-            kind.column(),
-            row.level,
+            "[{done}/{total}] {} seed {}: max containment {:.3} mm, {:.1} s wall{}",
+            point(row),
             row.seed,
-            row.max_final_containment_error_m * 1e3,
+            row.metrics.max_final_containment_error_m * 1e3,
             row.wall_s,
             if row.status == "ok" {
                 String::new()
@@ -174,19 +206,19 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
         match &bar {
             Some(b) => {
                 b.set_position(done as u64);
-                b.set_message(format!("last: {} = {} seed {}", kind.column(), row.level, row.seed));
+                b.set_message(format!("last: {} seed {}", point(row), row.seed));
                 log::info!("{line}");
             }
             None if !quiet => eprintln!("{line}"),
             None => {}
         }
-    });
+    })?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let csv = sw::to_csv(&rows);
+    let csv = sw::to_csv(&keys, &rows);
     write_atomic(&args.out.join(&csv_name), |w| w.write_all(csv.as_bytes()))?;
-    sw::plot(&args.out.join(&png_name), &rows)?;
+    sw::plot(&args.out.join(&png_name), &keys, &rows)?;
     if !quiet {
         println!("{} runs → {}", rows.len(), args.out.join(&csv_name).display());
     }

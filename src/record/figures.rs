@@ -2,8 +2,9 @@
 //! DIR` redraws them from a finished run): fig4 the followers' XY
 //! trajectories with the leaders' hull at the start and the end, fig5 the
 //! follower positions against time, fig6 the pseudo-depth σ of each
-//! follower's target point, fig7 the image errors e = m_d − m. Each as PNG
-//! and SVG, sized for a two-column paper figure at 2× (1000 × 700 px).
+//! follower's target point, fig7 the image errors e = m_d − m, fig8 the
+//! joint torques (with the actuators' limit where one is set). Each as
+//! PNG and SVG, sized for a two-column paper figure at 2× (1000 × 700 px).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -288,7 +289,7 @@ fn time_panels<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Draws fig4–fig7 from `DIR/timeseries.csv` into `DIR/plots/`; returns
+/// Draws fig4–fig8 from `DIR/timeseries.csv` into `DIR/plots/`; returns
 /// the files written.
 pub fn write_figures(run_dir: &Path) -> Result<Vec<PathBuf>> {
     crate::record::plots::register_fonts();
@@ -326,6 +327,14 @@ pub fn write_figures(run_dir: &Path) -> Result<Vec<PathBuf>> {
         "fig7_image_errors",
         |r| time_panels(&ts, r, &p, "Fig. 7 — image errors e = m_d − m", &panels7, None),
         |r| time_panels(&ts, r, &p, "Fig. 7 — image errors e = m_d − m", &panels7, None),
+    )?);
+    let p = dir.join("fig8_torques");
+    let panels8 = [("tau1", "τ1 (N·m)"), ("tau2", "τ2 (N·m)")];
+    out.extend(both(
+        &dir,
+        "fig8_torques",
+        |r| time_panels(&ts, r, &p, "Joint torques τ", &panels8, None),
+        |r| time_panels(&ts, r, &p, "Joint torques τ", &panels8, None),
     )?);
     Ok(out)
 }

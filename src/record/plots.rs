@@ -21,7 +21,7 @@ fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::io(path, std::io::Error::other(e.to_string()))
 }
 
-/// One series of a figure: a statistic of runs against the noise level.
+/// A statistic of runs at one point of the x axis.
 pub struct Spread {
     pub level: f64,
     pub median: f64,
@@ -31,36 +31,65 @@ pub struct Spread {
     pub values: Vec<f64>,
 }
 
-/// A panel: title, y label, spreads.
+/// One line of a panel: a label and its spreads along x.
+pub struct Series {
+    pub label: String,
+    pub spreads: Vec<Spread>,
+}
+
+/// A panel: title, y label, one or more series.
 pub struct Panel<'a> {
     pub title: &'a str,
     pub y_label: &'a str,
-    pub spreads: &'a [Spread],
+    pub series: &'a [Series],
 }
 
-/// Side-by-side panels of median (line), min–max (bars) and runs (dots)
-/// against noise; written as PNG to `path`.
-pub fn spread_figure(path: &Path, x_label: &str, panels: &[Panel]) -> Result<()> {
+/// `x` with at most four decimals and no trailing zeros.
+fn short(x: f64) -> String {
+    let s = format!("{x:.4}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.into() }
+}
+
+/// Line colours (matplotlib's tab10).
+const TAB10: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+/// Side-by-side panels of medians (lines), min–max (bars) and runs (dots)
+/// against x, one colour per series; written as PNG to `path`. With
+/// `ticks`, x is categorical: spread `level` k is drawn at k and labelled
+/// `ticks[k]`.
+pub fn spread_figure(path: &Path, x_label: &str, ticks: Option<&[String]>, panels: &[Panel]) -> Result<()> {
     register_fonts();
     super::draw_atomic(path, |tmp| {
         let root = BitMapBackend::new(tmp, (560 * panels.len() as u32, 440)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
         let areas = root.split_evenly((1, panels.len()));
         for (area, panel) in areas.iter().zip(panels) {
-            let xs: Vec<f64> = panel.spreads.iter().map(|s| s.level).collect();
-            let (x0, x1) = (
-                xs.iter().cloned().fold(f64::INFINITY, f64::min),
-                xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
-            );
+            let spreads = || panel.series.iter().flat_map(|s| &s.spreads);
+            let (x0, x1) = spreads().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), s| {
+                (lo.min(s.level), hi.max(s.level))
+            });
+            let (x0, x1) = if x0.is_finite() { (x0, x1) } else { (0.0, 1.0) };
             let pad = ((x1 - x0) * 0.05).max(0.1);
-            let y1 = panel
-                .spreads
-                .iter()
+            // With no finite value at all (no run settled, say) the axis
+            // still spans something readable.
+            let top = spreads()
                 .flat_map(|s| s.values.iter().cloned().chain([s.max]))
                 .filter(|v| v.is_finite())
-                .fold(0.0, f64::max)
-                * 1.1
-                + 1e-9;
+                .fold(0.0, f64::max);
+            // Headroom above the data for the legend.
+            let y1 = if top > 0.0 { top * 1.35 } else { 1.0 };
             let mut chart = ChartBuilder::on(area)
                 .caption(panel.title, ("sans-serif", 20))
                 .margin(12)
@@ -68,48 +97,64 @@ pub fn spread_figure(path: &Path, x_label: &str, panels: &[Panel]) -> Result<()>
                 .y_label_area_size(64)
                 .build_cartesian_2d((x0 - pad)..(x1 + pad), 0.0..y1)
                 .map_err(|e| plot_error(path, e))?;
-            chart
-                .configure_mesh()
-                .x_desc(x_label)
+            let tick_label = |x: &f64| match ticks {
+                Some(t) if (x - x.round()).abs() < 1e-6 && x.round() >= 0.0 => {
+                    t.get(x.round() as usize).cloned().unwrap_or_default()
+                }
+                Some(_) => String::new(),
+                None => short(*x),
+            };
+            let mut mesh = chart.configure_mesh();
+            mesh.x_desc(x_label)
                 .y_desc(panel.y_label)
+                .x_label_formatter(&tick_label)
                 .label_style(("sans-serif", 14))
-                .axis_desc_style(("sans-serif", 16))
-                .draw()
-                .map_err(|e| plot_error(path, e))?;
-            let blue = RGBColor(31, 119, 180);
-            for s in panel.spreads {
-                if s.min.is_finite() && s.max.is_finite() {
+                .axis_desc_style(("sans-serif", 16));
+            if let Some(t) = ticks {
+                mesh.x_labels(t.len().max(2));
+            }
+            mesh.draw().map_err(|e| plot_error(path, e))?;
+            let n = panel.series.len();
+            for (k, series) in panel.series.iter().enumerate() {
+                let colour = TAB10[k % TAB10.len()];
+                // Series side by side, so that bars at one x do not hide
+                // each other.
+                let shift = (k as f64 - (n as f64 - 1.0) / 2.0) * 0.15 * pad;
+                for s in &series.spreads {
+                    let x = s.level + shift;
+                    if s.min.is_finite() && s.max.is_finite() {
+                        chart
+                            .draw_series(std::iter::once(PathElement::new(
+                                vec![(x, s.min), (x, s.max)],
+                                colour.stroke_width(2),
+                            )))
+                            .map_err(|e| plot_error(path, e))?;
+                    }
                     chart
-                        .draw_series(std::iter::once(PathElement::new(
-                            vec![(s.level, s.min), (s.level, s.max)],
-                            blue.stroke_width(2),
-                        )))
+                        .draw_series(
+                            s.values
+                                .iter()
+                                .filter(|v| v.is_finite())
+                                .map(|&v| Circle::new((x, v), 3, colour.mix(0.5).filled())),
+                        )
                         .map_err(|e| plot_error(path, e))?;
                 }
                 chart
-                    .draw_series(
-                        s.values
+                    .draw_series(LineSeries::new(
+                        series
+                            .spreads
                             .iter()
-                            .filter(|v| v.is_finite())
-                            .map(|&v| Circle::new((s.level, v), 3, blue.mix(0.5).filled())),
-                    )
-                    .map_err(|e| plot_error(path, e))?;
+                            .filter(|s| s.median.is_finite())
+                            .map(|s| (s.level + shift, s.median)),
+                        colour.stroke_width(3),
+                    ))
+                    .map_err(|e| plot_error(path, e))?
+                    .label(series.label.as_str())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3)));
             }
             chart
-                .draw_series(LineSeries::new(
-                    panel
-                        .spreads
-                        .iter()
-                        .filter(|s| s.median.is_finite())
-                        .map(|s| (s.level, s.median)),
-                    blue.stroke_width(3),
-                ))
-                .map_err(|e| plot_error(path, e))?
-                .label("median (bars: min–max over seeds)")
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], blue.stroke_width(3)));
-            chart
                 .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
+                .position(SeriesLabelPosition::UpperRight)
                 .label_font(("sans-serif", 13))
                 .border_style(BLACK)
                 .background_style(WHITE.mix(0.8))

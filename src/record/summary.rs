@@ -35,6 +35,11 @@ pub fn summary_json(scenario: &Scenario, report: &RunReport, failure: Option<&Er
         "followers": report.followers,
         "max_final_containment_error_m": max_of(&|f| Some(f.final_containment_error_m)),
         "max_hull_entry_time_s": max_of(&|f| f.hull_entry_time_s),
+        "max_image_settling_time_s": max_of(&|f| f.image_settling_time_s),
+        "min_marker_distance": report.min_marker_distance,
+        "path_crossings": report.path_crossings,
+        "control_effort": report.followers.iter().map(|f| f.control_effort).sum::<f64>(),
+        "max_peak_torque_nm": max_of(&|f| Some(f.peak_torque_nm)),
         "events": {
             "neighbour_lost": count(EventKind::NeighbourLost),
             "neighbour_recovered": count(EventKind::NeighbourRecovered),

@@ -28,7 +28,7 @@ use crate::model::stereo::StereoParams;
 use crate::vision::camera::Intrinsics;
 
 pub use options::{BetweenFrames, Extraction, NoiseParams, RenderOptions};
-pub use overrides::Override;
+pub use overrides::{Override, plain_value};
 
 /// The built-in scenarios, by name.
 pub const BUILTIN_NAMES: &[&str] = &["paper", "large"];

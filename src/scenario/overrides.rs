@@ -63,6 +63,15 @@ impl Override {
     }
 }
 
+/// An override's value as a table cell shows it: a string without its
+/// quotes, anything else as written.
+pub fn plain_value(text: &str) -> String {
+    match text.trim().parse::<Value>() {
+        Ok(Value::String(s)) => s.value().clone(),
+        _ => text.trim().to_string(),
+    }
+}
+
 fn invalid(origin: &str, message: String) -> Error {
     Error::ScenarioInvalid {
         file: origin.into(),

@@ -5,7 +5,8 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use super::report::{FollowerReport, FollowerSample};
+use super::metrics::{Crossings, Separation};
+use super::report::{ClosestApproach, FollowerReport, FollowerSample, PathCrossing};
 use super::stats::FollowerStats;
 use super::tracker::Tracker;
 use crate::model::control::{ControlTerms, FollowerController};
@@ -62,15 +63,20 @@ impl FollowerRun {
         }
     }
 
-    /// This follower's results at the end of the run, `t_end`.
+    /// Follower `i`'s results at the end of the run, `t_end`, with the
+    /// run-wide metrics that concern it.
+    #[allow(clippy::too_many_arguments)]
     pub fn report(
         &self,
         sc: &Scenario,
-        spec: &Follower,
+        i: usize,
         target: &Vector2<f64>,
         m_d: &Vector3<f64>,
         t_end: f64,
+        separation: &Separation,
+        crossings: &Crossings,
     ) -> FollowerReport {
+        let spec = &sc.followers()[i];
         let tip = kinematics::tip(sc.arm(), &spec.base, &self.q);
         let (final_e, final_sigma) = match self.tracker.target() {
             Some(t) => ((m_d - t.m).norm(), t.m[2]),
@@ -94,6 +100,28 @@ impl FollowerRun {
             final_rbf_weight_norm: self.controller.network().weight_norm(),
             losses: self.tracker.losses(sc, t_end),
             blind: self.tracker.blind(t_end),
+            image_settling_time_s: self.stats.image_settling_time_s(sc.dt()),
+            control_effort: self.stats.control_effort(),
+            peak_torque_nm: self.stats.peak_torque_nm(),
+            torque_variation_nm: self.stats.torque_variation_nm(),
+            min_distance: separation.of_follower(i).map(|a| ClosestApproach {
+                robot: sc.robot_id(a.robots[1]).to_string(),
+                distance_m: a.distance,
+                t_s: a.t,
+            }),
+            path_crossings: crossings
+                .found()
+                .iter()
+                .filter_map(|c| {
+                    let me = c.followers.iter().position(|&f| f == i)?;
+                    Some(PathCrossing {
+                        with: sc.robot_id(c.followers[1 - me]).to_string(),
+                        at: c.at.into(),
+                        t_s: c.t[me],
+                        other_t_s: c.t[1 - me],
+                    })
+                })
+                .collect(),
         }
     }
 }

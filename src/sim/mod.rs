@@ -20,6 +20,7 @@
 mod analytic;
 mod follower;
 mod measurement;
+mod metrics;
 mod report;
 mod stats;
 mod tracker;
@@ -28,8 +29,8 @@ mod velocity;
 pub use analytic::Analytic;
 pub use measurement::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement};
 pub use report::{
-    Ended, Event, EventKind, FollowerReport, FollowerSample, Interval, L2GainCheck, LossInterval, RunReport, Sample,
-    SampleSink, Timing,
+    ClosestApproach, Ended, Event, EventKind, FollowerReport, FollowerSample, Interval, L2GainCheck, LossInterval,
+    PairApproach, PathCrossing, RunReport, Sample, SampleSink, Timing,
 };
 pub use velocity::VelocityEstimator;
 
@@ -49,6 +50,7 @@ use crate::model::stereo::{image_jacobian, object_jacobian, robot_jacobian};
 use crate::scenario::{BetweenFrames, Scenario};
 use crate::world::WorldSnapshot;
 use follower::FollowerRun;
+use metrics::{Crossings, Separation};
 use stats::{Gains, StepRecord};
 
 /// The world at time `t` of an analytic run of `scenario` (the state the
@@ -96,6 +98,9 @@ pub struct Simulation<'s> {
     steps_done: usize,
     /// Test hook: follower 1's torque is NaN from this time on.
     nan_torque_at: Option<f64>,
+    /// Closest approaches and path crossings, updated at every frame.
+    separation: Separation,
+    crossings: Crossings,
 }
 
 impl<'s> Simulation<'s> {
@@ -130,6 +135,8 @@ impl<'s> Simulation<'s> {
             camera_frames: 0,
             steps_done: 0,
             nan_torque_at: None,
+            separation: Separation::default(),
+            crossings: Crossings::default(),
         }
     }
 
@@ -194,6 +201,7 @@ impl<'s> Simulation<'s> {
             }
             if k == steps {
                 if frame_due {
+                    self.frame_metrics(t);
                     self.sample(t, sink)?;
                 }
                 break;
@@ -201,6 +209,7 @@ impl<'s> Simulation<'s> {
             self.control(t)?;
             self.bookkeeping(t, k);
             if frame_due {
+                self.frame_metrics(t);
                 self.sample(t, sink)?;
             }
             for e in &self.events[self.forwarded..] {
@@ -392,6 +401,7 @@ impl<'s> Simulation<'s> {
                 s_m_s: (s.transpose() * self.plant.mass_matrix(&f.q) * s)[0],
                 omega,
                 weight_norm2: f.controller.network().weight_norm().powi(2),
+                tau: terms.tau,
             };
             f.stats.record(step, &record, &gains);
         }
@@ -410,6 +420,22 @@ impl<'s> Simulation<'s> {
             f.qdot = qdot;
         }
         Ok(())
+    }
+
+    /// At a camera frame: every robot's tip into the closest-approach and
+    /// path-crossing metrics.
+    fn frame_metrics(&mut self, t: f64) {
+        let sc = self.scenario;
+        let followers: Vec<Vector2<f64>> = sc
+            .followers()
+            .iter()
+            .zip(&self.followers)
+            .map(|(spec, f)| kinematics::tip(sc.arm(), &spec.base, &f.q))
+            .collect();
+        self.crossings.frame(t, &followers);
+        let mut tips = followers;
+        tips.extend(self.leader_tips(t));
+        self.separation.frame(t, &tips, sc.followers().len());
     }
 
     fn sample(&self, t: f64, sink: &mut dyn SampleSink) -> Result<()> {
@@ -436,12 +462,12 @@ impl<'s> Simulation<'s> {
         let final_world = self.snapshot(t_end);
         let leader_tips = self.leader_tips(t_end);
         let targets = sc.graph().containment_targets(&leader_tips);
-        let followers = sc
-            .followers()
+        let followers = self
+            .followers
             .iter()
-            .zip(&self.followers)
             .zip(&targets)
-            .map(|((spec, f), target)| f.report(sc, spec, target, &self.m_d, t_end))
+            .enumerate()
+            .map(|(i, (f, target))| f.report(sc, i, target, &self.m_d, t_end, &self.separation, &self.crossings))
             .collect();
         RunReport {
             followers,
@@ -457,6 +483,12 @@ impl<'s> Simulation<'s> {
             measure: measurement.name(),
             ended_at_s: t_end,
             final_world,
+            min_marker_distance: self.separation.overall().map(|a| PairApproach {
+                robots: a.robots.map(|r| sc.robot_id(r).to_string()),
+                distance_m: a.distance,
+                t_s: a.t,
+            }),
+            path_crossings: self.crossings.found().len(),
         }
     }
 }

@@ -87,6 +87,49 @@ pub struct FollowerReport {
     /// Every time the follower had no target point at all (every neighbour
     /// lost or dropped) and held its joint position.
     pub blind: Vec<Interval>,
+    /// Time after which ‖e‖ stays below 1 px to the end; `None` if it is
+    /// not below 1 px at the end.
+    pub image_settling_time_s: Option<f64>,
+    /// ∫ ‖τ‖² dt, N²·m²·s.
+    pub control_effort: f64,
+    /// The largest |τ_j| of any control step, N·m.
+    pub peak_torque_nm: f64,
+    /// Σ over control steps and joints of |Δτ_j|, N·m (chattering).
+    pub torque_variation_nm: f64,
+    /// The closest this follower's marker came to any other robot's.
+    pub min_distance: Option<ClosestApproach>,
+    /// Every point where this follower's path crossed another follower's
+    /// (in the plane, at any times).
+    pub path_crossings: Vec<PathCrossing>,
+}
+
+/// A follower's closest approach to another robot.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ClosestApproach {
+    pub robot: String,
+    /// Between the marker centres, m.
+    pub distance_m: f64,
+    pub t_s: f64,
+}
+
+/// The closest approach of any two robots.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PairApproach {
+    pub robots: [String; 2],
+    pub distance_m: f64,
+    pub t_s: f64,
+}
+
+/// A point where two followers' paths cross.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PathCrossing {
+    /// The other follower.
+    pub with: String,
+    /// Where, m.
+    pub at: [f64; 2],
+    /// When this follower passed there, and when the other did, s.
+    pub t_s: f64,
+    pub other_t_s: f64,
 }
 
 /// A stretch of simulated time.
@@ -155,6 +198,10 @@ pub struct RunReport {
     pub measure: &'static str,
     /// Simulated time the run reached (the duration, unless it failed).
     pub ended_at_s: f64,
+    /// The closest any two markers came during the run.
+    pub min_marker_distance: Option<PairApproach>,
+    /// Follower path crossings, each counted once.
+    pub path_crossings: usize,
     /// The world at the end of the run.
     pub final_world: WorldSnapshot,
 }

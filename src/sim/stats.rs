@@ -1,10 +1,15 @@
-//! One follower's statistics over a run: image error, hull membership,
-//! the damping and weight-bound counts, and the two sides of Theorem 1's
-//! L2-gain inequality with the Lyapunov balance behind it.
+//! One follower's statistics over a run: image error and its settling,
+//! hull membership, the damping and weight-bound counts, the effort, peak
+//! and variation of the torque, and the two sides of Theorem 1's L2-gain
+//! inequality with the Lyapunov balance behind it.
 
 use nalgebra::Vector2;
 
 use super::report::L2GainCheck;
+
+/// ‖e‖ below which the image error counts as settled, px (the paper's
+/// "within 10 seconds" claim is about this).
+pub const SETTLED_PX: f64 = 1.0;
 
 /// What one control step contributes to the statistics.
 #[derive(Debug, Clone, Copy)]
@@ -22,6 +27,8 @@ pub(super) struct StepRecord {
     pub omega: Vector2<f64>,
     /// ‖Ŵ‖² after this step's adaptation.
     pub weight_norm2: f64,
+    /// The torque applied over this step, N·m.
+    pub tau: Vector2<f64>,
 }
 
 /// The gains the L2 and Lyapunov terms are weighed with.
@@ -56,6 +63,15 @@ pub(super) struct FollowerStats {
     v_dot_integral: f64,
     /// ‖Ŵ‖² before this step's adaptation.
     w_norm2_before: f64,
+    /// Last control step at which ‖e‖ ≥ [`SETTLED_PX`] or no target was
+    /// known, and whether the latest step was settled.
+    last_unsettled_step: Option<usize>,
+    settled_now: bool,
+    /// ∫ ‖τ‖² dt, max |τ_j|, Σ |Δτ_j|, and the last τ.
+    effort: f64,
+    peak_torque: f64,
+    torque_variation: f64,
+    last_tau: Option<Vector2<f64>>,
 }
 
 impl FollowerStats {
@@ -71,6 +87,16 @@ impl FollowerStats {
         if r.damped {
             self.damped_steps += 1;
         }
+        self.settled_now = r.image_error.is_some_and(|e| e < SETTLED_PX);
+        if !self.settled_now {
+            self.last_unsettled_step = Some(step);
+        }
+        self.effort += r.tau.norm_squared() * g.dt;
+        self.peak_torque = self.peak_torque.max(r.tau.abs().max());
+        if let Some(last) = self.last_tau {
+            self.torque_variation += (r.tau - last).abs().sum();
+        }
+        self.last_tau = Some(r.tau);
         self.inside_now = r.inside_hull;
         if !r.inside_hull {
             self.last_outside_step = Some(step);
@@ -101,6 +127,29 @@ impl FollowerStats {
     pub fn hull_entry_time_s(&self, dt: f64) -> Option<f64> {
         self.inside_now
             .then(|| self.last_outside_step.map_or(0.0, |k| (k + 1) as f64 * dt))
+    }
+
+    /// The time after which ‖e‖ stays below [`SETTLED_PX`] to the end
+    /// (`None` if it is not below at the end).
+    pub fn image_settling_time_s(&self, dt: f64) -> Option<f64> {
+        self.settled_now
+            .then(|| self.last_unsettled_step.map_or(0.0, |k| (k + 1) as f64 * dt))
+    }
+
+    /// ∫ ‖τ‖² dt over the run, N²·m²·s.
+    pub fn control_effort(&self) -> f64 {
+        self.effort
+    }
+
+    /// The largest |τ_j| of any step, N·m.
+    pub fn peak_torque_nm(&self) -> f64 {
+        self.peak_torque
+    }
+
+    /// Σ over steps and joints of |τ_j(k) − τ_j(k − 1)|, N·m: how much the
+    /// torque chatters.
+    pub fn torque_variation_nm(&self) -> f64 {
+        self.torque_variation
     }
 
     /// max ‖e‖ over the run, counting `final_e` (the last frame's) too.
@@ -148,6 +197,7 @@ mod tests {
             s_m_s: 0.0,
             omega: Vector2::zeros(),
             weight_norm2: 0.0,
+            tau: Vector2::zeros(),
         }
     }
 
@@ -194,5 +244,32 @@ mod tests {
         // A constant s and ω: V̇ is constant, integrated over 999 steps.
         let v_dot = -(50.0 + 0.5 / 0.04) * 0.05 - (0.1 - 0.4);
         assert!((l2.lyapunov_rate_integral - v_dot * 0.999).abs() < 1e-9);
+    }
+
+    #[test]
+    fn settling_is_the_step_after_the_last_one_at_or_above_one_pixel() {
+        let mut st = FollowerStats::default();
+        for (k, e) in [None, Some(30.0), Some(0.9), Some(1.0), Some(0.5), Some(0.2)]
+            .into_iter()
+            .enumerate()
+        {
+            st.record(k, &step(e, false, true), &G);
+        }
+        assert_eq!(st.image_settling_time_s(G.dt), Some(4.0 * G.dt));
+        st.record(6, &step(None, false, true), &G);
+        assert_eq!(st.image_settling_time_s(G.dt), None, "no target at the end");
+    }
+
+    #[test]
+    fn effort_peak_and_variation_of_the_torque() {
+        let mut st = FollowerStats::default();
+        for (k, tau) in [[1.0, -2.0], [3.0, -2.0], [-1.0, 0.0]].into_iter().enumerate() {
+            let mut r = step(Some(0.0), false, true);
+            r.tau = Vector2::from(tau);
+            st.record(k, &r, &G);
+        }
+        assert!((st.control_effort() - (5.0 + 13.0 + 1.0) * G.dt).abs() < 1e-15);
+        assert_eq!(st.peak_torque_nm(), 3.0);
+        assert_eq!(st.torque_variation_nm(), 2.0 + 4.0 + 2.0);
     }
 }

@@ -89,6 +89,7 @@ fn run_writes_the_summary_contract_and_the_time_series() {
         "fig5_positions",
         "fig6_pseudo_depth",
         "fig7_image_errors",
+        "fig8_torques",
     ];
     for f in figures {
         for ext in ["png", "svg"] {

@@ -204,6 +204,7 @@ fn figures_exist_decode_have_their_size_and_are_not_blank() {
         "fig5_positions",
         "fig6_pseudo_depth",
         "fig7_image_errors",
+        "fig8_torques",
     ] {
         let img = stereoservo::record::png::read_png(&out.join("plots").join(format!("{f}.png"))).unwrap();
         assert_eq!((img.width, img.height), (1000, 700), "{f}");

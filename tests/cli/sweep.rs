@@ -1,19 +1,136 @@
-//! `stereoservo sweep`: shards that merge into the whole sweep, refused
-//! requests, and `--set` on the swept scenario.
+//! `stereoservo sweep`: grids over any keys, shards that merge into the
+//! whole sweep, and refused requests.
 
-use crate::common::stereoservo;
+use crate::common::{stderr, stereoservo};
 
 /// Rows without the wall-time column, which differs from run to run.
 fn rows_without_wall_time(path: &std::path::Path) -> Vec<String> {
-    std::fs::read_to_string(path)
-        .unwrap()
+    let text = std::fs::read_to_string(path).unwrap();
+    let wall = text
         .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "wall_s")
+        .expect("a wall_s column");
+    text.lines()
         .map(|l| {
             let mut f: Vec<&str> = l.split(',').collect();
-            f.remove(7);
+            f.remove(wall);
             f.join(",")
         })
         .collect()
+}
+
+#[test]
+fn a_two_axis_sweep_writes_every_point_with_its_keys_as_columns() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("grid");
+    let o = stereoservo(&[
+        "sweep",
+        "--measure",
+        "analytic",
+        "--vary",
+        "noise.focal_scale=0.95,1.05",
+        "--vary",
+        "controller.between_frames=hold,\"predict\"",
+        "--seeds",
+        "2",
+        "--duration",
+        "1",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(
+        header[..4],
+        ["noise.focal_scale", "controller.between_frames", "seed", "status"]
+    );
+    for metric in [
+        "max_final_containment_error_m",
+        "max_image_settling_time_s",
+        "min_marker_distance_m",
+        "path_crossings",
+        "control_effort",
+        "max_peak_torque_nm",
+        "torque_variation_nm",
+    ] {
+        assert!(header.contains(&metric), "no {metric} column");
+    }
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let points: Vec<[&str; 3]> = rows.iter().map(|r| [r[0], r[1], r[2]]).collect();
+    assert_eq!(
+        points,
+        [
+            ["0.95", "hold", "0"],
+            ["0.95", "hold", "1"],
+            ["0.95", "predict", "0"],
+            ["0.95", "predict", "1"],
+            ["1.05", "hold", "0"],
+            ["1.05", "hold", "1"],
+            ["1.05", "predict", "0"],
+            ["1.05", "predict", "1"],
+        ]
+    );
+    assert!(rows.iter().all(|r| r[3] == "ok"), "{text}");
+    // A calibration error changes the result; the seed does not (analytic,
+    // no noise).
+    let containment = header
+        .iter()
+        .position(|c| *c == "max_final_containment_error_m")
+        .unwrap();
+    assert_eq!(rows[0][containment], rows[1][containment]);
+    assert_ne!(rows[0][containment], rows[4][containment]);
+    assert!(out.join("sweep.png").exists());
+}
+
+#[test]
+fn a_bad_axis_is_refused_before_any_run_with_nothing_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bad");
+    for (vary, needle) in [
+        ("noise.jitter=0,1", "unknown field `jitter`"),
+        (
+            "noise.latency_frames=0,2000",
+            "`noise.latency_frames` must be at most 1000",
+        ),
+        ("noise.latency_frames", "expected KEY=V1,V2"),
+    ] {
+        let started = std::time::Instant::now();
+        let o = stereoservo(&[
+            "sweep",
+            "--measure",
+            "analytic",
+            "--vary",
+            vary,
+            "--seeds",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{vary}: {err}");
+        assert!(err.contains(needle) && err.contains("--vary"), "{vary}: {err}");
+        assert!(started.elapsed().as_secs_f64() < 5.0, "a run started");
+        assert!(!out.exists(), "{vary}: something was written");
+    }
+    let o = stereoservo(&[
+        "sweep",
+        "--measure",
+        "analytic",
+        "--vary",
+        "dt=0.001",
+        "--noise-px",
+        "0",
+        "--vary",
+        "dt=0.002",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("`dt` is varied twice"), "{}", stderr(&o));
 }
 
 #[test]
@@ -71,6 +188,33 @@ fn sharded_sweeps_merge_into_the_whole_sweep() {
     ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("is also in"));
+    // Shards of different sweeps are refused too.
+    let other = d("other");
+    let o = stereoservo(&[
+        "sweep",
+        "--measure",
+        "analytic",
+        "--vary",
+        "noise.latency_frames=0",
+        "--seeds",
+        "1",
+        "--duration",
+        "0.1",
+        "--quiet",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = stereoservo(&[
+        "sweep",
+        "merge",
+        a.to_str().unwrap(),
+        other.join("sweep.csv").to_str().unwrap(),
+        "--out",
+        d("bad2").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("varies noise.latency_frames"), "{}", stderr(&o));
 }
 
 #[test]

@@ -10,6 +10,7 @@ mod dynamics;
 mod graph;
 mod jacobians;
 mod layers;
+mod metrics;
 mod noise_models;
 mod scenario;
 mod scenario_fuzz;

@@ -1,0 +1,344 @@
+//! Sweeps: one closed-loop run per point of a grid — the product of axes,
+//! each a scenario key and the values it takes, times seeds — in parallel
+//! over the cores, one CSV row each ([`table`]); shards for cluster job
+//! arrays and a merge that joins their CSVs; a figure of the worst
+//! containment error and the settling time ([`plot`]).
+
+mod plot;
+mod table;
+
+use std::sync::{Arc, Mutex};
+
+use crate::error::{Error, Result};
+use crate::render::GpuContext;
+use crate::rendered::Rendered;
+use crate::scenario::{Override, Scenario, plain_value};
+use crate::sim::{self, Analytic, Discard, Measurement, RunReport};
+
+pub use plot::plot;
+pub use table::{merge, read_csv, to_csv};
+
+/// One axis of a sweep: a dotted scenario key and the values it takes, as
+/// TOML literals (`--vary noise.latency_frames=0,1,2`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Axis {
+    pub key: String,
+    pub values: Vec<String>,
+}
+
+impl Axis {
+    /// `KEY=V1,V2,…`: the values split at the commas that are outside
+    /// brackets, braces and quotes (`leader.L1.omega=[0.3,0.1],[0.2,0.1]`).
+    pub fn parse(arg: &str) -> Result<Axis> {
+        let bad = |message: String| Error::ScenarioInvalid {
+            file: format!("--vary {arg}"),
+            line: None,
+            message,
+        };
+        let (key, list) = arg
+            .split_once('=')
+            .ok_or_else(|| bad("expected KEY=V1,V2,…, e.g. noise.latency_frames=0,1,2".into()))?;
+        let values = split_values(list);
+        if values.iter().any(|v| v.is_empty()) {
+            return Err(bad("an empty value in the list".into()));
+        }
+        Ok(Axis {
+            key: key.trim().into(),
+            values,
+        })
+    }
+}
+
+/// Comma-separated values, commas inside `[]`, `{}` or quotes kept.
+fn split_values(list: &str) -> Vec<String> {
+    let (mut out, mut current, mut depth, mut quote) = (Vec::new(), String::new(), 0i32, None::<char>);
+    for c in list.chars() {
+        match (c, quote) {
+            ('"' | '\'', None) => quote = Some(c),
+            (q, Some(open)) if q == open => quote = None,
+            ('[' | '{', None) => depth += 1,
+            (']' | '}', None) => depth -= 1,
+            (',', None) if depth == 0 => {
+                out.push(current.trim().to_string());
+                current.clear();
+                continue;
+            }
+            _ => {}
+        }
+        current.push(c);
+    }
+    out.push(current.trim().to_string());
+    out
+}
+
+/// What is measured of one run: the columns of sweep.csv after the axes,
+/// the seed and the status.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunMetrics {
+    /// Over followers, m (NaN when the run failed).
+    pub max_final_containment_error_m: f64,
+    /// Over followers, s; NaN if a follower ends outside the hull.
+    pub max_hull_entry_time_s: f64,
+    /// RMS over followers of the RMS image error of the run's second half, px.
+    pub rms_image_error_px: f64,
+    pub lost_measurements: usize,
+    /// Over followers, s; NaN if a follower's ‖e‖ is not below 1 px at the end.
+    pub max_image_settling_time_s: f64,
+    /// The closest any two markers came, m.
+    pub min_marker_distance_m: f64,
+    pub path_crossings: usize,
+    /// Σ over followers of ∫ ‖τ‖² dt, N²·m²·s.
+    pub control_effort: f64,
+    /// Over followers and joints, N·m.
+    pub max_peak_torque_nm: f64,
+    /// Σ over followers of the torque's total variation, N·m.
+    pub torque_variation_nm: f64,
+}
+
+impl RunMetrics {
+    pub fn of(report: &RunReport) -> Self {
+        let f = &report.followers;
+        // The worst follower's, NaN where any follower has none.
+        let worst = |value: &dyn Fn(&sim::FollowerReport) -> Option<f64>| {
+            f.iter().map(|x| value(x).unwrap_or(f64::NAN)).fold(0.0, |a: f64, b| {
+                if a.is_nan() || b.is_nan() { f64::NAN } else { a.max(b) }
+            })
+        };
+        RunMetrics {
+            max_final_containment_error_m: f.iter().map(|x| x.final_containment_error_m).fold(0.0, f64::max),
+            max_hull_entry_time_s: worst(&|x| x.hull_entry_time_s),
+            rms_image_error_px: (f.iter().map(|x| x.rms_image_error_last_half_px.powi(2)).sum::<f64>()
+                / f.len() as f64)
+                .sqrt(),
+            lost_measurements: f.iter().map(|x| x.lost_measurements).sum(),
+            max_image_settling_time_s: worst(&|x| x.image_settling_time_s),
+            min_marker_distance_m: report.min_marker_distance.as_ref().map_or(f64::NAN, |m| m.distance_m),
+            path_crossings: report.path_crossings,
+            control_effort: f.iter().map(|x| x.control_effort).sum(),
+            max_peak_torque_nm: f.iter().map(|x| x.peak_torque_nm).fold(0.0, f64::max),
+            torque_variation_nm: f.iter().map(|x| x.torque_variation_nm).sum(),
+        }
+    }
+
+    /// NaN everywhere: a run that did not finish.
+    fn failed() -> Self {
+        RunMetrics {
+            max_final_containment_error_m: f64::NAN,
+            max_hull_entry_time_s: f64::NAN,
+            rms_image_error_px: f64::NAN,
+            max_image_settling_time_s: f64::NAN,
+            min_marker_distance_m: f64::NAN,
+            control_effort: f64::NAN,
+            max_peak_torque_nm: f64::NAN,
+            torque_variation_nm: f64::NAN,
+            ..RunMetrics::default()
+        }
+    }
+}
+
+/// One run's results: a row of sweep.csv.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepRow {
+    /// The value of each axis, as the row's cells hold it (a string
+    /// without its quotes).
+    pub values: Vec<String>,
+    pub seed: u64,
+    /// "ok", or the error that stopped the run.
+    pub status: String,
+    pub metrics: RunMetrics,
+    pub wall_s: f64,
+}
+
+/// One point of the grid: a value per axis and a seed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridPoint {
+    pub values: Vec<String>,
+    pub seed: u64,
+}
+
+/// The grid of a sweep and which slice of it to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepSpec {
+    pub axes: Vec<Axis>,
+    /// Seeds scenario.seed, scenario.seed + 1, … (this many).
+    pub seeds: u64,
+    /// `Some((i, n))`: run only grid entries k with k mod n = i − 1.
+    pub shard: Option<(usize, usize)>,
+    pub rendered: bool,
+    /// Worker threads.
+    pub jobs: usize,
+}
+
+impl SweepSpec {
+    /// The points this shard runs: the product of the axes, the first
+    /// outermost, then the seeds.
+    pub fn grid(&self, base_seed: u64) -> Vec<GridPoint> {
+        let mut points: Vec<Vec<String>> = vec![Vec::new()];
+        for axis in &self.axes {
+            points = points
+                .into_iter()
+                .flat_map(|p| {
+                    axis.values.iter().map(move |v| {
+                        let mut q = p.clone();
+                        q.push(v.clone());
+                        q
+                    })
+                })
+                .collect();
+        }
+        let all = points.into_iter().flat_map(|values| {
+            (0..self.seeds).map(move |k| GridPoint {
+                values: values.clone(),
+                seed: base_seed + k,
+            })
+        });
+        match self.shard {
+            Some((i, n)) => all
+                .enumerate()
+                .filter(|(k, _)| k % n == i - 1)
+                .map(|(_, g)| g)
+                .collect(),
+            None => all.collect(),
+        }
+    }
+
+    /// The scenario of one grid point: its values and its seed set.
+    pub fn scenario_at(&self, scenario: &Scenario, point: &GridPoint) -> Result<Scenario> {
+        let seed = i64::try_from(point.seed).map_err(|_| Error::ScenarioInvalid {
+            file: "--seeds".into(),
+            line: None,
+            message: format!("seed {} is beyond TOML's 64-bit signed integers", point.seed),
+        })?;
+        let mut overrides = vec![Override::flag("--seeds", "seed", seed)];
+        for (axis, value) in self.axes.iter().zip(&point.values) {
+            overrides.push(Override {
+                key: axis.key.clone(),
+                value: value.clone(),
+                origin: format!("--vary {}={value}", axis.key),
+            });
+        }
+        scenario.with_overrides(&overrides)
+    }
+
+    /// Every point's scenario, validated before anything runs: a bad key
+    /// or value is refused with the point that shows it.
+    pub fn check(&self, scenario: &Scenario) -> Result<Vec<Scenario>> {
+        self.grid(scenario.seed())
+            .iter()
+            .map(|p| self.scenario_at(scenario, p))
+            .collect()
+    }
+}
+
+fn one_run(sc: &Scenario, spec: &SweepSpec, point: &GridPoint) -> SweepRow {
+    let started = std::time::Instant::now();
+    let result = (|| {
+        let mut m: Box<dyn Measurement> = if spec.rendered {
+            // A context per run: runs on parallel threads sharing one
+            // device wait for each other (docs/design.md §6).
+            crate::render::check_distinct_colours(sc)?;
+            Box::new(Rendered::new(Arc::new(GpuContext::new()?), sc)?)
+        } else {
+            Box::new(Analytic::new(sc.seed()))
+        };
+        sim::run(sc, m.as_mut(), &mut Discard)
+    })();
+    let (status, metrics) = match result {
+        Ok(r) => ("ok".to_string(), RunMetrics::of(&r)),
+        Err(e) => (e.to_string(), RunMetrics::failed()),
+    };
+    SweepRow {
+        values: point.values.iter().map(|v| plain_value(v)).collect(),
+        seed: point.seed,
+        status,
+        metrics,
+        wall_s: started.elapsed().as_secs_f64(),
+    }
+}
+
+/// Runs the sweep's grid on `spec.jobs` threads; rows in grid order.
+/// Every point is validated first ([`SweepSpec::check`]). `progress` is
+/// called after each run with (done, total, row).
+pub fn run_sweep(
+    scenario: &Scenario,
+    spec: &SweepSpec,
+    progress: &(dyn Fn(usize, usize, &SweepRow) + Sync),
+) -> Result<Vec<SweepRow>> {
+    let grid = spec.grid(scenario.seed());
+    let scenarios = spec.check(scenario)?;
+    let total = grid.len();
+    let next = Mutex::new(0usize);
+    let rows: Mutex<Vec<Option<SweepRow>>> = Mutex::new(vec![None; total]);
+    let done = Mutex::new(0usize);
+    std::thread::scope(|scope| {
+        for _ in 0..spec.jobs.clamp(1, total.max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let k = {
+                        let mut n = next.lock().unwrap_or_else(|p| p.into_inner());
+                        if *n >= total {
+                            break;
+                        }
+                        *n += 1;
+                        *n - 1
+                    };
+                    let row = one_run(&scenarios[k], spec, &grid[k]);
+                    let count = {
+                        let mut d = done.lock().unwrap_or_else(|p| p.into_inner());
+                        *d += 1;
+                        *d
+                    };
+                    progress(count, total, &row);
+                    rows.lock().unwrap_or_else(|p| p.into_inner())[k] = Some(row);
+                }
+            });
+        }
+    });
+    Ok(rows
+        .into_inner()
+        .unwrap_or_else(|p| p.into_inner())
+        .into_iter()
+        .map(|r| r.expect("every grid entry ran"))
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn values_split_at_top_level_commas_only() {
+        let axis = Axis::parse("leader.L1.omega=[0.3, 0.15],[0.2,0.1], \"a,b\" ,gpu").unwrap();
+        assert_eq!(axis.key, "leader.L1.omega");
+        assert_eq!(axis.values, ["[0.3, 0.15]", "[0.2,0.1]", "\"a,b\"", "gpu"]);
+        assert!(Axis::parse("noise.latency_frames").is_err());
+        assert!(Axis::parse("noise.latency_frames=1,,2").is_err());
+    }
+
+    #[test]
+    fn the_grid_is_the_product_of_the_axes_then_the_seeds() {
+        let spec = SweepSpec {
+            axes: vec![Axis::parse("a=1,2").unwrap(), Axis::parse("b=x,y,z").unwrap()],
+            seeds: 2,
+            shard: None,
+            rendered: false,
+            jobs: 1,
+        };
+        let grid = spec.grid(10);
+        assert_eq!(grid.len(), 12);
+        assert_eq!(grid[0].values, ["1", "x"]);
+        assert_eq!(
+            (grid[1].values.clone(), grid[1].seed),
+            (vec!["1".into(), "x".into()], 11)
+        );
+        assert_eq!(grid[2].values, ["1", "y"]);
+        assert_eq!(grid[11].values, ["2", "z"]);
+        let shard = SweepSpec {
+            shard: Some((2, 3)),
+            ..spec.clone()
+        };
+        let mine: Vec<_> = shard.grid(10);
+        assert_eq!(mine.len(), 4);
+        assert_eq!(mine[0], grid[1]);
+    }
+}
