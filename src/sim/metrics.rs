@@ -1,7 +1,7 @@
 //! Metrics over the whole run that span robots: how close any two markers
 //! came (closest approach, exact for motion that is linear between camera
-//! frames), and where the followers' paths crossed in the plane. Both are
-//! updated with every robot's tip at each camera frame.
+//! frames), and whether and where the followers' paths crossed in the
+//! plane. Both are updated with every robot's tip at each camera frame.
 
 use std::collections::HashMap;
 
@@ -88,7 +88,7 @@ impl Separation {
     }
 }
 
-/// Two followers' paths crossing in the plane.
+/// Where two followers' paths first crossed in the plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Crossing {
     /// The followers, the later-drawn path first.
@@ -99,7 +99,7 @@ pub struct Crossing {
     pub t: [f64; 2],
 }
 
-/// One step of a follower's path between two frames.
+/// One piece of a follower's path.
 #[derive(Debug, Clone, Copy)]
 struct Segment {
     follower: usize,
@@ -111,16 +111,41 @@ struct Segment {
 /// Grid cell side for finding nearby segments, m: a follower moves well
 /// under this between two frames, so a segment covers a few cells.
 const CELL: f64 = 0.02;
+/// A segment over more cells than this along an axis (a scenario of
+/// kilometre-long arms) is kept in a list every segment is checked
+/// against, rather than in the grid.
+const MAX_CELLS: i64 = 64;
+/// A path gets a new vertex once the tip has moved this far from the last
+/// one, m: a follower holding still adds nothing (which would make a long
+/// run's paths grow without bound and every check slower), and the path
+/// is still within this of the sampled one.
+const MIN_STEP: f64 = 1e-4;
 
-/// The followers' paths, sampled at the camera frames, and every point
-/// where two of them cross (at any times: the paths, not the robots,
-/// meet).
+/// The followers' paths, sampled at the camera frames, and for each pair
+/// of followers the first point where their paths cross (at any times:
+/// the paths, not the robots, meet). A pair is not looked at again once
+/// it has crossed: followers that track moving targets over the same
+/// ground cross back and forth thousands of times in a long run, which
+/// says nothing more than the first crossing does and would cost a check
+/// against every one of those segments.
 #[derive(Debug, Clone, Default)]
 pub struct Crossings {
+    /// Each follower's last path vertex and its time.
     last: Vec<Option<(f64, Vector2<f64>)>>,
     segments: Vec<Segment>,
-    cells: HashMap<(i64, i64), Vec<usize>>,
+    /// Per follower, its segments by grid cell.
+    cells: Vec<HashMap<(i64, i64), Vec<usize>>>,
+    /// Segments too long for the grid.
+    long: Vec<usize>,
     found: Vec<Crossing>,
+}
+
+impl Crossings {
+    fn crossed(&self, a: usize, b: usize) -> bool {
+        self.found
+            .iter()
+            .any(|c| c.followers == [a, b] || c.followers == [b, a])
+    }
 }
 
 /// Twice the signed area of (a, b, c).
@@ -136,63 +161,98 @@ fn proper_crossing(p: (&Vector2<f64>, &Vector2<f64>), q: (&Vector2<f64>, &Vector
     (d1 * d2 < 0.0 && d3 * d4 < 0.0).then(|| d1 / (d1 - d2))
 }
 
+/// The grid cells a segment's box covers, or `None` if it is too long.
+fn cells_of(s: &Segment) -> Option<impl Iterator<Item = (i64, i64)> + use<>> {
+    let cell = |v: f64| (v / CELL).floor() as i64;
+    let (x0, x1) = (cell(s.a.x.min(s.b.x)), cell(s.a.x.max(s.b.x)));
+    let (y0, y1) = (cell(s.a.y.min(s.b.y)), cell(s.a.y.max(s.b.y)));
+    (x1.saturating_sub(x0) <= MAX_CELLS && y1.saturating_sub(y0) <= MAX_CELLS)
+        .then(|| (x0..=x1).flat_map(move |x| (y0..=y1).map(move |y| (x, y))))
+}
+
 impl Crossings {
     /// Adds the followers' tips at frame time `t`.
     pub fn frame(&mut self, t: f64, tips: &[Vector2<f64>]) {
         self.last.resize(tips.len(), None);
+        self.cells.resize_with(tips.len(), HashMap::new);
         for (i, tip) in tips.iter().enumerate() {
-            if let Some((t0, a)) = self.last[i]
-                && a != *tip
-            {
-                self.add(Segment {
-                    follower: i,
-                    a,
-                    b: *tip,
-                    t: [t0, t],
-                });
+            match self.last[i] {
+                None => self.last[i] = Some((t, *tip)),
+                Some((t0, a)) if (tip - a).norm() >= MIN_STEP => {
+                    self.add(Segment {
+                        follower: i,
+                        a,
+                        b: *tip,
+                        t: [t0, t],
+                    });
+                    self.last[i] = Some((t, *tip));
+                }
+                Some(_) => {}
             }
-            self.last[i] = Some((t, *tip));
         }
     }
 
-    fn cells_of(s: &Segment) -> impl Iterator<Item = (i64, i64)> {
-        let cell = |v: f64| (v / CELL).floor() as i64;
-        let (x0, x1) = (cell(s.a.x.min(s.b.x)), cell(s.a.x.max(s.b.x)));
-        let (y0, y1) = (cell(s.a.y.min(s.b.y)), cell(s.a.y.max(s.b.y)));
-        (x0..=x1).flat_map(move |x| (y0..=y1).map(move |y| (x, y)))
+    fn check(&mut self, s: &Segment, k: usize) {
+        let other = self.segments[k];
+        if self.crossed(s.follower, other.follower) {
+            return;
+        }
+        if let Some(f) = proper_crossing((&s.a, &s.b), (&other.a, &other.b)) {
+            let at = s.a + f * (s.b - s.a);
+            let g = (at - other.a).norm() / (other.b - other.a).norm();
+            self.found.push(Crossing {
+                followers: [s.follower, other.follower],
+                at,
+                t: [
+                    s.t[0] + f * (s.t[1] - s.t[0]),
+                    other.t[0] + g * (other.t[1] - other.t[0]),
+                ],
+            });
+        }
     }
 
     fn add(&mut self, s: Segment) {
-        let mut seen: Vec<usize> = Vec::new();
-        for cell in Self::cells_of(&s) {
-            for &k in self.cells.get(&cell).into_iter().flatten() {
-                let other = self.segments[k];
-                if other.follower == s.follower || seen.contains(&k) {
-                    continue;
-                }
-                seen.push(k);
-                if let Some(f) = proper_crossing((&s.a, &s.b), (&other.a, &other.b)) {
-                    let at = s.a + f * (s.b - s.a);
-                    let g = (at - other.a).norm() / (other.b - other.a).norm();
-                    self.found.push(Crossing {
-                        followers: [s.follower, other.follower],
-                        at,
-                        t: [
-                            s.t[0] + f * (s.t[1] - s.t[0]),
-                            other.t[0] + g * (other.t[1] - other.t[0]),
-                        ],
-                    });
+        let open = |f: usize| f != s.follower && !self.crossed(s.follower, f);
+        let mut candidates: Vec<usize> = self
+            .long
+            .iter()
+            .copied()
+            .filter(|&k| open(self.segments[k].follower))
+            .collect();
+        match cells_of(&s) {
+            Some(cells) => {
+                let cells: Vec<(i64, i64)> = cells.collect();
+                for (f, grid) in self.cells.iter().enumerate() {
+                    if !open(f) {
+                        continue;
+                    }
+                    for cell in &cells {
+                        candidates.extend(grid.get(cell).into_iter().flatten());
+                    }
                 }
             }
+            // A long segment meets everything of the others.
+            None => candidates.extend((0..self.segments.len()).filter(|&k| open(self.segments[k].follower))),
+        }
+        candidates.sort_unstable();
+        candidates.dedup();
+        for k in candidates {
+            self.check(&s, k);
         }
         let index = self.segments.len();
         self.segments.push(s);
-        for cell in Self::cells_of(&s) {
-            self.cells.entry(cell).or_default().push(index);
+        match cells_of(&s) {
+            Some(cells) => {
+                for cell in cells {
+                    self.cells[s.follower].entry(cell).or_default().push(index);
+                }
+            }
+            None => self.long.push(index),
         }
     }
 
-    /// Every crossing found, in the order found.
+    /// The first crossing of each pair of followers whose paths crossed,
+    /// in the order found.
     pub fn found(&self) -> &[Crossing] {
         &self.found
     }

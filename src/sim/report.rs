@@ -98,8 +98,8 @@ pub struct FollowerReport {
     pub torque_variation_nm: f64,
     /// The closest this follower's marker came to any other robot's.
     pub min_distance: Option<ClosestApproach>,
-    /// Every point where this follower's path crossed another follower's
-    /// (in the plane, at any times).
+    /// For each other follower whose path this follower's crossed (in the
+    /// plane, at any times), the first such point.
     pub path_crossings: Vec<PathCrossing>,
 }
 
@@ -120,7 +120,7 @@ pub struct PairApproach {
     pub t_s: f64,
 }
 
-/// A point where two followers' paths cross.
+/// The first point where two followers' paths crossed.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct PathCrossing {
     /// The other follower.
@@ -200,7 +200,7 @@ pub struct RunReport {
     pub ended_at_s: f64,
     /// The closest any two markers came during the run.
     pub min_marker_distance: Option<PairApproach>,
-    /// Follower path crossings, each counted once.
+    /// Pairs of followers whose paths crossed.
     pub path_crossings: usize,
     /// The world at the end of the run.
     pub final_world: WorldSnapshot,
