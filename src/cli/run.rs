@@ -332,7 +332,7 @@ fn print_report(report: &sim::RunReport, out: &Path) {
     }
     if report.path_crossings > 0 {
         println!(
-            "{} follower path crossings (summary.json: path_crossings)",
+            "{} pairs of followers crossed paths (summary.json: path_crossings)",
             report.path_crossings
         );
     }
