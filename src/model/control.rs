@@ -44,8 +44,14 @@ pub struct ControllerParams {
     /// for |q2| < 10° (the stretched arm, where depth cannot be changed).
     pub damping: Damping,
     /// Time constant of the first-order filter on the backward difference
-    /// that estimates q̈_r, s; 0 takes the raw backward difference.
-    /// Default 0.
+    /// that estimates q̈_r, s; 0 takes the raw backward difference. The
+    /// target features change once a camera frame, so the raw difference
+    /// turns each frame into an impulse M Δq̇_r / dt, which doubles when dt
+    /// halves; filtered at one camera period the torque is what an
+    /// actuator could give (`paper` at 1 px jitter: τ1's std over the last
+    /// 10 s 8.7–11.2 N·m raw, 1.4–1.5 N·m filtered, at dt = 1 ms and 0.5
+    /// ms alike). Default 0.01, the `paper` camera's period (a scenario's
+    /// default is its own camera's period).
     pub accel_filter_s: f64,
 }
 
@@ -62,7 +68,7 @@ impl Default for ControllerParams {
                 threshold: 20.0,
                 max: 20.0,
             },
-            accel_filter_s: 0.0,
+            accel_filter_s: 0.01,
         }
     }
 }

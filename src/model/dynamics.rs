@@ -55,6 +55,10 @@ pub struct PlantParams {
     pub disturbance_amplitude: Vector2<f64>,
     /// Angular frequencies of τ_d, rad/s. Default (2, 2).
     pub disturbance_omega: Vector2<f64>,
+    /// The actuators' saturation: |τ_j| ≤ this, N·m. Default none.
+    pub torque_limit: Option<f64>,
+    /// The actuators' slew rate: |τ̇_j| ≤ this, N·m/s. Default none.
+    pub torque_rate_limit: Option<f64>,
 }
 
 impl Default for PlantParams {
@@ -66,6 +70,8 @@ impl Default for PlantParams {
             coulomb_smoothing: 0.01,
             disturbance_amplitude: Vector2::new(0.5, 0.5),
             disturbance_omega: Vector2::new(2.0, 2.0),
+            torque_limit: None,
+            torque_rate_limit: None,
         }
     }
 }
@@ -143,6 +149,27 @@ impl Plant {
             qdot + dt / 6.0 * (k1w + 2.0 * k2w + 2.0 * k3w + k4w),
         )
     }
+}
+
+/// What the actuators deliver of a commanded torque: each joint's torque
+/// moved from `last` (the torque of the step before, if any) towards
+/// `commanded` by at most `torque_rate_limit`·dt, then clipped to
+/// ±`torque_limit`; and whether either limit acted.
+pub fn actuate(
+    params: &PlantParams,
+    commanded: &Vector2<f64>,
+    last: Option<&Vector2<f64>>,
+    dt: f64,
+) -> (Vector2<f64>, bool) {
+    let mut tau = *commanded;
+    if let (Some(rate), Some(last)) = (params.torque_rate_limit, last) {
+        let step = rate * dt;
+        tau = tau.zip_map(last, |c, l| c.clamp(l - step, l + step));
+    }
+    if let Some(limit) = params.torque_limit {
+        tau = tau.map(|c| c.clamp(-limit, limit));
+    }
+    (tau, tau != *commanded)
 }
 
 /// Solves M x = b for a symmetric positive-definite 2×2 M (closed form).

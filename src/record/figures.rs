@@ -219,7 +219,8 @@ fn fig4<DB: DrawingBackend>(ts: &Timeseries, root: &DrawingArea<DB, Shift>, path
     Ok(())
 }
 
-/// Panels of per-follower curves against time, one panel per suffix.
+/// Panels of per-follower curves against time, one panel per suffix;
+/// with `limit`, dashed lines at ±limit (and the y range holding them).
 fn time_panels<DB: DrawingBackend>(
     ts: &Timeseries,
     root: &DrawingArea<DB, Shift>,
@@ -227,6 +228,7 @@ fn time_panels<DB: DrawingBackend>(
     title: &str,
     panels: &[(&str, &str)],
     dashed_second: Option<&str>,
+    limit: Option<f64>,
 ) -> Result<()> {
     let (top, body) = root.split_vertically(44);
     top.draw(&Text::new(title, (20, 10), ("sans-serif", 26)))
@@ -238,11 +240,15 @@ fn time_panels<DB: DrawingBackend>(
         if let Some(second) = dashed_second {
             keys.push(second.to_string());
         }
-        let values = ts.followers.iter().flat_map(|id| {
-            keys.iter()
-                .flat_map(|k| ts.col(&format!("{id}_{k}")).to_vec())
-                .collect::<Vec<_>>()
-        });
+        let values = ts
+            .followers
+            .iter()
+            .flat_map(|id| {
+                keys.iter()
+                    .flat_map(|k| ts.col(&format!("{id}_{k}")).to_vec())
+                    .collect::<Vec<_>>()
+            })
+            .chain(limit.into_iter().flat_map(|l| [-l, l]));
         let mut chart = ChartBuilder::on(area)
             .margin(10)
             .x_label_area_size(40)
@@ -257,6 +263,18 @@ fn time_panels<DB: DrawingBackend>(
             .axis_desc_style(("sans-serif", 18))
             .draw()
             .map_err(|e| err(path, e))?;
+        if let Some(l) = limit {
+            for level in [-l, l] {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        [(t_range.start, level), (t_range.end, level)],
+                        8,
+                        6,
+                        BLACK.stroke_width(1),
+                    ))
+                    .map_err(|e| err(path, e))?;
+            }
+        }
         for (i, id) in ts.followers.iter().enumerate() {
             let c = TAB10[i % TAB10.len()];
             for (k, key) in keys.iter().enumerate() {
@@ -309,32 +327,41 @@ pub fn write_figures(run_dir: &Path) -> Result<Vec<PathBuf>> {
     out.extend(both(
         &dir,
         "fig5_positions",
-        |r| time_panels(&ts, r, &p, "Fig. 5 — follower positions", &panels5, None),
-        |r| time_panels(&ts, r, &p, "Fig. 5 — follower positions", &panels5, None),
+        |r| time_panels(&ts, r, &p, "Fig. 5 — follower positions", &panels5, None, None),
+        |r| time_panels(&ts, r, &p, "Fig. 5 — follower positions", &panels5, None, None),
     )?);
     let p = dir.join("fig6_pseudo_depth");
     let panels6 = [("sigma", "σ of the target point (px)")];
     out.extend(both(
         &dir,
         "fig6_pseudo_depth",
-        |r| time_panels(&ts, r, &p, "Fig. 6 — pseudo-depth σ", &panels6, None),
-        |r| time_panels(&ts, r, &p, "Fig. 6 — pseudo-depth σ", &panels6, None),
+        |r| time_panels(&ts, r, &p, "Fig. 6 — pseudo-depth σ", &panels6, None, None),
+        |r| time_panels(&ts, r, &p, "Fig. 6 — pseudo-depth σ", &panels6, None, None),
     )?);
     let p = dir.join("fig7_image_errors");
     let panels7 = [("e_x1", "e_x1 (px)"), ("e_y", "e_y (px)"), ("e_sigma", "e_σ (px)")];
     out.extend(both(
         &dir,
         "fig7_image_errors",
-        |r| time_panels(&ts, r, &p, "Fig. 7 — image errors e = m_d − m", &panels7, None),
-        |r| time_panels(&ts, r, &p, "Fig. 7 — image errors e = m_d − m", &panels7, None),
+        |r| time_panels(&ts, r, &p, "Fig. 7 — image errors e = m_d − m", &panels7, None, None),
+        |r| time_panels(&ts, r, &p, "Fig. 7 — image errors e = m_d − m", &panels7, None, None),
     )?);
+    // The actuators' limit, where the run's summary says one was set.
+    let limit = std::fs::read_to_string(run_dir.join("summary.json"))
+        .ok()
+        .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
+        .and_then(|summary| summary["torque_limit_nm"].as_f64());
+    let title8 = match limit {
+        Some(l) => format!("Joint torques τ (dashed: the limit ±{l} N·m)"),
+        None => "Joint torques τ".to_string(),
+    };
     let p = dir.join("fig8_torques");
     let panels8 = [("tau1", "τ1 (N·m)"), ("tau2", "τ2 (N·m)")];
     out.extend(both(
         &dir,
         "fig8_torques",
-        |r| time_panels(&ts, r, &p, "Joint torques τ", &panels8, None),
-        |r| time_panels(&ts, r, &p, "Joint torques τ", &panels8, None),
+        |r| time_panels(&ts, r, &p, &title8, &panels8, None, limit),
+        |r| time_panels(&ts, r, &p, &title8, &panels8, None, limit),
     )?);
     Ok(out)
 }

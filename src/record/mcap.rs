@@ -251,7 +251,11 @@ impl McapRecorder {
     /// `/events`: one foxglove.Log per event, at its time.
     pub fn event(&mut self, e: &Event) {
         let level = match e.kind {
-            EventKind::NeighbourLost | EventKind::NeighbourDropped | EventKind::NoTarget | EventKind::FrameDropped => 3,
+            EventKind::NeighbourLost
+            | EventKind::NeighbourDropped
+            | EventKind::NoTarget
+            | EventKind::FrameDropped
+            | EventKind::TorqueSaturated => 3,
             _ => 2,
         };
         let msg = Log {

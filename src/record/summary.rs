@@ -40,6 +40,9 @@ pub fn summary_json(scenario: &Scenario, report: &RunReport, failure: Option<&Er
         "path_crossings": report.path_crossings,
         "control_effort": report.followers.iter().map(|f| f.control_effort).sum::<f64>(),
         "max_peak_torque_nm": max_of(&|f| Some(f.peak_torque_nm)),
+        "saturated_steps": report.followers.iter().map(|f| f.saturated_steps).sum::<usize>(),
+        "torque_limit_nm": scenario.plant().torque_limit,
+        "torque_rate_limit_nm_per_s": scenario.plant().torque_rate_limit,
         "events": {
             "neighbour_lost": count(EventKind::NeighbourLost),
             "neighbour_recovered": count(EventKind::NeighbourRecovered),
@@ -49,6 +52,7 @@ pub fn summary_json(scenario: &Scenario, report: &RunReport, failure: Option<&Er
             "damping_on": count(EventKind::DampingOn),
             "frame_dropped": count(EventKind::FrameDropped),
             "weight_bound": count(EventKind::WeightBound),
+            "torque_saturated": count(EventKind::TorqueSaturated),
         },
         "sight": sight_statement(report),
         "event_log": report.events,

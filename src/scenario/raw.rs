@@ -129,6 +129,8 @@ pub(super) struct RawPlant {
     pub(super) coulomb_smoothing: f64,
     pub(super) disturbance_amplitude: [f64; 2],
     pub(super) disturbance_omega: [f64; 2],
+    pub(super) torque_limit: Option<f64>,
+    pub(super) torque_rate_limit: Option<f64>,
 }
 
 impl Default for RawPlant {
@@ -141,6 +143,8 @@ impl Default for RawPlant {
             coulomb_smoothing: p.coulomb_smoothing,
             disturbance_amplitude: p.disturbance_amplitude.into(),
             disturbance_omega: p.disturbance_omega.into(),
+            torque_limit: p.torque_limit,
+            torque_rate_limit: p.torque_rate_limit,
         }
     }
 }
@@ -170,7 +174,8 @@ pub(super) struct RawController {
     pub(super) rbf_sigma: f64,
     pub(super) damping_threshold: f64,
     pub(super) damping_max: f64,
-    pub(super) accel_filter_s: f64,
+    /// `None`: the camera period.
+    pub(super) accel_filter_s: Option<f64>,
     pub(super) between_frames: BetweenFrames,
     pub(super) lost_hold_s: f64,
     pub(super) velocity_window_s: f64,
@@ -193,7 +198,7 @@ impl Default for RawController {
             rbf_sigma: c.rbf.sigma,
             damping_threshold: c.damping.threshold,
             damping_max: c.damping.max,
-            accel_filter_s: c.accel_filter_s,
+            accel_filter_s: None,
             between_frames: BetweenFrames::Hold,
             lost_hold_s: 0.5,
             velocity_window_s: 0.5,

@@ -125,6 +125,14 @@ impl TryFrom<&RawPlant> for PlantParams {
         positive("plant.coulomb_smoothing", p.coulomb_smoothing)?;
         finite("plant.disturbance_amplitude", &p.disturbance_amplitude)?;
         finite("plant.disturbance_omega", &p.disturbance_omega)?;
+        for (key, limit) in [
+            ("plant.torque_limit", p.torque_limit),
+            ("plant.torque_rate_limit", p.torque_rate_limit),
+        ] {
+            if let Some(v) = limit {
+                positive(key, v)?;
+            }
+        }
         Ok(PlantParams {
             inertia_scale: p.inertia_scale,
             viscous: p.viscous,
@@ -132,6 +140,8 @@ impl TryFrom<&RawPlant> for PlantParams {
             coulomb_smoothing: p.coulomb_smoothing,
             disturbance_amplitude: p.disturbance_amplitude.into(),
             disturbance_omega: p.disturbance_omega.into(),
+            torque_limit: p.torque_limit,
+            torque_rate_limit: p.torque_rate_limit,
         })
     }
 }
@@ -144,9 +154,10 @@ pub(super) struct Controller {
     pub velocity_window_s: f64,
 }
 
-impl TryFrom<&RawController> for Controller {
-    type Error = String;
-    fn try_from(k: &RawController) -> Result<Self, String> {
+impl Controller {
+    /// The table, its q̈_r filter defaulting to one `camera_period` (s).
+    fn from_raw(k: &RawController, camera_period: f64) -> Result<Self, String> {
+        let accel_filter_s = k.accel_filter_s.unwrap_or(camera_period);
         positive("controller.lambda", k.lambda)?;
         positive("controller.kv", k.kv)?;
         positive("controller.gamma", k.gamma)?;
@@ -157,7 +168,7 @@ impl TryFrom<&RawController> for Controller {
         non_negative("controller.rbf_sigma", k.rbf_sigma)?;
         non_negative("controller.damping_threshold", k.damping_threshold)?;
         non_negative("controller.damping_max", k.damping_max)?;
-        non_negative("controller.accel_filter_s", k.accel_filter_s)?;
+        non_negative("controller.accel_filter_s", accel_filter_s)?;
         non_negative("controller.lost_hold_s", k.lost_hold_s)?;
         positive("controller.velocity_window_s", k.velocity_window_s)?;
         if k.rbf_nodes == 0 || k.rbf_nodes > MAX_RBF_NODES {
@@ -196,7 +207,7 @@ impl TryFrom<&RawController> for Controller {
                 threshold: k.damping_threshold,
                 max: k.damping_max,
             },
-            accel_filter_s: k.accel_filter_s,
+            accel_filter_s,
         };
         Ok(Controller {
             params,
@@ -253,7 +264,7 @@ impl Validator<'_> {
             ));
         }
         let plant = self.table(PlantParams::try_from(&raw.plant))?;
-        let controller = self.table(Controller::try_from(&raw.controller))?;
+        let controller = self.table(Controller::from_raw(&raw.controller, 1.0 / camera.rate_hz))?;
         self.table(raw.noise.check(1.0 / camera.rate_hz))?;
         self.table(raw.render.check(MAX_IMAGE_SIDE))?;
         let ids = self.ids(&raw)?;

@@ -104,6 +104,7 @@ impl FollowerRun {
             control_effort: self.stats.control_effort(),
             peak_torque_nm: self.stats.peak_torque_nm(),
             torque_variation_nm: self.stats.torque_variation_nm(),
+            saturated_steps: self.stats.saturated_steps,
             min_distance: separation.of_follower(i).map(|a| ClosestApproach {
                 robot: sc.robot_id(a.robots[1]).to_string(),
                 distance_m: a.distance,

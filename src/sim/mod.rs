@@ -43,7 +43,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::error::{Error, Result};
 use crate::model::control::TargetFeedback;
-use crate::model::dynamics::{NominalDynamics, Plant};
+use crate::model::dynamics::{NominalDynamics, Plant, actuate};
 use crate::model::hull::{convex_hull, hull_contains};
 use crate::model::kinematics;
 use crate::model::stereo::{image_jacobian, object_jacobian, robot_jacobian};
@@ -339,6 +339,23 @@ impl<'s> Simulation<'s> {
             }
             let id = &sc.followers()[i].id;
             check_finite(id, t, "torque τ", terms.tau.as_slice())?;
+            // What the actuators give of it: the plant gets, and the logs
+            // show, the limited torque.
+            let last = f.terms.as_ref().map(|last| last.tau);
+            let (tau, saturated) = actuate(sc.plant(), &terms.tau, last.as_ref(), sc.dt());
+            terms.tau = tau;
+            if saturated {
+                if f.stats.saturated_steps == 0 {
+                    self.events.push(Event {
+                        t,
+                        follower: id.clone(),
+                        kind: EventKind::TorqueSaturated,
+                        detail: "the commanded torque exceeds the actuators' limit (torque_limit, torque_rate_limit)"
+                            .into(),
+                    });
+                }
+                f.stats.saturated_steps += 1;
+            }
             if terms.damped != f.was_damped {
                 self.events.push(Event {
                     t,

@@ -45,6 +45,9 @@ pub enum EventKind {
     /// A camera frame of this follower was lost (`[noise] drop_prob`);
     /// the controller keeps what it had, the tracks are left as they were.
     FrameDropped,
+    /// The commanded torque exceeded the actuators' limits for the first
+    /// time (counted in `saturated_steps`).
+    TorqueSaturated,
 }
 
 /// Per-follower results of a run (the `followers` entries of summary.json).
@@ -96,6 +99,8 @@ pub struct FollowerReport {
     pub peak_torque_nm: f64,
     /// Σ over control steps and joints of |Δτ_j|, N·m (chattering).
     pub torque_variation_nm: f64,
+    /// Control steps at which the actuators' limits cut the torque.
+    pub saturated_steps: usize,
     /// The closest this follower's marker came to any other robot's.
     pub min_distance: Option<ClosestApproach>,
     /// For each other follower whose path this follower's crossed (in the

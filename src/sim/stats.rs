@@ -50,6 +50,8 @@ pub(super) struct FollowerStats {
     pub damped_steps: usize,
     /// Control steps at which the projection ‖Ŵ‖ ≤ W_max acted.
     pub bounded_steps: usize,
+    /// Control steps at which the actuators' limits cut the torque.
+    pub saturated_steps: usize,
     /// Last control step at which the tip was outside the leaders' hull.
     last_outside_step: Option<usize>,
     inside_now: bool,

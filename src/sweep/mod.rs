@@ -93,6 +93,8 @@ pub struct RunMetrics {
     pub max_peak_torque_nm: f64,
     /// Σ over followers of the torque's total variation, N·m.
     pub torque_variation_nm: f64,
+    /// Σ over followers of the control steps the actuators' limits cut.
+    pub saturated_steps: usize,
 }
 
 impl RunMetrics {
@@ -117,6 +119,7 @@ impl RunMetrics {
             control_effort: f.iter().map(|x| x.control_effort).sum(),
             max_peak_torque_nm: f.iter().map(|x| x.peak_torque_nm).fold(0.0, f64::max),
             torque_variation_nm: f.iter().map(|x| x.torque_variation_nm).sum(),
+            saturated_steps: f.iter().map(|x| x.saturated_steps).sum(),
         }
     }
 

@@ -10,7 +10,7 @@ use super::{RunMetrics, SweepRow};
 use crate::error::{Error, Result};
 
 /// The metric columns, in order.
-pub const METRIC_COLUMNS: [&str; 11] = [
+pub const METRIC_COLUMNS: [&str; 12] = [
     "max_final_containment_error_m",
     "max_hull_entry_time_s",
     "rms_image_error_px",
@@ -21,6 +21,7 @@ pub const METRIC_COLUMNS: [&str; 11] = [
     "control_effort",
     "max_peak_torque_nm",
     "torque_variation_nm",
+    "saturated_steps",
     "wall_s",
 ];
 
@@ -71,6 +72,7 @@ impl SweepRow {
             num(m.control_effort),
             num(m.max_peak_torque_nm),
             num(m.torque_variation_nm),
+            m.saturated_steps.to_string(),
             num(self.wall_s),
         ]);
         cells.join(",")
@@ -152,8 +154,9 @@ pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<SweepRow>)> {
                     control_effort: number(&m[7])?,
                     max_peak_torque_nm: number(&m[8])?,
                     torque_variation_nm: number(&m[9])?,
+                    saturated_steps: count(&m[10])?,
                 },
-                wall_s: number(&m[10])?,
+                wall_s: number(&m[11])?,
             })
         })
         .collect::<Result<Vec<_>>>()?;

@@ -100,7 +100,10 @@ fn rbf_term_reduces_the_image_error_under_model_error_and_disturbance() {
 }
 
 /// Theorem 1 with W* = 0 (so ε = ω): ∫ξ²‖s‖² ≤ γ²∫‖ω‖² + s(0)ᵀM s(0) for
-/// ξ² = 2K_v, in the ideal case (exact measurement at every control step).
+/// ξ² = 2K_v, in the ideal case: exact measurement at every control step,
+/// and q̈_r the derivative of q̇_r, as (22) takes it (the raw backward
+/// difference, `accel_filter_s = 0`, not the default filter at the camera
+/// period).
 ///
 /// The proof integrates V̇ of (22); the simulation is discrete (RK4 with τ
 /// held over a step, q̈_r by backward difference, Euler adaptation), so
@@ -110,7 +113,11 @@ fn rbf_term_reduces_the_image_error_under_model_error_and_disturbance() {
 #[test]
 fn theorem_1_l2_gain_bound_holds_in_the_ideal_case() {
     let ideal = |dt: f64| {
-        let sc = paper_with(&[("dt", &dt.to_string()), ("camera.rate_hz", &(1.0 / dt).to_string())]);
+        let sc = paper_with(&[
+            ("dt", &dt.to_string()),
+            ("camera.rate_hz", &(1.0 / dt).to_string()),
+            ("controller.accel_filter_s", "0.0"),
+        ]);
         run(&sc).0
     };
     let coarse = ideal(0.001);
@@ -206,5 +213,111 @@ fn predicting_between_frames_beats_holding_at_a_low_camera_rate() {
             h.id, h.rms_image_error_last_half_px, p.rms_image_error_last_half_px
         );
         assert!(p.rms_image_error_last_half_px < h.rms_image_error_last_half_px);
+    }
+}
+
+/// τ's standard deviation over the last 10 s and its peak |τ| after 5 s,
+/// per follower and joint, from the frames' samples.
+fn torque_spread(series: &[(f64, Vec<FollowerSample>)]) -> Vec<(f64, f64)> {
+    let followers = series[0].1.len();
+    (0..followers)
+        .flat_map(|k| (0..2).map(move |j| (k, j)))
+        .map(|(k, j)| {
+            let last: Vec<f64> = series
+                .iter()
+                .filter(|(t, _)| *t >= 10.0)
+                .map(|(_, f)| f[k].tau[j])
+                .collect();
+            let mean = last.iter().sum::<f64>() / last.len() as f64;
+            let std = (last.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / last.len() as f64).sqrt();
+            let peak = series
+                .iter()
+                .filter(|(t, _)| *t >= 5.0)
+                .map(|(_, f)| f[k].tau[j].abs())
+                .fold(0.0, f64::max);
+            (std, peak)
+        })
+        .collect()
+}
+
+/// A torque made of frame impulses M Δq̇_r / dt doubles when dt halves; a
+/// physical one does not. With 1 px of centroid jitter the raw backward
+/// difference gave τ1 a std of 8.7–11.2 N·m at dt = 1 ms and 16.8–21.6 at
+/// 0.5 ms; q̈_r filtered at the camera period makes the two agree.
+#[test]
+fn the_torque_does_not_depend_on_the_control_step_under_measurement_noise() {
+    let at = |dt: &str| {
+        let sc = paper_with(&[("dt", dt), ("noise.centroid_sigma_px", "1.0")]);
+        torque_spread(&run(&sc).1)
+    };
+    let (coarse, fine) = (at("0.001"), at("0.0005"));
+    for (k, (a, b)) in coarse.iter().zip(&fine).enumerate() {
+        let (follower, joint) = (k / 2 + 1, k % 2 + 1);
+        println!(
+            "F{follower} τ{joint}: std {:.3} / {:.3} N·m, peak {:.2} / {:.2} N·m (dt = 1 / 0.5 ms)",
+            a.0, b.0, a.1, b.1
+        );
+        assert!(
+            (b.0 / a.0 - 1.0).abs() < 0.25,
+            "F{follower} τ{joint} std: {} vs {}",
+            a.0,
+            b.0
+        );
+        assert!(
+            (b.1 / a.1 - 1.0).abs() < 0.25,
+            "F{follower} τ{joint} peak: {} vs {}",
+            a.1,
+            b.1
+        );
+        assert!(a.0 < 3.0, "F{follower} τ{joint} std {} N·m: frame impulses", a.0);
+    }
+    // The raw difference, for the record: the impulses are back.
+    let raw = torque_spread(
+        &run(&paper_with(&[
+            ("noise.centroid_sigma_px", "1.0"),
+            ("controller.accel_filter_s", "0.0"),
+        ]))
+        .1,
+    );
+    assert!(
+        raw[0].0 > 3.0 * coarse[0].0,
+        "raw {} vs filtered {}",
+        raw[0].0,
+        coarse[0].0
+    );
+}
+
+#[test]
+fn a_torque_limit_is_obeyed_counted_and_still_contains_the_followers() {
+    // The noise-free run peaks at ~390 N·m in its first second and needs
+    // under 17 N·m after 2 s.
+    let sc = paper_with(&[("plant.torque_limit", "40.0"), ("noise.centroid_sigma_px", "1.0")]);
+    let (report, series) = run(&sc);
+    for (_, fs) in &series {
+        for f in fs {
+            assert!(f.tau.iter().all(|v| v.is_finite() && v.abs() <= 40.0), "{:?}", f.tau);
+        }
+    }
+    assert!(report.followers.iter().map(|f| f.saturated_steps).sum::<usize>() > 0);
+    assert!(report.events.iter().any(|e| e.kind == sim::EventKind::TorqueSaturated));
+    for f in &report.followers {
+        assert!(f.peak_torque_nm <= 40.0);
+        assert!(f.hull_entry_time_s.is_some(), "{} never enters the hull", f.id);
+        println!(
+            "{}: {} saturated steps, containment {:.3} mm",
+            f.id,
+            f.saturated_steps,
+            f.final_containment_error_m * 1e3
+        );
+    }
+    // A slew-rate limit holds between any two steps.
+    let sc = paper_with(&[("plant.torque_rate_limit", "2000.0"), ("duration", "2.0")]);
+    let (report, series) = run(&sc);
+    assert!(report.followers.iter().all(|f| f.saturated_steps > 0));
+    for w in series.windows(2) {
+        let dt = w[1].0 - w[0].0;
+        for (a, b) in w[0].1.iter().zip(&w[1].1) {
+            assert!((b.tau - a.tau).abs().max() <= 2000.0 * dt + 1e-9);
+        }
     }
 }

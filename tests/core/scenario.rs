@@ -103,6 +103,17 @@ fn a_bad_override_is_refused_with_the_message_a_file_gets() {
         ("follower.F9.q0_deg", "[0, 0]", "no [[follower]] entry `F9`"),
         ("noise", "1", "is a table, not a value"),
         ("dt", "0.0015", "whole number of `dt` steps"),
+        ("plant.torque_limit", "0", "`plant.torque_limit` must be > 0"),
+        (
+            "plant.torque_rate_limit",
+            "nan",
+            "`plant.torque_rate_limit` must be a finite number",
+        ),
+        (
+            "controller.accel_filter_s",
+            "-0.01",
+            "`controller.accel_filter_s` must be ≥ 0",
+        ),
     ] {
         let err = Scenario::paper().with_set(key, value).unwrap_err();
         assert_eq!(err.exit_code(), 2, "{err}");
