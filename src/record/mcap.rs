@@ -93,7 +93,6 @@ pub struct McapRecorder {
     scene: Channel<SceneUpdate>,
     events: Channel<Log>,
     image_every: usize,
-    m_d: nalgebra::Vector3<f64>,
     /// Kept so the channels stay registered while the writer lives.
     _context: Arc<Context>,
 }
@@ -176,7 +175,6 @@ impl McapRecorder {
             scene: channel("/scene".into()).build(),
             events: channel("/events".into()).build(),
             image_every: image_every.max(1),
-            m_d: scenario.desired_features(&scenario.controller_stereo()),
             _context: context.clone(),
         })
     }
@@ -236,7 +234,7 @@ impl McapRecorder {
                 tau: f.tau.into(),
                 s: f.s.into(),
                 m: f.m.into(),
-                m_d: self.m_d.into(),
+                m_d: f.m_d.into(),
                 e: f.e.into(),
                 sigma: f.m[2],
                 v_o: f.v_o.into(),

@@ -22,7 +22,7 @@ use crate::error::Result;
 use crate::render::moments::{GpuMoments, blobs_from_moments};
 use crate::render::scene::marker_palette;
 use crate::render::{GpuContext, Renderer, stereo_frame};
-use crate::scenario::{Extraction, RenderOptions, Scenario};
+use crate::scenario::{Extraction, RenderOptions, Scenario, VelocitySource};
 use crate::sim::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement};
 use crate::vision::camera::Intrinsics;
 use crate::vision::extract::{Blob, Extractor, ExtractorParams};
@@ -51,6 +51,9 @@ pub struct Rendered {
     noise: ImageNoise,
     pixel_rng: ChaCha8Rng,
     jitter_rng: ChaCha8Rng,
+    /// Centroid jitter of the own markers, a stream of its own so that the
+    /// neighbours' draws do not depend on whether the own marker is seen.
+    own_jitter_rng: ChaCha8Rng,
     /// Frames submitted so far (the index of the next).
     submitted: usize,
     /// Frames submitted and not collected, oldest first: at most two, the
@@ -120,6 +123,8 @@ impl Rendered {
         pixel_rng.set_stream(3);
         let mut jitter_rng = ChaCha8Rng::seed_from_u64(scenario.seed());
         jitter_rng.set_stream(1);
+        let mut own_jitter_rng = ChaCha8Rng::seed_from_u64(scenario.seed());
+        own_jitter_rng.set_stream(4);
         let extractors: Vec<Extractor> = (0..workers)
             .map(|_| Extractor::new(ExtractorParams::default(), palette.clone()))
             .collect();
@@ -143,6 +148,7 @@ impl Rendered {
             noise: ImageNoise::new(),
             pixel_rng,
             jitter_rng,
+            own_jitter_rng,
             submitted: 0,
             in_flight: VecDeque::new(),
             images: Vec::new(),
@@ -324,6 +330,7 @@ impl Rendered {
         let stereo = scenario.controller_stereo();
         let r = scenario.marker().radius;
         let baseline = scenario.mount().baseline;
+        let exact_velocity = scenario.velocity() == VelocitySource::Exact;
         let followers = (0..scenario.followers().len())
             .map(|i| {
                 let find = |view: usize, j: usize| self.blobs[view].iter().find(|b| b.robot == j);
@@ -346,16 +353,26 @@ impl Rendered {
                         NeighbourMeasurement {
                             robot: j,
                             observation,
-                            velocity_cam: None,
+                            velocity_cam: exact_velocity
+                                .then(|| world.cameras[i].rotate_to_camera(&world.robots[j].marker_velocity)),
                             ground_truth,
                         }
                     })
                     .collect()
             })
             .collect();
+        let own = (0..scenario.followers().len())
+            .map(|i| {
+                let find = |view: usize| self.blobs[view].iter().find(|b| b.robot == i);
+                match_pair(find(2 * i), find(2 * i + 1), &intr, &stereo, r, &self.match_params)
+                    .map(|o| jitter_observation(&o, noise.centroid_sigma_px, &mut self.own_jitter_rng))
+                    .ok()
+            })
+            .collect();
         MeasurementSet {
             t: world.t,
             followers,
+            own,
             cameras: world.cameras.clone(),
         }
     }

@@ -27,7 +27,7 @@ use crate::model::leaders::LeaderTrajectory;
 use crate::model::stereo::StereoParams;
 use crate::vision::camera::Intrinsics;
 
-pub use options::{BetweenFrames, Extraction, NoiseParams, RenderOptions};
+pub use options::{BetweenFrames, Desired, Extraction, NoiseParams, RenderOptions, VelocitySource};
 pub use overrides::{Override, plain_value};
 
 /// The built-in scenarios, by name.
@@ -94,6 +94,8 @@ pub struct Scenario {
     plant: PlantParams,
     controller: ControllerParams,
     between_frames: BetweenFrames,
+    desired: Desired,
+    velocity: VelocitySource,
     lost_hold_s: f64,
     velocity_window_s: f64,
     noise: NoiseParams,
@@ -261,6 +263,16 @@ impl Scenario {
         self.between_frames
     }
 
+    /// Where the desired features m_d come from.
+    pub fn desired(&self) -> Desired {
+        self.desired
+    }
+
+    /// Where the target velocity V_o comes from.
+    pub fn velocity(&self) -> VelocitySource {
+        self.velocity
+    }
+
     /// How long a lost neighbour's last measurement is kept, s.
     pub fn lost_hold_s(&self) -> f64 {
         self.lost_hold_s
@@ -333,7 +345,8 @@ impl Scenario {
 
     /// Desired features m_d = (f (h − z_L)/Z_d, 0, f B/Z_d) of the
     /// follower's own marker in its own left camera (docs/design.md §2),
-    /// with the given focal length and baseline (the controller's own).
+    /// with the given focal length and baseline: the `model` set-point
+    /// with the controller's own, and where a `taught` one starts.
     pub fn desired_features(&self, stereo: &StereoParams) -> Vector3<f64> {
         let f = stereo.focal_px;
         let zd = self.mount.behind_tip;

@@ -1,7 +1,8 @@
 //! The scenario's plain-configuration tables, deserialized as they are
 //! (each field listed once: its doc, its default, its check): `[noise]`
-//! ([`NoiseParams`]), `[render]` ([`RenderOptions`]), and the
-//! controller's choice between frames ([`BetweenFrames`]).
+//! ([`NoiseParams`]), `[render]` ([`RenderOptions`]), and the loop's
+//! choices for the controller: between frames ([`BetweenFrames`]), the
+//! set-point ([`Desired`]), the target velocity ([`VelocitySource`]).
 
 use serde::Deserialize;
 
@@ -174,6 +175,33 @@ pub enum Extraction {
     Gpu,
     /// The CPU extractor (the reference) on every image read back.
     Cpu,
+}
+
+/// Where the desired features m_d come from (`[controller] desired`).
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Desired {
+    /// The own marker as the follower's own cameras measure it, so that
+    /// the equilibrium puts the tip on the target whatever f̂, B̂ are.
+    /// Default.
+    #[default]
+    Taught,
+    /// Computed from the rig's dimensions with the controller's f̂, B̂.
+    Model,
+}
+
+/// Where the target velocity V_o of (11) comes from (`[controller]
+/// velocity`).
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VelocitySource {
+    /// Estimated from the measured neighbour positions, in analytic and
+    /// rendered runs alike. Default.
+    #[default]
+    Estimated,
+    /// The true neighbour velocity (analytic runs only: an oracle, for
+    /// studies of the law itself).
+    Exact,
 }
 
 /// What the controller uses between camera frames.

@@ -8,7 +8,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use super::MarkerParams;
-use super::options::{BetweenFrames, NoiseParams, RenderOptions};
+use super::options::{BetweenFrames, Desired, NoiseParams, RenderOptions, VelocitySource};
 use crate::model::control::ControllerParams;
 use crate::model::dynamics::PlantParams;
 use crate::model::kinematics::{ArmGeometry, StereoMount};
@@ -149,6 +149,14 @@ impl Default for RawPlant {
     }
 }
 
+/// `[controller] rbf_centres`.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub(super) enum RawRbfCentres {
+    Diagonal,
+    Grid,
+}
+
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub(super) enum RawRbfInput {
@@ -170,6 +178,7 @@ pub(super) struct RawController {
     pub(super) rbf_width: f64,
     pub(super) rbf_centre_span: [f64; 2],
     pub(super) rbf_inputs: Vec<RawRbfInput>,
+    pub(super) rbf_centres: RawRbfCentres,
     pub(super) rbf_weight_bound: f64,
     pub(super) rbf_sigma: f64,
     pub(super) damping_threshold: f64,
@@ -177,6 +186,8 @@ pub(super) struct RawController {
     /// `None`: the camera period.
     pub(super) accel_filter_s: Option<f64>,
     pub(super) between_frames: BetweenFrames,
+    pub(super) desired: Desired,
+    pub(super) velocity: VelocitySource,
     pub(super) lost_hold_s: f64,
     pub(super) velocity_window_s: f64,
 }
@@ -194,12 +205,15 @@ impl Default for RawController {
             rbf_width: c.rbf.width,
             rbf_centre_span: c.rbf.centre_span,
             rbf_inputs: vec![RawRbfInput::Q, RawRbfInput::Qdot],
+            rbf_centres: RawRbfCentres::Diagonal,
             rbf_weight_bound: c.rbf.weight_bound,
             rbf_sigma: c.rbf.sigma,
             damping_threshold: c.damping.threshold,
             damping_max: c.damping.max,
             accel_filter_s: None,
             between_frames: BetweenFrames::Hold,
+            desired: Desired::Taught,
+            velocity: VelocitySource::Estimated,
             lost_hold_s: 0.5,
             velocity_window_s: 0.5,
         }

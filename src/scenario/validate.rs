@@ -6,7 +6,9 @@
 use nalgebra::Vector2;
 use toml::Spanned;
 
-use super::raw::{RawArm, RawCamera, RawController, RawElbow, RawMarker, RawPlant, RawRbfInput, RawScenario};
+use super::raw::{
+    RawArm, RawCamera, RawController, RawElbow, RawMarker, RawPlant, RawRbfCentres, RawRbfInput, RawScenario,
+};
 use super::{Follower, Leader, MarkerParams, Scenario};
 use crate::error::{Error, Result};
 use crate::model::control::{ControllerParams, RbfInput};
@@ -14,7 +16,7 @@ use crate::model::dynamics::PlantParams;
 use crate::model::graph::{Edge, Graph, GraphError};
 use crate::model::kinematics::{ArmGeometry, ElbowBranch, StereoMount, tip};
 use crate::model::leaders::LeaderTrajectory;
-use crate::model::rbf::RbfParams;
+use crate::model::rbf::{RbfCentres, RbfParams};
 use crate::model::stereo::Damping;
 use crate::vision::camera::Intrinsics;
 
@@ -150,6 +152,8 @@ impl TryFrom<&RawPlant> for PlantParams {
 pub(super) struct Controller {
     pub params: ControllerParams,
     pub between_frames: super::BetweenFrames,
+    pub desired: super::Desired,
+    pub velocity: super::VelocitySource,
     pub lost_hold_s: f64,
     pub velocity_window_s: f64,
 }
@@ -180,18 +184,37 @@ impl Controller {
         if k.rbf_inputs.is_empty() {
             return Err("`controller.rbf_inputs` must name at least one input".into());
         }
+        let rbf = RbfParams {
+            nodes: k.rbf_nodes,
+            centres: match k.rbf_centres {
+                RawRbfCentres::Diagonal => RbfCentres::Diagonal,
+                RawRbfCentres::Grid => RbfCentres::Grid,
+            },
+            // Each input is a pair, one value per joint.
+            inputs: 2 * k.rbf_inputs.len(),
+            width: k.rbf_width,
+            centre_span: k.rbf_centre_span,
+            eta: k.eta,
+            weight_bound: k.rbf_weight_bound,
+            sigma: k.rbf_sigma,
+        };
+        match rbf.node_count() {
+            Some(n) if n <= MAX_RBF_NODES => {}
+            n => {
+                return Err(format!(
+                    "`controller.rbf_centres = \"grid\"` with {} levels over {} input coordinates is {} nodes; at most \
+                     {MAX_RBF_NODES} are allowed (fewer `rbf_nodes` or `rbf_inputs`)",
+                    rbf.nodes,
+                    rbf.inputs,
+                    n.map_or("more than 2^64".to_string(), |n| n.to_string())
+                ));
+            }
+        }
         let params = ControllerParams {
             lambda: k.lambda,
             kv: k.kv,
             gamma: k.gamma,
-            rbf: RbfParams {
-                nodes: k.rbf_nodes,
-                width: k.rbf_width,
-                centre_span: k.rbf_centre_span,
-                eta: k.eta,
-                weight_bound: k.rbf_weight_bound,
-                sigma: k.rbf_sigma,
-            },
+            rbf,
             rbf_inputs: k
                 .rbf_inputs
                 .iter()
@@ -212,6 +235,8 @@ impl Controller {
         Ok(Controller {
             params,
             between_frames: k.between_frames,
+            desired: k.desired,
+            velocity: k.velocity,
             lost_hold_s: k.lost_hold_s,
             velocity_window_s: k.velocity_window_s,
         })
@@ -285,6 +310,8 @@ impl Validator<'_> {
             plant,
             controller: controller.params,
             between_frames: controller.between_frames,
+            desired: controller.desired,
+            velocity: controller.velocity,
             lost_hold_s: controller.lost_hold_s,
             velocity_window_s: controller.velocity_window_s,
             noise: raw.noise,

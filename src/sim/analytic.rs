@@ -1,7 +1,9 @@
 //! The analytic measurement: exact pinhole projection of each marker
 //! centre into both cameras, with field-of-view and behind-camera checks,
-//! plus optional centroid jitter (`[noise] centroid_sigma_px`). The target
-//! velocity is exact.
+//! plus optional centroid jitter (`[noise] centroid_sigma_px`). The own
+//! marker is projected exactly (the set-point a follower is taught). The
+//! neighbours' true velocity comes along for `[controller] velocity =
+//! "exact"`.
 
 use std::collections::VecDeque;
 
@@ -10,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::measurement::{Measured, Measurement, MeasurementSet, NeighbourMeasurement};
 use crate::error::Result;
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, VelocitySource};
 use crate::vision::camera::project_stereo;
 use crate::vision::noise::jitter_observation;
 use crate::world::WorldSnapshot;
@@ -53,6 +55,7 @@ impl Measurement for Analytic {
         };
         let stereo = scenario.stereo();
         let sigma = scenario.noise().centroid_sigma_px;
+        let exact_velocity = scenario.velocity() == VelocitySource::Exact;
         let followers = (0..scenario.followers().len())
             .map(|i| {
                 let cam = &world.cameras[i];
@@ -65,16 +68,28 @@ impl Measurement for Analytic {
                             robot: j,
                             observation: project_stereo(scenario.intrinsics(), &stereo, cam, &r.marker)
                                 .map(|o| jitter_observation(&o, sigma, &mut self.rng)),
-                            velocity_cam: Some(cam.rotate_to_camera(&r.marker_velocity)),
+                            velocity_cam: exact_velocity.then(|| cam.rotate_to_camera(&r.marker_velocity)),
                             ground_truth: None,
                         }
                     })
                     .collect()
             })
             .collect();
+        let own = (0..scenario.followers().len())
+            .map(|i| {
+                project_stereo(
+                    scenario.intrinsics(),
+                    &stereo,
+                    &world.cameras[i],
+                    &world.robots[i].marker,
+                )
+                .ok()
+            })
+            .collect();
         let set = MeasurementSet {
             t: world.t,
             followers,
+            own,
             cameras: world.cameras.clone(),
         };
         Ok(Some(Measured { world, set }))

@@ -7,6 +7,7 @@ use nalgebra::{Vector2, Vector3};
 
 use super::metrics::{Crossings, Separation};
 use super::report::{ClosestApproach, FollowerReport, FollowerSample, PathCrossing};
+use super::setpoint::SetPoint;
 use super::stats::FollowerStats;
 use super::tracker::Tracker;
 use crate::model::control::{ControlTerms, FollowerController};
@@ -18,6 +19,8 @@ pub(super) struct FollowerRun {
     pub qdot: Vector2<f64>,
     pub controller: FollowerController,
     pub tracker: Tracker,
+    /// The desired features m_d.
+    pub set_point: SetPoint,
     /// What the controller computed at the latest step (none before the
     /// first).
     pub terms: Option<ControlTerms>,
@@ -35,6 +38,7 @@ impl FollowerRun {
             qdot: Vector2::zeros(),
             controller: FollowerController::new(sc.controller().clone(), q0),
             tracker: Tracker::new(sc.graph(), i),
+            set_point: SetPoint::new(sc.desired(), sc.desired_features(&sc.controller_stereo())),
             terms: None,
             was_damped: false,
             stats: FollowerStats::default(),
@@ -42,9 +46,9 @@ impl FollowerRun {
     }
 
     /// This follower's row of the time series; `target` is its
-    /// containment target −(L1⁻¹L2 ⊗ I) x_L now, `m_d` its desired
-    /// features.
-    pub fn sample(&self, sc: &Scenario, spec: &Follower, target: &Vector2<f64>, m_d: &Vector3<f64>) -> FollowerSample {
+    /// containment target −(L1⁻¹L2 ⊗ I) x_L now.
+    pub fn sample(&self, sc: &Scenario, spec: &Follower, target: &Vector2<f64>) -> FollowerSample {
+        let m_d = self.set_point.m_d();
         let tip = kinematics::tip(sc.arm(), &spec.base, &self.q);
         let terms = self.terms.as_ref();
         let seen = self.tracker.target();
@@ -56,6 +60,7 @@ impl FollowerRun {
             tip,
             e: if seen.is_some() { m_d - m } else { Vector3::zeros() },
             m,
+            m_d,
             s: terms.map_or(Vector2::zeros(), |c| c.s),
             v_o: seen.map_or(Vector3::repeat(f64::NAN), |t| t.velocity),
             containment_error: (tip - target).norm(),
@@ -71,12 +76,12 @@ impl FollowerRun {
         sc: &Scenario,
         i: usize,
         target: &Vector2<f64>,
-        m_d: &Vector3<f64>,
         t_end: f64,
         separation: &Separation,
         crossings: &Crossings,
     ) -> FollowerReport {
         let spec = &sc.followers()[i];
+        let m_d = self.set_point.m_d();
         let tip = kinematics::tip(sc.arm(), &spec.base, &self.q);
         let (final_e, final_sigma) = match self.tracker.target() {
             Some(t) => ((m_d - t.m).norm(), t.m[2]),
@@ -105,6 +110,8 @@ impl FollowerRun {
             peak_torque_nm: self.stats.peak_torque_nm(),
             torque_variation_nm: self.stats.torque_variation_nm(),
             saturated_steps: self.stats.saturated_steps,
+            desired_features_px: m_d.into(),
+            set_point_teachings: self.set_point.teachings,
             min_distance: separation.of_follower(i).map(|a| ClosestApproach {
                 robot: sc.robot_id(a.robots[1]).to_string(),
                 distance_m: a.distance,

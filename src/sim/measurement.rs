@@ -21,10 +21,10 @@ pub struct NeighbourMeasurement {
     pub robot: usize,
     /// (x1, x2, y), or why the neighbour was not seen.
     pub observation: Result<StereoObservation, NotSeen>,
-    /// The neighbour's velocity in the follower's left camera frame, m/s
-    /// (V_o^C of (5) for that neighbour), where the measurement knows it
-    /// (analytic: exactly); `None` lets the loop estimate it from the
-    /// measured positions.
+    /// The neighbour's true velocity in the follower's left camera frame,
+    /// m/s (V_o^C of (5) for that neighbour), with `[controller] velocity =
+    /// "exact"` (an oracle); `None`, the default, lets the loop estimate it
+    /// from the measured positions, in analytic and rendered runs alike.
     pub velocity_cam: Option<Vector3<f64>>,
     /// For a failed observation: what the ground truth says happened (a
     /// rendered measurement checks every loss against the true scene).
@@ -38,6 +38,9 @@ pub struct MeasurementSet {
     /// Time the frame was taken, s.
     pub t: f64,
     pub followers: Vec<Vec<NeighbourMeasurement>>,
+    /// Each follower's own marker as its own cameras measured it (what a
+    /// `taught` set-point is taught from); `None` where it was not.
+    pub own: Vec<Option<StereoObservation>>,
     /// Each follower's left camera pose when the frame was taken, from its
     /// own joint angles and kinematics (what it needs to place what it saw
     /// in its base frame).

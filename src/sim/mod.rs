@@ -22,6 +22,7 @@ mod follower;
 mod measurement;
 mod metrics;
 mod report;
+mod setpoint;
 mod stats;
 mod tracker;
 mod velocity;
@@ -37,7 +38,7 @@ pub use velocity::VelocityEstimator;
 use std::collections::VecDeque;
 use std::time::Instant;
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector2;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -85,7 +86,6 @@ pub struct Simulation<'s> {
     scenario: &'s Scenario,
     model: NominalDynamics,
     plant: Plant,
-    m_d: Vector3<f64>,
     followers: Vec<FollowerRun>,
     leader_q: Vec<Vector2<f64>>,
     pending: VecDeque<MeasurementSet>,
@@ -125,7 +125,6 @@ impl<'s> Simulation<'s> {
             plant: Plant {
                 params: *scenario.plant(),
             },
-            m_d: scenario.desired_features(&scenario.controller_stereo()),
             followers,
             leader_q,
             pending: VecDeque::new(),
@@ -281,6 +280,23 @@ impl<'s> Simulation<'s> {
             }
             f.tracker
                 .update(sc, i, t, set.t, &set.followers[i], &set.cameras[i], &mut self.events);
+            let detail = match f.set_point.update(set.own[i].as_ref()) {
+                setpoint::Taught::No => None,
+                setpoint::Taught::First => Some("from the own marker's first measurement".to_string()),
+                setpoint::Taught::Again { moved_px } => Some(format!(
+                    "again: the own marker's view moved by {moved_px:.2} px for {} frames",
+                    setpoint::TEACH_FRAMES
+                )),
+            };
+            if let Some(detail) = detail {
+                let m_d = f.set_point.m_d();
+                self.events.push(Event {
+                    t,
+                    follower: sc.followers()[i].id.clone(),
+                    kind: EventKind::SetPointTaught,
+                    detail: format!("m_d = ({:.3}, {:.3}, {:.3}) px {detail}", m_d[0], m_d[1], m_d[2]),
+                });
+            }
         }
         Ok(())
     }
@@ -331,9 +347,10 @@ impl<'s> Simulation<'s> {
                 object_jacobian: object_jacobian(&stereo, &target.m),
                 target_velocity: target.velocity,
             });
+            let m_d = f.set_point.m_d();
             let mut terms = f
                 .controller
-                .step(&self.model, &f.q, &f.qdot, &self.m_d, feedback.as_ref(), sc.dt());
+                .step(&self.model, &f.q, &f.qdot, &m_d, feedback.as_ref(), sc.dt());
             if i == 0 && self.nan_torque_at.is_some_and(|at| t >= at) {
                 terms.tau[0] = f64::NAN;
             }
@@ -464,7 +481,7 @@ impl<'s> Simulation<'s> {
             .iter()
             .zip(&self.followers)
             .zip(&targets)
-            .map(|((spec, f), target)| f.sample(sc, spec, target, &self.m_d))
+            .map(|((spec, f), target)| f.sample(sc, spec, target))
             .collect();
         sink.sample(&Sample {
             t,
@@ -484,7 +501,7 @@ impl<'s> Simulation<'s> {
             .iter()
             .zip(&targets)
             .enumerate()
-            .map(|(i, (f, target))| f.report(sc, i, target, &self.m_d, t_end, &self.separation, &self.crossings))
+            .map(|(i, (f, target))| f.report(sc, i, target, t_end, &self.separation, &self.crossings))
             .collect();
         RunReport {
             followers,

@@ -48,6 +48,9 @@ pub enum EventKind {
     /// The commanded torque exceeded the actuators' limits for the first
     /// time (counted in `saturated_steps`).
     TorqueSaturated,
+    /// The set-point m_d was taught from the own marker: at its first
+    /// measurement, and again whenever its view changed.
+    SetPointTaught,
 }
 
 /// Per-follower results of a run (the `followers` entries of summary.json).
@@ -101,6 +104,10 @@ pub struct FollowerReport {
     pub torque_variation_nm: f64,
     /// Control steps at which the actuators' limits cut the torque.
     pub saturated_steps: usize,
+    /// m_d = (x1, y, σ) at the end, px: taught, or the model's.
+    pub desired_features_px: [f64; 3],
+    /// How many times m_d was taught from the own marker (0 for `model`).
+    pub set_point_teachings: usize,
     /// The closest this follower's marker came to any other robot's.
     pub min_distance: Option<ClosestApproach>,
     /// For each other follower whose path this follower's crossed (in the
@@ -230,6 +237,8 @@ pub struct FollowerSample {
     pub e: Vector3<f64>,
     /// m of the target point, px (NaN while no target is known).
     pub m: Vector3<f64>,
+    /// m_d, px.
+    pub m_d: Vector3<f64>,
     pub s: Vector2<f64>,
     /// V_o: the target point's velocity in the left camera frame as the
     /// controller has it (exact or estimated), m/s; NaN without a target.

@@ -28,7 +28,12 @@ impl Default for MatchParams {
 }
 
 /// Pairs a robot's blobs. `stereo` is what the controller believes (f̂, B̂);
-/// `radius` the marker radius.
+/// `radius` the marker radius. The partial-occlusion test compares the
+/// blobs' areas with the area a sphere at the triangulated depth would
+/// have, both in the controller's calibration: the depth comes from f̂ and
+/// B̂, so the expected image does too (with the true f against f̂'s depth,
+/// the ratio went as (f̂/f)², and below f̂ ≈ 0.87 f every neighbour would
+/// have been refused as occluded).
 pub fn match_pair(
     left: Option<&Blob>,
     right: Option<&Blob>,
@@ -55,8 +60,12 @@ pub fn match_pair(
         return Err(NotSeen::NonPositiveDisparity { sigma: obs.sigma() });
     }
     let c = triangulate(stereo, &obs.features());
+    let believed = Intrinsics {
+        focal_px: stereo.focal_px,
+        ..*intrinsics
+    };
     for (blob, centre) in [(left, c), (right, c - Vector3::new(stereo.baseline, 0.0, 0.0))] {
-        if let Some(img) = sphere_image(intrinsics, &centre, radius) {
+        if let Some(img) = sphere_image(&believed, &centre, radius) {
             let expected = std::f64::consts::PI * img.semi_major * img.semi_minor;
             let ratio = blob.area_px / expected;
             if ratio < params.min_area_ratio {
@@ -65,4 +74,59 @@ pub fn match_pair(
         }
     }
     Ok(obs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The blob a sphere of radius `r` at `centre` (left camera frame)
+    /// makes in the left or right image of the true rig.
+    fn blob(intr: &Intrinsics, centre: &Vector3<f64>, r: f64) -> Blob {
+        let img = sphere_image(intr, centre, r).unwrap();
+        let [u, v] = img.centre_projection;
+        Blob {
+            robot: 0,
+            area_px: std::f64::consts::PI * img.semi_major * img.semi_minor,
+            u,
+            v,
+            centroid_u: img.centre[0],
+            centroid_v: img.centre[1],
+            bbox: [100, 100, 120, 120],
+            touches_border: false,
+            rejected_components: 0,
+        }
+    }
+
+    #[test]
+    fn a_whole_marker_is_not_taken_as_occluded_whatever_the_focal_length_error() {
+        let intr = Intrinsics::default();
+        let (b, r) = (0.06, 0.008);
+        let centre = Vector3::new(-0.09, 0.02, 0.35);
+        let (left, right) = (
+            blob(&intr, &centre, r),
+            blob(&intr, &(centre - Vector3::new(b, 0.0, 0.0)), r),
+        );
+        for scale in [0.8, 1.0, 1.2] {
+            let believed = StereoParams {
+                focal_px: intr.focal_px * scale,
+                baseline: b,
+            };
+            let seen = match_pair(Some(&left), Some(&right), &intr, &believed, r, &MatchParams::default());
+            assert!(seen.is_ok(), "focal_scale {scale}: {seen:?}");
+        }
+        // Half of it hidden is still refused.
+        let half = Blob {
+            area_px: 0.5 * left.area_px,
+            ..left
+        };
+        let believed = StereoParams {
+            focal_px: intr.focal_px * 1.2,
+            baseline: b,
+        };
+        assert!(matches!(
+            match_pair(Some(&half), Some(&right), &intr, &believed, r, &MatchParams::default()),
+            Err(NotSeen::PartiallyOccluded { .. })
+        ));
+    }
 }

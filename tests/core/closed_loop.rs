@@ -48,7 +48,17 @@ fn paper_keeps_every_graph_edge_in_view_for_the_whole_run() {
     for f in &report.followers {
         assert_eq!(f.lost_measurements, 0, "{} lost a neighbour", f.id);
     }
-    assert!(report.events.is_empty(), "{:?}", report.events);
+    // Nothing happens but each follower's set-point being taught at the
+    // first frame.
+    assert_eq!(report.events.len(), report.followers.len(), "{:?}", report.events);
+    assert!(
+        report
+            .events
+            .iter()
+            .all(|e| e.kind == sim::EventKind::SetPointTaught && e.t == 0.0),
+        "{:?}",
+        report.events
+    );
 }
 
 #[test]
@@ -101,9 +111,9 @@ fn rbf_term_reduces_the_image_error_under_model_error_and_disturbance() {
 
 /// Theorem 1 with W* = 0 (so ε = ω): ∫ξ²‖s‖² ≤ γ²∫‖ω‖² + s(0)ᵀM s(0) for
 /// ξ² = 2K_v, in the ideal case: exact measurement at every control step,
-/// and q̈_r the derivative of q̇_r, as (22) takes it (the raw backward
-/// difference, `accel_filter_s = 0`, not the default filter at the camera
-/// period).
+/// the exact target velocity V_o, and q̈_r the derivative of q̇_r, as (22)
+/// takes it (the raw backward difference, `accel_filter_s = 0`, not the
+/// default filter at the camera period).
 ///
 /// The proof integrates V̇ of (22); the simulation is discrete (RK4 with τ
 /// held over a step, q̈_r by backward difference, Euler adaptation), so
@@ -117,6 +127,7 @@ fn theorem_1_l2_gain_bound_holds_in_the_ideal_case() {
             ("dt", &dt.to_string()),
             ("camera.rate_hz", &(1.0 / dt).to_string()),
             ("controller.accel_filter_s", "0.0"),
+            ("controller.velocity", "exact"),
         ]);
         run(&sc).0
     };

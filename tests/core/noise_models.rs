@@ -52,25 +52,51 @@ fn image_noise_has_the_requested_spread_and_no_bias() {
     assert!((std / expected - 1.0).abs() < 0.02, "std {std} vs {expected}");
 }
 
+/// A calibration error (f̂ ≠ f, B̂ ≠ B) with a taught set-point (the
+/// default) still puts every follower on its target; with the `model`
+/// set-point it is a set-point error, which the image error does not show.
 #[test]
-fn a_focal_length_error_biases_the_containment_it_reaches() {
-    let run = |scale: f64| {
-        let sc = crate::common::paper_with(&[("noise.focal_scale", &scale.to_string())]);
+fn a_taught_set_point_makes_calibration_errors_harmless_and_a_model_one_does_not() {
+    let run = |key: &str, scale: f64, desired: &str| {
+        let sc = crate::common::paper_with(&[(key, &scale.to_string()), ("controller.desired", desired)]);
         sim::run(&sc, &mut Analytic::new(0), &mut Vec::new()).unwrap()
     };
-    let exact = run(1.0);
-    let wrong = run(1.05);
-    for (a, b) in exact.followers.iter().zip(&wrong.followers) {
-        println!(
-            "{}: containment {:.3} mm calibrated, {:.3} mm with f̂ = 1.05 f (final |e| {:.3} px)",
-            a.id,
-            a.final_containment_error_m * 1e3,
-            b.final_containment_error_m * 1e3,
-            b.final_image_error_px
-        );
-        // The controller still zeroes its own image error…
-        assert!(b.final_image_error_px < 1.0);
-        // …but m_d computed with f̂ is not where the own marker is seen.
-        assert!(b.final_containment_error_m > 2.0 * a.final_containment_error_m);
+    let exact = run("noise.focal_scale", 1.0, "taught");
+    for (key, scale) in [
+        ("noise.focal_scale", 0.95),
+        ("noise.focal_scale", 1.05),
+        ("noise.baseline_scale", 0.9),
+        ("noise.baseline_scale", 1.1),
+    ] {
+        let taught = run(key, scale, "taught");
+        let model = run(key, scale, "model");
+        for ((t, m), e) in taught.followers.iter().zip(&model.followers).zip(&exact.followers) {
+            println!(
+                "{key} = {scale}, {}: containment {:.3} mm taught, {:.3} mm model (calibrated {:.3} mm; final |e| {:.3} px model)",
+                t.id,
+                t.final_containment_error_m * 1e3,
+                m.final_containment_error_m * 1e3,
+                e.final_containment_error_m * 1e3,
+                m.final_image_error_px
+            );
+            assert!(
+                t.final_containment_error_m <= 3e-3,
+                "{key} = {scale}, {}: taught {} m",
+                t.id,
+                t.final_containment_error_m
+            );
+            // With a focal-length error the model set-point's controller
+            // still zeroes its own image error (a baseline error leaves
+            // some: σ_d = f B̂/Z_d is not where the target can appear)…
+            if key == "noise.focal_scale" {
+                assert!(m.final_image_error_px < 1.0);
+            }
+            // …but m_d computed with f̂ is not where the own marker is seen.
+            assert!(
+                m.final_containment_error_m > 2.0 * e.final_containment_error_m,
+                "{key} = {scale}, {}",
+                m.id
+            );
+        }
     }
 }

@@ -310,3 +310,100 @@ fn gpu_extraction_closes_the_loop_like_the_cpu_and_ignores_which_outputs_are_on(
         "tips differ by {worst} m between the GPU and CPU extraction"
     );
 }
+
+/// `stereoservo sweep` with `args` into a fresh directory: per row, the
+/// varied values, the status, the worst final containment error (m) and
+/// the last hull entry (s, NaN if a follower ends outside).
+fn sweep(dir: &std::path::Path, name: &str, args: &[&str]) -> Vec<(Vec<String>, String, f64, f64)> {
+    let out = dir.join(name);
+    let mut all = vec!["sweep", "--quiet", "--out", out.to_str().unwrap()];
+    all.extend_from_slice(args);
+    let o = common::stereoservo(&all);
+    assert!(o.status.success(), "{name}: {}", common::stderr(&o));
+    let text = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|c| *c == name).unwrap();
+    let (seed, status) = (col("seed"), col("status"));
+    let (err, entry) = (col("max_final_containment_error_m"), col("max_hull_entry_time_s"));
+    lines
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            let num = |k: usize| c[k].parse().unwrap_or(f64::NAN);
+            (
+                c[..seed].iter().map(|s| s.to_string()).collect(),
+                c[status].to_string(),
+                num(err),
+                num(entry),
+            )
+        })
+        .collect()
+}
+
+/// With the set-point taught from the own marker (the default), a
+/// calibration error of 5 % in f or 10 % in B leaves every follower inside
+/// the hull and on its target through pixels too.
+#[test]
+fn calibration_errors_through_pixels_stay_contained_with_a_taught_set_point() {
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    for (name, vary) in [
+        ("focal", "noise.focal_scale=0.95,1.05"),
+        ("baseline", "noise.baseline_scale=0.9,1.1"),
+    ] {
+        for (values, status, err, entry) in sweep(
+            dir.path(),
+            name,
+            &["--vary", vary, "--seeds", "1", "--duration", "10", "--jobs", "2"],
+        ) {
+            println!(
+                "{name} {values:?}: worst containment {:.3} mm, last hull entry {entry:.3} s",
+                err * 1e3
+            );
+            assert_eq!(status, "ok");
+            assert!(err <= 5e-3, "{values:?}: {err} m");
+            assert!(entry.is_finite(), "{values:?}: a follower ends outside the hull");
+        }
+    }
+}
+
+/// Analytic noise is as honest as rendered noise: the same jitter enters
+/// the same measurement chain (the neighbours' velocities estimated from
+/// the noisy positions in both), so the worst containment errors agree
+/// within a factor of 2 (20 s, 3 seeds each).
+#[test]
+fn analytic_and_rendered_runs_degrade_alike_under_centroid_noise() {
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let worst = |measure: &str| -> Vec<f64> {
+        let rows = sweep(
+            dir.path(),
+            measure,
+            &[
+                "--measure",
+                measure,
+                "--noise-px",
+                "1",
+                "--seeds",
+                "3",
+                "--duration",
+                "20",
+                "--jobs",
+                "2",
+            ],
+        );
+        rows.iter().map(|r| r.2).collect()
+    };
+    let (analytic, rendered) = (worst("analytic"), worst("rendered"));
+    println!(
+        "worst containment at 1 px, mm: analytic {:?}, rendered {:?}",
+        analytic.iter().map(|e| (e * 1e4).round() / 10.0).collect::<Vec<_>>(),
+        rendered.iter().map(|e| (e * 1e4).round() / 10.0).collect::<Vec<_>>()
+    );
+    let max = |v: &[f64]| v.iter().cloned().fold(0.0, f64::max);
+    let ratio = max(&rendered) / max(&analytic);
+    assert!((0.5..=2.0).contains(&ratio), "rendered / analytic = {ratio}");
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let ratio = mean(&rendered) / mean(&analytic);
+    assert!((0.5..=2.0).contains(&ratio), "mean rendered / analytic = {ratio}");
+}
