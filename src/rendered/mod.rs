@@ -23,7 +23,7 @@ use crate::render::moments::{GpuMoments, blobs_from_moments};
 use crate::render::scene::marker_palette;
 use crate::render::{GpuContext, Renderer, stereo_frame};
 use crate::scenario::{Extraction, RenderOptions, Scenario, VelocitySource};
-use crate::sim::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement};
+use crate::sim::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker};
 use crate::vision::camera::Intrinsics;
 use crate::vision::extract::{Blob, Extractor, ExtractorParams};
 use crate::vision::image::{Image, ImageRgba, copy_views};
@@ -364,9 +364,14 @@ impl Rendered {
         let own = (0..scenario.followers().len())
             .map(|i| {
                 let find = |view: usize| self.blobs[view].iter().find(|b| b.robot == i);
-                match_pair(find(2 * i), find(2 * i + 1), &intr, &stereo, r, &self.match_params)
+                let (left, right) = (find(2 * i), find(2 * i + 1));
+                let observation = match_pair(left, right, &intr, &stereo, r, &self.match_params)
                     .map(|o| jitter_observation(&o, noise.centroid_sigma_px, &mut self.own_jitter_rng))
-                    .ok()
+                    .ok()?;
+                Some(OwnMarker {
+                    observation,
+                    area_px: Some([left?.area_px, right?.area_px]),
+                })
             })
             .collect();
         MeasurementSet {

@@ -10,7 +10,7 @@ use std::collections::VecDeque;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::measurement::{Measured, Measurement, MeasurementSet, NeighbourMeasurement};
+use super::measurement::{Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker};
 use crate::error::Result;
 use crate::scenario::{Scenario, VelocitySource};
 use crate::vision::camera::project_stereo;
@@ -84,6 +84,10 @@ impl Measurement for Analytic {
                     &world.robots[i].marker,
                 )
                 .ok()
+                .map(|observation| OwnMarker {
+                    observation,
+                    area_px: None,
+                })
             })
             .collect();
         let set = MeasurementSet {

@@ -7,7 +7,7 @@ use nalgebra::{Vector2, Vector3};
 
 use super::metrics::{Crossings, Separation};
 use super::report::{ClosestApproach, FollowerReport, FollowerSample, PathCrossing};
-use super::setpoint::SetPoint;
+use super::setpoint::{self, SetPoint};
 use super::stats::FollowerStats;
 use super::tracker::Tracker;
 use crate::model::control::{ControlTerms, FollowerController};
@@ -38,7 +38,11 @@ impl FollowerRun {
             qdot: Vector2::zeros(),
             controller: FollowerController::new(sc.controller().clone(), q0),
             tracker: Tracker::new(sc.graph(), i),
-            set_point: SetPoint::new(sc.desired(), sc.desired_features(&sc.controller_stereo())),
+            set_point: SetPoint::new(
+                sc.desired(),
+                sc.desired_features(&sc.controller_stereo()),
+                setpoint::teach_frames(sc.camera_rate_hz()),
+            ),
             terms: None,
             was_damped: false,
             stats: FollowerStats::default(),
@@ -112,6 +116,7 @@ impl FollowerRun {
             saturated_steps: self.stats.saturated_steps,
             desired_features_px: m_d.into(),
             set_point_teachings: self.set_point.teachings,
+            own_marker_hidden_frames: self.set_point.hidden_frames,
             min_distance: separation.of_follower(i).map(|a| ClosestApproach {
                 robot: sc.robot_id(a.robots[1]).to_string(),
                 distance_m: a.distance,

@@ -31,6 +31,16 @@ pub struct NeighbourMeasurement {
     pub ground_truth: Option<LossCause>,
 }
 
+/// A follower's own marker as its own cameras measured it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OwnMarker {
+    pub observation: StereoObservation,
+    /// Σ α of its left and right blobs, px: the own marker is fixed to its
+    /// cameras, so a smaller area means something passed in front of it.
+    /// `None` where nothing can (analytic measurement).
+    pub area_px: Option<[f64; 2]>,
+}
+
 /// Everything measured at one camera frame: per follower, one entry per
 /// neighbour in the graph's order.
 #[derive(Debug, Clone, PartialEq)]
@@ -40,7 +50,7 @@ pub struct MeasurementSet {
     pub followers: Vec<Vec<NeighbourMeasurement>>,
     /// Each follower's own marker as its own cameras measured it (what a
     /// `taught` set-point is taught from); `None` where it was not.
-    pub own: Vec<Option<StereoObservation>>,
+    pub own: Vec<Option<OwnMarker>>,
     /// Each follower's left camera pose when the frame was taken, from its
     /// own joint angles and kinematics (what it needs to place what it saw
     /// in its base frame).

@@ -28,7 +28,7 @@ mod tracker;
 mod velocity;
 
 pub use analytic::Analytic;
-pub use measurement::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement};
+pub use measurement::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker};
 pub use report::{
     ClosestApproach, Ended, Event, EventKind, FollowerReport, FollowerSample, Interval, L2GainCheck, LossInterval,
     PairApproach, PathCrossing, RunReport, Sample, SampleSink, Timing,
@@ -282,10 +282,13 @@ impl<'s> Simulation<'s> {
                 .update(sc, i, t, set.t, &set.followers[i], &set.cameras[i], &mut self.events);
             let detail = match f.set_point.update(set.own[i].as_ref()) {
                 setpoint::Taught::No => None,
-                setpoint::Taught::First => Some("from the own marker's first measurement".to_string()),
+                setpoint::Taught::First => Some(format!(
+                    "from the own marker's first measurement (then the median of its first {} frames)",
+                    f.set_point.frames()
+                )),
                 setpoint::Taught::Again { moved_px } => Some(format!(
-                    "again: the own marker's view moved by {moved_px:.2} px for {} frames",
-                    setpoint::TEACH_FRAMES
+                    "again: the median of the own marker's view moved by {moved_px:.2} px for two blocks of {} frames",
+                    f.set_point.frames()
                 )),
             };
             if let Some(detail) = detail {

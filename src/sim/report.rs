@@ -108,6 +108,9 @@ pub struct FollowerReport {
     pub desired_features_px: [f64; 3],
     /// How many times m_d was taught from the own marker (0 for `model`).
     pub set_point_teachings: usize,
+    /// Frames whose own-marker measurement was not taught from: the own
+    /// marker showed less area than when taught (something in front of it).
+    pub own_marker_hidden_frames: usize,
     /// The closest this follower's marker came to any other robot's.
     pub min_distance: Option<ClosestApproach>,
     /// For each other follower whose path this follower's crossed (in the

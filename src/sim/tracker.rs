@@ -168,6 +168,16 @@ impl Tracker {
                 }
                 Err(why) => {
                     self.lost += 1;
+                    // The held position stands still, so its velocity is
+                    // zero: a stale velocity fed forward (12) while the
+                    // position is frozen pushes the follower away from the
+                    // target for the whole hold (rendered `large`, where L5
+                    // hides F14 from F13 and F15 for up to 1.5 s at a time; with
+                    // a 0.2 s window 529 mm at 20 s with the stale velocity, 17 mm
+                    // without).
+                    if let Some((obs, _)) = track.last {
+                        track.last = Some((obs, Vector3::zeros()));
+                    }
                     if track.lost_since.is_none() {
                         track.lost_since = Some(taken);
                         track.velocity.reset();

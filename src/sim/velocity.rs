@@ -1,5 +1,5 @@
-//! A neighbour's velocity from its measured positions (rendered
-//! measurement, where no measurement brings one).
+//! A neighbour's velocity from its measured positions (`[controller]
+//! velocity = "estimated"`, both measurement modes).
 
 use std::collections::VecDeque;
 
@@ -8,11 +8,25 @@ use nalgebra::{Matrix3, Vector3};
 /// A neighbour's world velocity from its reconstructed positions: a
 /// least-squares quadratic p(τ) = a + bτ + cτ² over the last `window`
 /// seconds, τ = t − t_latest, and v = b, the slope at the latest frame.
+///
 /// A straight-line fit would be less noisy but report the velocity of the
 /// window's middle, half a window late; the quadratic removes that lag for
-/// smooth motion (measured on `paper`: containment error 1–2.5 mm with a
-/// 0.5 s line, 0.1–0.6 mm with a 0.1 s line), at about four times the
-/// noise of a line over the same window.
+/// smooth motion (`paper`, analytic, 20 s: worst containment error 0.67 mm
+/// with a 0.2 s quadratic, 1.27 mm with a 0.2 s line, 2.49 mm with a 0.5 s
+/// line). The price is overshoot: its gain against the true derivative
+/// rises above 1 with frequency (at 100 Hz: 1.02 / 1.14 at 0.32 / 1 Hz for
+/// a 0.2 s window, 1.04 / 1.27 for 0.3 s, 1.09 / 1.51 for 0.5 s). Every
+/// follower feeds its neighbours' velocities forward (12), so on a long
+/// path of followers a gain above 1 is a loop that grows: `large` with a
+/// 0.5 s window settled into a 0.32 Hz limit cycle (analytic: 56 mm at
+/// 20 s, six followers out of the hull; rendered, where 0.5 s was already
+/// the default: 50–160 mm swings); with 0.3 s it converged to 3.2 mm, with
+/// 0.2 s to 2.1 mm. A shorter window passes more noise: the slope's noise
+/// gain is 3.7 / 7.8 / 13.8 s⁻¹ per metre of position noise for 0.5 / 0.3 /
+/// 0.2 s, and at 1 px of jitter τ1's std over the last 10 s of `paper` is
+/// 1.8–2.1 / 3.3–4.2 / 6.3–8.3 N·m (1.4–1.5 with the exact velocity).
+/// Hence the default `velocity_window_s` of 0.3 s: the shortest that keeps
+/// a long path stable at half the torque noise of 0.2 s.
 #[derive(Debug, Clone, Default)]
 pub struct VelocityEstimator {
     history: VecDeque<(f64, Vector3<f64>)>,

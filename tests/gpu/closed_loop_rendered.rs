@@ -319,7 +319,7 @@ fn sweep(dir: &std::path::Path, name: &str, args: &[&str]) -> Vec<(Vec<String>, 
     let mut all = vec!["sweep", "--quiet", "--out", out.to_str().unwrap()];
     all.extend_from_slice(args);
     let o = common::stereoservo(&all);
-    assert!(o.status.success(), "{name}: {}", common::stderr(&o));
+    assert!(o.status.success(), "{name}: {} {}", o.status, common::stderr(&o));
     let text = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
