@@ -42,15 +42,18 @@ noise() {
     run pixel8 --no-mcap --pixel-sigma 8 --duration 10
     summ "rendered --noise-px 1, 10 s" "$out/noise1" "rendered --pixel-sigma 8, 10 s" "$out/pixel8"
 }
+vs_sweep() { # MEASURE: 1 px of jitter, 20 s, 3 seeds
+    rm -rf "$out/vs-$1"
+    "$bin" sweep --quiet --out "$out/vs-$1" --measure "$1" --noise-px 1 --seeds 3 --duration 20 --jobs 2
+    echo "$1 at 1 px, 20 s:"
+    sweep_table "$out/vs-$1"
+}
 analytic() {
     run analytic --no-mcap --measure analytic
     run analytic-norbf --no-mcap --measure analytic --no-rbf
     summ "analytic" "$out/analytic" "analytic --no-rbf" "$out/analytic-norbf"
-    for m in analytic rendered; do
-        rm -rf "$out/vs-$m"
-        "$bin" sweep --quiet --out "$out/vs-$m" --measure $m --noise-px 1 --seeds 3 --duration 20 --jobs 2
-        echo "$m at 1 px, 20 s:"; sweep_table "$out/vs-$m"
-    done
+    vs_sweep analytic
+    vs_sweep rendered
 }
 rbf() {
     for c in diagonal grid; do
@@ -105,7 +108,7 @@ latency() {
     rm -rf "$out/latency"
     "$bin" sweep --quiet --out "$out/latency" --vary noise.latency_frames=0,2,5 --vary noise.centroid_sigma_px=0,1,2 --seeds 3 --duration 10 --jobs 2
     sweep_table "$out/latency"
-    "$bin" plot "$out/latency"
+    echo "figure: $out/latency/sweep.png"
 }
 
 sections=("$@")

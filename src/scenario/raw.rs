@@ -215,7 +215,7 @@ impl Default for RawController {
             desired: Desired::Taught,
             velocity: VelocitySource::Estimated,
             lost_hold_s: 0.5,
-            velocity_window_s: 0.3,
+            velocity_window_s: 0.5,
         }
     }
 }

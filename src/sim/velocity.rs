@@ -25,8 +25,13 @@ use nalgebra::{Matrix3, Vector3};
 /// gain is 3.7 / 7.8 / 13.8 s⁻¹ per metre of position noise for 0.5 / 0.3 /
 /// 0.2 s, and at 1 px of jitter τ1's std over the last 10 s of `paper` is
 /// 1.8–2.1 / 3.3–4.2 / 6.3–8.3 N·m (1.4–1.5 with the exact velocity).
-/// Hence the default `velocity_window_s` of 0.3 s: the shortest that keeps
-/// a long path stable at half the torque noise of 0.2 s.
+/// And a short window does not tolerate latency: the positions are
+/// reconstructed with the follower's own current pose, so with
+/// `latency_frames = 5` its own motion feeds back into the estimate 50 ms
+/// late, and `paper` (analytic, 20 s) ends 131 / 61 / 0.73 mm from its
+/// targets with 0.2 / 0.3 / 0.5 s (0.64 mm with the exact velocity).
+/// Hence the default `velocity_window_s` of 0.5 s, and `large.toml`'s own
+/// 0.3 s: no one window suits every graph and latency, so it is a key.
 #[derive(Debug, Clone, Default)]
 pub struct VelocityEstimator {
     history: VecDeque<(f64, Vector3<f64>)>,
