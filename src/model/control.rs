@@ -49,10 +49,9 @@ pub struct ControllerParams {
     /// turns each frame into an impulse M Δq̇_r / dt, which doubles when dt
     /// halves; filtered at one camera period the torque is what an
     /// actuator could give (`paper` at 1 px jitter: τ1's std over the last
-    /// 10 s 25.8–34.3 N·m raw at dt = 1 ms and 50.9–67.7 at 0.5 ms,
-    /// 3.3–4.3 N·m filtered at both). Default 0.01, the `paper` camera's
-    /// period (a scenario's
-    /// default is its own camera's period).
+    /// 10 s 13.2–16.8 N·m raw at dt = 1 ms and 26.0–33.1 at 0.5 ms,
+    /// 1.8–2.2 N·m filtered at both). Default 0.01, the `paper` camera's
+    /// period (a scenario's default is its own camera's period).
     pub accel_filter_s: f64,
 }
 
