@@ -50,6 +50,16 @@ pub enum Error {
         value: Vec<f64>,
     },
 
+    /// A control law gave no usable command (a non-finite torque or rate,
+    /// or it panicked).
+    #[error("{robot} at t = {t:.4} s: {what} (law `{law}`)")]
+    LawFailed {
+        robot: String,
+        t: f64,
+        law: String,
+        what: String,
+    },
+
     /// The run was stopped (Ctrl-C) at simulated time `t`.
     #[error("interrupted at t = {t:.3} s; the outputs hold everything up to then")]
     Interrupted { t: f64 },
@@ -72,7 +82,11 @@ impl Error {
             | Error::UnknownScenario { .. }
             | Error::Unsupported(_)
             | Error::OutputExists { .. } => 2,
-            Error::Gpu(_) | Error::NonFinite { .. } | Error::Interrupted { .. } | Error::Io { .. } => 1,
+            Error::Gpu(_)
+            | Error::NonFinite { .. }
+            | Error::LawFailed { .. }
+            | Error::Interrupted { .. }
+            | Error::Io { .. } => 1,
         }
     }
 

@@ -21,6 +21,7 @@
 //! [`bench`] and the command line.
 
 pub mod bench;
+pub mod control;
 pub mod error;
 pub mod model;
 pub mod record;

@@ -21,6 +21,104 @@ pub enum RbfInput {
     ReferenceAcceleration,
 }
 
+/// The true model error ω of Theorem 1 at a step, for a given q̇_r, q̈_r:
+/// (M − M̂) q̈_r + (C − Ĉ) q̇_r + (G − Ĝ) + d + τ_d. Only the `oracle` law is
+/// given it.
+pub type ModelError<'a> = &'a dyn Fn(&Vector2<f64>, &Vector2<f64>) -> Vector2<f64>;
+
+/// The control laws a follower can run (`[controller] law`, or per
+/// follower `[[follower]] law`); the README gives each one's equations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Law {
+    /// (11)–(18): sliding surface, RBF compensation, L2 robust term.
+    Paper,
+    /// The same surface with K_i ∫s dt in place of the network.
+    SmcIntegral,
+    /// τ = M̂ (q̈_r − K_d s) + Ĉ q̇ + Ĝ: model-based tracking of q̇_r.
+    ComputedTorque,
+    /// τ = J_iᵀ K_p e − K_d q̇ + Ĝ(q): image-based PD with gravity
+    /// compensation, no feed-forward of V_o.
+    PdGravity,
+    /// q̇ = q̇_r imposed exactly: velocity-controlled joints.
+    Kinematic,
+    /// (18) with the true ω in place of Ŵᵀ Ψ.
+    Oracle,
+}
+
+impl Law {
+    pub const ALL: [Law; 6] = [
+        Law::Paper,
+        Law::SmcIntegral,
+        Law::ComputedTorque,
+        Law::PdGravity,
+        Law::Kinematic,
+        Law::Oracle,
+    ];
+
+    /// The name scenario files use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Law::Paper => "paper",
+            Law::SmcIntegral => "smc_integral",
+            Law::ComputedTorque => "computed_torque",
+            Law::PdGravity => "pd_gravity",
+            Law::Kinematic => "kinematic",
+            Law::Oracle => "oracle",
+        }
+    }
+
+    /// The extra values the law logs at every step (columns `F_<name>` of
+    /// timeseries.csv), in order.
+    pub fn diagnostic_names(self) -> &'static [&'static str] {
+        match self {
+            Law::SmcIntegral => &["integral_s1", "integral_s2"],
+            _ => &[],
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Law> {
+        Law::ALL.into_iter().find(|l| l.name() == name)
+    }
+}
+
+/// Gains of the baseline laws. The defaults were tuned on `paper`
+/// (analytic, 20 s; README, *Control laws*).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BaselineGains {
+    /// K_i of `smc_integral`, N·m/rad. Default 500: of 50, 200, 500, 1000,
+    /// 3000 (14.1 / 1.99 / 0.85 / 0.70 / 0.29 mm) the smallest that matches
+    /// the paper law's accuracy (0.84 mm), so the two compare at equal
+    /// accuracy.
+    pub ki: f64,
+    /// K_d of `computed_torque`, 1/s. Default 1000: the offset the 10 %
+    /// model error leaves falls as 1/K_d (69 / 17 / 6.7 / 3.3 mm at 50 /
+    /// 200 / 500 / 1000), but s decays by a factor 1 − K_d dt M̂/M per
+    /// step, which alternates in sign above K_d ≈ 1.1/dt: 1500 and 2000
+    /// chatter at dt = 1 ms (their torque variation falls 1.6× and 5.9×
+    /// at dt = 0.5 ms, against none for 1000).
+    pub kd: f64,
+    /// K_p of `pd_gravity`, N·m·rad/px². Default 0.01.
+    pub kp: f64,
+    /// K_d of `pd_gravity`, N·m·s/rad. Default 100: with K_p = 0.01 the
+    /// least torque (peak 1013 N·m, from the first frame's 117 px error)
+    /// of the pairs K_p ∈ {0.003, 0.01, 0.03} × K_d ∈ {5, 20, 50, 100,
+    /// 200} that end every follower in the hull (9.5 mm); smaller K_p
+    /// leaves the gravity error's offset outside it, larger ones need
+    /// more damping and torque.
+    pub pd_kd: f64,
+}
+
+impl Default for BaselineGains {
+    fn default() -> Self {
+        Self {
+            ki: 500.0,
+            kd: 1000.0,
+            kp: 0.01,
+            pd_kd: 100.0,
+        }
+    }
+}
+
 /// Gains and options of one follower's controller. `Default` gives the
 /// `paper` scenario's values (docs/design.md §3).
 #[derive(Debug, Clone, PartialEq)]
@@ -53,6 +151,8 @@ pub struct ControllerParams {
     /// 1.8–2.2 N·m filtered at both). Default 0.01, the `paper` camera's
     /// period (a scenario's default is its own camera's period).
     pub accel_filter_s: f64,
+    /// Gains of the laws other than the paper's.
+    pub baseline: BaselineGains,
 }
 
 impl Default for ControllerParams {
@@ -69,6 +169,7 @@ impl Default for ControllerParams {
                 max: 20.0,
             },
             accel_filter_s: 0.01,
+            baseline: BaselineGains::default(),
         }
     }
 }
@@ -144,28 +245,119 @@ pub fn torque(
         - (0.5 / (gamma * gamma) + kv) * s
 }
 
-/// One follower's controller and its internal state (Ŵ, the q̈_r filter).
+/// The servo law's reference (11)–(12) and its state: q̇_r from the
+/// target feedback (or, with no target, from the joint position held since
+/// it was lost), q̈_r from its filtered backward difference, and s. Every
+/// law built on the sliding surface shares it.
 #[derive(Debug, Clone)]
-pub struct FollowerController {
-    params: ControllerParams,
-    q0: Vector2<f64>,
-    network: RbfNetwork,
+pub struct ServoReference {
+    lambda: f64,
+    damping: Damping,
+    accel_filter_s: f64,
     prev_qdot_r: Option<Vector2<f64>>,
     qddot_r: Vector2<f64>,
     /// Joint position held while no target is known (set when it is lost).
     hold: Option<Vector2<f64>>,
 }
 
-impl FollowerController {
-    pub fn new(params: ControllerParams, q0: Vector2<f64>) -> Self {
-        let network = RbfNetwork::new(params.rbf.clone());
+/// What [`ServoReference::step`] gives at one control step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reference {
+    pub qdot_r: Vector2<f64>,
+    pub qddot_r: Vector2<f64>,
+    pub s: Vector2<f64>,
+    /// e = m_d − m, px (zero while no target is known).
+    pub e: Vector3<f64>,
+    pub damped: bool,
+    /// s_min(J_i), px/rad (NaN while no target).
+    pub s_min: f64,
+}
+
+impl ServoReference {
+    /// Λ = λ I, the damping of J⁺ and the q̈_r filter's time constant.
+    pub fn new(lambda: f64, damping: Damping, accel_filter_s: f64) -> Self {
         Self {
-            params,
-            q0,
-            network,
+            lambda,
+            damping,
+            accel_filter_s,
             prev_qdot_r: None,
             qddot_r: Vector2::zeros(),
             hold: None,
+        }
+    }
+
+    /// One control period. With no target known the follower holds the
+    /// joint position it had when the target was lost, q̇_r = Λ (q_hold −
+    /// q): the same law with the error taken in joint space, so gravity
+    /// and model errors cannot make it creep; q̇_r = 0 would leave a
+    /// velocity damper, which drifts at ‖G − Ĝ‖/(K_v + 1/(2γ²)) rad/s
+    /// until the network has learnt G − Ĝ.
+    pub fn step(
+        &mut self,
+        q: &Vector2<f64>,
+        qdot: &Vector2<f64>,
+        m_d: &Vector3<f64>,
+        target: Option<&TargetFeedback>,
+        dt: f64,
+    ) -> Reference {
+        let (qdot_r, e, damped, s_min) = match target {
+            Some(t) => {
+                let e = m_d - t.m;
+                let pinv = damped_pseudo_inverse(&t.robot_jacobian, &self.damping);
+                let qdot_r = reference_velocity(&pinv.pinv, &t.object_jacobian, &t.target_velocity, self.lambda, &e);
+                (qdot_r, e, pinv.damped(), pinv.s_min)
+            }
+            None => {
+                let hold = *self.hold.get_or_insert(*q);
+                (self.lambda * (hold - q), Vector3::zeros(), false, f64::NAN)
+            }
+        };
+        if target.is_some() {
+            self.hold = None;
+        }
+        let qddot_r = self.reference_acceleration(&qdot_r, dt);
+        Reference {
+            qdot_r,
+            qddot_r,
+            s: sliding_surface(qdot, &qdot_r),
+            e,
+            damped,
+            s_min,
+        }
+    }
+
+    /// q̈_r from the backward difference of q̇_r, optionally low-passed:
+    /// z ← z + (Δq̇_r/dt − z) dt/(τ_f + dt). Zero on the first step.
+    fn reference_acceleration(&mut self, qdot_r: &Vector2<f64>, dt: f64) -> Vector2<f64> {
+        if let Some(prev) = self.prev_qdot_r {
+            let raw = (qdot_r - prev) / dt;
+            let alpha = dt / (self.accel_filter_s + dt);
+            self.qddot_r += alpha * (raw - self.qddot_r);
+        }
+        self.prev_qdot_r = Some(*qdot_r);
+        self.qddot_r
+    }
+}
+
+/// One follower's controller of section 4 and its internal state (the
+/// servo reference, Ŵ).
+#[derive(Debug, Clone)]
+pub struct FollowerController {
+    params: ControllerParams,
+    q0: Vector2<f64>,
+    reference: ServoReference,
+    network: RbfNetwork,
+}
+
+impl FollowerController {
+    pub fn new(params: ControllerParams, q0: Vector2<f64>) -> Self {
+        let network = RbfNetwork::new(params.rbf.clone());
+        let reference = ServoReference::new(params.lambda, params.damping, params.accel_filter_s);
+        Self {
+            params,
+            q0,
+            reference,
+            network,
         }
     }
 
@@ -173,13 +365,10 @@ impl FollowerController {
         &self.network
     }
 
-    /// One control period: computes τ from the target feedback and adapts
-    /// Ŵ by (17). With no target known the follower holds the joint
-    /// position it had when the target was lost, q̇_r = Λ (q_hold − q):
-    /// the same law with the error taken in joint space, so gravity and
-    /// model errors (which the RBF keeps learning) cannot make it creep;
-    /// q̇_r = 0 would leave a velocity damper, which drifts at
-    /// ‖G − Ĝ‖/(K_v + 1/(2γ²)) rad/s until the network has learnt G − Ĝ.
+    /// One control period: computes τ (18) from the target feedback
+    /// ([`ServoReference::step`]) and adapts Ŵ by (17). `model_error`, if
+    /// given, is the true ω for the step's q̇_r, q̈_r: it takes the place
+    /// of Ŵᵀ Ψ (the `oracle` law of (14)) and the network is not adapted.
     pub fn step(
         &mut self,
         model: &NominalDynamics,
@@ -189,57 +378,45 @@ impl FollowerController {
         target: Option<&TargetFeedback>,
         dt: f64,
     ) -> ControlTerms {
-        let p = &self.params;
-        let (qdot_r, e, damped, s_min) = match target {
-            Some(t) => {
-                let e = m_d - t.m;
-                let pinv = damped_pseudo_inverse(&t.robot_jacobian, &p.damping);
-                let qdot_r = reference_velocity(&pinv.pinv, &t.object_jacobian, &t.target_velocity, p.lambda, &e);
-                (qdot_r, e, pinv.damped(), pinv.s_min)
-            }
-            None => {
-                let hold = *self.hold.get_or_insert(*q);
-                (p.lambda * (hold - q), Vector3::zeros(), false, f64::NAN)
-            }
-        };
-        if target.is_some() {
-            self.hold = None;
-        }
-        let qddot_r = self.reference_acceleration(&qdot_r, dt);
-        let s = sliding_surface(qdot, &qdot_r);
+        self.step_with(model, q, qdot, m_d, target, dt, None)
+    }
 
+    /// [`FollowerController::step`] with the oracle's ω.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_with(
+        &mut self,
+        model: &NominalDynamics,
+        q: &Vector2<f64>,
+        qdot: &Vector2<f64>,
+        m_d: &Vector3<f64>,
+        target: Option<&TargetFeedback>,
+        dt: f64,
+        model_error: Option<ModelError>,
+    ) -> ControlTerms {
+        let r = self.reference.step(q, qdot, m_d, target, dt);
+        let (qdot_r, qddot_r, s) = (r.qdot_r, r.qddot_r, r.s);
         let p = &self.params;
-        let (rbf_output, psi) = if p.use_rbf {
-            let psi = self.network.basis(&self.rbf_input(q, qdot, &qdot_r, &qddot_r));
-            (self.network.output(&psi), Some(psi))
-        } else {
-            (Vector2::zeros(), None)
+        let (rbf_output, psi) = match model_error {
+            Some(omega) => (omega(&qdot_r, &qddot_r), None),
+            None if p.use_rbf => {
+                let psi = self.network.basis(&self.rbf_input(q, qdot, &qdot_r, &qddot_r));
+                (self.network.output(&psi), Some(psi))
+            }
+            None => (Vector2::zeros(), None),
         };
         let tau = torque(model, q, qdot, &qdot_r, &qddot_r, &rbf_output, &s, p.kv, p.gamma);
         let weights_bounded = psi.is_some_and(|psi| self.network.adapt(&psi, &s, dt));
         ControlTerms {
             tau,
             s,
-            e,
+            e: r.e,
             qdot_r,
             qddot_r,
             rbf_output,
-            damped,
-            s_min,
+            damped: r.damped,
+            s_min: r.s_min,
             weights_bounded,
         }
-    }
-
-    /// q̈_r from the backward difference of q̇_r, optionally low-passed:
-    /// z ← z + (Δq̇_r/dt − z) dt/(τ_f + dt). Zero on the first step.
-    fn reference_acceleration(&mut self, qdot_r: &Vector2<f64>, dt: f64) -> Vector2<f64> {
-        if let Some(prev) = self.prev_qdot_r {
-            let raw = (qdot_r - prev) / dt;
-            let alpha = dt / (self.params.accel_filter_s + dt);
-            self.qddot_r += alpha * (raw - self.qddot_r);
-        }
-        self.prev_qdot_r = Some(*qdot_r);
-        self.qddot_r
     }
 
     fn rbf_input(

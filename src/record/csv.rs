@@ -3,7 +3,9 @@
 //! Columns: `t`, then for each follower `F_q1, F_q2` (rad), `F_dq1, F_dq2`
 //! (rad/s), `F_tau1, F_tau2` (N·m), `F_x, F_y` (tip, m), `F_e_x1, F_e_y,
 //! F_e_sigma` (e = m_d − m, px), `F_sigma` (σ of the target point, px),
-//! `F_containment_error` (m), then for each leader `L_x, L_y` (tip, m).
+//! `F_containment_error` (m) and the diagnostics of the follower's law
+//! (`smc_integral`: `F_integral_s1, F_integral_s2`, rad), then for each
+//! leader `L_x, L_y` (tip, m).
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -44,6 +46,9 @@ impl TimeseriesCsv {
                 "containment_error",
             ] {
                 header.push(format!("{}_{col}", f.id));
+            }
+            for name in f.law.diagnostic_names() {
+                header.push(format!("{}_{name}", f.id));
             }
         }
         for l in scenario.leaders() {
@@ -89,6 +94,10 @@ impl SampleSink for TimeseriesCsv {
             ] {
                 row.push(',');
                 row.push_str(&fmt(v));
+            }
+            for v in &f.diagnostics {
+                row.push(',');
+                row.push_str(&fmt(*v));
             }
         }
         for p in s.leader_tips {

@@ -6,7 +6,8 @@
 //! (foxglove.RawImage, rgb8, every Nth camera frame), `/F/left/calibration`,
 //! `/F/right/calibration` (foxglove.CameraCalibration: K, and P of the
 //! rectified pair, the right camera's with Tx = −f B), `/F/state`
-//! ([`FollowerState`]), `/F/features` ([`NeighbourFeatures`]); and `/tf`
+//! ([`FollowerState`]), `/F/features` ([`NeighbourFeatures`]), `/F/law`
+//! ([`LawDiagnostics`], for a law with diagnostics); and `/tf`
 //! (foxglove.FrameTransforms: world → R_base → R_link1 → R_link2 for every
 //! robot R, R_link2 → F_left → F_right for the followers), `/scene`
 //! (foxglove.SceneUpdate: links, markers in their colours, the leaders'
@@ -60,6 +61,17 @@ pub struct FollowerState {
     pub rbf_weight_norm: f64,
 }
 
+/// `/F/law`: the diagnostics of a follower's law at a camera frame (only
+/// for laws that have any).
+#[derive(Debug, Clone, Default, foxglove::Encode)]
+pub struct LawDiagnostics {
+    /// Simulated time, s.
+    pub t: f64,
+    pub law: String,
+    pub names: Vec<String>,
+    pub values: Vec<f64>,
+}
+
 /// `/F/features`: per neighbour, the measured and the true (x1, x2, y), px
 /// (NaN where not measured or not in view).
 #[derive(Debug, Clone, Default, foxglove::Encode)]
@@ -80,6 +92,9 @@ struct FollowerChannels {
     right_calibration: Channel<CameraCalibration>,
     state: Channel<FollowerState>,
     features: Channel<NeighbourFeatures>,
+    /// `/F/law`, for a law with diagnostics: the channel, the law's name
+    /// and the diagnostics' names.
+    law: Option<(Channel<LawDiagnostics>, &'static str, &'static [&'static str])>,
 }
 
 /// Streams a run into `run.mcap.partial`; [`McapRecorder::finish`] closes
@@ -164,6 +179,13 @@ impl McapRecorder {
                 right_calibration: channel(format!("/{}/right/calibration", f.id)).build(),
                 state: channel(format!("/{}/state", f.id)).build(),
                 features: channel(format!("/{}/features", f.id)).build(),
+                law: (!f.law.diagnostic_names().is_empty()).then(|| {
+                    (
+                        channel(format!("/{}/law", f.id)).build(),
+                        f.law.name(),
+                        f.law.diagnostic_names(),
+                    )
+                }),
             })
             .collect();
         Ok(Self {
@@ -243,6 +265,15 @@ impl McapRecorder {
                 rbf_weight_norm: f.rbf_weight_norm,
             };
             ch.state.log_with_meta(&msg, at(sample.t));
+            if let Some((channel, law, names)) = &ch.law {
+                let msg = LawDiagnostics {
+                    t: sample.t,
+                    law: law.to_string(),
+                    names: names.iter().map(|n| n.to_string()).collect(),
+                    values: f.diagnostics.clone(),
+                };
+                channel.log_with_meta(&msg, at(sample.t));
+            }
         }
     }
 

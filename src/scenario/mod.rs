@@ -19,7 +19,7 @@ use std::path::Path;
 use nalgebra::{Vector2, Vector3};
 
 use crate::error::{Error, Result};
-use crate::model::control::ControllerParams;
+use crate::model::control::{ControllerParams, Law};
 use crate::model::dynamics::PlantParams;
 use crate::model::graph::Graph;
 use crate::model::kinematics::{ArmGeometry, StereoMount};
@@ -77,6 +77,8 @@ pub struct Follower {
     pub id: String,
     pub base: Vector2<f64>,
     pub q0: Vector2<f64>,
+    /// The control law it runs (`[[follower]] law`, else `[controller] law`).
+    pub law: Law,
 }
 
 /// A scenario that has passed every check.

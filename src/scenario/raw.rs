@@ -9,7 +9,7 @@ use toml::Spanned;
 
 use super::MarkerParams;
 use super::options::{BetweenFrames, Desired, NoiseParams, RenderOptions, VelocitySource};
-use crate::model::control::ControllerParams;
+use crate::model::control::{ControllerParams, Law};
 use crate::model::dynamics::PlantParams;
 use crate::model::kinematics::{ArmGeometry, StereoMount};
 use crate::vision::camera::Intrinsics;
@@ -157,6 +157,31 @@ pub(super) enum RawRbfCentres {
     Grid,
 }
 
+/// `[controller] law` and `[[follower]] law`.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub(super) enum RawLaw {
+    Paper,
+    SmcIntegral,
+    ComputedTorque,
+    PdGravity,
+    Kinematic,
+    Oracle,
+}
+
+impl From<RawLaw> for Law {
+    fn from(l: RawLaw) -> Law {
+        match l {
+            RawLaw::Paper => Law::Paper,
+            RawLaw::SmcIntegral => Law::SmcIntegral,
+            RawLaw::ComputedTorque => Law::ComputedTorque,
+            RawLaw::PdGravity => Law::PdGravity,
+            RawLaw::Kinematic => Law::Kinematic,
+            RawLaw::Oracle => Law::Oracle,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub(super) enum RawRbfInput {
@@ -169,6 +194,13 @@ pub(super) enum RawRbfInput {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub(super) struct RawController {
+    pub(super) law: RawLaw,
+    /// The baselines' gains; `None`: the default, and a law-specific key
+    /// set for a law no follower runs is refused.
+    pub(super) smc_ki: Option<f64>,
+    pub(super) ct_kd: Option<f64>,
+    pub(super) pd_kp: Option<f64>,
+    pub(super) pd_kd: Option<f64>,
     pub(super) lambda: f64,
     pub(super) kv: f64,
     pub(super) gamma: f64,
@@ -196,6 +228,11 @@ impl Default for RawController {
     fn default() -> Self {
         let c = ControllerParams::default();
         Self {
+            law: RawLaw::Paper,
+            smc_ki: None,
+            ct_kd: None,
+            pd_kp: None,
+            pd_kd: None,
             lambda: c.lambda,
             kv: c.kv,
             gamma: c.gamma,
@@ -259,6 +296,9 @@ pub(super) struct RawFollower {
     pub(super) id: Spanned<String>,
     pub(super) tip0: [f64; 2],
     pub(super) q0_deg: [f64; 2],
+    /// `None`: `[controller] law`.
+    #[serde(default)]
+    pub(super) law: Option<RawLaw>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -11,7 +11,7 @@ use super::raw::{
 };
 use super::{Follower, Leader, MarkerParams, Scenario};
 use crate::error::{Error, Result};
-use crate::model::control::{ControllerParams, RbfInput};
+use crate::model::control::{BaselineGains, ControllerParams, Law, RbfInput};
 use crate::model::dynamics::PlantParams;
 use crate::model::graph::{Edge, Graph, GraphError};
 use crate::model::kinematics::{ArmGeometry, ElbowBranch, StereoMount, tip};
@@ -158,6 +158,17 @@ pub(super) struct Controller {
     pub velocity_window_s: f64,
 }
 
+/// The law-specific keys of `[controller]`, the law each belongs to, and
+/// whether the file sets it.
+fn law_keys(k: &RawController) -> [(&'static str, Law, bool); 4] {
+    [
+        ("controller.smc_ki", Law::SmcIntegral, k.smc_ki.is_some()),
+        ("controller.ct_kd", Law::ComputedTorque, k.ct_kd.is_some()),
+        ("controller.pd_kp", Law::PdGravity, k.pd_kp.is_some()),
+        ("controller.pd_kd", Law::PdGravity, k.pd_kd.is_some()),
+    ]
+}
+
 impl Controller {
     /// The table, its q̈_r filter defaulting to one `camera_period` (s).
     fn from_raw(k: &RawController, camera_period: f64) -> Result<Self, String> {
@@ -175,6 +186,18 @@ impl Controller {
         non_negative("controller.accel_filter_s", accel_filter_s)?;
         non_negative("controller.lost_hold_s", k.lost_hold_s)?;
         positive("controller.velocity_window_s", k.velocity_window_s)?;
+        let defaults = BaselineGains::default();
+        let gain = |key: &str, v: Option<f64>, default: f64| -> Result<f64, String> {
+            let v = v.unwrap_or(default);
+            positive(key, v)?;
+            Ok(v)
+        };
+        let baseline = BaselineGains {
+            ki: gain("controller.smc_ki", k.smc_ki, defaults.ki)?,
+            kd: gain("controller.ct_kd", k.ct_kd, defaults.kd)?,
+            kp: gain("controller.pd_kp", k.pd_kp, defaults.kp)?,
+            pd_kd: gain("controller.pd_kd", k.pd_kd, defaults.pd_kd)?,
+        };
         if k.rbf_nodes == 0 || k.rbf_nodes > MAX_RBF_NODES {
             return Err(format!(
                 "`controller.rbf_nodes` must be in 1..={MAX_RBF_NODES}, got {}",
@@ -231,6 +254,7 @@ impl Controller {
                 max: k.damping_max,
             },
             accel_filter_s,
+            baseline,
         };
         Ok(Controller {
             params,
@@ -294,6 +318,7 @@ impl Validator<'_> {
         self.table(raw.render.check(MAX_IMAGE_SIDE))?;
         let ids = self.ids(&raw)?;
         let followers = self.followers(&raw, &arm)?;
+        self.check_law_keys(&raw.controller, &followers)?;
         let leaders = self.leaders(&raw, &arm)?;
         self.check_starts_apart(&ids, &arm, &followers, &leaders, marker.radius)?;
         let graph = self.graph(&raw, &ids)?;
@@ -381,9 +406,31 @@ impl Validator<'_> {
                     id: id.clone(),
                     base,
                     q0,
+                    law: f.law.unwrap_or(raw.controller.law).into(),
                 })
             })
             .collect()
+    }
+
+    /// A law's gain set where no follower runs that law is a mistake (a
+    /// typo of the law, or a gain meant for another): refused.
+    fn check_law_keys(&self, k: &RawController, followers: &[Follower]) -> Result<()> {
+        for (key, law, set) in law_keys(k) {
+            if set && !followers.iter().any(|f| f.law == law) {
+                let mut laws_run: Vec<&str> = followers.iter().map(|f| f.law.name()).collect();
+                laws_run.sort_unstable();
+                laws_run.dedup();
+                return Err(self.err(
+                    None,
+                    format!(
+                        "`{key}` is a gain of law `{}`, which no follower runs (laws run: {})",
+                        law.name(),
+                        laws_run.join(", ")
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// `[[leader]]`, each within the arm's reach for the whole run.

@@ -10,20 +10,37 @@ use super::report::{ClosestApproach, FollowerReport, FollowerSample, PathCrossin
 use super::setpoint::{self, SetPoint};
 use super::stats::FollowerStats;
 use super::tracker::Tracker;
-use crate::model::control::{ControlTerms, FollowerController};
+use crate::control::{self, Controller, ServoTerms};
+use crate::model::control::Law;
 use crate::model::kinematics;
 use crate::scenario::{Follower, Scenario};
+
+/// One control step of a follower: what its law asked and what the
+/// joints got.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Applied {
+    /// The torque the plant gets (after the actuators' limits), N·m; zero
+    /// for velocity-controlled joints.
+    pub tau: Vector2<f64>,
+    /// Joint rates imposed exactly (the `kinematic` law), rad/s.
+    pub joint_velocity: Option<Vector2<f64>>,
+    /// e = m_d − m at this step, px (zero while no target is known).
+    pub e: Vector3<f64>,
+    pub servo: Option<ServoTerms>,
+    pub weight_norm: f64,
+    pub diagnostics: Vec<f64>,
+}
 
 pub(super) struct FollowerRun {
     pub q: Vector2<f64>,
     pub qdot: Vector2<f64>,
-    pub controller: FollowerController,
+    pub controller: Box<dyn Controller>,
     pub tracker: Tracker,
     /// The desired features m_d.
     pub set_point: SetPoint,
-    /// What the controller computed at the latest step (none before the
-    /// first).
-    pub terms: Option<ControlTerms>,
+    /// What the law commanded at the latest step and what the joints got
+    /// (none before the first).
+    pub applied: Option<Applied>,
     /// Whether J⁺ was damped at the latest step (for the on/off events).
     pub was_damped: bool,
     pub stats: FollowerStats,
@@ -36,14 +53,14 @@ impl FollowerRun {
         Self {
             q: q0,
             qdot: Vector2::zeros(),
-            controller: FollowerController::new(sc.controller().clone(), q0),
+            controller: control::build(sc.followers()[i].law, sc.controller(), q0),
             tracker: Tracker::new(sc.graph(), i),
             set_point: SetPoint::new(
                 sc.desired(),
                 sc.desired_features(&sc.controller_stereo()),
                 setpoint::teach_frames(sc.camera_rate_hz()),
             ),
-            terms: None,
+            applied: None,
             was_damped: false,
             stats: FollowerStats::default(),
         }
@@ -54,21 +71,22 @@ impl FollowerRun {
     pub fn sample(&self, sc: &Scenario, spec: &Follower, target: &Vector2<f64>) -> FollowerSample {
         let m_d = self.set_point.m_d();
         let tip = kinematics::tip(sc.arm(), &spec.base, &self.q);
-        let terms = self.terms.as_ref();
+        let applied = self.applied.as_ref();
         let seen = self.tracker.target();
         let m = seen.map_or(Vector3::repeat(f64::NAN), |t| t.m);
         FollowerSample {
             q: self.q,
             qdot: self.qdot,
-            tau: terms.map_or(Vector2::zeros(), |c| c.tau),
+            tau: applied.map_or(Vector2::zeros(), |c| c.tau),
             tip,
             e: if seen.is_some() { m_d - m } else { Vector3::zeros() },
             m,
             m_d,
-            s: terms.map_or(Vector2::zeros(), |c| c.s),
+            s: applied.and_then(|c| c.servo).map_or(Vector2::zeros(), |c| c.s),
             v_o: seen.map_or(Vector3::repeat(f64::NAN), |t| t.velocity),
             containment_error: (tip - target).norm(),
-            rbf_weight_norm: self.controller.network().weight_norm(),
+            rbf_weight_norm: applied.map_or(0.0, |c| c.weight_norm),
+            diagnostics: applied.map_or(Vec::new(), |c| c.diagnostics.clone()),
         }
     }
 
@@ -93,6 +111,7 @@ impl FollowerRun {
         };
         FollowerReport {
             id: spec.id.clone(),
+            law: self.controller.law().to_string(),
             final_position: tip.into(),
             containment_target: (*target).into(),
             final_containment_error_m: (tip - target).norm(),
@@ -105,8 +124,8 @@ impl FollowerRun {
             dropped_frames: self.tracker.dropped_frames,
             damped_steps: self.stats.damped_steps,
             rbf_bounded_steps: self.stats.bounded_steps,
-            l2_gain: self.stats.l2_gain(),
-            final_rbf_weight_norm: self.controller.network().weight_norm(),
+            l2_gain: (spec.law == Law::Paper).then(|| self.stats.l2_gain()),
+            final_rbf_weight_norm: self.applied.as_ref().map_or(0.0, |c| c.weight_norm),
             losses: self.tracker.losses(sc, t_end),
             blind: self.tracker.blind(t_end),
             image_settling_time_s: self.stats.image_settling_time_s(sc.dt()),

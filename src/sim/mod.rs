@@ -11,8 +11,10 @@
 //!    tracks and its target point (6)–(7) ([`tracker`]);
 //! 2. `predict_targets` — between frames, hold the target features or
 //!    integrate (10), as the scenario says;
-//! 3. `control` — the torque (18) of every follower (each follower's
-//!    state, controller and report in [`follower`]);
+//! 3. `control` — every follower's law, known only through the
+//!    [`crate::control::Controller`] trait, and its command through the
+//!    actuators' limits (each follower's state, law and report in
+//!    [`follower`]);
 //! 4. `bookkeeping` — containment, hull and Theorem 1 statistics
 //!    ([`stats`]);
 //! 5. `integrate` — one RK4 step of every true plant.
@@ -38,19 +40,19 @@ pub use velocity::VelocityEstimator;
 use std::collections::VecDeque;
 use std::time::Instant;
 
-use nalgebra::Vector2;
+use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::control::{Actuation, Controller, ModelError, Observation, ServoTerms, TargetFeedback};
 use crate::error::{Error, Result};
-use crate::model::control::TargetFeedback;
 use crate::model::dynamics::{NominalDynamics, Plant, actuate};
 use crate::model::hull::{convex_hull, hull_contains};
 use crate::model::kinematics;
 use crate::model::stereo::{image_jacobian, object_jacobian, robot_jacobian};
 use crate::scenario::{BetweenFrames, Scenario};
 use crate::world::WorldSnapshot;
-use follower::FollowerRun;
+use follower::{Applied, FollowerRun};
 use metrics::{Crossings, Separation};
 use stats::{Gains, StepRecord};
 
@@ -139,6 +141,23 @@ impl<'s> Simulation<'s> {
         }
     }
 
+    /// Runs the followers with `controllers` (one per follower, in the
+    /// scenario's order) in place of the laws the scenario names: a law
+    /// of one's own through the library (`examples/custom_controller.rs`).
+    pub fn with_controllers(mut self, controllers: Vec<Box<dyn Controller>>) -> Result<Self> {
+        if controllers.len() != self.followers.len() {
+            return Err(Error::Unsupported(format!(
+                "with_controllers: {} controllers for {} followers (one each, in the scenario's order)",
+                controllers.len(),
+                self.followers.len()
+            )));
+        }
+        for (f, c) in self.followers.iter_mut().zip(controllers) {
+            f.controller = c;
+        }
+        Ok(self)
+    }
+
     /// Test hook: makes follower 1's torque NaN from simulated time `t` on
     /// (to check that a failing run still finishes its outputs).
     pub fn with_nan_torque_at(mut self, t: Option<f64>) -> Self {
@@ -205,7 +224,7 @@ impl<'s> Simulation<'s> {
                 }
                 break;
             }
-            self.control(t)?;
+            self.control(t, frame_due)?;
             self.bookkeeping(t, k);
             if frame_due {
                 self.frame_metrics(t);
@@ -336,10 +355,12 @@ impl<'s> Simulation<'s> {
         }
     }
 
-    /// Stage 3: the torque (18) of every follower.
-    fn control(&mut self, t: f64) -> Result<()> {
+    /// Stage 3: every follower's law, given what the follower has
+    /// ([`Observation`]); its command through the actuators' limits.
+    fn control(&mut self, t: f64, new_frame: bool) -> Result<()> {
         let sc = self.scenario;
         let stereo = sc.controller_stereo();
+        let (plant, model) = (&self.plant, &self.model);
         for (i, f) in self.followers.iter_mut().enumerate() {
             let feedback = f.tracker.target().map(|target| TargetFeedback {
                 m: target.m,
@@ -351,45 +372,91 @@ impl<'s> Simulation<'s> {
                 target_velocity: target.velocity,
             });
             let m_d = f.set_point.m_d();
-            let mut terms = f
-                .controller
-                .step(&self.model, &f.q, &f.qdot, &m_d, feedback.as_ref(), sc.dt());
-            if i == 0 && self.nan_torque_at.is_some_and(|at| t >= at) {
-                terms.tau[0] = f64::NAN;
-            }
+            let (q, qdot) = (f.q, f.qdot);
+            let omega = |qdot_r: &Vector2<f64>, qddot_r: &Vector2<f64>| {
+                model_error(plant, model, t, &q, &qdot, qdot_r, qddot_r)
+            };
+            let obs = Observation {
+                t,
+                dt: sc.dt(),
+                q,
+                qdot,
+                m_d,
+                target: feedback.as_ref(),
+                model,
+                new_frame,
+                neighbours: f.tracker.views(),
+                model_error: f.controller.needs_model_error().then_some(&omega as ModelError),
+            };
             let id = &sc.followers()[i].id;
-            check_finite(id, t, "torque τ", terms.tau.as_slice())?;
+            let controller = &mut f.controller;
+            let command =
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| controller.step(&obs))).map_err(|panic| {
+                    law_failed(
+                        id,
+                        t,
+                        f.controller.law(),
+                        format!("the law panicked: {}", panic_text(&panic)),
+                    )
+                })?;
+            let (mut tau, joint_velocity) = match command.actuation {
+                Actuation::Torque(tau) => (tau, None),
+                Actuation::JointVelocity(v) => (Vector2::zeros(), Some(v)),
+            };
+            if i == 0 && self.nan_torque_at.is_some_and(|at| t >= at) {
+                tau[0] = f64::NAN;
+            }
+            if !tau.iter().all(|v| v.is_finite()) {
+                return Err(law_failed(
+                    id,
+                    t,
+                    f.controller.law(),
+                    format!("torque τ is not finite ({:?})", tau.as_slice()),
+                ));
+            }
+            if let Some(v) = joint_velocity.filter(|v| !v.iter().all(|x| x.is_finite())) {
+                return Err(law_failed(
+                    id,
+                    t,
+                    f.controller.law(),
+                    format!("joint rates q̇ are not finite ({:?})", v.as_slice()),
+                ));
+            }
             // What the actuators give of it: the plant gets, and the logs
             // show, the limited torque.
-            let last = f.terms.as_ref().map(|last| last.tau);
-            let (tau, saturated) = actuate(sc.plant(), &terms.tau, last.as_ref(), sc.dt());
-            terms.tau = tau;
-            if saturated {
-                if f.stats.saturated_steps == 0 {
-                    self.events.push(Event {
-                        t,
-                        follower: id.clone(),
-                        kind: EventKind::TorqueSaturated,
-                        detail: "the commanded torque exceeds the actuators' limit (torque_limit, torque_rate_limit)"
-                            .into(),
-                    });
+            if joint_velocity.is_none() {
+                let last = f.applied.as_ref().map(|last| last.tau);
+                let (limited, saturated) = actuate(sc.plant(), &tau, last.as_ref(), sc.dt());
+                tau = limited;
+                if saturated {
+                    if f.stats.saturated_steps == 0 {
+                        self.events.push(Event {
+                            t,
+                            follower: id.clone(),
+                            kind: EventKind::TorqueSaturated,
+                            detail:
+                                "the commanded torque exceeds the actuators' limit (torque_limit, torque_rate_limit)"
+                                    .into(),
+                        });
+                    }
+                    f.stats.saturated_steps += 1;
                 }
-                f.stats.saturated_steps += 1;
             }
-            if terms.damped != f.was_damped {
+            let (damped, s_min) = command.servo.map_or((false, f64::NAN), |r| (r.damped, r.s_min));
+            if damped != f.was_damped {
                 self.events.push(Event {
                     t,
                     follower: id.clone(),
-                    kind: if terms.damped {
+                    kind: if damped {
                         EventKind::DampingOn
                     } else {
                         EventKind::DampingOff
                     },
-                    detail: format!("smallest singular value of J_i = {:.3} px/rad", terms.s_min),
+                    detail: format!("smallest singular value of J_i = {s_min:.3} px/rad"),
                 });
-                f.was_damped = terms.damped;
+                f.was_damped = damped;
             }
-            if terms.weights_bounded {
+            if command.weights_bounded {
                 if f.stats.bounded_steps == 0 {
                     self.events.push(Event {
                         t,
@@ -403,7 +470,14 @@ impl<'s> Simulation<'s> {
                 }
                 f.stats.bounded_steps += 1;
             }
-            f.terms = Some(terms);
+            f.applied = Some(Applied {
+                tau,
+                joint_velocity,
+                e: feedback.map_or(Vector3::zeros(), |target| m_d - target.m),
+                servo: command.servo,
+                weight_norm: command.weight_norm,
+                diagnostics: command.diagnostics,
+            });
         }
         Ok(())
     }
@@ -420,25 +494,35 @@ impl<'s> Simulation<'s> {
         };
         let last_half = step >= sc.control_steps() / 2;
         for (spec, f) in sc.followers().iter().zip(self.followers.iter_mut()) {
-            let terms = f.terms.as_ref().expect("control ran this step");
+            let applied = f.applied.as_ref().expect("control ran this step");
             let tip = kinematics::tip(sc.arm(), &spec.base, &f.q);
-            // ω = (M − M̂) q̈_r + (C − Ĉ) q̇_r + (G − Ĝ) + d + τ_d (Theorem 1).
-            let omega = (self.plant.mass_matrix(&f.q) - self.model.mass_matrix(&f.q)) * terms.qddot_r
-                + (self.plant.coriolis(&f.q, &f.qdot) - self.model.coriolis(&f.q, &f.qdot)) * terms.qdot_r
-                + (self.plant.gravity(&f.q) - self.model.gravity(&f.q))
-                + self.plant.friction(&f.qdot)
-                + self.plant.disturbance(t);
-            let s = terms.s;
+            let servo = applied.servo.unwrap_or(ServoTerms {
+                s: Vector2::zeros(),
+                qdot_r: Vector2::zeros(),
+                qddot_r: Vector2::zeros(),
+                damped: false,
+                s_min: f64::NAN,
+            });
+            let omega = model_error(
+                &self.plant,
+                &self.model,
+                t,
+                &f.q,
+                &f.qdot,
+                &servo.qdot_r,
+                &servo.qddot_r,
+            );
+            let s = servo.s;
             let record = StepRecord {
-                image_error: f.tracker.target().map(|_| terms.e.norm()),
+                image_error: f.tracker.target().map(|_| applied.e.norm()),
                 last_half,
-                damped: terms.damped,
+                damped: servo.damped,
                 inside_hull: hull_contains(&hull, &tip),
                 s,
                 s_m_s: (s.transpose() * self.plant.mass_matrix(&f.q) * s)[0],
                 omega,
-                weight_norm2: f.controller.network().weight_norm().powi(2),
-                tau: terms.tau,
+                weight_norm2: applied.weight_norm.powi(2),
+                tau: applied.tau,
             };
             f.stats.record(step, &record, &gains);
         }
@@ -449,8 +533,12 @@ impl<'s> Simulation<'s> {
         let sc = self.scenario;
         let dt = sc.dt();
         for (spec, f) in sc.followers().iter().zip(self.followers.iter_mut()) {
-            let tau = f.terms.as_ref().expect("control ran this step").tau;
-            let (q, qdot) = self.plant.rk4_step(t, dt, &f.q, &f.qdot, &tau);
+            let applied = f.applied.as_ref().expect("control ran this step");
+            let (q, qdot) = match applied.joint_velocity {
+                // Velocity-controlled joints follow their command exactly.
+                Some(v) => (f.q + v * dt, v),
+                None => self.plant.rk4_step(t, dt, &f.q, &f.qdot, &applied.tau),
+            };
             check_finite(&spec.id, t + dt, "joint angles q", q.as_slice())?;
             check_finite(&spec.id, t + dt, "joint velocities q̇", qdot.as_slice())?;
             f.q = q;
@@ -528,6 +616,42 @@ impl<'s> Simulation<'s> {
             path_crossings: self.crossings.found().len(),
         }
     }
+}
+
+/// ω of Theorem 1 for follower state (q, q̇) at time t and a given q̇_r,
+/// q̈_r: (M − M̂) q̈_r + (C − Ĉ) q̇_r + (G − Ĝ) + d + τ_d.
+fn model_error(
+    plant: &Plant,
+    model: &NominalDynamics,
+    t: f64,
+    q: &Vector2<f64>,
+    qdot: &Vector2<f64>,
+    qdot_r: &Vector2<f64>,
+    qddot_r: &Vector2<f64>,
+) -> Vector2<f64> {
+    (plant.mass_matrix(q) - model.mass_matrix(q)) * qddot_r
+        + (plant.coriolis(q, qdot) - model.coriolis(q, qdot)) * qdot_r
+        + (plant.gravity(q) - model.gravity(q))
+        + plant.friction(qdot)
+        + plant.disturbance(t)
+}
+
+fn law_failed(robot: &str, t: f64, law: &str, what: String) -> Error {
+    Error::LawFailed {
+        robot: robot.into(),
+        t,
+        law: law.into(),
+        what,
+    }
+}
+
+/// The message a panic carried, if it was a string.
+fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "(no message)".into())
 }
 
 fn check_finite(robot: &str, t: f64, quantity: &'static str, values: &[f64]) -> Result<()> {

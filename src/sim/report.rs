@@ -57,6 +57,8 @@ pub enum EventKind {
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct FollowerReport {
     pub id: String,
+    /// The control law it ran (`Controller::law`).
+    pub law: String,
     /// Tip at the end of the run, m.
     pub final_position: [f64; 2],
     /// −(L1⁻¹L2 ⊗ I) x_L at the end of the run, m.
@@ -84,7 +86,9 @@ pub struct FollowerReport {
     pub rbf_bounded_steps: usize,
     /// Theorem 1 with W* = 0: ∫ξ²‖s‖²dt ≤ γ²∫‖ω‖²dt + s(0)ᵀM(q(0))s(0),
     /// ξ² = 2K_v, from the simulated ω.
-    pub l2_gain: L2GainCheck,
+    /// Theorem 1's check, for followers running the paper's law (null
+    /// for the others: the inequality is about (18)).
+    pub l2_gain: Option<L2GainCheck>,
     /// ‖Ŵ‖ at the end.
     pub final_rbf_weight_norm: f64,
     /// Every time a neighbour was out of sight, in order of when the loss
@@ -249,6 +253,8 @@ pub struct FollowerSample {
     /// ‖tip − containment target‖, m.
     pub containment_error: f64,
     pub rbf_weight_norm: f64,
+    /// The law's diagnostics ([`crate::control::Controller::diagnostic_names`]).
+    pub diagnostics: Vec<f64>,
 }
 
 /// Receives the time series as the run goes.

@@ -8,6 +8,7 @@ use nalgebra::Vector3;
 use super::measurement::NeighbourMeasurement;
 use super::report::{Event, EventKind, Interval, LossInterval};
 use super::velocity::VelocityEstimator;
+use crate::control::NeighbourView;
 use crate::model::graph::Graph;
 use crate::model::kinematics::CameraPose;
 use crate::model::stereo::{self, StereoObservation, features_of_point, triangulate};
@@ -56,6 +57,8 @@ pub(super) struct Tracker {
     pub lost: usize,
     /// Camera frames of this follower lost to `drop_prob`.
     pub dropped_frames: usize,
+    /// The tracks as a control law sees them, refreshed at every frame.
+    views: Vec<NeighbourView>,
 }
 
 impl Tracker {
@@ -80,7 +83,32 @@ impl Tracker {
             blind: Vec::new(),
             lost: 0,
             dropped_frames: 0,
+            views: Vec::new(),
         }
+        .with_views()
+    }
+
+    fn with_views(mut self) -> Self {
+        self.refresh_views();
+        self
+    }
+
+    fn refresh_views(&mut self) {
+        self.views = self
+            .tracks
+            .iter()
+            .map(|t| NeighbourView {
+                robot: t.robot,
+                weight: t.weight,
+                observation: t.last.map(|(obs, _)| obs),
+                lost: t.lost_since.is_some(),
+            })
+            .collect();
+    }
+
+    /// The neighbours' latest measurements and weights, as a law sees them.
+    pub fn views(&self) -> &[NeighbourView] {
+        &self.views
     }
 
     pub fn target(&self) -> Option<Target> {
@@ -117,6 +145,7 @@ impl Tracker {
         let id = &sc.followers()[i].id;
         self.update_tracks(sc, id, t, taken, seen, pose, events);
         self.update_target(sc, id, t, events);
+        self.refresh_views();
     }
 
     /// `t` is now (when events happen), `taken` the time the frame was

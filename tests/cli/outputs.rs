@@ -227,3 +227,67 @@ fn figures_exist_decode_have_their_size_and_are_not_blank() {
         );
     }
 }
+
+/// A law's diagnostics are columns of timeseries.csv, its name is in
+/// summary.json, and a law or law key that does not fit is exit 2.
+#[test]
+fn the_law_shows_in_the_outputs_and_bad_laws_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = stereoservo(&[
+        "run",
+        "--measure",
+        "analytic",
+        "--duration",
+        "0.5",
+        "--quiet",
+        "--set",
+        "follower.F2.law=smc_integral",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = header
+        .iter()
+        .position(|c| *c == "F2_integral_s1")
+        .expect("F2's diagnostics");
+    assert!(!header.contains(&"F1_integral_s1"), "F1 runs the paper's law");
+    let last: Vec<&str> = csv.lines().last().unwrap().split(',').collect();
+    assert_eq!(last.len(), header.len());
+    assert!(last[col].parse::<f64>().unwrap().abs() > 0.0);
+    let summary = common::summary(&out);
+    let laws: Vec<&str> = summary["followers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["law"].as_str().unwrap())
+        .collect();
+    assert_eq!(laws, ["paper", "smc_integral", "paper", "paper"]);
+    assert!(summary["followers"][1]["l2_gain"].is_null());
+    let law: Vec<Read> = read_mcap(&out.join("run.mcap"))
+        .into_iter()
+        .filter(|m| m.topic.ends_with("/law"))
+        .collect();
+    assert!(
+        law.iter().all(|m| m.topic == "/F2/law"),
+        "only F2's law has diagnostics"
+    );
+    assert_eq!(law.len(), 51, "one message per camera frame of 0.5 s");
+    assert!(law[0].schema.ends_with("LawDiagnostics"), "{}", law[0].schema);
+    // The message carries the law's and the diagnostics' names as text.
+    let text = String::from_utf8_lossy(&law[50].data);
+    assert!(
+        text.contains("smc_integral") && text.contains("integral_s2"),
+        "{text:?}"
+    );
+    common::refused(
+        &common::PAPER.replace("q0_deg = [240.0, -150.0]", "q0_deg = [240.0, -150.0]\nlaw = \"lqr\""),
+        &["lqr", "pd_gravity"],
+    );
+    common::refused(
+        &common::PAPER.replace("[controller]\n", "[controller]\nct_kd = 800.0\n"),
+        &["`controller.ct_kd` is a gain of law `computed_torque`, which no follower runs (laws run: paper)"],
+    );
+}

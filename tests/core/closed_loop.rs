@@ -134,9 +134,9 @@ fn theorem_1_l2_gain_bound_holds_in_the_ideal_case() {
     let coarse = ideal(0.001);
     let fine = ideal(0.0005);
     for (f, g) in coarse.followers.iter().zip(&fine.followers) {
-        let c = f.l2_gain;
+        let c = f.l2_gain.expect("the paper's law");
         let delta = c.lyapunov_change - c.lyapunov_rate_integral;
-        let delta_fine = g.l2_gain.lyapunov_change - g.l2_gain.lyapunov_rate_integral;
+        let delta_fine = g.l2_gain.unwrap().lyapunov_change - g.l2_gain.unwrap().lyapunov_rate_integral;
         println!(
             "{}: ∫ξ²‖s‖² = {:.6} ≤ γ²∫‖ω‖² + s(0)ᵀMs(0) = {:.6}; ΔV = {:.6}, ∫V̇ = {:.6}, δ = {delta:.2e} (dt/2: {delta_fine:.2e})",
             f.id, c.lhs, c.rhs, c.lyapunov_change, c.lyapunov_rate_integral

@@ -12,30 +12,33 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("error", &[]),
     ("model", &[]),
     ("vision", &["model"]),
+    ("control", &["model"]),
     ("scenario", &["error", "model", "vision"]),
     ("world", &["error", "model", "vision", "scenario"]),
-    ("sim", &["error", "model", "vision", "scenario", "world"]),
+    ("sim", &["error", "model", "vision", "scenario", "world", "control"]),
     ("render", &["error", "model", "vision", "scenario", "world"]),
     (
         "rendered",
-        &["error", "model", "vision", "scenario", "world", "sim", "render"],
+        &[
+            "error", "model", "control", "vision", "scenario", "world", "sim", "render",
+        ],
     ),
     (
         "record",
         &[
-            "error", "model", "vision", "scenario", "world", "sim", "render", "rendered",
+            "error", "model", "control", "vision", "scenario", "world", "sim", "render", "rendered",
         ],
     ),
     (
         "sweep",
         &[
-            "error", "model", "vision", "scenario", "world", "sim", "render", "rendered", "record",
+            "error", "model", "control", "vision", "scenario", "world", "sim", "render", "rendered", "record",
         ],
     ),
     (
         "bench",
         &[
-            "error", "model", "vision", "scenario", "world", "sim", "render", "rendered", "record",
+            "error", "model", "control", "vision", "scenario", "world", "sim", "render", "rendered", "record",
         ],
     ),
 ];

@@ -9,6 +9,7 @@ mod closed_loop;
 mod dynamics;
 mod graph;
 mod jacobians;
+mod laws;
 mod layers;
 mod metrics;
 mod noise_models;

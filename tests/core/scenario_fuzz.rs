@@ -175,6 +175,10 @@ fn check_one(bytes: &[u8]) -> Option<String> {
     match run {
         Err(_) => Some("the simulation of a valid scenario panicked".into()),
         Ok(Err(Error::NonFinite { .. })) | Ok(Ok(_)) => None,
+        // A built-in law that gave a non-finite command (γ = 1e-300 makes
+        // 1/(2γ²) infinite) is the same clear stop; one that panicked is a
+        // bug.
+        Ok(Err(Error::LawFailed { what, .. })) if !what.starts_with("the law panicked") => None,
         Ok(Err(e)) => Some(format!("a valid scenario failed to run: {e}")),
     }
 }

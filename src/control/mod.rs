@@ -1,0 +1,116 @@
+//! Control laws behind one interface: what a follower really has at a
+//! control step goes in ([`Observation`]), a command to its joints comes
+//! out ([`Command`]). The loop (`crate::sim`) knows only the
+//! [`Controller`] trait; the paper's law is one implementation among the
+//! baselines a visual-servo paper compares against.
+//!
+//! The ground truth never reaches a law, with one declared exception: the
+//! `oracle` law is handed the true model error ω (Theorem 1), as the upper
+//! bound for any approximator of it.
+
+mod laws;
+
+pub use laws::{ComputedTorque, Kinematic, Oracle, Paper, PdGravity, SmcIntegral, build};
+
+use nalgebra::{Vector2, Vector3};
+
+pub use crate::model::control::{ModelError, TargetFeedback};
+use crate::model::dynamics::NominalDynamics;
+use crate::model::stereo::StereoObservation;
+
+/// A neighbour as the follower last measured it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NeighbourView {
+    /// The neighbour's index among the scenario's robots (followers first).
+    pub robot: usize,
+    /// a_ij of the interaction graph.
+    pub weight: f64,
+    /// Its latest stereo features, px (held while lost, `None` before the
+    /// first sighting).
+    pub observation: Option<StereoObservation>,
+    /// Whether it is unseen now.
+    pub lost: bool,
+}
+
+/// Everything one follower has at one control step.
+#[derive(Clone, Copy)]
+pub struct Observation<'a> {
+    /// Simulated time, s.
+    pub t: f64,
+    /// Control period, s.
+    pub dt: f64,
+    /// Joint angles and rates from the encoders, rad and rad/s.
+    pub q: Vector2<f64>,
+    pub qdot: Vector2<f64>,
+    /// m_d, the desired features, px.
+    pub m_d: Vector3<f64>,
+    /// The target point (6)–(7) with J_i (10), J_o (5) and V_o; `None`
+    /// while the follower sees none of its neighbours.
+    pub target: Option<&'a TargetFeedback>,
+    /// M̂, Ĉ, Ĝ.
+    pub model: &'a NominalDynamics,
+    /// Whether a camera frame arrived at this step.
+    pub new_frame: bool,
+    /// The neighbours' latest measurements and weights.
+    pub neighbours: &'a [NeighbourView],
+    /// ω, for the `oracle` law only (`None` for every other).
+    pub model_error: Option<ModelError<'a>>,
+}
+
+/// What a law asks of the joints.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Actuation {
+    /// A joint torque, N·m (through the actuators' limits to the plant).
+    Torque(Vector2<f64>),
+    /// Joint rates imposed exactly, rad/s (velocity-controlled joints, no
+    /// dynamics).
+    JointVelocity(Vector2<f64>),
+}
+
+/// The servo law's quantities, for laws built on (11)–(12): they feed the
+/// logs, the damping events and Theorem 1's check.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServoTerms {
+    /// s = q̇ − q̇_r of (11).
+    pub s: Vector2<f64>,
+    /// q̇_r of (12), rad/s.
+    pub qdot_r: Vector2<f64>,
+    /// The estimate of q̈_r, rad/s².
+    pub qddot_r: Vector2<f64>,
+    /// Whether J⁺ was damped, and s_min(J_i) (NaN while no target).
+    pub damped: bool,
+    pub s_min: f64,
+}
+
+/// A law's answer at one step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Command {
+    pub actuation: Actuation,
+    pub servo: Option<ServoTerms>,
+    /// ‖Ŵ‖ after this step, for laws with a network (0 otherwise).
+    pub weight_norm: f64,
+    /// Whether the projection onto ‖Ŵ‖ ≤ W_max acted this step.
+    pub weights_bounded: bool,
+    /// Values of the law's [`Controller::diagnostic_names`], in order.
+    pub diagnostics: Vec<f64>,
+}
+
+/// One follower's control law. One instance per follower; object safe
+/// and `Send`, so a run may hold any mix and a binding (Python) may wrap
+/// one.
+pub trait Controller: Send {
+    /// The law's name, as in `[controller] law`.
+    fn law(&self) -> &str;
+    /// Names of the extra values the law logs at every step (the same at
+    /// every step; the CLI's timeseries.csv has a column `F_<name>` for
+    /// each of a built-in law's).
+    fn diagnostic_names(&self) -> Vec<String> {
+        Vec::new()
+    }
+    /// Whether the law is given ω (only the oracle).
+    fn needs_model_error(&self) -> bool {
+        false
+    }
+    /// One control period.
+    fn step(&mut self, obs: &Observation) -> Command;
+}
