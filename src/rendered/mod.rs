@@ -27,7 +27,7 @@ use crate::sim::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMe
 use crate::vision::camera::Intrinsics;
 use crate::vision::extract::{Blob, Extractor, ExtractorParams};
 use crate::vision::image::{Image, ImageRgba, copy_views};
-use crate::vision::noise::{ImageNoise, jitter_observation};
+use crate::vision::noise::{ImageNoise, NoiseKey, Window, jitter_observation};
 use crate::vision::stereo_match::{MatchParams, match_pair};
 use crate::vision::truth::loss_cause;
 use crate::world::WorldSnapshot;
@@ -49,7 +49,9 @@ pub struct Rendered {
     extractors: Vec<Extractor>,
     match_params: MatchParams,
     noise: ImageNoise,
-    pixel_rng: ChaCha8Rng,
+    /// Frames whose images have been noised: the frame of the next one's
+    /// [`NoiseKey`].
+    noised_frames: u64,
     jitter_rng: ChaCha8Rng,
     /// Centroid jitter of the own markers, a stream of its own so that the
     /// neighbours' draws do not depend on whether the own marker is seen.
@@ -119,8 +121,6 @@ impl Rendered {
         let workers = std::thread::available_parallelism()
             .map_or(1, |n| n.get())
             .clamp(1, views);
-        let mut pixel_rng = ChaCha8Rng::seed_from_u64(scenario.seed());
-        pixel_rng.set_stream(3);
         let mut jitter_rng = ChaCha8Rng::seed_from_u64(scenario.seed());
         jitter_rng.set_stream(1);
         let mut own_jitter_rng = ChaCha8Rng::seed_from_u64(scenario.seed());
@@ -146,7 +146,7 @@ impl Rendered {
             extractors,
             match_params: MatchParams::default(),
             noise: ImageNoise::new(),
-            pixel_rng,
+            noised_frames: 0,
             jitter_rng,
             own_jitter_rng,
             submitted: 0,
@@ -272,10 +272,17 @@ impl Rendered {
     fn extract_host_images(&mut self, scenario: &Scenario) {
         let noise = scenario.noise();
         if noise.adds_image_noise() {
-            for img in &mut self.images {
+            for (view, img) in self.images.iter_mut().enumerate() {
+                let key = NoiseKey {
+                    seed: scenario.seed(),
+                    frame: self.noised_frames,
+                    view: view as u64,
+                };
+                let window = Window::full(img.width);
                 self.noise
-                    .apply(&mut img.rgba, noise.pixel_sigma, noise.full_well, &mut self.pixel_rng);
+                    .apply(&mut img.rgba, window, noise.pixel_sigma, noise.full_well, key);
             }
+            self.noised_frames += 1;
         }
         let views: Vec<ImageRgba<'_>> = self.images.iter().map(Image::view).collect();
         self.blobs = extract_all(&mut self.extractors, &views, scenario.intrinsics());

@@ -23,12 +23,74 @@ pub fn jitter_observation<R: Rng + ?Sized>(obs: &StereoObservation, sigma_px: f6
     }
 }
 
+/// Which image a pixel's noise belongs to. Image noise is counter-based:
+/// the noise of a pixel is a function of (seed, frame, view, pixel) alone,
+/// never of which other pixels were noised before it, so a window of a
+/// frame gets exactly the noise the same pixels get in the full frame
+/// (what region-of-interest rendering needs to measure the same blobs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NoiseKey {
+    pub seed: u64,
+    /// The camera frame, counted from 0.
+    pub frame: u64,
+    /// The view within the frame (follower × left/right).
+    pub view: u64,
+}
+
+/// Where a buffer lies in its image: rows of `width` pixels starting at
+/// column `x0`, row `y0` of an image `image_width` pixels wide.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Window {
+    pub x0: u32,
+    pub y0: u32,
+    pub width: u32,
+    pub image_width: u32,
+}
+
+impl Window {
+    /// A whole image `width` pixels wide.
+    pub fn full(width: u32) -> Self {
+        Self {
+            x0: 0,
+            y0: 0,
+            width,
+            image_width: width,
+        }
+    }
+}
+
+/// SplitMix64's finaliser (Steele, Lea & Flood, "Fast splittable
+/// pseudorandom number generators", OOPSLA 2014): a bijection of 64-bit
+/// words whose outputs for consecutive inputs pass BigCrush, which makes it
+/// a counter-based generator.
+fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+impl NoiseKey {
+    /// The stream of this image.
+    fn stream(&self) -> u64 {
+        splitmix64(splitmix64(splitmix64(self.seed ^ 0x6e6f_6973_655f_696d) ^ self.frame) ^ self.view)
+    }
+}
+
+/// 64 random bits, number `draw` (0 or 1) of pixel `index` of the image
+/// whose stream is `stream`.
+fn pixel_word(stream: u64, index: u64, draw: u64) -> u64 {
+    splitmix64(stream ^ (index << 1 | draw))
+}
+
 /// Image noise on 8-bit RGBA buffers: Poisson shot noise (Gaussian
 /// approximation, exact enough from ~20 electrons a pixel up) and additive
 /// Gaussian read noise, both rounded and clamped to 0..=255; alpha is left
 /// alone. Standard normal variates come from a 65 536-entry inverse-CDF
 /// table indexed by 16 random bits: exact quantiles at (k + ½)/65 536, tails
-/// cut at ±4.3σ (probability 1.7e-5), about a nanosecond a channel.
+/// cut at ±4.3σ (probability 1.7e-5). The bits are counter-based
+/// ([`NoiseKey`]): one 64-bit word per pixel for read noise alone (16 bits
+/// a channel), two with shot noise.
 pub struct ImageNoise {
     table: Vec<f32>,
     /// The table scaled by σ in 1/256 grey levels, for the σ last used:
@@ -56,40 +118,39 @@ impl ImageNoise {
     }
 
     /// Adds shot noise for `full_well` electrons at level 255 (0: none) and
-    /// read noise of `sigma` grey levels.
-    pub fn apply<R: Rng + ?Sized>(&mut self, rgba: &mut [u8], sigma: f64, full_well: f64, rng: &mut R) {
+    /// read noise of `sigma` grey levels to `rgba`, the pixels of `window`
+    /// of the image `key` names.
+    pub fn apply(&mut self, rgba: &mut [u8], window: Window, sigma: f64, full_well: f64, key: NoiseKey) {
         if full_well <= 0.0 {
-            self.apply_additive(rgba, sigma, rng);
+            self.apply_additive(rgba, window, sigma, key);
             return;
         }
+        let stream = key.stream();
         let sigma = sigma as f32;
         let shot_gain = (255.0 / full_well) as f32;
         let table = &self.table;
-        let mut bits = 0u64;
-        let mut left = 0;
-        let mut normal = || {
-            if left == 0 {
-                bits = rng.next_u64();
-                left = 4;
-            }
-            left -= 1;
-            let z = table[(bits & 0xffff) as usize];
-            bits >>= 16;
-            z
-        };
-        for px in rgba.chunks_exact_mut(4) {
-            for c in &mut px[..3] {
-                let v = *c as f32;
-                let mut out = v + normal() * (v * shot_gain).sqrt();
-                if sigma > 0.0 {
-                    out += normal() * sigma;
+        let z = |w: u64, k: u64| table[((w >> (16 * k)) & 0xffff) as usize];
+        for (row, line) in rgba.chunks_mut(4 * window.width as usize).enumerate() {
+            let first = (window.y0 as u64 + row as u64) * window.image_width as u64 + window.x0 as u64;
+            for (col, px) in line.chunks_exact_mut(4).enumerate() {
+                let index = first + col as u64;
+                let (w0, w1) = (pixel_word(stream, index, 0), pixel_word(stream, index, 1));
+                // Shot normals from w0's words 0..3, read normals from w0's
+                // fourth and w1's first two.
+                let read = [z(w0, 3), z(w1, 0), z(w1, 1)];
+                for (c, v) in px[..3].iter_mut().enumerate() {
+                    let level = *v as f32;
+                    let mut out = level + z(w0, c as u64) * (level * shot_gain).sqrt();
+                    if sigma > 0.0 {
+                        out += read[c] * sigma;
+                    }
+                    *v = out.round().clamp(0.0, 255.0) as u8;
                 }
-                *c = out.round().clamp(0.0, 255.0) as u8;
             }
         }
     }
 
-    fn apply_additive<R: Rng + ?Sized>(&mut self, rgba: &mut [u8], sigma: f64, rng: &mut R) {
+    fn apply_additive(&mut self, rgba: &mut [u8], window: Window, sigma: f64, key: NoiseKey) {
         if sigma <= 0.0 {
             return;
         }
@@ -101,26 +162,16 @@ impl ImageNoise {
                 .collect();
             self.scaled_sigma = sigma;
         }
+        let stream = key.stream();
         let table = &self.scaled;
-        for chunk in rgba.chunks_exact_mut(16) {
-            // Four pixels, twelve channels: three 64-bit draws.
-            let words = [rng.next_u64(), rng.next_u64(), rng.next_u64()];
-            for (k, px) in chunk.chunks_exact_mut(4).enumerate() {
-                for (ch, c) in px[..3].iter_mut().enumerate() {
-                    let j = 3 * k + ch;
-                    let idx = ((words[j / 4] >> (16 * (j % 4))) & 0xffff) as usize;
-                    let out = ((*c as i32) << 8) + table[idx] + 128;
-                    *c = (out >> 8).clamp(0, 255) as u8;
+        for (row, line) in rgba.chunks_mut(4 * window.width as usize).enumerate() {
+            let first = (window.y0 as u64 + row as u64) * window.image_width as u64 + window.x0 as u64;
+            for (col, px) in line.chunks_exact_mut(4).enumerate() {
+                let w = pixel_word(stream, first + col as u64, 0);
+                for (c, v) in px[..3].iter_mut().enumerate() {
+                    let out = ((*v as i32) << 8) + table[((w >> (16 * c)) & 0xffff) as usize] + 128;
+                    *v = (out >> 8).clamp(0, 255) as u8;
                 }
-            }
-        }
-        // A tail of fewer than four pixels.
-        let tail = rgba.len() / 16 * 16;
-        for px in rgba[tail..].chunks_exact_mut(4) {
-            let w = rng.next_u64();
-            for (ch, c) in px[..3].iter_mut().enumerate() {
-                let out = ((*c as i32) << 8) + table[((w >> (16 * ch)) & 0xffff) as usize] + 128;
-                *c = (out >> 8).clamp(0, 255) as u8;
             }
         }
     }
@@ -173,5 +224,91 @@ pub fn inverse_normal_cdf(p: f64) -> f64 {
         let q = (-2.0 * (1.0 - p).ln()).sqrt();
         -(((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
             / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A gradient image, so every pixel's noise lands on its own value.
+    fn image(width: u32, height: u32) -> Vec<u8> {
+        (0..width * height)
+            .flat_map(|i| {
+                let v = (i % 251) as u8;
+                [v, v.wrapping_add(3), v.wrapping_add(7), 200]
+            })
+            .collect()
+    }
+
+    /// The pixels of `window` (x0, y0, w, h) cut from a `width`-wide image.
+    fn cut(img: &[u8], width: u32, (x0, y0, w, h): (u32, u32, u32, u32)) -> Vec<u8> {
+        (y0..y0 + h)
+            .flat_map(|y| {
+                let start = 4 * (y * width + x0) as usize;
+                img[start..start + 4 * w as usize].to_vec()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_window_gets_the_noise_of_the_same_pixels_in_the_full_frame() {
+        let (width, height) = (97, 61);
+        let key = NoiseKey {
+            seed: 7,
+            frame: 12,
+            view: 3,
+        };
+        let mut noise = ImageNoise::new();
+        for (sigma, full_well) in [(4.0, 0.0), (2.0, 3000.0), (0.0, 3000.0)] {
+            let mut full = image(width, height);
+            noise.apply(&mut full, Window::full(width), sigma, full_well, key);
+            assert_ne!(full, image(width, height), "σ {sigma}, full well {full_well}: no noise");
+            for rect in [(0, 0, 97, 1), (10, 5, 13, 9), (96, 60, 1, 1), (40, 20, 57, 41)] {
+                let clean = image(width, height);
+                let mut window = cut(&clean, width, rect);
+                let w = Window {
+                    x0: rect.0,
+                    y0: rect.1,
+                    width: rect.2,
+                    image_width: width,
+                };
+                noise.apply(&mut window, w, sigma, full_well, key);
+                assert_eq!(
+                    window,
+                    cut(&full, width, rect),
+                    "σ {sigma}, full well {full_well}, window {rect:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn every_frame_and_view_has_noise_of_its_own() {
+        let width = 64;
+        let mut noise = ImageNoise::new();
+        let noised = |noise: &mut ImageNoise, key: NoiseKey| {
+            let mut img = vec![128u8; 4 * 64 * 64];
+            noise.apply(&mut img, Window::full(width), 3.0, 0.0, key);
+            img
+        };
+        let key = NoiseKey {
+            seed: 1,
+            frame: 0,
+            view: 0,
+        };
+        let base = noised(&mut noise, key);
+        assert_eq!(noised(&mut noise, key), base, "the same key, the same noise");
+        for other in [
+            NoiseKey { seed: 2, ..key },
+            NoiseKey { frame: 1, ..key },
+            NoiseKey { view: 1, ..key },
+        ] {
+            let img = noised(&mut noise, other);
+            let same = img.iter().zip(&base).filter(|(a, b)| a == b).count();
+            // Independent N(0, 3²) rounded: equal in about 13 % of channels
+            // (and every alpha).
+            assert!(same < base.len() / 3, "{other:?}: {same} of {} bytes equal", base.len());
+        }
     }
 }

@@ -1,9 +1,7 @@
 //! Sensor models: image noise statistics and calibration error.
 
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use stereoservo::sim::{self, Analytic};
-use stereoservo::vision::noise::{ImageNoise, inverse_normal_cdf};
+use stereoservo::vision::noise::{ImageNoise, NoiseKey, Window, inverse_normal_cdf};
 
 fn mean_std(v: &[u8]) -> (f64, f64) {
     let n = v.len() as f64;
@@ -31,9 +29,14 @@ fn inverse_normal_cdf_matches_known_quantiles() {
 #[test]
 fn image_noise_has_the_requested_spread_and_no_bias() {
     let mut noise = ImageNoise::new();
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let key = |frame| NoiseKey {
+        seed: 1,
+        frame,
+        view: 0,
+    };
+    let window = Window::full(500);
     let mut img = vec![128u8; 4 * 200_000];
-    noise.apply(&mut img, 5.0, 0.0, &mut rng);
+    noise.apply(&mut img, window, 5.0, 0.0, key(0));
     let rgb: Vec<u8> = img.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
     let (mean, std) = mean_std(&rgb);
     // Rounding to integers adds 1/12 to the variance.
@@ -44,7 +47,7 @@ fn image_noise_has_the_requested_spread_and_no_bias() {
 
     // Shot noise: variance = level × 255 / full well, in grey levels².
     let mut img = vec![200u8; 4 * 200_000];
-    noise.apply(&mut img, 0.0, 5000.0, &mut rng);
+    noise.apply(&mut img, window, 0.0, 5000.0, key(1));
     let rgb: Vec<u8> = img.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
     let (mean, std) = mean_std(&rgb);
     let expected = (200.0 * 255.0 / 5000.0 + 1.0 / 12.0f64).sqrt();

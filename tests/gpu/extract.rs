@@ -196,7 +196,18 @@ fn centroid_scatter_under_pixel_noise_is_within_1_5_times_the_cramer_rao_bound()
     let (mut us, mut vs) = (Vec::new(), Vec::new());
     for seed in 0..300u64 {
         let mut img = clean.rgba.clone();
-        noise.apply(&mut img, sigma, 0.0, &mut ChaCha8Rng::seed_from_u64(seed));
+        let key = stereoservo::vision::noise::NoiseKey {
+            seed,
+            frame: 0,
+            view: 0,
+        };
+        noise.apply(
+            &mut img,
+            stereoservo::vision::noise::Window::full(clean.width),
+            sigma,
+            0.0,
+            key,
+        );
         let blobs = extractor.extract(
             &ImageRgba {
                 width: clean.width,
