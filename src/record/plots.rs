@@ -104,11 +104,19 @@ pub fn spread_figure(path: &Path, x_label: &str, ticks: Option<&[String]>, panel
                 Some(_) => String::new(),
                 None => short(*x),
             };
+            // Category names (law names, say) shrink to fit side by side:
+            // a character is about 0.55 em wide.
+            let label_size = ticks.map_or(14.0, |t| {
+                let per_tick = chart.plotting_area().dim_in_pixel().0 as f64 / t.len().max(1) as f64;
+                let longest = t.iter().map(|l| l.chars().count()).max().unwrap_or(1).max(1) as f64;
+                (per_tick / (0.55 * longest)).clamp(9.0, 14.0)
+            });
             let mut mesh = chart.configure_mesh();
             mesh.x_desc(x_label)
                 .y_desc(panel.y_label)
                 .x_label_formatter(&tick_label)
                 .label_style(("sans-serif", 14))
+                .x_label_style(("sans-serif", label_size))
                 .axis_desc_style(("sans-serif", 16));
             if let Some(t) = ticks {
                 mesh.x_labels(t.len().max(2));
@@ -139,18 +147,31 @@ pub fn spread_figure(path: &Path, x_label: &str, ticks: Option<&[String]>, panel
                         )
                         .map_err(|e| plot_error(path, e))?;
                 }
-                chart
-                    .draw_series(LineSeries::new(
-                        series
-                            .spreads
-                            .iter()
-                            .filter(|s| s.median.is_finite())
-                            .map(|s| (s.level + shift, s.median)),
-                        colour.stroke_width(3),
-                    ))
-                    .map_err(|e| plot_error(path, e))?
-                    .label(series.label.as_str())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3)));
+                // The median line breaks where a level has no finite
+                // median (no run settled, say) rather than bridging it; a
+                // lone point gets a dot. An empty line keeps the legend
+                // entry of a series with no finite median at all.
+                let mut segments: Vec<&[Spread]> = series
+                    .spreads
+                    .split(|s| !s.median.is_finite())
+                    .filter(|run| !run.is_empty())
+                    .collect();
+                if segments.is_empty() {
+                    segments.push(&[]);
+                }
+                for (k, run) in segments.iter().enumerate() {
+                    let drawn = chart
+                        .draw_series(
+                            LineSeries::new(run.iter().map(|s| (s.level + shift, s.median)), colour.stroke_width(3))
+                                .point_size(if run.len() == 1 { 4 } else { 0 }),
+                        )
+                        .map_err(|e| plot_error(path, e))?;
+                    if k == 0 {
+                        drawn
+                            .label(series.label.as_str())
+                            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3)));
+                    }
+                }
             }
             chart
                 .configure_series_labels()
