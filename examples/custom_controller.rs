@@ -9,7 +9,7 @@
 
 use nalgebra::{Matrix2x3, Vector2};
 use stereoservo::Scenario;
-use stereoservo::control::{Actuation, Command, Controller, Observation};
+use stereoservo::control::{Command, Controller, Observation};
 use stereoservo::sim::{Analytic, Discard, RunReport, Simulation};
 
 struct ResolvedRate {
@@ -32,14 +32,7 @@ impl Controller for ResolvedRate {
             // No neighbour in sight: stand still.
             None => Vector2::zeros(),
         };
-        let tau = obs.model.gravity(&obs.q) + self.gain * (qdot_r - obs.qdot);
-        Command {
-            actuation: Actuation::Torque(tau),
-            servo: None,
-            weight_norm: 0.0,
-            weights_bounded: false,
-            diagnostics: Vec::new(),
-        }
+        Command::torque(obs.model.gravity(&obs.q) + self.gain * (qdot_r - obs.qdot))
     }
 }
 

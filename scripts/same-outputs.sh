@@ -12,8 +12,11 @@
 # (20 s); large rendered (1 s); latency 2 with pixel noise, centroid jitter
 # and frame drops; motion blur with latency 1; GPU extraction with latency
 # 1; `render` at t = 0 and t = 5 s; `check` of both built-ins; an analytic
-# sweep; and the messages and exit codes of refused scenario files (a bad
-# value, an unknown robot, an unknown key, a leader out of reach mid-run).
+# sweep; every control law (an analytic sweep over `controller.law`) and
+# `smc_integral` rendered with its diagnostics in timeseries.csv and
+# run.mcap (bases before 6fd1597 know no `controller.law`); and the messages
+# and exit codes of refused scenario files (a bad value, an unknown robot,
+# an unknown key, a leader out of reach mid-run).
 # Exit 0 when everything matched, 1 otherwise.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -79,6 +82,8 @@ cases=(
   "check_paper|check"
   "check_large|check --scenario large"
   "sweep|sweep --noise-px 0,1 --seeds 2 --measure analytic --duration 2 --jobs 2 --quiet --out OUT"
+  "laws|sweep --vary controller.law=paper,smc_integral,computed_torque,pd_gravity,kinematic,oracle --seeds 1 --measure analytic --duration 20 --jobs 2 --quiet --out OUT"
+  "smc_rendered|run --duration 1 --set follower.F2.law=smc_integral --quiet --out OUT"
   "bad_noise|check --scenario $work/bad_noise.toml"
   "bad_edge|check --scenario $work/bad_edge.toml"
   "bad_key|check --scenario $work/bad_key.toml"

@@ -3,8 +3,8 @@
 
 use nalgebra::Vector2;
 
-use super::{Actuation, Command, Controller, Observation, ServoTerms};
-use crate::model::control::{ControlTerms, ControllerParams, FollowerController, Law, Reference, ServoReference};
+use super::{Command, Controller, Observation};
+use crate::model::control::{ControlTerms, ControllerParams, FollowerController, Law, ServoReference, torque};
 
 /// The law `law` for a follower starting at `q0`, with `params`' gains.
 pub fn build(law: Law, params: &ControllerParams, q0: Vector2<f64>) -> Box<dyn Controller> {
@@ -22,26 +22,6 @@ fn reference_of(params: &ControllerParams) -> ServoReference {
     ServoReference::new(params.lambda, params.damping, params.accel_filter_s)
 }
 
-fn servo(r: &Reference) -> ServoTerms {
-    ServoTerms {
-        s: r.s,
-        qdot_r: r.qdot_r,
-        qddot_r: r.qddot_r,
-        damped: r.damped,
-        s_min: r.s_min,
-    }
-}
-
-fn torque_command(tau: Vector2<f64>, r: &Reference) -> Command {
-    Command {
-        actuation: Actuation::Torque(tau),
-        servo: Some(servo(r)),
-        weight_norm: 0.0,
-        weights_bounded: false,
-        diagnostics: Vec::new(),
-    }
-}
-
 /// `paper`: (11)–(18) — the sliding surface, the RBF compensation Ŵᵀ Ψ
 /// adapted by (17), the L2 robust term −s/(2γ²) and K_v s.
 #[derive(Debug, Clone)]
@@ -52,19 +32,10 @@ impl Paper {
         Self(FollowerController::new(params, q0))
     }
 
-    fn command(&self, terms: ControlTerms) -> Command {
+    fn command(terms: ControlTerms) -> Command {
         Command {
-            actuation: Actuation::Torque(terms.tau),
-            servo: Some(ServoTerms {
-                s: terms.s,
-                qdot_r: terms.qdot_r,
-                qddot_r: terms.qddot_r,
-                damped: terms.damped,
-                s_min: terms.s_min,
-            }),
-            weight_norm: self.0.network().weight_norm(),
             weights_bounded: terms.weights_bounded,
-            diagnostics: Vec::new(),
+            ..Command::torque(terms.tau).with_servo(terms.reference)
         }
     }
 }
@@ -74,9 +45,12 @@ impl Controller for Paper {
         Law::Paper.name()
     }
 
+    fn weight_norm(&self) -> f64 {
+        self.0.network().weight_norm()
+    }
+
     fn step(&mut self, obs: &Observation) -> Command {
-        let terms = self.0.step(obs.model, &obs.q, &obs.qdot, &obs.m_d, obs.target, obs.dt);
-        self.command(terms)
+        Self::command(self.0.step(obs.model, &obs.q, &obs.qdot, &obs.m_d, obs.target, obs.dt))
     }
 }
 
@@ -94,13 +68,17 @@ impl Controller for Oracle {
         true
     }
 
+    fn weight_norm(&self) -> f64 {
+        self.0.weight_norm()
+    }
+
     fn step(&mut self, obs: &Observation) -> Command {
         let omega = obs.model_error.expect("the loop gives the oracle ω");
         let terms = self
             .0
             .0
             .step_with(obs.model, &obs.q, &obs.qdot, &obs.m_d, obs.target, obs.dt, Some(omega));
-        self.0.command(terms)
+        Paper::command(terms)
     }
 }
 
@@ -142,16 +120,27 @@ impl Controller for SmcIntegral {
             .collect()
     }
 
+    fn diagnostics(&self) -> Vec<f64> {
+        vec![self.integral[0], self.integral[1]]
+    }
+
     fn step(&mut self, obs: &Observation) -> Command {
         let r = self.reference.step(&obs.q, &obs.qdot, &obs.m_d, obs.target, obs.dt);
-        let m = obs.model;
-        let tau = m.mass_matrix(&obs.q) * r.qddot_r + m.coriolis(&obs.q, &obs.qdot) * r.qdot_r + m.gravity(&obs.q)
-            - self.ki * self.integral
-            - (0.5 / (self.gamma * self.gamma) + self.kv) * r.s;
+        // (18) with −K_i ∫s dt where the network's Ŵᵀ Ψ stands.
+        let integral_term = -(self.ki * self.integral);
+        let tau = torque(
+            obs.model,
+            &obs.q,
+            &obs.qdot,
+            &r.qdot_r,
+            &r.qddot_r,
+            &integral_term,
+            &r.s,
+            self.kv,
+            self.gamma,
+        );
         self.integral += r.s * obs.dt;
-        let mut c = torque_command(tau, &r);
-        c.diagnostics = vec![self.integral[0], self.integral[1]];
-        c
+        Command::torque(tau).with_servo(r)
     }
 }
 
@@ -184,7 +173,7 @@ impl Controller for ComputedTorque {
         let tau = m.mass_matrix(&obs.q) * (r.qddot_r - self.kd * r.s)
             + m.coriolis(&obs.q, &obs.qdot) * obs.qdot
             + m.gravity(&obs.q);
-        torque_command(tau, &r)
+        Command::torque(tau).with_servo(r)
     }
 }
 
@@ -229,13 +218,7 @@ impl Controller for PdGravity {
                 self.kd * self.lambda * (hold - obs.q) - self.kd * obs.qdot + g
             }
         };
-        Command {
-            actuation: Actuation::Torque(tau),
-            servo: None,
-            weight_norm: 0.0,
-            weights_bounded: false,
-            diagnostics: Vec::new(),
-        }
+        Command::torque(tau)
     }
 }
 
@@ -262,12 +245,6 @@ impl Controller for Kinematic {
 
     fn step(&mut self, obs: &Observation) -> Command {
         let r = self.reference.step(&obs.q, &obs.qdot, &obs.m_d, obs.target, obs.dt);
-        Command {
-            actuation: Actuation::JointVelocity(r.qdot_r),
-            servo: Some(servo(&r)),
-            weight_norm: 0.0,
-            weights_bounded: false,
-            diagnostics: Vec::new(),
-        }
+        Command::joint_velocity(r.qdot_r).with_servo(r)
     }
 }

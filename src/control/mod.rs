@@ -14,7 +14,7 @@ pub use laws::{ComputedTorque, Kinematic, Oracle, Paper, PdGravity, SmcIntegral,
 
 use nalgebra::{Vector2, Vector3};
 
-pub use crate::model::control::{ModelError, TargetFeedback};
+pub use crate::model::control::{ModelError, Reference, TargetFeedback};
 use crate::model::dynamics::NominalDynamics;
 use crate::model::stereo::StereoObservation;
 
@@ -67,32 +67,42 @@ pub enum Actuation {
     JointVelocity(Vector2<f64>),
 }
 
-/// The servo law's quantities, for laws built on (11)–(12): they feed the
-/// logs, the damping events and Theorem 1's check.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ServoTerms {
-    /// s = q̇ − q̇_r of (11).
-    pub s: Vector2<f64>,
-    /// q̇_r of (12), rad/s.
-    pub qdot_r: Vector2<f64>,
-    /// The estimate of q̈_r, rad/s².
-    pub qddot_r: Vector2<f64>,
-    /// Whether J⁺ was damped, and s_min(J_i) (NaN while no target).
-    pub damped: bool,
-    pub s_min: f64,
-}
-
 /// A law's answer at one step.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Command {
     pub actuation: Actuation,
-    pub servo: Option<ServoTerms>,
-    /// ‖Ŵ‖ after this step, for laws with a network (0 otherwise).
-    pub weight_norm: f64,
+    /// For laws built on (11)–(12), the servo reference of the step: it
+    /// feeds the logs (s), the damping events and Theorem 1's check.
+    pub servo: Option<Reference>,
     /// Whether the projection onto ‖Ŵ‖ ≤ W_max acted this step.
     pub weights_bounded: bool,
-    /// Values of the law's [`Controller::diagnostic_names`], in order.
-    pub diagnostics: Vec<f64>,
+}
+
+impl Command {
+    /// A torque, N·m, and nothing else to report.
+    pub fn torque(tau: Vector2<f64>) -> Self {
+        Self {
+            actuation: Actuation::Torque(tau),
+            servo: None,
+            weights_bounded: false,
+        }
+    }
+
+    /// Joint rates imposed exactly, rad/s.
+    pub fn joint_velocity(qdot: Vector2<f64>) -> Self {
+        Self {
+            actuation: Actuation::JointVelocity(qdot),
+            ..Self::torque(Vector2::zeros())
+        }
+    }
+
+    /// The same command with the step's servo reference.
+    pub fn with_servo(self, reference: Reference) -> Self {
+        Self {
+            servo: Some(reference),
+            ..self
+        }
+    }
 }
 
 /// One follower's control law. One instance per follower; object safe
@@ -106,6 +116,15 @@ pub trait Controller: Send {
     /// each of a built-in law's).
     fn diagnostic_names(&self) -> Vec<String> {
         Vec::new()
+    }
+    /// The values of [`Controller::diagnostic_names`] now, in order (read
+    /// at camera frames, when the time series is written).
+    fn diagnostics(&self) -> Vec<f64> {
+        Vec::new()
+    }
+    /// ‖Ŵ‖ of the law's network now (0 for a law without one).
+    fn weight_norm(&self) -> f64 {
+        0.0
     }
     /// Whether the law is given ω (only the oracle).
     fn needs_model_error(&self) -> bool {

@@ -75,10 +75,6 @@ impl Law {
             _ => &[],
         }
     }
-
-    pub fn from_name(name: &str) -> Option<Law> {
-        Law::ALL.into_iter().find(|l| l.name() == name)
-    }
 }
 
 /// Gains of the baseline laws. The defaults were tuned on `paper`
@@ -192,20 +188,10 @@ pub struct TargetFeedback {
 pub struct ControlTerms {
     /// τ of (18), N·m.
     pub tau: Vector2<f64>,
-    /// s of (11).
-    pub s: Vector2<f64>,
-    /// e = m_d − m, px (zero while no target is known).
-    pub e: Vector3<f64>,
-    /// q̇_r of (12).
-    pub qdot_r: Vector2<f64>,
-    /// The estimate of q̈_r used in (18).
-    pub qddot_r: Vector2<f64>,
+    /// q̇_r (12), q̈_r, s (11), e and the damping of J⁺.
+    pub reference: Reference,
     /// Ŵᵀ Ψ (zero with the RBF term off).
     pub rbf_output: Vector2<f64>,
-    /// Whether J⁺ was damped.
-    pub damped: bool,
-    /// Smallest singular value of J_i, px/rad (NaN while no target).
-    pub s_min: f64,
     /// Whether the projection onto ‖Ŵ‖ ≤ W_max acted in this step's
     /// adaptation.
     pub weights_bounded: bool,
@@ -263,14 +249,33 @@ pub struct ServoReference {
 /// What [`ServoReference::step`] gives at one control step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reference {
+    /// q̇_r of (12), rad/s.
     pub qdot_r: Vector2<f64>,
+    /// The estimate of q̈_r, rad/s².
     pub qddot_r: Vector2<f64>,
+    /// s = q̇ − q̇_r of (11).
     pub s: Vector2<f64>,
     /// e = m_d − m, px (zero while no target is known).
     pub e: Vector3<f64>,
+    /// Whether J⁺ was damped.
     pub damped: bool,
     /// s_min(J_i), px/rad (NaN while no target).
     pub s_min: f64,
+}
+
+impl Reference {
+    /// No reference at all (a law not built on the sliding surface): zero
+    /// rates, s = 0, nothing damped.
+    pub fn none() -> Self {
+        Self {
+            qdot_r: Vector2::zeros(),
+            qddot_r: Vector2::zeros(),
+            s: Vector2::zeros(),
+            e: Vector3::zeros(),
+            damped: false,
+            s_min: f64::NAN,
+        }
+    }
 }
 
 impl ServoReference {
@@ -408,13 +413,8 @@ impl FollowerController {
         let weights_bounded = psi.is_some_and(|psi| self.network.adapt(&psi, &s, dt));
         ControlTerms {
             tau,
-            s,
-            e: r.e,
-            qdot_r,
-            qddot_r,
+            reference: r,
             rbf_output,
-            damped: r.damped,
-            s_min: r.s_min,
             weights_bounded,
         }
     }

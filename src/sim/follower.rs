@@ -10,7 +10,7 @@ use super::report::{ClosestApproach, FollowerReport, FollowerSample, PathCrossin
 use super::setpoint::{self, SetPoint};
 use super::stats::FollowerStats;
 use super::tracker::Tracker;
-use crate::control::{self, Controller, ServoTerms};
+use crate::control::{self, Controller, Reference};
 use crate::model::control::Law;
 use crate::model::kinematics;
 use crate::scenario::{Follower, Scenario};
@@ -24,11 +24,8 @@ pub(super) struct Applied {
     pub tau: Vector2<f64>,
     /// Joint rates imposed exactly (the `kinematic` law), rad/s.
     pub joint_velocity: Option<Vector2<f64>>,
-    /// e = m_d − m at this step, px (zero while no target is known).
-    pub e: Vector3<f64>,
-    pub servo: Option<ServoTerms>,
-    pub weight_norm: f64,
-    pub diagnostics: Vec<f64>,
+    /// The law's servo reference, for laws built on (11)–(12).
+    pub servo: Option<Reference>,
 }
 
 pub(super) struct FollowerRun {
@@ -85,8 +82,8 @@ impl FollowerRun {
             s: applied.and_then(|c| c.servo).map_or(Vector2::zeros(), |c| c.s),
             v_o: seen.map_or(Vector3::repeat(f64::NAN), |t| t.velocity),
             containment_error: (tip - target).norm(),
-            rbf_weight_norm: applied.map_or(0.0, |c| c.weight_norm),
-            diagnostics: applied.map_or(Vec::new(), |c| c.diagnostics.clone()),
+            rbf_weight_norm: self.controller.weight_norm(),
+            diagnostics: self.controller.diagnostics(),
         }
     }
 
@@ -124,8 +121,8 @@ impl FollowerRun {
             dropped_frames: self.tracker.dropped_frames,
             damped_steps: self.stats.damped_steps,
             rbf_bounded_steps: self.stats.bounded_steps,
-            l2_gain: (spec.law == Law::Paper).then(|| self.stats.l2_gain()),
-            final_rbf_weight_norm: self.applied.as_ref().map_or(0.0, |c| c.weight_norm),
+            l2_gain: (self.controller.law() == Law::Paper.name()).then(|| self.stats.l2_gain()),
+            final_rbf_weight_norm: self.controller.weight_norm(),
             losses: self.tracker.losses(sc, t_end),
             blind: self.tracker.blind(t_end),
             image_settling_time_s: self.stats.image_settling_time_s(sc.dt()),

@@ -140,14 +140,6 @@ pub struct Crossings {
     found: Vec<Crossing>,
 }
 
-impl Crossings {
-    fn crossed(&self, a: usize, b: usize) -> bool {
-        self.found
-            .iter()
-            .any(|c| c.followers == [a, b] || c.followers == [b, a])
-    }
-}
-
 /// Twice the signed area of (a, b, c).
 fn orient(a: &Vector2<f64>, b: &Vector2<f64>, c: &Vector2<f64>) -> f64 {
     (b - a).perp(&(c - a))
@@ -171,6 +163,13 @@ fn cells_of(s: &Segment) -> Option<impl Iterator<Item = (i64, i64)> + use<>> {
 }
 
 impl Crossings {
+    /// Whether followers `a` and `b` have crossed paths already.
+    fn crossed(&self, a: usize, b: usize) -> bool {
+        self.found
+            .iter()
+            .any(|c| c.followers == [a, b] || c.followers == [b, a])
+    }
+
     /// Adds the followers' tips at frame time `t`.
     pub fn frame(&mut self, t: f64, tips: &[Vector2<f64>]) {
         self.last.resize(tips.len(), None);

@@ -40,11 +40,11 @@ pub use velocity::VelocityEstimator;
 use std::collections::VecDeque;
 use std::time::Instant;
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector2;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::control::{Actuation, Controller, ModelError, Observation, ServoTerms, TargetFeedback};
+use crate::control::{Actuation, Controller, ModelError, Observation, Reference, TargetFeedback};
 use crate::error::{Error, Result};
 use crate::model::dynamics::{NominalDynamics, Plant, actuate};
 use crate::model::hull::{convex_hull, hull_contains};
@@ -473,10 +473,7 @@ impl<'s> Simulation<'s> {
             f.applied = Some(Applied {
                 tau,
                 joint_velocity,
-                e: feedback.map_or(Vector3::zeros(), |target| m_d - target.m),
                 servo: command.servo,
-                weight_norm: command.weight_norm,
-                diagnostics: command.diagnostics,
             });
         }
         Ok(())
@@ -496,13 +493,7 @@ impl<'s> Simulation<'s> {
         for (spec, f) in sc.followers().iter().zip(self.followers.iter_mut()) {
             let applied = f.applied.as_ref().expect("control ran this step");
             let tip = kinematics::tip(sc.arm(), &spec.base, &f.q);
-            let servo = applied.servo.unwrap_or(ServoTerms {
-                s: Vector2::zeros(),
-                qdot_r: Vector2::zeros(),
-                qddot_r: Vector2::zeros(),
-                damped: false,
-                s_min: f64::NAN,
-            });
+            let servo = applied.servo.unwrap_or_else(Reference::none);
             let omega = model_error(
                 &self.plant,
                 &self.model,
@@ -514,14 +505,14 @@ impl<'s> Simulation<'s> {
             );
             let s = servo.s;
             let record = StepRecord {
-                image_error: f.tracker.target().map(|_| applied.e.norm()),
+                image_error: f.tracker.target().map(|target| (f.set_point.m_d() - target.m).norm()),
                 last_half,
                 damped: servo.damped,
                 inside_hull: hull_contains(&hull, &tip),
                 s,
                 s_m_s: (s.transpose() * self.plant.mass_matrix(&f.q) * s)[0],
                 omega,
-                weight_norm2: applied.weight_norm.powi(2),
+                weight_norm2: f.controller.weight_norm().powi(2),
                 tau: applied.tau,
             };
             f.stats.record(step, &record, &gains);

@@ -143,9 +143,8 @@ impl SetPoint {
                 self.taught = true;
                 self.samples.clear();
                 if !self.areas.is_empty() {
-                    let left: Vec<_> = self.areas.iter().map(|a| Vector3::repeat(a[0])).collect();
-                    let right: Vec<_> = self.areas.iter().map(|a| Vector3::repeat(a[1])).collect();
-                    self.area_taught = Some([median(&left)[0], median(&right)[0]]);
+                    let view = |k: usize| median_of(&mut self.areas.iter().map(|a| a[k]).collect::<Vec<_>>());
+                    self.area_taught = Some([view(0), view(1)]);
                 }
             }
             if first {
@@ -176,22 +175,26 @@ impl SetPoint {
     }
 }
 
-/// The component-wise median (the mean of the middle two for an even count).
+/// The median of `values` (the mean of the middle two for an even count),
+/// sorting them.
+fn median_of(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        0.5 * (values[n / 2 - 1] + values[n / 2])
+    }
+}
+
+/// The component-wise median.
 fn median(samples: &[Vector3<f64>]) -> Vector3<f64> {
-    let mut m = Vector3::zeros();
     let mut column: Vec<f64> = Vec::with_capacity(samples.len());
-    for k in 0..3 {
+    Vector3::from_fn(|k, _| {
         column.clear();
         column.extend(samples.iter().map(|s| s[k]));
-        column.sort_by(f64::total_cmp);
-        let n = column.len();
-        m[k] = if n % 2 == 1 {
-            column[n / 2]
-        } else {
-            0.5 * (column[n / 2 - 1] + column[n / 2])
-        };
-    }
-    m
+        median_of(&mut column)
+    })
 }
 
 #[cfg(test)]

@@ -64,7 +64,7 @@ pub(super) struct Tracker {
 impl Tracker {
     /// A track for each of follower `i`'s neighbours in `graph`, none seen.
     pub fn new(graph: &Graph, i: usize) -> Self {
-        Self {
+        let mut tracker = Self {
             tracks: graph
                 .neighbours(i)
                 .map(|(robot, weight)| Track {
@@ -84,26 +84,21 @@ impl Tracker {
             lost: 0,
             dropped_frames: 0,
             views: Vec::new(),
-        }
-        .with_views()
+        };
+        tracker.refresh_views();
+        tracker
     }
 
-    fn with_views(mut self) -> Self {
-        self.refresh_views();
-        self
-    }
-
+    /// The views from the tracks, in the buffer they were in (a frame
+    /// allocates nothing).
     fn refresh_views(&mut self) {
-        self.views = self
-            .tracks
-            .iter()
-            .map(|t| NeighbourView {
-                robot: t.robot,
-                weight: t.weight,
-                observation: t.last.map(|(obs, _)| obs),
-                lost: t.lost_since.is_some(),
-            })
-            .collect();
+        self.views.clear();
+        self.views.extend(self.tracks.iter().map(|t| NeighbourView {
+            robot: t.robot,
+            weight: t.weight,
+            observation: t.last.map(|(obs, _)| obs),
+            lost: t.lost_since.is_some(),
+        }));
     }
 
     /// The neighbours' latest measurements and weights, as a law sees them.

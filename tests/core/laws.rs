@@ -4,7 +4,7 @@
 
 use nalgebra::Vector2;
 use stereoservo::Scenario;
-use stereoservo::control::{Actuation, Command, Controller, Observation};
+use stereoservo::control::{Command, Controller, Observation};
 use stereoservo::error::Error;
 use stereoservo::model::control::Law;
 use stereoservo::sim::{self, Analytic, Discard, RunReport};
@@ -140,13 +140,7 @@ impl Controller for Broken {
         } else {
             obs.model.gravity(&obs.q)
         };
-        Command {
-            actuation: Actuation::Torque(tau),
-            servo: None,
-            weight_norm: 0.0,
-            weights_bounded: false,
-            diagnostics: Vec::new(),
-        }
+        Command::torque(tau)
     }
 }
 

@@ -58,7 +58,9 @@ fn error_is_desired_minus_measured_and_the_reference_velocity_reduces_it() {
         target_velocity: Vector3::zeros(),
     };
     let mut c = FollowerController::new(ControllerParams::default(), q);
-    let terms = c.step(&NominalDynamics, &q, &Vector2::zeros(), &md, Some(&feedback), 1e-3);
+    let terms = c
+        .step(&NominalDynamics, &q, &Vector2::zeros(), &md, Some(&feedback), 1e-3)
+        .reference;
     assert_eq!(terms.e, md - m);
     let mdot = j * terms.qdot_r;
     assert!((mdot - ControllerParams::default().lambda * terms.e).norm() < 1e-6 * terms.e.norm());
