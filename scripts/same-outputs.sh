@@ -2,7 +2,8 @@
 # Proves that a restructuring changed no behaviour: runs the same cases with
 # the binary of BASE_REV and with the working tree's, and compares every
 # output byte for byte (summary.json without its wall-clock timing and
-# memory figures, sweep.csv without its wall_s column).
+# memory figures and the region-of-interest counts new in issue 15,
+# sweep.csv without its wall_s column).
 #
 #   scripts/same-outputs.sh BASE_REV            # e.g. 0e4ba42
 #   BASE_BIN=/path/to/old/stereoservo scripts/same-outputs.sh   # skip the base build
@@ -95,7 +96,7 @@ normalise() { # canonical form of a file for comparison, on stdout
     *summary.json) python3 -c '
 import json, sys
 s = json.load(open(sys.argv[1]))
-s.pop("timing", None); s.pop("memory", None)
+s.pop("timing", None); s.pop("memory", None); s.pop("roi", None)
 print(json.dumps(s, indent=1, sort_keys=True))' "$1" ;;
     *sweep.csv) python3 -c '
 import csv, sys

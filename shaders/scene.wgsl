@@ -135,3 +135,19 @@ fn fs_marker(in: MarkerOut) -> @location(0) vec4<f32> {
     }
     return vec4<f32>(in.colour, coverage);
 }
+
+// The background of a window: what clearing the view leaves there (colour
+// BACKGROUND, depth 1), drawn scissored to each window when a view is
+// rendered as windows, so that the rest of the view is not cleared (the
+// clears of whole targets were most of llvmpipe's time).
+@vertex
+fn vs_clear(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+    // One triangle covering the whole view.
+    let corner = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u));
+    return vec4<f32>(corner * 2.0 - 1.0, 1.0, 1.0);
+}
+
+@fragment
+fn fs_clear() -> @location(0) vec4<f32> {
+    return vec4<f32>(BACKGROUND, 1.0);
+}

@@ -34,6 +34,7 @@ pub fn summary_json(scenario: &Scenario, report: &RunReport, failure: Option<&Er
         "desired": scenario.desired(),
         "velocity": scenario.velocity(),
         "adapter": report.adapter,
+        "roi": report.roi,
         "followers": report.followers,
         "max_final_containment_error_m": max_of(&|f| Some(f.final_containment_error_m)),
         "max_hull_entry_time_s": max_of(&|f| f.hull_entry_time_s),

@@ -124,6 +124,10 @@ fn wgsl_constants() -> String {
         format!("const ALPHA_ONE: u32 = {ALPHA_ONE}u;\n"),
         format!("const TILE: u32 = {TILE}u;\n"),
         format!("const STATS_STRIDE: u32 = {STATS_STRIDE}u;\n"),
+        {
+            let [r, g, b] = super::scene::BACKGROUND;
+            format!("const BACKGROUND: vec3<f32> = vec3<f32>({r:?}, {g:?}, {b:?});\n")
+        },
         stat("U_MIN", offset_of!(LabelStats, bbox)),
         stat("V_MIN", offset_of!(LabelStats, bbox) + 4),
         stat("U_MAX", offset_of!(LabelStats, bbox) + 8),

@@ -27,7 +27,7 @@ pub use scene::Scene;
 
 use crate::error::{Error, Result};
 use crate::scenario::{RenderOptions, Scenario};
-use crate::vision::image::{Image, ImageRgba, copy_views};
+use crate::vision::image::{Image, ImageRgba, Rect, ViewRgba, WindowRgba, copy_views};
 use crate::world::WorldSnapshot;
 use gpu_types::{Instance, ViewUniform};
 use pipeline::{MeshBuffer, ScenePipelines, Targets, UNIFORM_STRIDE, ViewUniforms};
@@ -92,9 +92,15 @@ pub struct Renderer {
     instance_capacity: usize,
     uniforms: ViewUniforms,
     targets: Targets,
+    /// Whether views rendered as windows are cleared whole all the same
+    /// (what the GPU extraction needs: it reads the whole view).
+    clears_whole_views: bool,
+    /// The windows of each view the last draw rendered (the whole view,
+    /// or none, or some rectangles of it).
+    drawn: Vec<Vec<Rect>>,
     /// The copy into the staging buffer submitted and not yet mapped, if
-    /// any, and how many views it holds.
-    readback: Option<(context::PendingMap, usize)>,
+    /// any, and where each view's windows lie in it.
+    readback: Option<(context::PendingMap, ReadbackLayout)>,
     /// Host copies for [`Renderer::render`], reused from frame to frame.
     images: Vec<Image>,
     /// The readback without its row padding, where rows are padded.
@@ -119,6 +125,8 @@ impl Renderer {
             uniforms: ViewUniforms::new(device, &pipelines.bind_layout, views),
             targets: Targets::new(device, width, height, views, options.msaa),
             pipelines,
+            clears_whole_views: false,
+            drawn: Vec::new(),
             readback: None,
             images: Vec::new(),
             unpadded: Vec::new(),
@@ -127,10 +135,18 @@ impl Renderer {
         Ok(renderer)
     }
 
+    /// Clears views rendered as windows whole, so that the background
+    /// outside the windows is exactly that of a clear (for a reader of the
+    /// whole view, the GPU extraction).
+    pub fn clear_whole_views(&mut self) {
+        self.clears_whole_views = true;
+    }
+
     /// Renders `scene` once per view, in one submission, and reads the
     /// images back into host images (at most the renderer's view count).
     pub fn render(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<&[Image]> {
-        self.submit(ctx, scene, views, true)?;
+        self.draw(ctx, scene, views)?;
+        self.start_readback(ctx, views.len());
         let mut images = std::mem::take(&mut self.images);
         let copied = self.finish_readback(ctx, |views| copy_views(&mut images, views));
         self.images = images;
@@ -138,57 +154,135 @@ impl Renderer {
         Ok(&self.images[..views.len()])
     }
 
-    /// Renders without reading anything back: the images stay on the GPU
-    /// (for [`moments::GpuMoments`], or for [`Renderer::start_readback`]
-    /// later, while the CPU does other work).
+    /// Renders every view whole without reading anything back: the images
+    /// stay on the GPU (for [`moments::GpuMoments`], or for
+    /// [`Renderer::start_readback`] later, while the CPU does other work).
     pub fn draw(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<()> {
-        self.submit(ctx, scene, views, false)
+        let whole = vec![vec![Rect::full(self.width, self.height)]; views.len()];
+        self.draw_windows(ctx, scene, views, &whole)
     }
 
-    /// Submits the copy of the first `views` images of the last
-    /// [`Renderer::draw`] into the staging buffer and asks for it mapped,
-    /// without waiting: [`Renderer::finish_readback`] waits. Once this is
-    /// submitted the next frame may be drawn: the queue runs the copy
-    /// first.
+    /// Renders only `windows[k]` of view k (disjoint rectangles; none: the
+    /// view is not rendered at all). Pixels inside a window are exactly
+    /// those of the whole view (the scissor test only discards fragments
+    /// outside it); the rest of a rendered view is background.
+    pub fn draw_windows(
+        &mut self,
+        ctx: &GpuContext,
+        scene: &Scene,
+        views: &[ViewSpec],
+        windows: &[Vec<Rect>],
+    ) -> Result<()> {
+        assert!(views.len() <= self.views, "more views than the renderer was built for");
+        assert_eq!(views.len(), windows.len(), "one window list per view");
+        let ranges = self.upload_instances(ctx, scene, views);
+        self.upload_uniforms(ctx, views);
+        let mut encoder = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        self.encode_passes(&mut encoder, views, windows, &ranges);
+        ctx.queue.submit([encoder.finish()]);
+        self.drawn.clear();
+        self.drawn.extend_from_slice(windows);
+        Ok(())
+    }
+
+    /// Submits the copy of the windows of the first `views` views of the
+    /// last draw into the staging buffer and asks for it mapped, without
+    /// waiting: [`Renderer::finish_readback`] or
+    /// [`Renderer::finish_window_readback`] waits. Once this is submitted
+    /// the next frame may be drawn: the queue runs the copy first.
     pub fn start_readback(&mut self, ctx: &GpuContext, views: usize) {
+        let layout = ReadbackLayout::new(&self.drawn[..views]);
+        if layout.size > self.targets.staging.size() {
+            self.targets.staging = pipeline::staging_buffer(&ctx.device, layout.size);
+        }
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("readback"),
         });
-        self.encode_copies(&mut encoder, views);
+        self.encode_copies(&mut encoder, &layout);
         let submission = ctx.queue.submit([encoder.finish()]);
-        self.map_staging(ctx, submission, views);
+        assert!(
+            self.readback.is_none(),
+            "a readback is already in flight: finish it before starting another"
+        );
+        let pending = ctx.map_after(&self.targets.staging, layout.size.max(4), submission);
+        self.readback = Some((pending, layout));
     }
 
-    /// Waits for the readback [`Renderer::start_readback`] (or a render)
-    /// submitted, and hands `read` the images where they lie, in the mapped
-    /// staging buffer: not copied when rows need no padding (widths that
-    /// are multiples of 64 px), else copied without it.
-    pub fn finish_readback<R>(&mut self, ctx: &GpuContext, read: impl FnOnce(&[ImageRgba<'_>]) -> R) -> Result<R> {
-        let (pending, views) = self
+    /// Waits for the readback [`Renderer::start_readback`] submitted and
+    /// hands `read` each view's windows where they lie, in the mapped
+    /// staging buffer (rows padded to the copy alignment).
+    pub fn finish_window_readback<R>(
+        &mut self,
+        ctx: &GpuContext,
+        read: impl FnOnce(&[ViewRgba<'_>]) -> R,
+    ) -> Result<R> {
+        let (pending, layout) = self
             .readback
             .take()
-            .expect("finish_readback without a readback in flight");
+            .expect("finish_window_readback without a readback in flight");
         let (width, height) = (self.width, self.height);
-        let (row, padded) = (4 * width as usize, self.targets.padded_row as usize);
-        let unpadded = &mut self.unpadded;
         pending.read(ctx, |data| {
-            let mut bytes = data;
-            if padded != row {
-                unpadded.clear();
-                unpadded.extend(data.chunks_exact(padded).flat_map(|r| &r[..row]));
-                bytes = unpadded;
-            }
-            let images: Vec<ImageRgba<'_>> = bytes
-                .chunks_exact(row * height as usize)
-                .take(views)
-                .map(|rgba| ImageRgba {
+            let views: Vec<ViewRgba<'_>> = layout
+                .views
+                .iter()
+                .map(|windows| ViewRgba {
                     width,
                     height,
+                    windows: windows
+                        .iter()
+                        .map(|w| WindowRgba {
+                            rect: w.rect,
+                            stride: w.bytes_per_row as usize,
+                            data: &data[w.offset as usize
+                                ..(w.offset + w.bytes_per_row as u64 * w.rect.height as u64) as usize],
+                        })
+                        .collect(),
+                })
+                .collect();
+            read(&views)
+        })
+    }
+
+    /// [`Renderer::finish_window_readback`] for views rendered whole: hands
+    /// `read` the images, not copied when rows need no padding (widths
+    /// that are multiples of 64 px), else copied without it.
+    pub fn finish_readback<R>(&mut self, ctx: &GpuContext, read: impl FnOnce(&[ImageRgba<'_>]) -> R) -> Result<R> {
+        let mut unpadded = std::mem::take(&mut self.unpadded);
+        let out = self.finish_window_readback(ctx, |views| {
+            let rows: usize = views
+                .iter()
+                .map(|v| {
+                    assert!(v.is_whole(), "finish_readback of a view not rendered whole");
+                    v.height as usize * 4 * v.width as usize
+                })
+                .sum();
+            if views.iter().all(|v| v.as_image().is_some()) {
+                let images: Vec<ImageRgba<'_>> = views.iter().filter_map(ViewRgba::as_image).collect();
+                return read(&images);
+            }
+            let unpadded = &mut unpadded;
+            unpadded.clear();
+            unpadded.reserve(rows);
+            for v in views {
+                let w = &v.windows[0];
+                let row = 4 * v.width as usize;
+                unpadded.extend(w.data.chunks(w.stride).flat_map(|r| &r[..row]));
+            }
+            let images: Vec<ImageRgba<'_>> = unpadded
+                .chunks_exact(rows / views.len().max(1))
+                .zip(views)
+                .map(|(rgba, v)| ImageRgba {
+                    width: v.width,
+                    height: v.height,
                     data: rgba,
                 })
                 .collect();
             read(&images)
-        })
+        });
+        self.unpadded = unpadded;
+        out
     }
 
     /// Renders as [`Renderer::render`] and waits for the GPU, but reads
@@ -196,26 +290,6 @@ impl Renderer {
     pub fn render_without_readback(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<()> {
         self.draw(ctx, scene, views)?;
         ctx.wait(None)
-    }
-
-    /// Encodes and submits every view's pass, and with `readback` the
-    /// copies of the resolved images into the staging buffer.
-    fn submit(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec], readback: bool) -> Result<()> {
-        assert!(views.len() <= self.views, "more views than the renderer was built for");
-        let ranges = self.upload_instances(ctx, scene, views);
-        self.upload_uniforms(ctx, views);
-        let mut encoder = ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
-        self.encode_passes(&mut encoder, views, &ranges);
-        if readback {
-            self.encode_copies(&mut encoder, views.len());
-        }
-        let submission = ctx.queue.submit([encoder.finish()]);
-        if readback {
-            self.map_staging(ctx, submission, views.len());
-        }
-        Ok(())
     }
 
     /// Writes the frame's instances: cubes, cylinders, spheres, overlay,
@@ -279,17 +353,36 @@ impl Renderer {
         ctx.queue.write_buffer(&self.uniforms.buffer, 0, &bytes);
     }
 
-    /// One pass per view: the meshes, then (pinhole views) the marker
-    /// impostors.
-    fn encode_passes(&self, encoder: &mut wgpu::CommandEncoder, views: &[ViewSpec], ranges: &InstanceRanges) {
+    /// One pass per view rendered: per window, the meshes, then (pinhole
+    /// views) the marker impostors, scissored to the window.
+    fn encode_passes(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        views: &[ViewSpec],
+        windows: &[Vec<Rect>],
+        ranges: &InstanceRanges,
+    ) {
         let bg = scene::BACKGROUND;
         let targets = &self.targets;
         let mut markers = ranges.markers.iter();
         for (k, spec) in views.iter().enumerate() {
+            let markers = if spec.pinhole.is_some() {
+                Some(markers.next().expect("a marker group per pinhole view"))
+            } else {
+                None
+            };
+            if windows[k].is_empty() {
+                continue;
+            }
             let (view, resolve_target) = match &targets.msaa_colour {
                 Some(ms) => (ms, Some(&targets.resolved_views[k])),
                 None => (&targets.resolved_views[k], None),
             };
+            // A view rendered whole, or whose background outside the
+            // windows is read (the GPU extraction), is cleared whole; else
+            // each window gets its background drawn.
+            let whole = windows[k] == [Rect::full(self.width, self.height)];
+            let clear = whole || self.clears_whole_views;
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("view"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -297,26 +390,31 @@ impl Renderer {
                     depth_slice: None,
                     resolve_target,
                     ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color {
-                            r: bg[0],
-                            g: bg[1],
-                            b: bg[2],
-                            a: 1.0,
-                        }),
-                        // The multisampled samples are not needed after the
-                        // resolve.
-                        store: if resolve_target.is_some() {
-                            wgpu::StoreOp::Discard
+                        load: if clear {
+                            wgpu::LoadOp::Clear(wgpu::Color {
+                                r: bg[0],
+                                g: bg[1],
+                                b: bg[2],
+                                a: 1.0,
+                            })
                         } else {
-                            wgpu::StoreOp::Store
+                            wgpu::LoadOp::Load
                         },
+                        // Kept, even the multisampled samples after their
+                        // resolve: a target discarded is zeroed whole by wgpu
+                        // before the next pass that loads it (a window's).
+                        store: wgpu::StoreOp::Store,
                     },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &targets.depth,
                     depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
+                        load: if clear {
+                            wgpu::LoadOp::Clear(1.0)
+                        } else {
+                            wgpu::LoadOp::Load
+                        },
+                        store: wgpu::StoreOp::Store,
                     }),
                     stencil_ops: None,
                 }),
@@ -324,21 +422,27 @@ impl Renderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.pipelines.mesh);
             pass.set_bind_group(0, &self.uniforms.bind_group, &[(k as u64 * UNIFORM_STRIDE) as u32]);
             pass.set_vertex_buffer(1, self.instances.slice(..));
             let overview = spec.pinhole.is_none();
-            for mesh in &self.meshes {
-                for range in ranges.drawn_with(mesh.kind, overview).into_iter().flatten() {
-                    if !range.is_empty() {
-                        pass.set_vertex_buffer(0, mesh.vertices.slice(..));
-                        pass.draw(0..mesh.count, range.clone());
+            for rect in &windows[k] {
+                pass.set_scissor_rect(rect.x, rect.y, rect.width, rect.height);
+                if !clear {
+                    pass.set_pipeline(&self.pipelines.clear);
+                    pass.draw(0..3, 0..1);
+                }
+                pass.set_pipeline(&self.pipelines.mesh);
+                for mesh in &self.meshes {
+                    for range in ranges.drawn_with(mesh.kind, overview).into_iter().flatten() {
+                        if !range.is_empty() {
+                            pass.set_vertex_buffer(0, mesh.vertices.slice(..));
+                            pass.draw(0..mesh.count, range.clone());
+                        }
                     }
                 }
-            }
-            if !overview {
-                let range = markers.next().expect("a marker group per pinhole view");
-                if !range.is_empty() {
+                if let Some(range) = markers
+                    && !range.is_empty()
+                {
                     pass.set_pipeline(&self.pipelines.marker);
                     pass.draw(0..6, range.clone());
                 }
@@ -346,42 +450,78 @@ impl Renderer {
         }
     }
 
-    /// Asks for the staging buffer mapped once `submission` has copied
-    /// `views` images into it.
-    fn map_staging(&mut self, ctx: &GpuContext, submission: wgpu::SubmissionIndex, views: usize) {
-        assert!(
-            self.readback.is_none(),
-            "a readback is already in flight: finish it before starting another"
-        );
-        let used = self.targets.padded_row as u64 * self.height as u64 * views as u64;
-        self.readback = Some((ctx.map_after(&self.targets.staging, used, submission), views));
-    }
-
-    /// Copies the first `views` resolved images into the staging buffer.
-    fn encode_copies(&self, encoder: &mut wgpu::CommandEncoder, views: usize) {
-        for k in 0..views {
-            encoder.copy_texture_to_buffer(
-                wgpu::TexelCopyTextureInfo {
-                    texture: &self.targets.resolved[k],
-                    mip_level: 0,
-                    origin: wgpu::Origin3d::ZERO,
-                    aspect: wgpu::TextureAspect::All,
-                },
-                wgpu::TexelCopyBufferInfo {
-                    buffer: &self.targets.staging,
-                    layout: wgpu::TexelCopyBufferLayout {
-                        offset: k as u64 * self.targets.padded_row as u64 * self.height as u64,
-                        bytes_per_row: Some(self.targets.padded_row),
-                        rows_per_image: Some(self.height),
+    /// Copies each window of the layout into the staging buffer.
+    fn encode_copies(&self, encoder: &mut wgpu::CommandEncoder, layout: &ReadbackLayout) {
+        for (k, windows) in layout.views.iter().enumerate() {
+            for w in windows {
+                encoder.copy_texture_to_buffer(
+                    wgpu::TexelCopyTextureInfo {
+                        texture: &self.targets.resolved[k],
+                        mip_level: 0,
+                        origin: wgpu::Origin3d {
+                            x: w.rect.x,
+                            y: w.rect.y,
+                            z: 0,
+                        },
+                        aspect: wgpu::TextureAspect::All,
                     },
-                },
-                wgpu::Extent3d {
-                    width: self.width,
-                    height: self.height,
-                    depth_or_array_layers: 1,
-                },
-            );
+                    wgpu::TexelCopyBufferInfo {
+                        buffer: &self.targets.staging,
+                        layout: wgpu::TexelCopyBufferLayout {
+                            offset: w.offset,
+                            bytes_per_row: Some(w.bytes_per_row),
+                            rows_per_image: Some(w.rect.height),
+                        },
+                    },
+                    wgpu::Extent3d {
+                        width: w.rect.width,
+                        height: w.rect.height,
+                        depth_or_array_layers: 1,
+                    },
+                );
+            }
         }
+    }
+}
+
+/// Where each window of a readback lies in the staging buffer.
+struct ReadbackLayout {
+    views: Vec<Vec<StagedWindow>>,
+    /// Bytes used.
+    size: u64,
+}
+
+struct StagedWindow {
+    rect: Rect,
+    offset: u64,
+    /// The copy's row pitch: the window's row padded to the alignment.
+    bytes_per_row: u32,
+}
+
+impl ReadbackLayout {
+    /// The windows packed one after the other, each at an aligned offset.
+    fn new(windows: &[Vec<Rect>]) -> Self {
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let mut size = 0u64;
+        let views = windows
+            .iter()
+            .map(|rects| {
+                rects
+                    .iter()
+                    .map(|&rect| {
+                        let bytes_per_row = (4 * rect.width).div_ceil(align) * align;
+                        let staged = StagedWindow {
+                            rect,
+                            offset: size,
+                            bytes_per_row,
+                        };
+                        size += bytes_per_row as u64 * rect.height as u64;
+                        staged
+                    })
+                    .collect()
+            })
+            .collect();
+        Self { views, size }
     }
 }
 

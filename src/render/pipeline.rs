@@ -91,6 +91,9 @@ pub(super) struct ScenePipelines {
     pub mesh: wgpu::RenderPipeline,
     /// Marker impostors with analytic coverage, blended over what is drawn.
     pub marker: wgpu::RenderPipeline,
+    /// The background and far depth over a window (instead of a clear of
+    /// the whole view).
+    pub clear: wgpu::RenderPipeline,
     /// One uniform block per view, bound with a dynamic offset.
     pub bind_layout: wgpu::BindGroupLayout,
 }
@@ -124,55 +127,56 @@ impl ScenePipelines {
             step_mode: wgpu::VertexStepMode::Instance,
             attributes: &INSTANCE_ATTRIBUTES,
         };
-        let pipeline = |label, vs, fs, buffers: &[Option<wgpu::VertexBufferLayout>], blend, cull_mode| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(label),
-                layout: Some(&layout),
-                vertex: wgpu::VertexState {
-                    module: &shader,
-                    entry_point: Some(vs),
-                    compilation_options: Default::default(),
-                    buffers,
-                },
-                // Meshes: back faces culled. They are closed and wound
-                // counter-clockwise seen from outside (their linear parts
-                // have positive determinants), so a back face is always
-                // hidden; culling halves llvmpipe's triangle set-up (1.5 →
-                // 1.1 ms per `paper` view) and changes only the few
-                // silhouette pixels whose centres fall exactly on an edge,
-                // which a back face used to take. Impostors: not culled, the
-                // squares face the camera by construction.
-                primitive: wgpu::PrimitiveState {
-                    front_face: wgpu::FrontFace::Ccw,
-                    cull_mode,
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: wgpu::MultisampleState {
-                    count: msaa,
-                    mask: !0,
-                    alpha_to_coverage_enabled: false,
-                },
-                fragment: Some(wgpu::FragmentState {
-                    module: &shader,
-                    entry_point: Some(fs),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format: COLOUR_FORMAT,
-                        blend,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
-        };
+        let pipeline =
+            |label, vs, fs, buffers: &[Option<wgpu::VertexBufferLayout>], blend, cull_mode, depth_compare| {
+                device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                    label: Some(label),
+                    layout: Some(&layout),
+                    vertex: wgpu::VertexState {
+                        module: &shader,
+                        entry_point: Some(vs),
+                        compilation_options: Default::default(),
+                        buffers,
+                    },
+                    // Meshes: back faces culled. They are closed and wound
+                    // counter-clockwise seen from outside (their linear parts
+                    // have positive determinants), so a back face is always
+                    // hidden; culling halves llvmpipe's triangle set-up (1.5 →
+                    // 1.1 ms per `paper` view) and changes only the few
+                    // silhouette pixels whose centres fall exactly on an edge,
+                    // which a back face used to take. Impostors: not culled, the
+                    // squares face the camera by construction.
+                    primitive: wgpu::PrimitiveState {
+                        front_face: wgpu::FrontFace::Ccw,
+                        cull_mode,
+                        ..Default::default()
+                    },
+                    depth_stencil: Some(wgpu::DepthStencilState {
+                        format: DEPTH_FORMAT,
+                        depth_write_enabled: Some(true),
+                        depth_compare: Some(depth_compare),
+                        stencil: Default::default(),
+                        bias: Default::default(),
+                    }),
+                    multisample: wgpu::MultisampleState {
+                        count: msaa,
+                        mask: !0,
+                        alpha_to_coverage_enabled: false,
+                    },
+                    fragment: Some(wgpu::FragmentState {
+                        module: &shader,
+                        entry_point: Some(fs),
+                        compilation_options: Default::default(),
+                        targets: &[Some(wgpu::ColorTargetState {
+                            format: COLOUR_FORMAT,
+                            blend,
+                            write_mask: wgpu::ColorWrites::ALL,
+                        })],
+                    }),
+                    multiview_mask: None,
+                    cache: None,
+                })
+            };
         let mesh = pipeline(
             "meshes",
             "vs_mesh",
@@ -187,6 +191,7 @@ impl ScenePipelines {
             ],
             None,
             Some(wgpu::Face::Back),
+            wgpu::CompareFunction::Less,
         );
         // Coverage in alpha, composited "over" what is behind; markers are
         // drawn last and back to front, so overlaps blend correctly.
@@ -208,10 +213,22 @@ impl ScenePipelines {
                 },
             }),
             None,
+            wgpu::CompareFunction::Less,
+        );
+        // Writes depth 1 wherever it is drawn, as a clear does.
+        let clear = pipeline(
+            "window background",
+            "vs_clear",
+            "fs_clear",
+            &[],
+            None,
+            None,
+            wgpu::CompareFunction::Always,
         );
         Self {
             mesh,
             marker,
+            clear,
             bind_layout,
         }
     }
@@ -298,10 +315,10 @@ pub(super) struct Targets {
     /// and what the GPU extraction reads.
     pub resolved: Vec<wgpu::Texture>,
     pub resolved_views: Vec<wgpu::TextureView>,
-    /// All views' padded rows, mapped once per frame.
+    /// Every window read back in a frame (at first: every view whole,
+    /// rows padded), mapped once per frame; grown when a frame's windows
+    /// need more room.
     pub staging: wgpu::Buffer,
-    /// Bytes per row in `staging`.
-    pub padded_row: u32,
 }
 
 impl Targets {
@@ -349,19 +366,23 @@ impl Targets {
             .collect();
         let resolved_views = resolved.iter().map(|t| t.create_view(&Default::default())).collect();
         let padded_row = (4 * width).div_ceil(ROW_ALIGN) * ROW_ALIGN;
-        let staging = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: padded_row as u64 * height as u64 * views as u64,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let staging = staging_buffer(device, padded_row as u64 * height as u64 * views as u64);
         Self {
             msaa_colour,
             depth,
             resolved,
             resolved_views,
             staging,
-            padded_row,
         }
     }
+}
+
+/// A buffer of `size` bytes the host maps to read back copied pixels.
+pub fn staging_buffer(device: &wgpu::Device, size: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
 }

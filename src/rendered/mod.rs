@@ -23,14 +23,17 @@ use crate::render::moments::{GpuMoments, blobs_from_moments};
 use crate::render::scene::marker_palette;
 use crate::render::{GpuContext, Renderer, stereo_frame};
 use crate::scenario::{Extraction, RenderOptions, Scenario, VelocitySource};
-use crate::sim::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker};
+use crate::sim::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker, RoiCounts};
 use crate::vision::camera::Intrinsics;
-use crate::vision::extract::{Blob, Extractor, ExtractorParams};
-use crate::vision::image::{Image, ImageRgba, copy_views};
+use crate::vision::extract::{Blob, Extracted, Extractor, ExtractorParams, refine_window};
+use crate::vision::image::{Image, Rect, ViewRgba, ViewWindows, copy_whole_views};
 use crate::vision::noise::{ImageNoise, NoiseKey, Window, jitter_observation};
 use crate::vision::stereo_match::{MatchParams, match_pair};
 use crate::vision::truth::loss_cause;
 use crate::world::WorldSnapshot;
+use roi::{Plan, RoiTracker};
+
+mod roi;
 
 /// Name and backend of the adapter, for summary.json and the log.
 pub fn adapter_info(ctx: &GpuContext) -> AdapterInfo {
@@ -61,15 +64,20 @@ pub struct Rendered {
     /// Frames submitted and not collected, oldest first: at most two, the
     /// one whose readout is in flight and the one drawn after it.
     in_flight: VecDeque<InFlight>,
+    /// Which windows of each view a frame renders.
+    roi: RoiTracker,
+    /// Host copies of the last frame's rendered windows, per view, where
+    /// image noise or motion blur alters them.
+    host: Vec<ViewWindows>,
     /// The last collected frame's images as measured (with noise or blur
-    /// applied), when they were read back to the host.
+    /// applied), when they were kept.
     images: Vec<Image>,
     /// Whether `images` holds the last collected frame.
     have_images: bool,
     /// The last frame's blobs, per view.
     blobs: Vec<Vec<Blob>>,
-    /// Sub-frame accumulator for motion blur.
-    accumulator: Vec<Vec<u32>>,
+    /// Sub-frame accumulator for motion blur, per view and window.
+    accumulator: Vec<Vec<Vec<u32>>>,
     /// The GPU extraction, when the scenario allows it.
     moments: Option<GpuMoments>,
     /// Frames (index mod n = 0) whose images an output wants.
@@ -84,18 +92,23 @@ struct InFlight {
     world: WorldSnapshot,
     /// Its index among the frames submitted.
     index: usize,
+    /// The windows it renders.
+    plan: Plan,
     stage: Stage,
+    /// A later frame was drawn over its targets: draw it again before its
+    /// readout.
+    redraw: bool,
 }
 
 /// How far a frame in flight has got on the GPU.
 enum Stage {
     /// Drawn; nothing read yet. The render targets hold it.
     Drawn,
-    /// The copy of its images is in flight (CPU extraction).
+    /// The copy of its windows is in flight (CPU extraction).
     Copying,
     /// Its moments are read (per view: the blobs, or `None` where the CPU
-    /// extractor must decide), and with `images` the copy of its images is
-    /// in flight.
+    /// extractor must decide), and with `images` the copy of its windows
+    /// is in flight.
     Moments {
         blobs: Vec<Option<Vec<Blob>>>,
         images: bool,
@@ -135,7 +148,9 @@ impl Rendered {
             Extraction::Cpu => false,
             Extraction::Auto => ctx.info.device_type != wgpu::DeviceType::Cpu,
         };
+        let mut renderer = renderer;
         let moments = if on_gpu && !scenario.noise().touches_pixels() {
+            renderer.clear_whole_views();
             Some(GpuMoments::new(&ctx, &renderer, &extractors[0])?)
         } else {
             None
@@ -151,6 +166,8 @@ impl Rendered {
             own_jitter_rng,
             submitted: 0,
             in_flight: VecDeque::new(),
+            roi: RoiTracker::new(scenario),
+            host: Vec::new(),
             images: Vec::new(),
             have_images: false,
             blobs: Vec::new(),
@@ -168,16 +185,17 @@ impl Rendered {
     }
 
     /// Outputs will want the images of every n-th frame (from the first):
-    /// the GPU extraction reads those back too.
+    /// those frames are rendered whole and read back.
     pub fn keep_images_every(&mut self, n: usize) {
         self.images_every = Some(n.max(1));
     }
 
     /// The last collected frame's images (F1 left, F1 right, …) as
-    /// measured. Only host copies are kept: those of the frames
-    /// [`Rendered::keep_images_every`] asks for, and of every frame that
-    /// image noise or motion blur alters; otherwise empty (the extractor
-    /// read the images where the readback left them).
+    /// measured, where they were kept: the frames
+    /// [`Rendered::keep_images_every`] asks for, and frames rendered whole
+    /// that image noise or motion blur alters; otherwise empty (the
+    /// extractor read the images where the readback left them, or only
+    /// windows of them were rendered).
     pub fn images(&self) -> &[Image] {
         if self.have_images { &self.images } else { &[] }
     }
@@ -187,28 +205,38 @@ impl Rendered {
         &self.blobs
     }
 
+    /// What region-of-interest tracking rendered so far (`None` with
+    /// `[render] roi = false`).
+    pub fn roi_counts(&self) -> Option<RoiCounts> {
+        self.roi.counts()
+    }
+
     fn wants_images(&self, index: usize) -> bool {
         self.images_every.is_some_and(|n| index.is_multiple_of(n))
     }
 
-    /// Submits the readout of a drawn frame: the copy of its images, or on
-    /// the GPU path its moments (read now, while the targets still hold
+    /// Draws `windows` of every view of `world`.
+    fn draw(&mut self, scenario: &Scenario, world: &WorldSnapshot, windows: &[Vec<Rect>]) -> Result<()> {
+        let (scene, specs) = stereo_frame(scenario, world);
+        self.renderer.draw_windows(&self.ctx, &scene, &specs, windows)
+    }
+
+    /// Submits the readout of a drawn frame: the copy of its windows, or
+    /// on the GPU path its moments (read now, while the targets still hold
     /// it) and the copy where the moments cannot settle a view or an
     /// output wants the images.
     fn start_readout(&mut self, scenario: &Scenario, frame: &mut InFlight) -> Result<()> {
+        if frame.redraw {
+            self.draw(scenario, &frame.world, &frame.plan.windows)?;
+            frame.redraw = false;
+        }
         let views = 2 * scenario.followers().len();
-        let Some(moments) = self.moments.as_mut() else {
+        if self.moments.is_none() {
             self.renderer.start_readback(&self.ctx, views);
             frame.stage = Stage::Copying;
             return Ok(());
-        };
-        let intr = *scenario.intrinsics();
-        let min_pixels = self.extractors[0].params().min_pixels;
-        let blobs: Vec<Option<Vec<Blob>>> = moments
-            .measure(&self.ctx, views)?
-            .iter()
-            .map(|m| blobs_from_moments(m, min_pixels, &intr).ok())
-            .collect();
+        }
+        let blobs = self.measure_moments(scenario, views)?;
         let images = self.wants_images(frame.index) || blobs.iter().any(Option::is_none);
         if images {
             self.renderer.start_readback(&self.ctx, views);
@@ -217,81 +245,196 @@ impl Rendered {
         Ok(())
     }
 
-    /// Waits for a frame's readout and finds its blobs.
+    /// The GPU moments of the first `views` views as blobs, `None` where
+    /// the CPU extractor must decide.
+    fn measure_moments(&mut self, scenario: &Scenario, views: usize) -> Result<Vec<Option<Vec<Blob>>>> {
+        let intr = *scenario.intrinsics();
+        let min_pixels = self.extractors[0].params().min_pixels;
+        let moments = self.moments.as_mut().expect("the GPU extraction runs");
+        Ok(moments
+            .measure(&self.ctx, views)?
+            .iter()
+            .map(|m| blobs_from_moments(m, min_pixels, &intr).ok())
+            .collect())
+    }
+
+    /// Waits for a frame's readout, finds its blobs, and renders again
+    /// whole the views whose windows did not settle them.
     fn finish_readout(&mut self, scenario: &Scenario, frame: InFlight) -> Result<WorldSnapshot> {
+        let wanted = self.wants_images(frame.index);
+        let key = self.noised_frames;
+        let mut extracted = self.extract_frame(scenario, &frame, key, wanted)?;
+        let unsettled = self.roi.unsettled(scenario, &frame.world, &frame.plan, &extracted);
+        if !unsettled.is_empty() {
+            let views = 2 * scenario.followers().len();
+            let mut plan = Plan {
+                windows: vec![Vec::new(); views],
+                whole: vec![false; views],
+            };
+            let full = Rect::full(scenario.intrinsics().width, scenario.intrinsics().height);
+            for &v in &unsettled {
+                plan.windows[v] = vec![full];
+                plan.whole[v] = true;
+            }
+            let again = InFlight {
+                world: frame.world.clone(),
+                index: frame.index,
+                plan,
+                stage: match frame.stage {
+                    Stage::Blurred => Stage::Blurred,
+                    _ => Stage::Drawn,
+                },
+                redraw: false,
+            };
+            let mut again = again;
+            if matches!(again.stage, Stage::Drawn) {
+                self.draw(scenario, &again.world, &again.plan.windows)?;
+                self.start_readout(scenario, &mut again)?;
+                // The frame drawn after this one must be drawn again.
+                for later in self.in_flight.iter_mut() {
+                    if matches!(later.stage, Stage::Drawn) {
+                        later.redraw = true;
+                    }
+                }
+            }
+            let whole = self.extract_frame(scenario, &again, key, false)?;
+            for v in unsettled {
+                extracted[v] = whole[v].clone();
+            }
+        }
+        if scenario.noise().adds_image_noise() {
+            self.noised_frames += 1;
+        }
+        self.blobs = extracted.into_iter().map(|e| e.blobs).collect();
+        self.roi.update(scenario, &frame.world, &self.blobs);
+        Ok(frame.world)
+    }
+
+    /// The blobs of a frame's rendered windows (views not rendered give
+    /// none); keeps the images where an output wants them or they were
+    /// noised whole.
+    fn extract_frame(
+        &mut self,
+        scenario: &Scenario,
+        frame: &InFlight,
+        key: u64,
+        wanted: bool,
+    ) -> Result<Vec<Extracted>> {
         let intr = *scenario.intrinsics();
         let noise = *scenario.noise();
-        let wanted = self.wants_images(frame.index);
-        match frame.stage {
+        let all_whole = frame.plan.whole.iter().all(|&w| w);
+        match &frame.stage {
             Stage::Drawn => unreachable!("the readout was started"),
             Stage::Blurred => {
-                self.render_blurred(scenario, &frame.world)?;
-                self.extract_host_images(scenario);
+                self.render_blurred(scenario, &frame.world, &frame.plan.windows)?;
+                Ok(self.extract_host(scenario, &frame.plan, key, all_whole))
             }
             Stage::Copying if noise.adds_image_noise() => {
-                let images = &mut self.images;
+                let host = &mut self.host;
                 self.renderer
-                    .finish_readback(&self.ctx, |views| copy_views(images, views))?;
-                self.extract_host_images(scenario);
+                    .finish_window_readback(&self.ctx, |views| copy_host(host, views))?;
+                Ok(self.extract_host(scenario, &frame.plan, key, all_whole))
             }
             Stage::Copying => {
-                // Extracted where the images lie (the mapped buffer); copied
-                // to the host only for the outputs that want them.
+                // Extracted where the windows lie (the mapped buffer);
+                // copied to the host only for the outputs that want them.
                 let (extractors, images) = (&mut self.extractors, &mut self.images);
-                self.blobs = self.renderer.finish_readback(&self.ctx, |views| {
+                let extracted = self.renderer.finish_window_readback(&self.ctx, |views| {
                     if wanted {
-                        copy_views(images, views);
+                        copy_whole_views(images, views);
                     }
                     extract_all(extractors, views, &intr)
                 })?;
                 self.have_images = wanted;
+                Ok(extracted)
             }
             Stage::Moments { blobs, images: false } => {
-                self.blobs = blobs.into_iter().map(|b| b.expect("every view settled")).collect();
                 self.have_images = false;
+                Ok(blobs
+                    .iter()
+                    .zip(&frame.plan.windows)
+                    .map(|(b, windows)| moments_extracted(b.clone().expect("every view settled"), windows, &intr))
+                    .collect())
             }
             Stage::Moments { blobs, images: true } => {
                 let (extractor, images) = (&mut self.extractors[0], &mut self.images);
-                self.blobs = self.renderer.finish_readback(&self.ctx, |views| {
+                let extracted = self.renderer.finish_window_readback(&self.ctx, |views| {
                     if wanted {
-                        copy_views(images, views);
+                        copy_whole_views(images, views);
                     }
                     blobs
-                        .into_iter()
+                        .iter()
                         .zip(views)
-                        .map(|(b, view)| b.unwrap_or_else(|| extractor.extract(view, &intr)))
+                        .map(|(b, view)| match b {
+                            Some(b) => moments_extracted(
+                                b.clone(),
+                                &view.windows.iter().map(|w| w.rect).collect::<Vec<_>>(),
+                                &intr,
+                            ),
+                            None => extractor.extract_view(view, &intr),
+                        })
                         .collect()
                 })?;
                 self.have_images = wanted;
+                Ok(extracted)
             }
         }
-        Ok(frame.world)
     }
 
-    /// The host images with the image noise added, and their blobs.
-    fn extract_host_images(&mut self, scenario: &Scenario) {
+    /// The host windows with the image noise added (frame `key`), and
+    /// their blobs; the images kept when the frame was rendered whole.
+    fn extract_host(&mut self, scenario: &Scenario, plan: &Plan, key: u64, all_whole: bool) -> Vec<Extracted> {
         let noise = scenario.noise();
         if noise.adds_image_noise() {
-            for (view, img) in self.images.iter_mut().enumerate() {
+            for (view, host) in self.host.iter_mut().enumerate() {
+                if plan.windows[view].is_empty() {
+                    continue;
+                }
                 let key = NoiseKey {
                     seed: scenario.seed(),
-                    frame: self.noised_frames,
+                    frame: key,
                     view: view as u64,
                 };
-                let window = Window::full(img.width);
-                self.noise
-                    .apply(&mut img.rgba, window, noise.pixel_sigma, noise.full_well, key);
+                for (rect, rgba) in &mut host.windows {
+                    self.noise.apply(
+                        rgba,
+                        Window::of(*rect, host.width),
+                        noise.pixel_sigma,
+                        noise.full_well,
+                        key,
+                    );
+                }
             }
-            self.noised_frames += 1;
         }
-        let views: Vec<ImageRgba<'_>> = self.images.iter().map(Image::view).collect();
-        self.blobs = extract_all(&mut self.extractors, &views, scenario.intrinsics());
-        self.have_images = true;
+        let views: Vec<ViewRgba<'_>> = self
+            .host
+            .iter()
+            .zip(&plan.windows)
+            .map(|(h, w)| {
+                if w.is_empty() {
+                    ViewRgba {
+                        width: h.width,
+                        height: h.height,
+                        windows: Vec::new(),
+                    }
+                } else {
+                    h.view()
+                }
+            })
+            .collect();
+        let extracted = extract_all(&mut self.extractors, &views, scenario.intrinsics());
+        if all_whole {
+            copy_whole_views(&mut self.images, &views);
+            self.have_images = true;
+        } else {
+            self.have_images = false;
+        }
+        extracted
     }
 
-    /// Renders a frame as the average of sub-frames over the exposure into
-    /// the host images.
-    fn render_blurred(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> Result<()> {
+    /// Renders `windows` of a frame as the average of sub-frames over the
+    /// exposure into the host windows.
+    fn render_blurred(&mut self, scenario: &Scenario, world: &WorldSnapshot, windows: &[Vec<Rect>]) -> Result<()> {
         let noise = scenario.noise();
         let subframes = noise.blur_subframes;
         for k in 0..subframes {
@@ -299,31 +442,47 @@ impl Rendered {
             // on their trajectories; the cameras move with the followers.
             let delta = noise.exposure_s * (subframes - 1 - k) as f64 / (subframes - 1) as f64;
             let shifted = world.earlier(scenario, delta);
-            let (scene, specs) = stereo_frame(scenario, &shifted);
-            self.renderer.draw(&self.ctx, &scene, &specs)?;
-            self.renderer.start_readback(&self.ctx, specs.len());
-            let (images, accumulator) = (&mut self.images, &mut self.accumulator);
-            self.renderer.finish_readback(&self.ctx, |views| {
+            self.draw(scenario, &shifted, windows)?;
+            self.renderer.start_readback(&self.ctx, windows.len());
+            let (host, accumulator) = (&mut self.host, &mut self.accumulator);
+            self.renderer.finish_window_readback(&self.ctx, |views| {
                 if k == 0 {
-                    copy_views(images, views);
+                    host.resize_with(views.len(), ViewWindows::default);
                     accumulator.resize_with(views.len(), Vec::new);
-                    for (acc, view) in accumulator.iter_mut().zip(views) {
-                        acc.clear();
-                        acc.extend(view.data.iter().map(|&v| v as u32));
+                }
+                for ((view, host), acc) in views.iter().zip(host.iter_mut()).zip(accumulator.iter_mut()) {
+                    if view.windows.is_empty() {
+                        continue;
                     }
-                } else {
-                    for (acc, view) in accumulator.iter_mut().zip(views) {
-                        for (a, &v) in acc.iter_mut().zip(view.data) {
-                            *a += v as u32;
+                    if k == 0 {
+                        host.copy_from(view);
+                        acc.resize_with(host.windows.len(), Vec::new);
+                        for (a, (_, rgba)) in acc.iter_mut().zip(&host.windows) {
+                            a.clear();
+                            a.extend(rgba.iter().map(|&v| v as u32));
+                        }
+                    } else {
+                        for (a, w) in acc.iter_mut().zip(&view.windows) {
+                            let row = 4 * w.rect.width as usize;
+                            let pixels =
+                                (0..w.rect.height as usize).flat_map(|r| &w.data[r * w.stride..r * w.stride + row]);
+                            for (a, &v) in a.iter_mut().zip(pixels) {
+                                *a += v as u32;
+                            }
                         }
                     }
                 }
             })?;
         }
         let n = subframes;
-        for (img, acc) in self.images.iter_mut().zip(&self.accumulator) {
-            for (v, &a) in img.rgba.iter_mut().zip(acc) {
-                *v = ((a + n / 2) / n) as u8;
+        for ((host, acc), windows) in self.host.iter_mut().zip(&self.accumulator).zip(windows) {
+            if windows.is_empty() {
+                continue;
+            }
+            for ((_, rgba), a) in host.windows.iter_mut().zip(acc) {
+                for (v, &a) in rgba.iter_mut().zip(a) {
+                    *v = ((a + n / 2) / n) as u8;
+                }
             }
         }
         Ok(())
@@ -390,21 +549,52 @@ impl Rendered {
     }
 }
 
-/// The blobs of every view, the views split over the workers (one
-/// extractor each).
-fn extract_all(extractors: &mut [Extractor], views: &[ImageRgba<'_>], intr: &Intrinsics) -> Vec<Vec<Blob>> {
+/// The blobs of every view's windows, the views split over the workers
+/// (one extractor each).
+fn extract_all(extractors: &mut [Extractor], views: &[ViewRgba<'_>], intr: &Intrinsics) -> Vec<Extracted> {
     let per = views.len().div_ceil(extractors.len()).max(1);
-    let mut blobs: Vec<Vec<Blob>> = vec![Vec::new(); views.len()];
+    let mut out: Vec<Extracted> = vec![
+        Extracted {
+            blobs: Vec::new(),
+            cut: Vec::new(),
+        };
+        views.len()
+    ];
     std::thread::scope(|scope| {
-        for ((ex, imgs), out) in extractors.iter_mut().zip(views.chunks(per)).zip(blobs.chunks_mut(per)) {
+        for ((ex, imgs), out) in extractors.iter_mut().zip(views.chunks(per)).zip(out.chunks_mut(per)) {
             scope.spawn(move || {
                 for (img, o) in imgs.iter().zip(out) {
-                    *o = ex.extract(img, intr);
+                    *o = ex.extract_view(img, intr);
                 }
             });
         }
     });
-    blobs
+    out
+}
+
+/// Copies every view's windows into the host copies.
+fn copy_host(host: &mut Vec<ViewWindows>, views: &[ViewRgba<'_>]) {
+    host.resize_with(views.len(), ViewWindows::default);
+    for (h, v) in host.iter_mut().zip(views) {
+        if !v.windows.is_empty() {
+            h.copy_from(v);
+        }
+    }
+}
+
+/// A view's blobs from its moments, with the colours whose refinement
+/// window is not inside one of the rendered `windows` (pixels outside them
+/// are background, so such a blob may be cut).
+fn moments_extracted(blobs: Vec<Blob>, windows: &[Rect], intr: &Intrinsics) -> Extracted {
+    let cut = blobs
+        .iter()
+        .filter(|b| {
+            let win = refine_window(b.bbox, intr.width, intr.height);
+            !windows.iter().any(|r| r.contains_box(win))
+        })
+        .map(|b| b.robot)
+        .collect();
+    Extracted { blobs, cut }
 }
 
 impl Measurement for Rendered {
@@ -426,14 +616,20 @@ impl Measurement for Rendered {
         }
         let index = self.submitted;
         self.submitted += 1;
+        let plan = self.roi.plan(scenario, &world, index, self.wants_images(index));
         let stage = if scenario.noise().blurs() {
             Stage::Blurred
         } else {
-            let (scene, specs) = stereo_frame(scenario, &world);
-            self.renderer.draw(&self.ctx, &scene, &specs)?;
+            self.draw(scenario, &world, &plan.windows)?;
             Stage::Drawn
         };
-        self.in_flight.push_back(InFlight { world, index, stage });
+        self.in_flight.push_back(InFlight {
+            world,
+            index,
+            plan,
+            stage,
+            redraw: false,
+        });
         Ok(())
     }
 
@@ -459,6 +655,10 @@ impl Measurement for Rendered {
 
     fn adapter(&self) -> Option<AdapterInfo> {
         Some(adapter_info(&self.ctx))
+    }
+
+    fn roi(&self) -> Option<RoiCounts> {
+        self.roi.counts()
     }
 
     fn frames_rendered(&self) -> usize {

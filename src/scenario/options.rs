@@ -123,6 +123,16 @@ pub struct RenderOptions {
     /// allows it (a frame used at once cannot wait). The measurements are
     /// the same either way. Default true.
     pub pipelined: bool,
+    /// Region-of-interest tracking in the closed loop: after a marker is
+    /// found, only windows around where it will be are rendered, read
+    /// back and extracted, with whole frames where they are needed (docs/
+    /// design.md §8). The measurements are the same either way. Default
+    /// true.
+    pub roi: bool,
+    /// With `roi`, every n-th camera frame is rendered whole (markers
+    /// that enter a view are found there). Default 10; 1 renders every
+    /// frame whole.
+    pub roi_full_every: u32,
 }
 
 impl Default for RenderOptions {
@@ -134,6 +144,8 @@ impl Default for RenderOptions {
             overview_height: 800,
             extract: Extraction::Auto,
             pipelined: true,
+            roi: true,
+            roi_full_every: 10,
         }
     }
 }
@@ -145,6 +157,12 @@ impl RenderOptions {
             if !matches!(n, 1 | 4 | 8) {
                 return Err(format!("`{key}` must be 1, 4 or 8, got {n}"));
             }
+        }
+        if self.roi_full_every == 0 || self.roi_full_every > 1_000_000 {
+            return Err(format!(
+                "`render.roi_full_every` must be in 1..=1000000 frames, got {}",
+                self.roi_full_every
+            ));
         }
         for (key, side) in [
             ("render.overview_width", self.overview_width),

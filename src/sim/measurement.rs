@@ -105,6 +105,10 @@ pub trait Measurement {
     fn adapter(&self) -> Option<AdapterInfo> {
         None
     }
+    /// What region-of-interest tracking rendered so far, if it runs.
+    fn roi(&self) -> Option<super::RoiCounts> {
+        None
+    }
     /// Frames rendered and measured so far.
     fn frames_rendered(&self) -> usize {
         0

@@ -33,7 +33,7 @@ pub use analytic::Analytic;
 pub use measurement::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker};
 pub use report::{
     ClosestApproach, Ended, Event, EventKind, FollowerReport, FollowerSample, Interval, L2GainCheck, LossInterval,
-    PairApproach, PathCrossing, RunReport, Sample, SampleSink, Timing,
+    PairApproach, PathCrossing, RoiCounts, RunReport, Sample, SampleSink, Timing,
 };
 pub use velocity::VelocityEstimator;
 
@@ -596,6 +596,7 @@ impl<'s> Simulation<'s> {
                 realtime_factor: if wall_s > 0.0 { t_end / wall_s } else { f64::INFINITY },
             },
             adapter: measurement.adapter(),
+            roi: measurement.roi(),
             measure: measurement.name(),
             ended_at_s: t_end,
             final_world,

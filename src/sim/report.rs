@@ -207,6 +207,52 @@ pub struct Timing {
     pub realtime_factor: f64,
 }
 
+/// What region-of-interest tracking rendered (`[render] roi`), in views
+/// (one follower's left or right image of one camera frame).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RoiCounts {
+    /// Views rendered whole as planned: the first frame, frames whose
+    /// images an output keeps, every `roi_full_every`-th frame, and views
+    /// with a marker to measure that was not found the frame before.
+    pub full_views: u64,
+    /// Views rendered as windows only.
+    pub windowed_views: u64,
+    /// Windowed views rendered again whole the same frame because their
+    /// windows did not settle a marker (not found, or cut by a window's
+    /// edge).
+    pub fallback_views: u64,
+    /// Of those, the ones the tracker's checks let through and the true
+    /// scene caught (a marker's true image not inside its window).
+    pub guard_views: u64,
+    /// Pixels of the windowed views' windows.
+    pub windowed_pixels: u64,
+}
+
+impl RoiCounts {
+    /// Share of the views rendered whole (planned or fallen back).
+    pub fn full_view_fraction(&self) -> f64 {
+        let views = self.full_views + self.windowed_views;
+        if views == 0 {
+            return 0.0;
+        }
+        (self.full_views + self.fallback_views) as f64 / views as f64
+    }
+}
+
+impl serde::Serialize for RoiCounts {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut st = s.serialize_struct("RoiCounts", 6)?;
+        st.serialize_field("full_views", &self.full_views)?;
+        st.serialize_field("windowed_views", &self.windowed_views)?;
+        st.serialize_field("fallback_views", &self.fallback_views)?;
+        st.serialize_field("guard_views", &self.guard_views)?;
+        st.serialize_field("windowed_pixels", &self.windowed_pixels)?;
+        st.serialize_field("full_view_fraction", &self.full_view_fraction())?;
+        st.end()
+    }
+}
+
 /// Everything a run produced besides its time series.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunReport {
@@ -214,6 +260,8 @@ pub struct RunReport {
     pub events: Vec<Event>,
     pub timing: Timing,
     pub adapter: Option<AdapterInfo>,
+    /// What region-of-interest tracking rendered, where it ran.
+    pub roi: Option<RoiCounts>,
     pub measure: &'static str,
     /// Simulated time the run reached (the duration, unless it failed).
     pub ended_at_s: f64,

@@ -20,7 +20,7 @@
 //! projection of the sphere centre).
 
 use super::camera::Intrinsics;
-use super::image::ImageRgba;
+use super::image::{ImageRgba, ViewRgba, WindowRgba};
 
 /// Parameters of the extractor. Defaults suit the palette and noise up to
 /// σ ≈ 10 grey levels.
@@ -65,7 +65,8 @@ pub struct Blob {
     pub bbox: [u32; 4],
     /// The blob reaches the image border: its centroid is not to be trusted.
     pub touches_border: bool,
-    /// Components of the same colour dropped as specks or duplicates.
+    /// Components of the same colour dropped as specks or duplicates (in
+    /// the windows extracted, when only windows were).
     pub rejected_components: u32,
 }
 
@@ -209,7 +210,17 @@ impl Extractor {
 
     /// Finds every palette colour's marker in `img`.
     pub fn extract(&mut self, img: &ImageRgba, intrinsics: &Intrinsics) -> Vec<Blob> {
-        let (w, h) = (img.width as usize, img.height as usize);
+        self.extract_view(&ViewRgba::whole(img), intrinsics).blobs
+    }
+
+    /// Finds every palette colour's marker in the rendered windows of a
+    /// view. A marker that lies, with its refinement window, inside one
+    /// window gives exactly the blob it gives in the whole image: pixels
+    /// are labelled, joined and refined in the whole image's coordinates
+    /// and order. Colours that may go on outside the windows are listed in
+    /// [`Extracted::cut`].
+    pub fn extract_view(&mut self, view: &ViewRgba, intrinsics: &Intrinsics) -> Extracted {
+        let (w, h) = (view.width as usize, view.height as usize);
         let n = w * h;
         if self.labels.len() == n {
             for &i in &self.marked {
@@ -223,26 +234,20 @@ impl Extractor {
             self.seen.resize(n, false);
         }
         self.marked.clear();
-        let threshold = self.params.chroma_threshold;
-        // Stage 1: label. Background and arms are exactly grey (r = g = b,
-        // chroma 0), so runs of 16 grey pixels are skipped with one test
-        // the compiler vectorises; only runs holding colour are classified.
-        const RUN: usize = 16;
-        for (run, chunk) in img.data[..4 * n].chunks(4 * RUN).enumerate() {
-            if threshold > 0 && all_grey(chunk) {
-                continue;
-            }
-            for (k, px) in chunk.chunks_exact(4).enumerate() {
-                let label = self.label_of(px[0], px[1], px[2]);
-                if label != 0 {
-                    let i = run * RUN + k;
-                    self.labels[i] = label;
-                    self.marked.push(i as u32);
-                }
-            }
+        let mut cut = vec![false; self.palette.len() + 1];
+        for window in &view.windows {
+            self.label_window(window, view.width, view.height, &mut cut);
         }
+        if view.windows.len() > 1 {
+            // The whole image's scan order, for the components' order below.
+            self.marked.sort_unstable();
+        }
+        let cut_robots = |cut: &[bool]| (1..cut.len()).filter(|&l| cut[l]).map(|l| l - 1).collect();
         if self.marked.is_empty() {
-            return Vec::new();
+            return Extracted {
+                blobs: Vec::new(),
+                cut: cut_robots(&cut),
+            };
         }
         // Stage 2: connected components, largest per colour, started from
         // the labelled pixels in index order (as a full scan would).
@@ -290,12 +295,18 @@ impl Extractor {
                 best[l] = Some((count, bbox));
             }
         }
-        // Stage 3: refine each colour's blob.
+        // Stage 3: refine each colour's blob, in the window that holds its
+        // refinement window.
         let mut blobs = Vec::new();
         for (l, found) in best.iter().enumerate() {
             let Some((_, bbox)) = *found else { continue };
             let robot = l - 1;
-            if let Some(mut blob) = self.refine(img, robot, bbox) {
+            let win = refine_window(bbox, view.width, view.height);
+            let Some(window) = view.windows.iter().find(|x| x.rect.contains_box(win)) else {
+                cut[l] = true;
+                continue;
+            };
+            if let Some(mut blob) = self.refine(window, view.width, view.height, robot, bbox) {
                 blob.rejected_components = components[l] - 1;
                 let [u, v] = sphere_bias_corrected(intrinsics, blob.centroid_u, blob.centroid_v, blob.area_px);
                 blob.u = u;
@@ -303,17 +314,62 @@ impl Extractor {
                 blobs.push(blob);
             }
         }
-        blobs
+        Extracted {
+            blobs,
+            cut: cut_robots(&cut),
+        }
     }
 
-    fn refine(&self, img: &ImageRgba, robot: usize, bbox: [u32; 4]) -> Option<Blob> {
-        let (w, h) = (img.width, img.height);
+    /// Stage 1 for one window: labels its coloured pixels (in the whole
+    /// image's indices) and marks the colours found on its inner edges.
+    /// Background and arms are exactly grey (r = g = b, chroma 0), so runs
+    /// of 16 grey pixels are skipped with one test the compiler
+    /// vectorises; only runs holding colour are classified.
+    fn label_window(&mut self, window: &WindowRgba, width: u32, height: u32, cut: &mut [bool]) {
+        const RUN: usize = 16;
+        let threshold = self.params.chroma_threshold;
+        let rect = window.rect;
+        let row = 4 * rect.width as usize;
+        // A window of unpadded rows is one run of pixels, as a whole image.
+        let (lines, line_px) = if window.stride == row {
+            (1, rect.width as usize * rect.height as usize)
+        } else {
+            (rect.height as usize, rect.width as usize)
+        };
+        for line in 0..lines {
+            let data = &window.data[line * window.stride..line * window.stride + 4 * line_px];
+            for (run, chunk) in data.chunks(4 * RUN).enumerate() {
+                if threshold > 0 && all_grey(chunk) {
+                    continue;
+                }
+                for (k, px) in chunk.chunks_exact(4).enumerate() {
+                    let label = self.label_of(px[0], px[1], px[2]);
+                    if label != 0 {
+                        // Position in the window, then in the image.
+                        let at = line * line_px + run * RUN + k;
+                        let (u, v) = (
+                            rect.x + (at % rect.width as usize) as u32,
+                            rect.y + (at / rect.width as usize) as u32,
+                        );
+                        let i = v as usize * width as usize + u as usize;
+                        self.labels[i] = label;
+                        self.marked.push(i as u32);
+                        if rect.on_inner_edge(u, v, width, height) {
+                            cut[label as usize] = true;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn refine(&self, img: &WindowRgba, w: u32, h: u32, robot: usize, bbox: [u32; 4]) -> Option<Blob> {
         let own = robot as u16 + 1;
         let c = self.palette[robot].map(|v| v as f64);
         let (c_sum, det) = coverage_system(self.palette[robot]);
         let (c_sum, det) = (c_sum as f64, det as f64);
-        let alpha_of = |i: usize| {
-            let p = &img.data[4 * i..4 * i + 3];
+        let alpha_of = |u: u32, v: u32| {
+            let p = img.rgb(u, v);
             let (p_c, p_sum) = (
                 p[0] as f64 * c[0] + p[1] as f64 * c[1] + p[2] as f64 * c[2],
                 p[0] as f64 + p[1] as f64 + p[2] as f64,
@@ -328,7 +384,7 @@ impl Extractor {
                 let inside = u >= bbox[0] && u <= bbox[2] && v >= bbox[1] && v <= bbox[3];
                 let i = (v * w + u) as usize;
                 if !inside && self.labels[i] == 0 {
-                    ring.push(alpha_of(i).abs());
+                    ring.push(alpha_of(u, v).abs());
                 }
             }
         }
@@ -348,7 +404,7 @@ impl Extractor {
                 if label != 0 && label != own {
                     continue;
                 }
-                let mut a = alpha_of(i);
+                let mut a = alpha_of(u, v);
                 if a < snap {
                     continue;
                 }
@@ -374,6 +430,18 @@ impl Extractor {
     }
 }
 
+/// The blobs of a view's windows, and the colours that may go on outside
+/// them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Extracted {
+    pub blobs: Vec<Blob>,
+    /// Robots (palette indices) whose colour has pixels on an inner edge
+    /// of a window, or whose blob's refinement window is not inside one
+    /// window: their blob, or its absence, may differ from the whole
+    /// image's. Empty for a whole image.
+    pub cut: Vec<usize>,
+}
+
 /// From the image ellipse of a sphere (its centre and area, px) back to the
 /// projection of the sphere's centre. With C = cos²θ (θ: the centre ray's
 /// angle to the optical axis) and s = sin²α (α: the sphere's angular
@@ -396,4 +464,138 @@ pub fn sphere_bias_corrected(intrinsics: &Intrinsics, u: f64, v: f64, area_px: f
         s = (area_n * (c2 - s).max(0.0).powf(1.5) / (1.0 - s).max(1e-12).sqrt()).min(0.5 * c2);
     }
     [intrinsics.cx + f * xe / k, intrinsics.cy + f * ye / k]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::image::Rect;
+
+    /// A 96 × 64 image: grey 10 with a grey-90 bar across it, and discs of
+    /// `palette[k]` at `centres[k]` (radius 6 px, coverage by 8 × 8
+    /// supersampling, blended over what is behind).
+    fn image(palette: &[[u8; 3]], centres: &[[f64; 2]]) -> Vec<u8> {
+        let (w, h) = (96usize, 64usize);
+        let mut rgba = vec![0u8; 4 * w * h];
+        for v in 0..h {
+            for u in 0..w {
+                let grey = if (30..34).contains(&v) { 90.0 } else { 10.0 };
+                let mut px = [grey; 3];
+                for (c, centre) in palette.iter().zip(centres) {
+                    let mut inside = 0;
+                    for sy in 0..8 {
+                        for sx in 0..8 {
+                            let x = u as f64 - 0.5 + (sx as f64 + 0.5) / 8.0 - centre[0];
+                            let y = v as f64 - 0.5 + (sy as f64 + 0.5) / 8.0 - centre[1];
+                            inside += (x * x + y * y <= 36.0) as u32;
+                        }
+                    }
+                    let a = inside as f64 / 64.0;
+                    for k in 0..3 {
+                        px[k] = a * c[k] as f64 + (1.0 - a) * px[k];
+                    }
+                }
+                let i = 4 * (v * w + u);
+                for k in 0..3 {
+                    rgba[i + k] = px[k].round() as u8;
+                }
+                rgba[i + 3] = 255;
+            }
+        }
+        rgba
+    }
+
+    /// The pixels of `rect` of a 96-wide image, rows packed.
+    fn crop(rgba: &[u8], rect: Rect) -> Vec<u8> {
+        let mut out = Vec::new();
+        for v in rect.y..rect.bottom() {
+            let at = 4 * (v as usize * 96 + rect.x as usize);
+            out.extend_from_slice(&rgba[at..at + 4 * rect.width as usize]);
+        }
+        out
+    }
+
+    #[test]
+    fn a_marker_inside_a_window_gives_the_blob_of_the_whole_image() {
+        let palette = vec![[255, 0, 0], [0, 255, 0], [0, 0, 255]];
+        // Robot 1 sits on the bar; robot 2 is cut by the second window.
+        let rgba = image(&palette, &[[20.3, 15.7], [60.6, 31.2], [85.0, 50.0]]);
+        let intr = Intrinsics {
+            width: 96,
+            height: 64,
+            focal_px: 80.0,
+            cx: 47.5,
+            cy: 31.5,
+            ..Default::default()
+        };
+        let mut ex = Extractor::new(ExtractorParams::default(), palette);
+        let whole = ex.extract(
+            &ImageRgba {
+                width: 96,
+                height: 64,
+                data: &rgba,
+            },
+            &intr,
+        );
+        assert_eq!(whole.len(), 3);
+        let rects = [
+            Rect {
+                x: 8,
+                y: 4,
+                width: 25,
+                height: 24,
+            },
+            Rect {
+                x: 48,
+                y: 18,
+                width: 40,
+                height: 36,
+            },
+        ];
+        let crops: Vec<Vec<u8>> = rects.iter().map(|&r| crop(&rgba, r)).collect();
+        // Windows given in either order, packed or with padded rows.
+        for order in [[0, 1], [1, 0]] {
+            let windows = order
+                .iter()
+                .map(|&k| WindowRgba {
+                    rect: rects[k],
+                    stride: 4 * rects[k].width as usize,
+                    data: &crops[k],
+                })
+                .collect();
+            let got = ex.extract_view(
+                &ViewRgba {
+                    width: 96,
+                    height: 64,
+                    windows,
+                },
+                &intr,
+            );
+            for robot in [0, 1] {
+                let find = |blobs: &[Blob]| *blobs.iter().find(|b| b.robot == robot).unwrap();
+                assert_eq!(find(&got.blobs), find(&whole), "robot {robot}, windows {order:?}");
+            }
+            assert_eq!(got.cut, vec![2], "robot 2 runs over the second window's edge");
+        }
+        // The whole image as a window of padded rows is the whole image.
+        let stride = 4 * 96 + 64;
+        let mut padded = vec![0u8; stride * 64];
+        for v in 0..64 {
+            padded[v * stride..v * stride + 4 * 96].copy_from_slice(&rgba[4 * 96 * v..4 * 96 * (v + 1)]);
+        }
+        let got = ex.extract_view(
+            &ViewRgba {
+                width: 96,
+                height: 64,
+                windows: vec![WindowRgba {
+                    rect: Rect::full(96, 64),
+                    stride,
+                    data: &padded,
+                }],
+            },
+            &intr,
+        );
+        assert_eq!(got.blobs, whole);
+        assert!(got.cut.is_empty());
+    }
 }

@@ -48,6 +48,16 @@ pub struct Window {
 }
 
 impl Window {
+    /// The rectangle `rect` of an image `image_width` pixels wide.
+    pub fn of(rect: crate::vision::image::Rect, image_width: u32) -> Self {
+        Self {
+            x0: rect.x,
+            y0: rect.y,
+            width: rect.width,
+            image_width,
+        }
+    }
+
     /// A whole image `width` pixels wide.
     pub fn full(width: u32) -> Self {
         Self {

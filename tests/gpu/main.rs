@@ -13,6 +13,7 @@ mod golden;
 mod gpu_moments;
 mod pipelining;
 mod render;
+mod roi;
 
 use stereoservo::Scenario;
 use stereoservo::vision::truth::{ViewTruth, stereo_truth};

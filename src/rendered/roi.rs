@@ -1,0 +1,330 @@
+//! Region-of-interest tracking (`[render] roi`): which pixels of each view
+//! a camera frame renders, reads back and extracts.
+//!
+//! As a high-speed vision system reads out windows around the targets it
+//! tracks, a view is rendered as windows around the markers it must
+//! measure (the follower's neighbours and its own marker) once all of them
+//! were found in the frame before; whole where that is not so, on the
+//! first frame, on frames whose images an output keeps and every
+//! `roi_full_every`-th frame. A windowed view is rendered again whole the
+//! same frame when its windows do not settle a marker: not found in its
+//! window, or a pixel of its colour on a window's inner edge (it may go on
+//! outside). The measurement is then exactly the whole view's (the
+//! extractor works in the whole image's coordinates and order, and a
+//! scissor leaves the pixels inside it unchanged).
+//!
+//! The window of a marker is its last labelled box moved by its image
+//! velocity (from its last two measurements) over the time since, grown by
+//! the refinement border plus one pixel (so that no pixel of a settled
+//! blob lies on the window's edge) and by a margin for what the
+//! constant-velocity prediction can miss. Both the prediction and the
+//! truth move the blob at most `ṡ h` in `h` seconds when the image speed
+//! stays below `ṡ`, so the miss is at most `2 ṡ h` (`+ ṡ` times the
+//! exposure with motion blur, whose sub-frames reach back that far), with
+//! `ṡ` bounded from the speeds of the observing camera and of the marker
+//! (docs/design.md §8):
+//!
+//! `ṡ ≤ f (|v_cam| + |v_marker|) √(2 + ρ²) / Z + f |ω_cam| (1 + ρ²)`,
+//!
+//! ρ the normalised radius of the image corner, Z the marker's depth
+//! (from its blob's area), v_cam ≤ |q̇₁| |c − base| + |q̇₂| |c − elbow| and
+//! ω_cam = q̇₁ + q̇₂ for the camera at c on a planar arm.
+//!
+//! As a last check the true scene (what the renderer draws) must agree:
+//! a tracked marker whose true image is not inside its window sends its
+//! view whole too, counted apart (`guard_views`): it would be a miss the
+//! tracker's own checks let through, and every test asserts none.
+
+use nalgebra::Vector3;
+
+use crate::model::kinematics::elbow;
+use crate::scenario::Scenario;
+use crate::sim::RoiCounts;
+use crate::vision::camera::sphere_image;
+use crate::vision::extract::{Blob, Extracted};
+use crate::vision::image::{Rect, merge_touching};
+use crate::world::WorldSnapshot;
+
+/// Pixels a window extends past the predicted labelled box besides the
+/// margin: the extractor's refinement border (2 px), one for the marker's
+/// rim of coverage too low to be labelled (its pixels still enter the
+/// refinement), and one more so that a settled blob has no pixel on the
+/// window's edge.
+const BORDER: i64 = 4;
+
+/// The extractor's refinement border, px.
+const REFINE_PAD: f64 = 2.0;
+
+/// One marker as one view last measured it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Track {
+    /// Labelled box, inclusive.
+    bbox: [u32; 4],
+    centroid: [f64; 2],
+    /// When it was measured, s.
+    t: f64,
+    /// Image velocity from the last two measurements, px/s (zero after
+    /// the first).
+    velocity: [f64; 2],
+    /// Depth of the marker estimated from the blob's area, m.
+    depth: f64,
+    /// Bound on the image speed at `t`, px/s.
+    speed_bound: f64,
+}
+
+/// What one frame renders of each view.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Per view: the rectangles to render (one of the whole view when it
+    /// is rendered whole).
+    pub windows: Vec<Vec<Rect>>,
+    /// Per view: whether it is rendered whole.
+    pub whole: Vec<bool>,
+}
+
+/// The tracker: per view and robot the last measurement, and the counts
+/// of what was rendered.
+pub struct RoiTracker {
+    enabled: bool,
+    full_every: usize,
+    width: u32,
+    height: u32,
+    /// Per view: the robots it must measure.
+    expected: Vec<Vec<usize>>,
+    tracks: Vec<Vec<Option<Track>>>,
+    counts: RoiCounts,
+}
+
+impl RoiTracker {
+    pub fn new(scenario: &Scenario) -> Self {
+        let followers = scenario.followers().len();
+        let expected = (0..2 * followers)
+            .map(|view| {
+                let i = view / 2;
+                let mut robots: Vec<usize> = scenario.graph().neighbours(i).map(|(j, _)| j).collect();
+                robots.push(i);
+                robots.sort_unstable();
+                robots.dedup();
+                robots
+            })
+            .collect();
+        let intr = scenario.intrinsics();
+        Self {
+            enabled: scenario.render().roi,
+            full_every: scenario.render().roi_full_every as usize,
+            width: intr.width,
+            height: intr.height,
+            expected,
+            tracks: vec![vec![None; scenario.robot_count()]; 2 * followers],
+            counts: RoiCounts::default(),
+        }
+    }
+
+    pub fn counts(&self) -> Option<RoiCounts> {
+        self.enabled.then_some(self.counts)
+    }
+
+    /// The windows frame `index` (of the world `world`) renders; `whole`:
+    /// an output keeps its images.
+    pub fn plan(&mut self, scenario: &Scenario, world: &WorldSnapshot, index: usize, whole: bool) -> Plan {
+        let views = self.expected.len();
+        let full = Rect::full(self.width, self.height);
+        let frame_whole = !self.enabled || whole || index.is_multiple_of(self.full_every);
+        let mut plan = Plan {
+            windows: Vec::with_capacity(views),
+            whole: Vec::with_capacity(views),
+        };
+        for view in 0..views {
+            let windows = if frame_whole {
+                None
+            } else {
+                self.windows_of(scenario, world, view)
+            };
+            match windows {
+                Some(w) => {
+                    self.counts.windowed_views += 1;
+                    self.counts.windowed_pixels += w.iter().map(Rect::area).sum::<u64>();
+                    plan.windows.push(w);
+                    plan.whole.push(false);
+                }
+                None => {
+                    if self.enabled {
+                        self.counts.full_views += 1;
+                    }
+                    plan.windows.push(vec![full]);
+                    plan.whole.push(true);
+                }
+            }
+        }
+        plan
+    }
+
+    /// The windows of one view, or `None` where a marker it must measure
+    /// has no track.
+    fn windows_of(&self, scenario: &Scenario, world: &WorldSnapshot, view: usize) -> Option<Vec<Rect>> {
+        let exposure = if scenario.noise().blurs() {
+            scenario.noise().exposure_s
+        } else {
+            0.0
+        };
+        let mut rects = Vec::with_capacity(self.expected[view].len());
+        for &j in &self.expected[view] {
+            let track = self.tracks[view][j].as_ref()?;
+            let h = (world.t - track.t).max(0.0);
+            let speed = track
+                .speed_bound
+                .max(image_speed_bound(scenario, world, view, j, track.depth));
+            let margin = (2.0 * speed * h + speed * exposure).ceil() as i64 + BORDER;
+            let (du, dv) = (track.velocity[0] * h, track.velocity[1] * h);
+            let b = track.bbox.map(|x| x as f64);
+            let x0 = (b[0] + du).floor() as i64 - margin;
+            let y0 = (b[1] + dv).floor() as i64 - margin;
+            let x1 = (b[2] + du).ceil() as i64 + margin;
+            let y1 = (b[3] + dv).ceil() as i64 + margin;
+            let clip = |x: i64, n: u32| x.clamp(0, n as i64 - 1) as u32;
+            let (x0, y0, x1, y1) = (
+                clip(x0, self.width),
+                clip(y0, self.height),
+                clip(x1, self.width),
+                clip(y1, self.height),
+            );
+            rects.push(Rect::of_box([x0, y0, x1, y1]));
+        }
+        Some(merge_touching(rects))
+    }
+
+    /// The views of a frame whose windows did not settle every marker
+    /// they must measure (`extracted`: per view, what its windows gave),
+    /// to be rendered whole. Counts them.
+    pub fn unsettled(
+        &mut self,
+        scenario: &Scenario,
+        world: &WorldSnapshot,
+        plan: &Plan,
+        extracted: &[Extracted],
+    ) -> Vec<usize> {
+        let mut views = Vec::new();
+        for (view, e) in extracted.iter().enumerate() {
+            if plan.whole[view] {
+                continue;
+            }
+            let measured_miss = self.expected[view]
+                .iter()
+                .any(|j| e.cut.contains(j) || !e.blobs.iter().any(|b| b.robot == *j));
+            if measured_miss {
+                self.counts.fallback_views += 1;
+                views.push(view);
+            } else if !self.truth_inside(scenario, world, view, &plan.windows[view]) {
+                self.counts.fallback_views += 1;
+                self.counts.guard_views += 1;
+                views.push(view);
+            }
+        }
+        views
+    }
+
+    /// Whether the true image of every marker the view must measure lies,
+    /// with the refinement border, inside one of `windows` (the part of it
+    /// inside the image).
+    fn truth_inside(&self, scenario: &Scenario, world: &WorldSnapshot, view: usize, windows: &[Rect]) -> bool {
+        let intr = scenario.intrinsics();
+        let pose = camera_of(scenario, world, view);
+        let markers = world.markers();
+        self.expected[view].iter().all(|&j| {
+            let Some(img) = sphere_image(intr, &pose.to_camera(&markers[j]), scenario.marker().radius) else {
+                return true;
+            };
+            // Pixels (centres at integer coordinates) the ellipse touches
+            // lie within half a pixel of it (a quarter more for rounding),
+            // and the refinement looks 2 px further.
+            let reach = img.semi_major + 0.75 + REFINE_PAD;
+            let [u, v] = img.centre;
+            let (w, h) = (self.width as f64, self.height as f64);
+            if u + reach < 0.0 || v + reach < 0.0 || u - reach > w - 1.0 || v - reach > h - 1.0 {
+                return true;
+            }
+            let clip = |x: f64, n: f64| x.clamp(0.0, n - 1.0) as u32;
+            let b = [
+                clip((u - reach).floor(), w),
+                clip((v - reach).floor(), h),
+                clip((u + reach).ceil(), w),
+                clip((v + reach).ceil(), h),
+            ];
+            windows.iter().any(|r| r.contains_box(b))
+        })
+    }
+
+    /// Records a frame's blobs (every view's final ones, at `world`).
+    pub fn update(&mut self, scenario: &Scenario, world: &WorldSnapshot, blobs: &[Vec<Blob>]) {
+        if !self.enabled {
+            return;
+        }
+        let intr = scenario.intrinsics();
+        for (view, found) in blobs.iter().enumerate() {
+            for (j, slot) in self.tracks[view].iter_mut().enumerate() {
+                let Some(b) = found.iter().find(|b| b.robot == j) else {
+                    *slot = None;
+                    continue;
+                };
+                let centroid = [b.centroid_u, b.centroid_v];
+                let velocity = match slot {
+                    Some(last) if world.t > last.t => [
+                        (centroid[0] - last.centroid[0]) / (world.t - last.t),
+                        (centroid[1] - last.centroid[1]) / (world.t - last.t),
+                    ],
+                    _ => [0.0; 2],
+                };
+                // A sphere of radius R at distance d images to a disc of
+                // area π (f R / d)²; the depth is at least d cos θ.
+                let rho2 = corner_rho2(scenario);
+                let distance =
+                    intr.focal_px * scenario.marker().radius * (std::f64::consts::PI / b.area_px.max(1.0)).sqrt();
+                let depth = distance / (1.0 + rho2).sqrt();
+                *slot = Some(Track {
+                    bbox: b.bbox,
+                    centroid,
+                    t: world.t,
+                    velocity,
+                    depth,
+                    speed_bound: image_speed_bound(scenario, world, view, j, depth),
+                });
+            }
+        }
+    }
+}
+
+/// The pose of a view's camera (left or right of its follower).
+fn camera_of(scenario: &Scenario, world: &WorldSnapshot, view: usize) -> crate::model::kinematics::CameraPose {
+    let left = world.cameras[view / 2];
+    if view.is_multiple_of(2) {
+        left
+    } else {
+        left.right_of(scenario.mount().baseline)
+    }
+}
+
+/// ρ² of the image corner farthest from the principal point, in
+/// normalised coordinates.
+fn corner_rho2(scenario: &Scenario) -> f64 {
+    let intr = scenario.intrinsics();
+    let du = intr.cx.max(intr.width as f64 - intr.cx);
+    let dv = intr.cy.max(intr.height as f64 - intr.cy);
+    (du * du + dv * dv) / (intr.focal_px * intr.focal_px)
+}
+
+/// The bound ṡ (module docs) on how fast robot `j`'s marker image moves in
+/// `view`, px/s, from the current speeds of the camera and the marker.
+fn image_speed_bound(scenario: &Scenario, world: &WorldSnapshot, view: usize, j: usize, depth: f64) -> f64 {
+    let f = scenario.intrinsics().focal_px;
+    let rho2 = corner_rho2(scenario);
+    let observer = &world.robots[view / 2];
+    let c = camera_of(scenario, world, view).origin;
+    let horizontal = |p: Vector3<f64>| (p[0] * p[0] + p[1] * p[1]).sqrt();
+    let e = elbow(scenario.arm(), &observer.base, &observer.q);
+    let base = Vector3::new(observer.base[0], observer.base[1], c[2]);
+    let elbow = Vector3::new(e[0], e[1], c[2]);
+    let v_cam = observer.qdot[0].abs() * horizontal(c - base) + observer.qdot[1].abs() * horizontal(c - elbow);
+    let omega = (observer.qdot[0] + observer.qdot[1]).abs();
+    let v_marker = world.robots[j].marker_velocity.norm();
+    f * (v_cam + v_marker) * (2.0 + rho2).sqrt() / depth.max(1e-6) + f * omega * (1.0 + rho2)
+}

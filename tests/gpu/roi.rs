@@ -1,0 +1,201 @@
+//! Region-of-interest tracking (`[render] roi`, on by default): rendering,
+//! reading back and extracting only windows around the tracked markers
+//! must change nothing but the speed. Each case runs with `roi = true` and
+//! `roi = false` and compares timeseries.csv byte for byte, the
+//! `/F/features` messages of run.mcap, and the summaries' events; the
+//! windowed run must have rendered windows, and the true scene must never
+//! have caught a marker the tracker's own checks let through.
+
+use std::path::{Path, PathBuf};
+
+use crate::common;
+
+/// `stereoservo run` rendered of `scenario` for `duration` s with `sets`,
+/// into `dir/name`. Images go into run.mcap on the first frame only, so
+/// that the frames an output keeps (rendered whole) do not hide the
+/// windowed ones.
+fn run(dir: &Path, name: &str, scenario: &str, duration: &str, sets: &[String]) -> PathBuf {
+    let out = dir.join(name);
+    let mut args = vec![
+        "run",
+        "--quiet",
+        "--scenario",
+        scenario,
+        "--duration",
+        duration,
+        "--image-every",
+        "100000",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    for s in sets {
+        args.extend(["--set", s.as_str()]);
+    }
+    let o = common::stereoservo(&args);
+    assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
+fn summary(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Every `/F/features` message as (topic, log time, bytes), in order.
+fn features(out: &Path) -> Vec<(String, u64, Vec<u8>)> {
+    let bytes = std::fs::read(out.join("run.mcap")).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic.ends_with("/features"))
+        .map(|m| (m.channel.topic.clone(), m.log_time, m.data.into_owned()))
+        .collect()
+}
+
+/// Runs `scenario` with and without `roi` and compares the outputs;
+/// returns the windowed run's summary.
+fn assert_same_measurements(name: &str, scenario: &str, duration: &str, sets: &[&str]) -> serde_json::Value {
+    let dir = tempfile::tempdir().unwrap();
+    let dir = dir.path();
+    let with = |roi: bool| {
+        let mut all: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        all.push(format!("render.roi={roi}"));
+        all
+    };
+    let on = run(dir, &format!("{name}-roi"), scenario, duration, &with(true));
+    let off = run(dir, &format!("{name}-whole"), scenario, duration, &with(false));
+    let series = std::fs::read(on.join("timeseries.csv")).unwrap();
+    assert!(series.len() > 10_000, "{name}: a time series was written");
+    assert!(
+        series == std::fs::read(off.join("timeseries.csv")).unwrap(),
+        "{name}: roi = true and roi = false wrote different timeseries.csv"
+    );
+    let (fa, fb) = (features(&on), features(&off));
+    assert!(!fa.is_empty(), "{name}: run.mcap has /F/features");
+    assert!(fa == fb, "{name}: run.mcap's /F/features differ");
+    let (sa, sb) = (summary(&on), summary(&off));
+    assert_eq!(sa["events"], sb["events"], "{name}: the events differ");
+    assert_eq!(sa["event_log"], sb["event_log"], "{name}: the event logs differ");
+    assert!(sb["roi"].is_null(), "{name}: no counts without roi");
+    let roi = sa["roi"].clone();
+    let count = |key: &str| roi[key].as_u64().unwrap();
+    assert!(count("windowed_views") > 0, "{name}: windows were rendered: {roi}");
+    assert_eq!(count("guard_views"), 0, "{name}: the tracker let a miss through: {roi}");
+    let frames = sa["timing"]["frames_rendered"].as_u64().unwrap();
+    let views = 2 * sa["followers"].as_array().unwrap().len() as u64;
+    assert_eq!(
+        count("full_views") + count("windowed_views"),
+        frames * views,
+        "{name}: every view is counted once"
+    );
+    println!(
+        "{name}: {} bytes of time series, {} feature messages, identical; roi {roi}",
+        series.len(),
+        fa.len()
+    );
+    sa
+}
+
+#[test]
+fn roi_measures_what_whole_frames_do_on_paper() {
+    let Some(_ctx) = common::gpu() else { return };
+    let roi = &assert_same_measurements("paper", "paper", "20", &[])["roi"];
+    assert!(roi["full_view_fraction"].as_f64().unwrap() < 0.2, "{roi}");
+}
+
+#[test]
+fn roi_measures_what_whole_frames_do_on_large() {
+    let Some(_ctx) = common::gpu() else { return };
+    assert_same_measurements("large", "large", "2", &[]);
+}
+
+#[test]
+fn roi_measures_what_whole_frames_do_with_pixel_and_shot_noise() {
+    let Some(_ctx) = common::gpu() else { return };
+    assert_same_measurements(
+        "noise",
+        "paper",
+        "3",
+        &["noise.pixel_sigma=4.0", "noise.full_well=2000.0"],
+    );
+}
+
+#[test]
+fn roi_measures_what_whole_frames_do_with_latency_and_drops() {
+    let Some(_ctx) = common::gpu() else { return };
+    assert_same_measurements(
+        "latency",
+        "paper",
+        "3",
+        &["noise.latency_frames=2", "noise.drop_prob=0.2"],
+    );
+}
+
+#[test]
+fn roi_measures_what_whole_frames_do_with_motion_blur() {
+    let Some(_ctx) = common::gpu() else { return };
+    assert_same_measurements(
+        "blur",
+        "paper",
+        "2",
+        &["noise.exposure_s=0.008", "noise.blur_subframes=4"],
+    );
+}
+
+#[test]
+fn roi_measures_what_whole_frames_do_with_gpu_extraction() {
+    let Some(_ctx) = common::gpu() else { return };
+    assert_same_measurements(
+        "gpu",
+        "paper",
+        "1",
+        &["render.extract=\"gpu\"", "noise.latency_frames=1"],
+    );
+}
+
+/// L1 swings ±25 cm along x: F1 loses F2 out of view (about 5.0 to 5.5 s)
+/// and finds it again; with roi the loss and the recovery fall on the same
+/// frames.
+#[test]
+fn roi_loses_and_finds_a_neighbour_leaving_the_view_on_the_same_frames() {
+    let Some(_ctx) = common::gpu() else { return };
+    let s = assert_same_measurements(
+        "leaves-view",
+        "paper",
+        "6",
+        &["leader.L1.amplitude=[0.25, 0.0]", "leader.L1.omega=[1.5, 1.5]"],
+    );
+    // The run did lose and recover a neighbour out of view.
+    assert!(s["events"]["neighbour_lost"].as_u64().unwrap() > 0, "{}", s["sight"]);
+    assert!(
+        s["events"]["neighbour_recovered"].as_u64().unwrap() > 0,
+        "{}",
+        s["sight"]
+    );
+    assert!(s["sight"].to_string().contains("out of view"), "{}", s["sight"]);
+}
+
+/// L1 oscillates at 1.5 times the camera rate with its velocity zero at
+/// every frame: between two frames its marker jumps 2 × 3 cm (tens of
+/// pixels) while the speeds the margin is derived from say it stands
+/// still, so it leaves every predicted window. The full-frame fallback
+/// finds it the same frame, with the measurement of a whole frame.
+#[test]
+fn a_marker_that_jumps_out_of_its_window_is_found_by_the_fallback_the_same_frame() {
+    let Some(_ctx) = common::gpu() else { return };
+    let omega = 2.0 * std::f64::consts::PI * 150.0;
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    let s = assert_same_measurements(
+        "jump",
+        "paper",
+        "1",
+        &[
+            &format!("leader.L1.omega=[{omega:?}, {omega:?}]"),
+            &format!("leader.L1.phase=[{half_pi:?}, {half_pi:?}]"),
+        ],
+    );
+    let roi = &s["roi"];
+    assert!(
+        roi["fallback_views"].as_u64().unwrap() > 50,
+        "the jumps were caught: {roi}"
+    );
+}
