@@ -94,7 +94,7 @@ fn main() {
         })
         .collect();
     time("blobs from one view's GPU moments (7 robots)", 0.5, || {
-        black_box(blobs_from_moments(black_box(&moments), 4, sc.intrinsics()).ok());
+        black_box(blobs_from_moments(black_box(&moments), 4, sc.intrinsics()));
     });
 
     println!("whole loop:");

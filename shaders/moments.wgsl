@@ -2,9 +2,10 @@
 // is (issue 7): the CPU extractor's classification and coverage estimate
 // (src/vision/extract.rs) reduced to a few hundred bytes per view.
 //
-// Pass `classify`: every pixel's label from a lookup table over all 2^24
-// colours, built on the CPU by the CPU extractor's own classifier (so the
-// labels are bit-identical), into per-label bounding boxes and counts.
+// Pass `classify`: every rendered pixel's label (over the windows of the
+// view that were rendered) from a lookup table over all 2^24 colours,
+// built on the CPU by the CPU extractor's own classifier (so the labels
+// are bit-identical), into per-label bounding boxes and counts.
 // Pass `moments`: over each label's window (its box grown by 2 px, as the
 // CPU refines), the coverage α = (3 p·c − Σc Σp)/det of every pixel that
 // is grey or of that colour, snapped as the CPU does for noise-free
@@ -50,25 +51,9 @@ fn label_of(rgb: vec3<u32>) -> u32 {
     return (lut[index >> 2u] >> (8u * (index & 3u))) & 0xffu;
 }
 
-@compute @workgroup_size(TILE, TILE)
-fn classify(@builtin(global_invocation_id) gid: vec3<u32>) {
-    if gid.x >= params.width || gid.y >= params.height {
-        return;
-    }
-    let label = label_of(rgb_at(gid.xy));
-    if label == 0u || label > params.labels {
-        return;
-    }
-    let base = (label - 1u) * STATS_STRIDE;
-    atomicMin(&stats[base + STAT_U_MIN], gid.x);
-    atomicMin(&stats[base + STAT_V_MIN], gid.y);
-    atomicMax(&stats[base + STAT_U_MAX], gid.x);
-    atomicMax(&stats[base + STAT_V_MAX], gid.y);
-    atomicAdd(&stats[base + STAT_COUNT], 1u);
-}
-
-// One window to sum: robot `label` (0-based) of this view, its window and
-// its box, as the host computed them from `classify`'s counts.
+// A window of the view: for `classify` one window rendered (label and box
+// unused); for `moments` robot `label` (0-based) of this view, its window
+// and its box, as the host computed them from `classify`'s counts.
 // Mirrors `MomentsJob` of src/render/gpu_types.rs.
 struct Job {
     label: u32,
@@ -77,6 +62,29 @@ struct Job {
 }
 
 @group(0) @binding(4) var<storage, read> jobs: array<Job>;
+
+// Dispatched as (tiles across, tiles down, windows): workgroup z is one
+// window of the view that was rendered (`jobs[z].window`; the whole view
+// when it was rendered whole), x and y the TILE × TILE tile of it.
+@compute @workgroup_size(TILE, TILE)
+fn classify(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let window = jobs[gid.z].window;
+    let p = window.xy + gid.xy;
+    if p.x > window.z || p.y > window.w {
+        return;
+    }
+    let label = label_of(rgb_at(p));
+    if label == 0u || label > params.labels {
+        return;
+    }
+    let base = (label - 1u) * STATS_STRIDE;
+    atomicMin(&stats[base + STAT_U_MIN], p.x);
+    atomicMin(&stats[base + STAT_V_MIN], p.y);
+    atomicMax(&stats[base + STAT_U_MAX], p.x);
+    atomicMax(&stats[base + STAT_V_MAX], p.y);
+    atomicAdd(&stats[base + STAT_COUNT], 1u);
+}
+
 
 fn add64(index: u32, value: u32) {
     let old = atomicAdd(&stats[index], value);

@@ -25,6 +25,7 @@ use crate::rendered::{Rendered, adapter_info};
 use crate::scenario::{Override, RenderOptions, Scenario};
 use crate::sim::{self, AdapterInfo, Analytic, Discard};
 use crate::vision::extract::{Extractor, ExtractorParams};
+use crate::vision::image::{Rect, ViewWindows, merge_touching};
 
 /// How long each figure is measured for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,6 +36,9 @@ pub struct BenchParams {
     pub analytic_seconds: f64,
     /// Simulated seconds of each rendered closed loop. Default 2.
     pub rendered_seconds: f64,
+    /// Runs of each rendered closed loop, with `[render] roi` on and off
+    /// alternating; the figures are their medians. Default 5.
+    pub rendered_repeats: usize,
 }
 
 impl Default for BenchParams {
@@ -43,6 +47,7 @@ impl Default for BenchParams {
             render_frames: 60,
             analytic_seconds: 20.0,
             rendered_seconds: 2.0,
+            rendered_repeats: 5,
         }
     }
 }
@@ -55,33 +60,52 @@ pub struct BenchReport {
     pub views_per_s: f64,
     /// Views rendered per second, the GPU waited for but nothing read back.
     pub views_per_s_no_readback: f64,
+    /// Views rendered per second as the windows region-of-interest
+    /// tracking renders once it follows every marker (their labelled
+    /// boxes grown by 5 px, merged), readback of the windows included.
+    pub views_per_s_roi: f64,
     /// Samples per pixel the two figures above were measured at.
     pub render_msaa: u32,
     /// Pixels of each view, width × height.
     pub view_size: [u32; 2],
     /// CPU extractor, one thread, ms per 640 × 640 view.
     pub extract_cpu_ms_per_view: f64,
+    /// CPU extractor, one thread, ms per view over those windows.
+    pub extract_cpu_ms_per_view_roi: f64,
     /// GPU extractor (`shaders/moments.wgsl`, both passes and their two
     /// small readbacks), ms per view, the images already rendered.
     pub extract_gpu_ms_per_view: f64,
     /// Analytic `paper` closed loop, follower control steps per second.
     pub analytic_follower_steps_per_s: f64,
-    /// Simulated seconds per wall second, `paper` rendered at 100 Hz.
+    /// Simulated seconds per wall second, `paper` rendered at 100 Hz, with
+    /// region-of-interest tracking (`[render] roi`, the default) and
+    /// without.
     pub realtime_factor_paper_rendered: f64,
-    /// Simulated seconds per wall second, `large` rendered at 100 Hz.
+    pub realtime_factor_paper_rendered_no_roi: f64,
+    /// Simulated seconds per wall second, `large` rendered at 100 Hz, with
+    /// and without region-of-interest tracking.
     pub realtime_factor_large_rendered: f64,
+    pub realtime_factor_large_rendered_no_roi: f64,
     /// Wall time per rendered view for everything (render, extraction,
-    /// control), ms: `paper` and `large`, to compare their growth with
-    /// the number of views.
+    /// control), ms: `paper` and `large`, with and without region of
+    /// interest, to compare their growth with the number of views.
     pub ms_per_view_paper_rendered: f64,
+    pub ms_per_view_paper_rendered_no_roi: f64,
     pub ms_per_view_large_rendered: f64,
+    pub ms_per_view_large_rendered_no_roi: f64,
+    /// Share of the views region-of-interest tracking rendered whole
+    /// (planned, or fallen back to), `paper` and `large`.
+    pub roi_full_view_fraction_paper: f64,
+    pub roi_full_view_fraction_large: f64,
     /// Simulated seconds per wall second, `paper` rendered with
     /// `latency_frames = 1`, pipelined (`[render] pipelined`, the default)
     /// and not: what the overlap of drawing and extraction buys.
     pub realtime_factor_paper_latency1_pipelined: f64,
     pub realtime_factor_paper_latency1_unpipelined: f64,
-    /// Simulated seconds of each rendered closed loop.
+    /// Simulated seconds of each rendered closed loop, and how many runs
+    /// of each the medians are of.
     pub rendered_seconds: f64,
+    pub rendered_repeats: usize,
     /// Peak resident memory of the process over the benchmark, MiB.
     pub peak_rss_mb: Option<f64>,
 }
@@ -120,6 +144,36 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     })?;
     assert!(blobs > 0, "the paper views show markers");
 
+    progress("rendering and extracting windows (region of interest)");
+    let window_blobs: Vec<Vec<crate::vision::extract::Blob>> =
+        images.iter().map(|img| extractor.extract(&img.view(), &intr)).collect();
+    let windows = steady_windows(&window_blobs, intr.width, intr.height);
+    let views_per_s_roi = 1e3
+        / ms_per_view(frames, n, || {
+            renderer.draw_windows(&ctx, &scene, &views, &windows)?;
+            renderer.start_readback(&ctx, n);
+            renderer.finish_window_readback(&ctx, |_| ())
+        })?;
+    renderer.draw_windows(&ctx, &scene, &views, &windows)?;
+    renderer.start_readback(&ctx, n);
+    let owned: Vec<ViewWindows> = renderer.finish_window_readback(&ctx, |views| {
+        views
+            .iter()
+            .map(|v| {
+                let mut w = ViewWindows::default();
+                w.copy_from(v);
+                w
+            })
+            .collect()
+    })?;
+    let extract_cpu_ms_per_view_roi = ms_per_view(frames, n, || {
+        for (w, whole) in owned.iter().zip(&window_blobs) {
+            let got = extractor.extract_view(&w.view(), &intr);
+            assert_eq!(&got.blobs, whole, "windows give the whole view's blobs");
+        }
+        Ok(())
+    })?;
+
     progress("GPU feature extraction (moments)");
     let mut moments = GpuMoments::new(&ctx, &renderer, &extractor)?;
     let extract_gpu_ms_per_view = ms_per_view(frames, n, || moments.measure(&ctx, n).map(drop))?;
@@ -140,7 +194,9 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     let analytic_follower_steps_per_s =
         (report.timing.control_steps * sc.followers().len()) as f64 / report.timing.wall_s.max(1e-9);
 
-    let rendered = |scenario: &Scenario| -> Result<(f64, f64)> {
+    // One rendered closed loop: its real-time factor, wall ms per view and
+    // share of views rendered whole.
+    let rendered = |scenario: &Scenario| -> Result<(f64, f64, f64)> {
         progress(&format!("rendered closed loop ({})", scenario.name()));
         let sc = scenario.with_overrides(&[Override::flag(
             "--rendered-seconds",
@@ -153,10 +209,30 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         Ok((
             report.timing.realtime_factor,
             report.timing.wall_s * 1e3 / views.max(1.0),
+            report.roi.map_or(1.0, |r| r.full_view_fraction()),
         ))
     };
-    let (realtime_factor_paper_rendered, ms_per_view_paper_rendered) = rendered(&paper)?;
-    let (realtime_factor_large_rendered, ms_per_view_large_rendered) = rendered(&large)?;
+    // Medians of runs alternating roi on and off, so that a slow spell of
+    // the machine falls on both.
+    let alternating = |scenario: &Scenario| -> Result<[(f64, f64, f64); 2]> {
+        let off = scenario.with_overrides(&[Override::set("render.roi", false)])?;
+        let (mut on_runs, mut off_runs) = (Vec::new(), Vec::new());
+        for _ in 0..params.rendered_repeats.max(1) {
+            on_runs.push(rendered(scenario)?);
+            off_runs.push(rendered(&off)?);
+        }
+        let median = |runs: &[(f64, f64, f64)]| {
+            let pick = |f: fn(&(f64, f64, f64)) -> f64| {
+                let mut v: Vec<f64> = runs.iter().map(f).collect();
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
+            (pick(|r| r.0), pick(|r| r.1), pick(|r| r.2))
+        };
+        Ok([median(&on_runs), median(&off_runs)])
+    };
+    let [paper_roi, paper_whole] = alternating(&paper)?;
+    let [large_roi, large_whole] = alternating(&large)?;
     let latency1 = |pipelined: bool| {
         let name = format!(
             "paper, latency_frames = 1, {}",
@@ -168,27 +244,60 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
             Override::set("name", name),
         ])
     };
-    let (realtime_factor_paper_latency1_pipelined, _) = rendered(&latency1(true)?)?;
-    let (realtime_factor_paper_latency1_unpipelined, _) = rendered(&latency1(false)?)?;
+    let (realtime_factor_paper_latency1_pipelined, _, _) = rendered(&latency1(true)?)?;
+    let (realtime_factor_paper_latency1_unpipelined, _, _) = rendered(&latency1(false)?)?;
 
     Ok(BenchReport {
         adapter,
         views_per_s,
         views_per_s_no_readback,
+        views_per_s_roi,
         render_msaa: options.msaa,
         view_size: [intr.width, intr.height],
         extract_cpu_ms_per_view,
+        extract_cpu_ms_per_view_roi,
         extract_gpu_ms_per_view,
         analytic_follower_steps_per_s,
-        realtime_factor_paper_rendered,
-        realtime_factor_large_rendered,
-        ms_per_view_paper_rendered,
-        ms_per_view_large_rendered,
+        realtime_factor_paper_rendered: paper_roi.0,
+        realtime_factor_paper_rendered_no_roi: paper_whole.0,
+        realtime_factor_large_rendered: large_roi.0,
+        realtime_factor_large_rendered_no_roi: large_whole.0,
+        ms_per_view_paper_rendered: paper_roi.1,
+        ms_per_view_paper_rendered_no_roi: paper_whole.1,
+        ms_per_view_large_rendered: large_roi.1,
+        ms_per_view_large_rendered_no_roi: large_whole.1,
+        roi_full_view_fraction_paper: paper_roi.2,
+        roi_full_view_fraction_large: large_roi.2,
         realtime_factor_paper_latency1_pipelined,
         realtime_factor_paper_latency1_unpipelined,
         rendered_seconds: params.rendered_seconds,
+        rendered_repeats: params.rendered_repeats.max(1),
         peak_rss_mb: crate::record::memory::memory_use().map(|m| m.peak_rss_mb),
     })
+}
+
+/// The windows region-of-interest tracking settles on for markers that
+/// stand still: each view's labelled boxes grown by 5 px (the refinement
+/// border, the rim, the edge, one pixel of margin), merged.
+fn steady_windows(blobs: &[Vec<crate::vision::extract::Blob>], width: u32, height: u32) -> Vec<Vec<Rect>> {
+    blobs
+        .iter()
+        .map(|view| {
+            let rects = view
+                .iter()
+                .map(|b| {
+                    let [u0, v0, u1, v1] = b.bbox;
+                    Rect::of_box([
+                        u0.saturating_sub(5),
+                        v0.saturating_sub(5),
+                        (u1 + 5).min(width - 1),
+                        (v1 + 5).min(height - 1),
+                    ])
+                })
+                .collect();
+            merge_touching(rects)
+        })
+        .collect()
 }
 
 /// Wall ms per view of `frames` calls of `frame`, each over `views` views,
@@ -221,11 +330,15 @@ impl BenchReport {
             "adapter: {} ({})\n\
              rendering, {}×{} views, {} per submission, MSAA ×{}:\n\
              \x20 {:.0} views/s with readback ({:.3} ms per view), {:.0} views/s without ({:.3} ms)\n\
-             feature extraction: CPU {:.3} ms per view (one thread); GPU {:.3} ms per view (moments only)\n\
+             \x20 {:.0} views/s as region-of-interest windows with their readback ({:.3} ms per view)\n\
+             feature extraction: CPU {:.3} ms per view (one thread), {:.3} ms over the windows; \
+             GPU {:.3} ms per view (moments only)\n\
              analytic closed loop (paper): {:.3e} follower control steps/s\n\
-             rendered closed loop, 100 Hz, {} s simulated, no outputs:\n\
-             \x20 paper (8 views/frame):  {:.3}× real time, {:.3} ms per view for everything\n\
-             \x20 large (32 views/frame): {:.3}× real time, {:.3} ms per view for everything\n\
+             rendered closed loop, 100 Hz, {} s simulated, no outputs, medians of {} runs:\n\
+             \x20 paper (8 views/frame):  roi {:.3}× real time ({:.3} ms per view for everything, \
+             {:.1} % of views whole), without roi {:.3}× ({:.3} ms)\n\
+             \x20 large (32 views/frame): roi {:.3}× real time ({:.3} ms per view for everything, \
+             {:.1} % of views whole), without roi {:.3}× ({:.3} ms)\n\
              \x20 paper, latency_frames = 1: {:.3}× real time pipelined, {:.3}× unpipelined\n\
              peak memory: {}",
             self.adapter.name,
@@ -238,14 +351,24 @@ impl BenchReport {
             1e3 / self.views_per_s,
             self.views_per_s_no_readback,
             1e3 / self.views_per_s_no_readback,
+            self.views_per_s_roi,
+            1e3 / self.views_per_s_roi,
             self.extract_cpu_ms_per_view,
+            self.extract_cpu_ms_per_view_roi,
             self.extract_gpu_ms_per_view,
             self.analytic_follower_steps_per_s,
             self.rendered_seconds,
+            self.rendered_repeats,
             self.realtime_factor_paper_rendered,
             self.ms_per_view_paper_rendered,
+            100.0 * self.roi_full_view_fraction_paper,
+            self.realtime_factor_paper_rendered_no_roi,
+            self.ms_per_view_paper_rendered_no_roi,
             self.realtime_factor_large_rendered,
             self.ms_per_view_large_rendered,
+            100.0 * self.roi_full_view_fraction_large,
+            self.realtime_factor_large_rendered_no_roi,
+            self.ms_per_view_large_rendered_no_roi,
             self.realtime_factor_paper_latency1_pipelined,
             self.realtime_factor_paper_latency1_unpipelined,
             self.peak_rss_mb.map_or("unknown".into(), |m| format!("{m:.1} MB")),

@@ -17,6 +17,10 @@ pub(super) struct BenchArgs {
     /// Simulated seconds of the analytic closed loop.
     #[arg(long, default_value_t = 20.0, value_name = "T")]
     analytic_seconds: f64,
+    /// Runs of each rendered closed loop (roi on and off alternating): the
+    /// figures are medians.
+    #[arg(long, default_value_t = 5, value_name = "N")]
+    repeats: usize,
     /// Frames (of 8 views) rendered for each rendering figure.
     #[arg(long, default_value_t = 60, value_name = "N")]
     render_frames: usize,
@@ -34,10 +38,14 @@ pub(super) fn bench(args: BenchArgs) -> Result<()> {
     if args.render_frames == 0 {
         return Err(bad_input("--render-frames must be at least 1".into()));
     }
+    if args.repeats == 0 || args.repeats > 100 {
+        return Err(bad_input(format!("--repeats must be in 1..=100, got {}", args.repeats)));
+    }
     let params = stereoservo::bench::BenchParams {
         rendered_seconds: args.rendered_seconds,
         analytic_seconds: args.analytic_seconds,
         render_frames: args.render_frames,
+        rendered_repeats: args.repeats,
     };
     let report = stereoservo::bench::run_bench(&params, &|what| eprintln!("measuring: {what}"))?;
     if args.json {

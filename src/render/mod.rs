@@ -92,9 +92,6 @@ pub struct Renderer {
     instance_capacity: usize,
     uniforms: ViewUniforms,
     targets: Targets,
-    /// Whether views rendered as windows are cleared whole all the same
-    /// (what the GPU extraction needs: it reads the whole view).
-    clears_whole_views: bool,
     /// The windows of each view the last draw rendered (the whole view,
     /// or none, or some rectangles of it).
     drawn: Vec<Vec<Rect>>,
@@ -125,7 +122,6 @@ impl Renderer {
             uniforms: ViewUniforms::new(device, &pipelines.bind_layout, views),
             targets: Targets::new(device, width, height, views, options.msaa),
             pipelines,
-            clears_whole_views: false,
             drawn: Vec::new(),
             readback: None,
             images: Vec::new(),
@@ -133,13 +129,6 @@ impl Renderer {
         };
         ctx.take_error()?;
         Ok(renderer)
-    }
-
-    /// Clears views rendered as windows whole, so that the background
-    /// outside the windows is exactly that of a clear (for a reader of the
-    /// whole view, the GPU extraction).
-    pub fn clear_whole_views(&mut self) {
-        self.clears_whole_views = true;
     }
 
     /// Renders `scene` once per view, in one submission, and reads the
@@ -378,11 +367,10 @@ impl Renderer {
                 Some(ms) => (ms, Some(&targets.resolved_views[k])),
                 None => (&targets.resolved_views[k], None),
             };
-            // A view rendered whole, or whose background outside the
-            // windows is read (the GPU extraction), is cleared whole; else
-            // each window gets its background drawn.
-            let whole = windows[k] == [Rect::full(self.width, self.height)];
-            let clear = whole || self.clears_whole_views;
+            // A view rendered whole is cleared; a view rendered as windows
+            // gets its background drawn in each (what lies outside them is
+            // never read).
+            let clear = windows[k] == [Rect::full(self.width, self.height)];
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("view"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {

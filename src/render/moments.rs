@@ -3,28 +3,31 @@
 //! Σα·du, Σα·dv — and only those (52 bytes per robot per view) are read
 //! back instead of the image. [`blobs_from_moments`] turns them into the
 //! same [`Blob`]s the CPU extractor returns, to within the fixed-point
-//! rounding of α (1/8192 per pixel), or says why this view needs the CPU:
+//! rounding of α (1/8192 per pixel), and says which robots need the CPU:
 //! the shader does not label connected components, so a colour whose
 //! pixels do not form one compact blob (a marker split by an occluder, a
 //! speck where two other colours blend) or a noisy background ring (the
 //! CPU's snap threshold would differ) is left to the CPU extractor.
 //!
-//! Two submissions per frame: `classify` over every view, a readback of
-//! the boxes (the host turns them into windows), then `moments` over the
-//! windows only.
+//! Two submissions per frame: `classify` over the rendered windows of
+//! every view (the whole view, or region-of-interest windows), a readback
+//! of the boxes (the host turns them into windows), then `moments` over
+//! those windows only.
 
 use crate::error::{Error, Result};
 use crate::vision::camera::Intrinsics;
 use crate::vision::extract::{
     Blob, Extractor, MIN_SNAP, coverage_system, refine_window, sphere_bias_corrected, touches_border,
 };
+use crate::vision::image::ViewRgba;
 
 use super::gpu_types::{ALPHA_ONE, LabelStats, MAX_LABELS, MomentsJob, MomentsParams, TILE, moments_shader};
 use super::{GpuContext, Renderer};
+use crate::vision::image::Rect;
 /// A blob is taken as one compact component when its pixels fill at
 /// least this share of their bounding box (a disc fills π/4 ≈ 0.79, an
 /// ellipse as seen here ≥ 0.7; two pieces or a far speck much less).
-const MIN_FILL: f64 = 0.6;
+pub const MIN_FILL: f64 = 0.6;
 
 /// One robot's sums in one view, as the shader leaves them.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -64,7 +67,7 @@ impl LabelMoments {
     }
 }
 
-/// Why a view's moments cannot stand in for the CPU extractor.
+/// Why a robot's moments cannot stand in for the CPU extractor.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum NeedsCpu {
     /// Robot `robot`'s pixels fill too little of their box: possibly more
@@ -75,51 +78,139 @@ pub enum NeedsCpu {
     NoisyRing { robot: usize },
 }
 
-/// The blobs of one view from its moments (pure), as
-/// [`Extractor::extract`] would find them, or why the CPU must look.
-pub fn blobs_from_moments(
-    moments: &[LabelMoments],
+/// What the moments of one view settle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MomentBlobs {
+    /// The blobs of the robots the moments settle, as
+    /// [`Extractor::extract`] would find them (within the fixed-point
+    /// rounding of α).
+    pub blobs: Vec<Blob>,
+    /// The robots the CPU extractor must look at, and why. Each robot is
+    /// decided on its own moments alone, so that a view rendered only in
+    /// windows around some robots settles those robots as the whole view
+    /// does.
+    pub needs_cpu: Vec<NeedsCpu>,
+}
+
+impl NeedsCpu {
+    pub fn robot(&self) -> usize {
+        match *self {
+            NeedsCpu::NotCompact { robot } | NeedsCpu::NoisyRing { robot } => robot,
+        }
+    }
+}
+
+/// The blobs of one view from its moments (pure), and the robots whose
+/// moments cannot stand in for the CPU extractor.
+pub fn blobs_from_moments(moments: &[LabelMoments], min_pixels: usize, intrinsics: &Intrinsics) -> MomentBlobs {
+    let mut out = MomentBlobs {
+        blobs: Vec::new(),
+        needs_cpu: Vec::new(),
+    };
+    for (robot, m) in moments.iter().enumerate() {
+        match blob_from_moments(m, robot, min_pixels, intrinsics) {
+            Ok(Some(blob)) => out.blobs.push(blob),
+            Ok(None) => {}
+            Err(why) => out.needs_cpu.push(why),
+        }
+    }
+    out
+}
+
+/// Robot `robot`'s blob from its moments `m` (none if too few pixels), or
+/// why the CPU must look.
+pub fn blob_from_moments(
+    m: &LabelMoments,
+    robot: usize,
     min_pixels: usize,
     intrinsics: &Intrinsics,
-) -> std::result::Result<Vec<Blob>, NeedsCpu> {
+) -> std::result::Result<Option<Blob>, NeedsCpu> {
     let (w, h) = (intrinsics.width, intrinsics.height);
-    let mut blobs = Vec::new();
-    for (robot, m) in moments.iter().enumerate() {
-        if !m.found(min_pixels) {
-            continue;
-        }
-        let [u0, v0, u1, v1] = m.bbox;
-        let box_area = ((u1 - u0 + 1) as f64) * ((v1 - v0 + 1) as f64);
-        if (m.count as f64) < MIN_FILL * box_area {
-            return Err(NeedsCpu::NotCompact { robot });
-        }
-        let win = refine_window(m.bbox, w, h);
-        // The CPU's noise estimate is the median |α| of the ring: zero, as
-        // the shader assumes, exactly when most of the ring has α = 0.
-        let zeros = m.ring - m.ring_nonzero;
-        if m.ring > 0 && m.ring / 2 >= zeros {
-            return Err(NeedsCpu::NoisyRing { robot });
-        }
-        if m.s0 == 0 {
-            continue;
-        }
-        let area_px = m.s0 as f64 / ALPHA_ONE as f64;
-        let centroid_u = win[0] as f64 + m.su as f64 / m.s0 as f64;
-        let centroid_v = win[1] as f64 + m.sv as f64 / m.s0 as f64;
-        let [u, v] = sphere_bias_corrected(intrinsics, centroid_u, centroid_v, area_px);
-        blobs.push(Blob {
-            robot,
-            area_px,
-            u,
-            v,
-            centroid_u,
-            centroid_v,
-            bbox: m.bbox,
-            touches_border: touches_border(m.bbox, w, h),
-            rejected_components: 0,
-        });
+    if !m.found(min_pixels) {
+        return Ok(None);
     }
-    Ok(blobs)
+    let [u0, v0, u1, v1] = m.bbox;
+    let box_area = ((u1 - u0 + 1) as f64) * ((v1 - v0 + 1) as f64);
+    if (m.count as f64) < MIN_FILL * box_area {
+        return Err(NeedsCpu::NotCompact { robot });
+    }
+    let win = refine_window(m.bbox, w, h);
+    // The CPU's noise estimate is the median |α| of the ring: zero, as the
+    // shader assumes, exactly when most of the ring has α = 0.
+    let zeros = m.ring - m.ring_nonzero;
+    if m.ring > 0 && m.ring / 2 >= zeros {
+        return Err(NeedsCpu::NoisyRing { robot });
+    }
+    if m.s0 == 0 {
+        return Ok(None);
+    }
+    let area_px = m.s0 as f64 / ALPHA_ONE as f64;
+    let centroid_u = win[0] as f64 + m.su as f64 / m.s0 as f64;
+    let centroid_v = win[1] as f64 + m.sv as f64 / m.s0 as f64;
+    let [u, v] = sphere_bias_corrected(intrinsics, centroid_u, centroid_v, area_px);
+    Ok(Some(Blob {
+        robot,
+        area_px,
+        u,
+        v,
+        centroid_u,
+        centroid_v,
+        bbox: m.bbox,
+        touches_border: touches_border(m.bbox, w, h),
+        rejected_components: 0,
+    }))
+}
+
+/// The moments `shaders/moments.wgsl` sums for robot `robot` over the box
+/// `bbox` (its count: the pixels of its colour in the box), computed on
+/// the host from `view`'s pixels with the shader's integer arithmetic, so
+/// bit for bit what the shader gives for that box. For a robot the GPU
+/// leaves to the CPU extractor, over the box of the component the CPU
+/// found: its blob is then the same whether the GPU saw the whole view
+/// (with a speck of its colour far off) or only windows of it.
+pub fn moments_in_box(view: &ViewRgba, extractor: &Extractor, robot: usize, bbox: [u32; 4]) -> Option<LabelMoments> {
+    let win = refine_window(bbox, view.width, view.height);
+    let window = view.windows.iter().find(|w| w.rect.contains_box(win))?;
+    let c = extractor.palette()[robot].map(u32::from);
+    let (c_sum, det) = coverage_system(extractor.palette()[robot]);
+    let (det, n) = (det as i32, (1.0 / MIN_SNAP).round() as i32);
+    let own = robot as u16 + 1;
+    let mut m = LabelMoments {
+        bbox,
+        ..LabelMoments::default()
+    };
+    for v in win[1]..=win[3] {
+        for u in win[0]..=win[2] {
+            let p = window.rgb(u, v);
+            let rgb = [p[0] as u32, p[1] as u32, p[2] as u32];
+            let label = extractor.label_of(p[0], p[1], p[2]);
+            let in_box = u >= bbox[0] && u <= bbox[2] && v >= bbox[1] && v <= bbox[3];
+            if in_box && label == own {
+                m.count += 1;
+            }
+            let numerator = 3 * (rgb[0] * c[0] + rgb[1] * c[1] + rgb[2] * c[2]) as i32
+                - (c_sum * (rgb[0] + rgb[1] + rgb[2])) as i32;
+            if !in_box && label == 0 {
+                m.ring += 1;
+                m.ring_nonzero += (numerator != 0) as u32;
+            }
+            if label != 0 && label != own {
+                continue;
+            }
+            if numerator <= 0 || n * numerator < det {
+                continue;
+            }
+            let alpha = if n * numerator <= (n - 1) * det {
+                (numerator as u32 * ALPHA_ONE + det as u32 / 2) / det as u32
+            } else {
+                ALPHA_ONE
+            };
+            m.s0 += alpha as u64;
+            m.su += (alpha * (u - win[0])) as u64;
+            m.sv += (alpha * (v - win[1])) as u64;
+        }
+    }
+    Some(m)
 }
 
 /// The GPU side: pipelines, the colour lookup table and the buffers the
@@ -345,16 +436,47 @@ impl GpuMoments {
     }
 
     /// The moments of the first `views` images the renderer last drew
-    /// (two submissions, two small readbacks), per view and robot.
+    /// whole (two submissions, two small readbacks), per view and robot.
     pub fn measure(&mut self, ctx: &GpuContext, views: usize) -> Result<Vec<Vec<LabelMoments>>> {
+        let whole = vec![vec![Rect::full(self.width, self.height)]; views];
+        self.measure_windows(ctx, &whole)
+    }
+
+    /// The moments of the images the renderer last drew, over the windows
+    /// of each that were rendered (`windows[k]` of view k; none: nothing).
+    pub fn measure_windows(&mut self, ctx: &GpuContext, windows: &[Vec<Rect>]) -> Result<Vec<Vec<LabelMoments>>> {
+        let views = windows.len();
         assert!(views <= self.views, "more views than the moments were built for");
+        assert!(
+            windows.iter().all(|w| w.len() <= MAX_LABELS),
+            "at most {MAX_LABELS} windows per view"
+        );
         ctx.queue.write_buffer(&self.stats, 0, &self.reset);
-        let groups = (self.width.div_ceil(TILE), self.height.div_ceil(TILE));
+        let mut classify_dispatches = Vec::with_capacity(views);
+        for (k, rects) in windows.iter().enumerate() {
+            let jobs: Vec<MomentsJob> = rects
+                .iter()
+                .map(|r| MomentsJob {
+                    label: 0,
+                    _pad: [0; 3],
+                    window: [r.x, r.y, r.right() - 1, r.bottom() - 1],
+                    bbox: [0; 4],
+                })
+                .collect();
+            if !jobs.is_empty() {
+                ctx.queue
+                    .write_buffer(&self.jobs, k as u64 * self.job_stride, bytemuck::cast_slice(&jobs));
+            }
+            let extent = rects.iter().fold((0, 0), |e, r| (e.0.max(r.width), e.1.max(r.height)));
+            classify_dispatches.push((jobs.len() as u32, extent.0.div_ceil(TILE), extent.1.div_ceil(TILE)));
+        }
         let boxes = self.run(ctx, views, |pass, bind_groups, classify, _| {
-            for bind_group in bind_groups {
-                pass.set_bind_group(0, bind_group, &[]);
-                pass.set_pipeline(classify);
-                pass.dispatch_workgroups(groups.0, groups.1, 1);
+            pass.set_pipeline(classify);
+            for (bind_group, &(jobs, x, y)) in bind_groups.iter().zip(&classify_dispatches) {
+                if jobs > 0 {
+                    pass.set_bind_group(0, bind_group, &[]);
+                    pass.dispatch_workgroups(x, y, jobs);
+                }
             }
         })?;
         // The windows: every colour with enough pixels, its box grown by 2.

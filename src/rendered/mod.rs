@@ -19,7 +19,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::Result;
-use crate::render::moments::{GpuMoments, blobs_from_moments};
+use crate::render::moments::{GpuMoments, MomentBlobs, blob_from_moments, blobs_from_moments, moments_in_box};
 use crate::render::scene::marker_palette;
 use crate::render::{GpuContext, Renderer, stereo_frame};
 use crate::scenario::{Extraction, RenderOptions, Scenario, VelocitySource};
@@ -106,13 +106,10 @@ enum Stage {
     Drawn,
     /// The copy of its windows is in flight (CPU extraction).
     Copying,
-    /// Its moments are read (per view: the blobs, or `None` where the CPU
-    /// extractor must decide), and with `images` the copy of its windows
-    /// is in flight.
-    Moments {
-        blobs: Vec<Option<Vec<Blob>>>,
-        images: bool,
-    },
+    /// Its moments are read (per view: the blobs they settle, and the
+    /// robots the CPU extractor must decide), and with `images` the copy
+    /// of its windows is in flight.
+    Moments { blobs: Vec<MomentBlobs>, images: bool },
     /// Not drawn: a motion-blurred frame renders its sub-frames, each read
     /// back at once, when it is collected.
     Blurred,
@@ -148,9 +145,7 @@ impl Rendered {
             Extraction::Cpu => false,
             Extraction::Auto => ctx.info.device_type != wgpu::DeviceType::Cpu,
         };
-        let mut renderer = renderer;
         let moments = if on_gpu && !scenario.noise().touches_pixels() {
-            renderer.clear_whole_views();
             Some(GpuMoments::new(&ctx, &renderer, &extractors[0])?)
         } else {
             None
@@ -166,7 +161,7 @@ impl Rendered {
             own_jitter_rng,
             submitted: 0,
             in_flight: VecDeque::new(),
-            roi: RoiTracker::new(scenario),
+            roi: RoiTracker::new(scenario, moments.is_some()),
             host: Vec::new(),
             images: Vec::new(),
             have_images: false,
@@ -236,8 +231,8 @@ impl Rendered {
             frame.stage = Stage::Copying;
             return Ok(());
         }
-        let blobs = self.measure_moments(scenario, views)?;
-        let images = self.wants_images(frame.index) || blobs.iter().any(Option::is_none);
+        let blobs = self.measure_moments(scenario, &frame.plan.windows)?;
+        let images = self.wants_images(frame.index) || blobs.iter().any(|b| !b.needs_cpu.is_empty());
         if images {
             self.renderer.start_readback(&self.ctx, views);
         }
@@ -245,16 +240,16 @@ impl Rendered {
         Ok(())
     }
 
-    /// The GPU moments of the first `views` views as blobs, `None` where
-    /// the CPU extractor must decide.
-    fn measure_moments(&mut self, scenario: &Scenario, views: usize) -> Result<Vec<Option<Vec<Blob>>>> {
+    /// The GPU moments over the rendered `windows` of every view as the
+    /// blobs they settle.
+    fn measure_moments(&mut self, scenario: &Scenario, windows: &[Vec<Rect>]) -> Result<Vec<MomentBlobs>> {
         let intr = *scenario.intrinsics();
         let min_pixels = self.extractors[0].params().min_pixels;
         let moments = self.moments.as_mut().expect("the GPU extraction runs");
         Ok(moments
-            .measure(&self.ctx, views)?
+            .measure_windows(&self.ctx, windows)?
             .iter()
-            .map(|m| blobs_from_moments(m, min_pixels, &intr).ok())
+            .map(|m| blobs_from_moments(m, min_pixels, &intr))
             .collect())
     }
 
@@ -353,7 +348,7 @@ impl Rendered {
                 Ok(blobs
                     .iter()
                     .zip(&frame.plan.windows)
-                    .map(|(b, windows)| moments_extracted(b.clone().expect("every view settled"), windows, &intr))
+                    .map(|(b, windows)| moments_extracted(b, None, windows, &intr))
                     .collect())
             }
             Stage::Moments { blobs, images: true } => {
@@ -365,13 +360,10 @@ impl Rendered {
                     blobs
                         .iter()
                         .zip(views)
-                        .map(|(b, view)| match b {
-                            Some(b) => moments_extracted(
-                                b.clone(),
-                                &view.windows.iter().map(|w| w.rect).collect::<Vec<_>>(),
-                                &intr,
-                            ),
-                            None => extractor.extract_view(view, &intr),
+                        .zip(&frame.plan.windows)
+                        .map(|((b, view), windows)| {
+                            let cpu = (!b.needs_cpu.is_empty()).then(|| cpu_settled(extractor, view, b, &intr));
+                            moments_extracted(b, cpu, windows, &intr)
                         })
                         .collect()
                 })?;
@@ -582,11 +574,37 @@ fn copy_host(host: &mut Vec<ViewWindows>, views: &[ViewRgba<'_>]) {
     }
 }
 
-/// A view's blobs from its moments, with the colours whose refinement
-/// window is not inside one of the rendered `windows` (pixels outside them
-/// are background, so such a blob may be cut).
-fn moments_extracted(blobs: Vec<Blob>, windows: &[Rect], intr: &Intrinsics) -> Extracted {
-    let cut = blobs
+/// The robots a view's moments leave to the CPU, settled by it: the CPU
+/// extractor finds each one's component, and its blob is the moments
+/// (`moments_in_box`, the shader's own arithmetic on the host) over that
+/// component's box where those are compact, else the CPU's blob. Either
+/// way a function of the pixels around the component alone, so a view
+/// rendered as windows settles the robot as the whole view does.
+fn cpu_settled(extractor: &mut Extractor, view: &ViewRgba<'_>, moments: &MomentBlobs, intr: &Intrinsics) -> Extracted {
+    let mut cpu = extractor.extract_view(view, intr);
+    let min_pixels = extractor.params().min_pixels;
+    for blob in &mut cpu.blobs {
+        if !moments.needs_cpu.iter().any(|n| n.robot() == blob.robot) {
+            continue;
+        }
+        let Some(m) = moments_in_box(view, extractor, blob.robot, blob.bbox) else {
+            continue;
+        };
+        if let Ok(Some(fixed)) = blob_from_moments(&m, blob.robot, min_pixels, intr) {
+            *blob = fixed;
+        }
+    }
+    cpu
+}
+
+/// A view's blobs: those its moments settle, and the CPU extractor's
+/// (`cpu`) of the robots they leave to it; with the robots whose blob may
+/// be cut by the rendered `windows` (a settled blob whose refinement window
+/// is not inside one of them: pixels outside are not rendered).
+fn moments_extracted(moments: &MomentBlobs, cpu: Option<Extracted>, windows: &[Rect], intr: &Intrinsics) -> Extracted {
+    let left_to_cpu = |robot: usize| moments.needs_cpu.iter().any(|n| n.robot() == robot);
+    let mut cut: Vec<usize> = moments
+        .blobs
         .iter()
         .filter(|b| {
             let win = refine_window(b.bbox, intr.width, intr.height);
@@ -594,6 +612,13 @@ fn moments_extracted(blobs: Vec<Blob>, windows: &[Rect], intr: &Intrinsics) -> E
         })
         .map(|b| b.robot)
         .collect();
+    let mut blobs = moments.blobs.clone();
+    if let Some(cpu) = cpu {
+        blobs.extend(cpu.blobs.into_iter().filter(|b| left_to_cpu(b.robot)));
+        cut.extend(cpu.cut.into_iter().filter(|&r| left_to_cpu(r)));
+    }
+    blobs.sort_by_key(|b| b.robot);
+    cut.sort_unstable();
     Extracted { blobs, cut }
 }
 

@@ -22,7 +22,7 @@
 //! stays below `ṡ`, so the miss is at most `2 ṡ h` (`+ ṡ` times the
 //! exposure with motion blur, whose sub-frames reach back that far), with
 //! `ṡ` bounded from the speeds of the observing camera and of the marker
-//! (docs/design.md §8):
+//! (docs/design.md §9):
 //!
 //! `ṡ ≤ f (|v_cam| + |v_marker|) √(2 + ρ²) / Z + f |ω_cam| (1 + ρ²)`,
 //!
@@ -32,12 +32,16 @@
 //!
 //! As a last check the true scene (what the renderer draws) must agree:
 //! a tracked marker whose true image is not inside its window sends its
-//! view whole too, counted apart (`guard_views`): it would be a miss the
-//! tracker's own checks let through, and every test asserts none.
+//! view whole too. Where the marker was seen whole that is a miss the
+//! tracker's own checks let through, counted apart (`guard_views`; every
+//! test asserts none); where it was seen in part (occluded, or clipped by
+//! the image's edge) its hidden part could lie anywhere in its ellipse,
+//! and the whole view settles it.
 
 use nalgebra::Vector3;
 
 use crate::model::kinematics::elbow;
+use crate::render::moments::MIN_FILL;
 use crate::scenario::Scenario;
 use crate::sim::RoiCounts;
 use crate::vision::camera::sphere_image;
@@ -54,6 +58,24 @@ const BORDER: i64 = 4;
 
 /// The extractor's refinement border, px.
 const REFINE_PAD: f64 = 2.0;
+
+/// Share of its true ellipse's area from which a blob counts as the whole
+/// marker (an unoccluded blob's area is the exact coverage, within a
+/// fraction of a percent).
+const WHOLE_AREA: f64 = 0.97;
+
+/// What the true scene says of a windowed view's markers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Truth {
+    /// Every marker's true image lies inside a window.
+    Inside,
+    /// A marker seen in part reaches past its window: the view is
+    /// rendered whole, its hidden part could lie outside.
+    Partial,
+    /// A marker seen whole reaches past its window: a miss the tracker's
+    /// checks let through.
+    Missed,
+}
 
 /// One marker as one view last measured it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -92,11 +114,20 @@ pub struct RoiTracker {
     /// Per view: the robots it must measure.
     expected: Vec<Vec<usize>>,
     tracks: Vec<Vec<Option<Track>>>,
+    /// Windows for the GPU extraction: grown further, see
+    /// [`RoiTracker::new`].
+    for_moments: bool,
     counts: RoiCounts,
 }
 
 impl RoiTracker {
-    pub fn new(scenario: &Scenario) -> Self {
+    /// `for_moments`: the GPU extraction reads the windows. It takes a
+    /// colour's box over every pixel of that colour it sees, and a speck
+    /// of the colour (where two other markers blend) at a distance δ past
+    /// a blob of extent d along an axis still passes for compact while
+    /// δ ≤ (1/MIN_FILL − 1) d: windows then reach that much further, so
+    /// that such a speck is seen in the windows as in the whole view.
+    pub fn new(scenario: &Scenario, for_moments: bool) -> Self {
         let followers = scenario.followers().len();
         let expected = (0..2 * followers)
             .map(|view| {
@@ -116,6 +147,7 @@ impl RoiTracker {
             height: intr.height,
             expected,
             tracks: vec![vec![None; scenario.robot_count()]; 2 * followers],
+            for_moments,
             counts: RoiCounts::default(),
         }
     }
@@ -177,10 +209,18 @@ impl RoiTracker {
             let margin = (2.0 * speed * h + speed * exposure).ceil() as i64 + BORDER;
             let (du, dv) = (track.velocity[0] * h, track.velocity[1] * h);
             let b = track.bbox.map(|x| x as f64);
-            let x0 = (b[0] + du).floor() as i64 - margin;
-            let y0 = (b[1] + dv).floor() as i64 - margin;
-            let x1 = (b[2] + du).ceil() as i64 + margin;
-            let y1 = (b[3] + dv).ceil() as i64 + margin;
+            let speck = |extent: f64| {
+                if self.for_moments {
+                    ((1.0 / MIN_FILL - 1.0) * extent).ceil() as i64 + 1
+                } else {
+                    0
+                }
+            };
+            let (mx, my) = (margin + speck(b[2] - b[0] + 1.0), margin + speck(b[3] - b[1] + 1.0));
+            let x0 = (b[0] + du).floor() as i64 - mx;
+            let y0 = (b[1] + dv).floor() as i64 - my;
+            let x1 = (b[2] + du).ceil() as i64 + mx;
+            let y1 = (b[3] + dv).ceil() as i64 + my;
             let clip = |x: i64, n: u32| x.clamp(0, n as i64 - 1) as u32;
             let (x0, y0, x1, y1) = (
                 clip(x0, self.width),
@@ -211,12 +251,14 @@ impl RoiTracker {
             let measured_miss = self.expected[view]
                 .iter()
                 .any(|j| e.cut.contains(j) || !e.blobs.iter().any(|b| b.robot == *j));
-            if measured_miss {
+            let truth = if measured_miss {
+                Truth::Inside
+            } else {
+                self.truth_of(scenario, world, view, &plan.windows[view], &e.blobs)
+            };
+            if measured_miss || truth != Truth::Inside {
                 self.counts.fallback_views += 1;
-                views.push(view);
-            } else if !self.truth_inside(scenario, world, view, &plan.windows[view]) {
-                self.counts.fallback_views += 1;
-                self.counts.guard_views += 1;
+                self.counts.guard_views += (truth == Truth::Missed) as u64;
                 views.push(view);
             }
         }
@@ -225,33 +267,57 @@ impl RoiTracker {
 
     /// Whether the true image of every marker the view must measure lies,
     /// with the refinement border, inside one of `windows` (the part of it
-    /// inside the image).
-    fn truth_inside(&self, scenario: &Scenario, world: &WorldSnapshot, view: usize, windows: &[Rect]) -> bool {
+    /// inside the image), given the view's `blobs`.
+    fn truth_of(
+        &self,
+        scenario: &Scenario,
+        world: &WorldSnapshot,
+        view: usize,
+        windows: &[Rect],
+        blobs: &[Blob],
+    ) -> Truth {
         let intr = scenario.intrinsics();
         let pose = camera_of(scenario, world, view);
         let markers = world.markers();
-        self.expected[view].iter().all(|&j| {
+        let mut truth = Truth::Inside;
+        for &j in &self.expected[view] {
             let Some(img) = sphere_image(intr, &pose.to_camera(&markers[j]), scenario.marker().radius) else {
-                return true;
+                continue;
             };
-            // Pixels (centres at integer coordinates) the ellipse touches
-            // lie within half a pixel of it (a quarter more for rounding),
-            // and the refinement looks 2 px further.
-            let reach = img.semi_major + 0.75 + REFINE_PAD;
+            // The ellipse's half extents along u and v; the pixels it
+            // touches (centres at integer coordinates) lie within half a
+            // pixel of it (a little more for rounding), and the refinement
+            // looks 2 px further.
+            let [du, dv] = img.major_axis;
+            let (a2, b2) = (img.semi_major.powi(2), img.semi_minor.powi(2));
+            let reach = [
+                (a2 * du * du + b2 * dv * dv).sqrt(),
+                (a2 * dv * dv + b2 * du * du).sqrt(),
+            ]
+            .map(|r| r + 0.55);
             let [u, v] = img.centre;
             let (w, h) = (self.width as f64, self.height as f64);
-            if u + reach < 0.0 || v + reach < 0.0 || u - reach > w - 1.0 || v - reach > h - 1.0 {
-                return true;
+            let lo = [(u - reach[0]).ceil() - REFINE_PAD, (v - reach[1]).ceil() - REFINE_PAD];
+            let hi = [(u + reach[0]).floor() + REFINE_PAD, (v + reach[1]).floor() + REFINE_PAD];
+            if hi[0] < 0.0 || hi[1] < 0.0 || lo[0] > w - 1.0 || lo[1] > h - 1.0 {
+                continue;
             }
             let clip = |x: f64, n: f64| x.clamp(0.0, n - 1.0) as u32;
-            let b = [
-                clip((u - reach).floor(), w),
-                clip((v - reach).floor(), h),
-                clip((u + reach).ceil(), w),
-                clip((v + reach).ceil(), h),
-            ];
-            windows.iter().any(|r| r.contains_box(b))
-        })
+            let b = [clip(lo[0], w), clip(lo[1], h), clip(hi[0], w), clip(hi[1], h)];
+            if windows.iter().any(|r| r.contains_box(b)) {
+                continue;
+            }
+            // A marker seen whole that reaches past its window is a miss;
+            // one seen in part (occluded, or clipped by the image's edge)
+            // may have its hidden part anywhere in the ellipse.
+            let area = std::f64::consts::PI * img.semi_major * img.semi_minor;
+            let seen = blobs.iter().find(|b| b.robot == j).map_or(0.0, |b| b.area_px);
+            if seen >= WHOLE_AREA * area {
+                return Truth::Missed;
+            }
+            truth = Truth::Partial;
+        }
+        truth
     }
 
     /// Records a frame's blobs (every view's final ones, at `world`).

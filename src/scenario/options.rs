@@ -126,7 +126,7 @@ pub struct RenderOptions {
     /// Region-of-interest tracking in the closed loop: after a marker is
     /// found, only windows around where it will be are rendered, read
     /// back and extracted, with whole frames where they are needed (docs/
-    /// design.md §8). The measurements are the same either way. Default
+    /// design.md §9). The measurements are the same either way. Default
     /// true.
     pub roi: bool,
     /// With `roi`, every n-th camera frame is rendered whole (markers

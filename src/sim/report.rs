@@ -218,11 +218,13 @@ pub struct RoiCounts {
     /// Views rendered as windows only.
     pub windowed_views: u64,
     /// Windowed views rendered again whole the same frame because their
-    /// windows did not settle a marker (not found, or cut by a window's
-    /// edge).
+    /// windows did not settle a marker: not found, cut by a window's
+    /// edge, or seen in part (occluded, clipped by the image's edge) with
+    /// its true image reaching past its window.
     pub fallback_views: u64,
     /// Of those, the ones the tracker's checks let through and the true
-    /// scene caught (a marker's true image not inside its window).
+    /// scene caught: a marker seen whole whose true image is not inside
+    /// its window.
     pub guard_views: u64,
     /// Pixels of the windowed views' windows.
     pub windowed_pixels: u64,

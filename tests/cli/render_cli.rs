@@ -176,6 +176,8 @@ fn bench_json_has_every_contract_key_measured() {
         "0.2",
         "--rendered-seconds",
         "0.05",
+        "--repeats",
+        "1",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object on stdout");
@@ -188,7 +190,15 @@ fn bench_json_has_every_contract_key_measured() {
         "extract_gpu_ms_per_view",
         "analytic_follower_steps_per_s",
         "realtime_factor_paper_rendered",
+        "realtime_factor_paper_rendered_no_roi",
         "realtime_factor_large_rendered",
+        "realtime_factor_large_rendered_no_roi",
+        "views_per_s_roi",
+        "extract_cpu_ms_per_view_roi",
+        "ms_per_view_paper_rendered_no_roi",
+        "ms_per_view_large_rendered_no_roi",
+        "roi_full_view_fraction_paper",
+        "roi_full_view_fraction_large",
         "realtime_factor_paper_latency1_pipelined",
         "realtime_factor_paper_latency1_unpipelined",
         "extract_gpu_ms_per_frame",

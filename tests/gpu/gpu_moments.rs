@@ -54,10 +54,14 @@ fn compare(sc: &Scenario, worlds: &[WorldSnapshot], tally: &mut Tally) {
         for (k, (img, m)) in images.iter().zip(&moments).enumerate() {
             tally.views += 1;
             let reference = cpu.extract(&img.view(), &intr);
-            let Ok(fast) = blobs_from_moments(m, cpu.params().min_pixels, &intr) else {
-                tally.cpu_fallbacks += 1;
-                continue;
-            };
+            let settled = blobs_from_moments(m, cpu.params().min_pixels, &intr);
+            tally.cpu_fallbacks += settled.needs_cpu.len();
+            let unsettled: Vec<usize> = settled.needs_cpu.iter().map(|n| n.robot()).collect();
+            let fast = settled.blobs;
+            let reference: Vec<_> = reference
+                .into_iter()
+                .filter(|b| !unsettled.contains(&b.robot))
+                .collect();
             let robots = |b: &[stereoservo::vision::extract::Blob]| b.iter().map(|b| b.robot).collect::<Vec<_>>();
             assert_eq!(
                 robots(&fast),
@@ -114,14 +118,14 @@ fn gpu_and_cpu_extractors_agree_within_a_thousandth_of_a_pixel() {
         &mut tally,
     );
     eprintln!(
-        "{} views, {} blobs compared (worst centroid difference {:.2e} px), {} views left to the CPU",
+        "{} views, {} blobs compared (worst centroid difference {:.2e} px), {} blobs left to the CPU",
         tally.views, tally.blobs, tally.worst_centroid, tally.cpu_fallbacks
     );
     assert!(tally.blobs > 300, "too few blobs compared: {}", tally.blobs);
     assert!(
-        tally.cpu_fallbacks * 10 < tally.views,
-        "{} of {} views fell back to the CPU",
+        tally.cpu_fallbacks * 10 < tally.blobs,
+        "{} blobs left to the CPU beside {} settled by the moments",
         tally.cpu_fallbacks,
-        tally.views
+        tally.blobs
     );
 }

@@ -141,13 +141,17 @@ fn roi_measures_what_whole_frames_do_with_motion_blur() {
     );
 }
 
+/// The GPU extraction settles each robot from its own moments, or from
+/// the moments over the component the CPU finds where its colour is not
+/// one compact blob (a speck where two other markers blend), so a
+/// windowed view settles its markers as the whole view does.
 #[test]
 fn roi_measures_what_whole_frames_do_with_gpu_extraction() {
     let Some(_ctx) = common::gpu() else { return };
     assert_same_measurements(
         "gpu",
         "paper",
-        "1",
+        "3",
         &["render.extract=\"gpu\"", "noise.latency_frames=1"],
     );
 }
