@@ -64,6 +64,8 @@ pub struct BenchReport {
     /// tracking renders once it follows every marker (their labelled
     /// boxes grown by 5 px, merged), readback of the windows included.
     pub views_per_s_roi: f64,
+    /// The same windows rendered, the GPU waited for but nothing read back.
+    pub views_per_s_roi_no_readback: f64,
     /// Samples per pixel the two figures above were measured at.
     pub render_msaa: u32,
     /// Pixels of each view, width × height.
@@ -153,6 +155,11 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
             renderer.draw_windows(&ctx, &scene, &views, &windows)?;
             renderer.start_readback(&ctx, n);
             renderer.finish_window_readback(&ctx, |_| ())
+        })?;
+    let views_per_s_roi_no_readback = 1e3
+        / ms_per_view(frames, n, || {
+            renderer.draw_windows(&ctx, &scene, &views, &windows)?;
+            ctx.wait(None)
         })?;
     renderer.draw_windows(&ctx, &scene, &views, &windows)?;
     renderer.start_readback(&ctx, n);
@@ -252,6 +259,7 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         views_per_s,
         views_per_s_no_readback,
         views_per_s_roi,
+        views_per_s_roi_no_readback,
         render_msaa: options.msaa,
         view_size: [intr.width, intr.height],
         extract_cpu_ms_per_view,
@@ -330,7 +338,8 @@ impl BenchReport {
             "adapter: {} ({})\n\
              rendering, {}×{} views, {} per submission, MSAA ×{}:\n\
              \x20 {:.0} views/s with readback ({:.3} ms per view), {:.0} views/s without ({:.3} ms)\n\
-             \x20 {:.0} views/s as region-of-interest windows with their readback ({:.3} ms per view)\n\
+             \x20 {:.0} views/s as region-of-interest windows with their readback ({:.3} ms per view), \
+             {:.0} without ({:.3} ms)\n\
              feature extraction: CPU {:.3} ms per view (one thread), {:.3} ms over the windows; \
              GPU {:.3} ms per view (moments only)\n\
              analytic closed loop (paper): {:.3e} follower control steps/s\n\
@@ -353,6 +362,8 @@ impl BenchReport {
             1e3 / self.views_per_s_no_readback,
             self.views_per_s_roi,
             1e3 / self.views_per_s_roi,
+            self.views_per_s_roi_no_readback,
+            1e3 / self.views_per_s_roi_no_readback,
             self.extract_cpu_ms_per_view,
             self.extract_cpu_ms_per_view_roi,
             self.extract_gpu_ms_per_view,

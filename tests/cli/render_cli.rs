@@ -194,6 +194,7 @@ fn bench_json_has_every_contract_key_measured() {
         "realtime_factor_large_rendered",
         "realtime_factor_large_rendered_no_roi",
         "views_per_s_roi",
+        "views_per_s_roi_no_readback",
         "extract_cpu_ms_per_view_roi",
         "ms_per_view_paper_rendered_no_roi",
         "ms_per_view_large_rendered_no_roi",

@@ -37,12 +37,16 @@ fn summary_json(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
 }
 
-/// summary.json without what depends on the machine (timing, memory).
+/// summary.json without what depends on the machine (timing, memory) and
+/// the region-of-interest counts (a pipelined frame's windows are
+/// predicted a frame further ahead, so they differ, never the
+/// measurements: tests `roi`).
 fn summary(out: &Path) -> serde_json::Value {
     let mut s = summary_json(out);
     let map = s.as_object_mut().unwrap();
     map.remove("timing");
     map.remove("memory");
+    map.remove("roi");
     s
 }
 

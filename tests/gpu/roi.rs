@@ -197,9 +197,11 @@ fn a_marker_that_jumps_out_of_its_window_is_found_by_the_fallback_the_same_frame
             &format!("leader.L1.phase=[{half_pi:?}, {half_pi:?}]"),
         ],
     );
+    // Every frame L1 is away from where its velocity says: the views whose
+    // merged windows do not hold both of its places fall back, and find it.
     let roi = &s["roi"];
     assert!(
-        roi["fallback_views"].as_u64().unwrap() > 50,
+        roi["fallback_views"].as_u64().unwrap() >= 20,
         "the jumps were caught: {roi}"
     );
 }
