@@ -164,12 +164,13 @@ impl Renderer {
     ) -> Result<()> {
         assert!(views.len() <= self.views, "more views than the renderer was built for");
         assert_eq!(views.len(), windows.len(), "one window list per view");
-        let ranges = self.upload_instances(ctx, scene, views);
+        let touching = self.cull_to_windows(scene, views, windows);
+        let (ranges, culled) = self.upload_instances(ctx, scene, views, &touching);
         self.upload_uniforms(ctx, views);
         let mut encoder = ctx
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
-        self.encode_passes(&mut encoder, views, windows, &ranges);
+        self.encode_passes(&mut encoder, views, windows, &ranges, &culled);
         ctx.queue.submit([encoder.finish()]);
         self.drawn.clear();
         self.drawn.extend_from_slice(windows);
@@ -283,8 +284,16 @@ impl Renderer {
 
     /// Writes the frame's instances: cubes, cylinders, spheres, overlay,
     /// then each pinhole view's markers sorted back to front (the
-    /// impostors blend over what is behind them).
-    fn upload_instances(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> InstanceRanges {
+    /// impostors blend over what is behind them), then for each window of
+    /// a view rendered as windows the cubes and the cylinders that may
+    /// touch it (`touching`), so that each is one draw.
+    fn upload_instances(
+        &mut self,
+        ctx: &GpuContext,
+        scene: &Scene,
+        views: &[ViewSpec],
+        touching: &[Option<Vec<WindowInstances>>],
+    ) -> (InstanceRanges, Vec<Option<Vec<WindowDraws>>>) {
         let mut sorted: Vec<Vec<Instance>> = Vec::with_capacity(views.len());
         for v in views.iter().filter(|v| v.pinhole.is_some()) {
             let depth = |i: &Instance| {
@@ -297,32 +306,59 @@ impl Renderer {
             markers.sort_by(|a, b| depth(b).total_cmp(&depth(a)));
             sorted.push(markers);
         }
+        let picked = |all: &[Instance], which: &[usize]| which.iter().map(|&i| all[i]).collect::<Vec<Instance>>();
+        let per_window: Vec<Vec<Instance>> = touching
+            .iter()
+            .flatten()
+            .flatten()
+            .flat_map(|w| [picked(&scene.cubes, &w.cubes), picked(&scene.cylinders, &w.cylinders)])
+            .collect();
         let groups = [&scene.cubes, &scene.cylinders, &scene.spheres, &scene.overlay]
             .into_iter()
-            .chain(&sorted);
+            .chain(&sorted)
+            .chain(&per_window);
         let total = groups.clone().map(Vec::len).sum::<usize>();
         if total > self.instance_capacity {
             self.instance_capacity = total.next_power_of_two();
             self.instances = pipeline::instance_buffer(&ctx.device, self.instance_capacity);
         }
-        let mut offset = 0usize;
+        // One write: each write is a staging copy of its own.
+        let mut all: Vec<Instance> = Vec::with_capacity(total);
         let mut ranges = groups.map(|g| {
-            if !g.is_empty() {
-                let bytes = (offset * std::mem::size_of::<Instance>()) as u64;
-                ctx.queue.write_buffer(&self.instances, bytes, bytemuck::cast_slice(g));
-            }
-            let range = offset as u32..(offset + g.len()) as u32;
-            offset += g.len();
+            let range = all.len() as u32..(all.len() + g.len()) as u32;
+            all.extend_from_slice(g);
             range
         });
-        let mut next = || ranges.next().expect("four groups, then one per pinhole view");
-        InstanceRanges {
+        let mut next = || {
+            ranges
+                .next()
+                .expect("four groups, one per pinhole view, two per window")
+        };
+        let instance_ranges = InstanceRanges {
             cubes: next(),
             cylinders: next(),
             spheres: next(),
             overlay: next(),
-            markers: ranges.collect(),
+            markers: (0..sorted.len()).map(|_| next()).collect(),
+        };
+        let culled = touching
+            .iter()
+            .map(|view| {
+                view.as_ref().map(|windows| {
+                    windows
+                        .iter()
+                        .map(|_| WindowDraws {
+                            cubes: next(),
+                            cylinders: next(),
+                        })
+                        .collect()
+                })
+            })
+            .collect();
+        if !all.is_empty() {
+            ctx.queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&all));
         }
+        (instance_ranges, culled)
     }
 
     /// Writes each view's matrices and intrinsics at its uniform offset.
@@ -342,6 +378,58 @@ impl Renderer {
         ctx.queue.write_buffer(&self.uniforms.buffer, 0, &bytes);
     }
 
+    /// Per view rendered as windows, per window, the runs of mesh
+    /// instances that may touch it (`None` for a view rendered whole, which
+    /// draws every instance). An instance lies in its mesh's bounding box
+    /// transformed by its model matrix, whose perspective image is the
+    /// hull of its eight corners' images, grown by a pixel. Leaving out
+    /// an instance that touches no pixel of a window changes no pixel of
+    /// it, and the rest are drawn in their order, so the window's pixels
+    /// are exactly those of the whole view; only the vertex work of the
+    /// instances elsewhere is saved (which, repeated for every window, cost
+    /// more than the windows' pixels on llvmpipe).
+    fn cull_to_windows(
+        &self,
+        scene: &Scene,
+        views: &[ViewSpec],
+        windows: &[Vec<Rect>],
+    ) -> Vec<Option<Vec<WindowInstances>>> {
+        let bounds_of = |kind: Mesh| {
+            self.meshes
+                .iter()
+                .find(|m| m.kind == kind)
+                .expect("every unit mesh is uploaded")
+                .bounds
+        };
+        let (cube_box, cylinder_box) = (bounds_of(Mesh::Cube), bounds_of(Mesh::CylinderCoarse));
+        views
+            .iter()
+            .zip(windows)
+            .map(|(spec, rects)| {
+                let intr = spec.pinhole?;
+                if rects.is_empty() || rects == &[Rect::full(self.width, self.height)] {
+                    return None;
+                }
+                let bounds = |instances: &[Instance], b: [[f64; 3]; 2]| -> Vec<Option<[f64; 4]>> {
+                    instances
+                        .iter()
+                        .map(|i| image_bounds(&spec.view, &intr, i, b))
+                        .collect()
+                };
+                let (cubes, cylinders) = (bounds(&scene.cubes, cube_box), bounds(&scene.cylinders, cylinder_box));
+                Some(
+                    rects
+                        .iter()
+                        .map(|rect| WindowInstances {
+                            cubes: touching_rect(&cubes, rect),
+                            cylinders: touching_rect(&cylinders, rect),
+                        })
+                        .collect(),
+                )
+            })
+            .collect()
+    }
+
     /// One pass per view rendered: per window, the meshes, then (pinhole
     /// views) the marker impostors, scissored to the window.
     fn encode_passes(
@@ -350,6 +438,7 @@ impl Renderer {
         views: &[ViewSpec],
         windows: &[Vec<Rect>],
         ranges: &InstanceRanges,
+        culled: &[Option<Vec<WindowDraws>>],
     ) {
         let bg = scene::BACKGROUND;
         let targets = &self.targets;
@@ -413,25 +502,47 @@ impl Renderer {
             pass.set_bind_group(0, &self.uniforms.bind_group, &[(k as u64 * UNIFORM_STRIDE) as u32]);
             pass.set_vertex_buffer(1, self.instances.slice(..));
             let overview = spec.pinhole.is_none();
-            for rect in &windows[k] {
-                pass.set_scissor_rect(rect.x, rect.y, rect.width, rect.height);
-                if !clear {
-                    pass.set_pipeline(&self.pipelines.clear);
+            // Stage by stage over the windows (disjoint, so their order
+            // does not matter), each window's own order kept: its
+            // background, its meshes, its markers over them. One pipeline
+            // change per stage, not per window: each costs llvmpipe a
+            // state validation.
+            let scissor = |pass: &mut wgpu::RenderPass<'_>, rect: &Rect| {
+                pass.set_scissor_rect(rect.x, rect.y, rect.width, rect.height)
+            };
+            if !clear {
+                pass.set_pipeline(&self.pipelines.clear);
+                for rect in &windows[k] {
+                    scissor(&mut pass, rect);
                     pass.draw(0..3, 0..1);
                 }
-                pass.set_pipeline(&self.pipelines.mesh);
+            }
+            pass.set_pipeline(&self.pipelines.mesh);
+            for (w, rect) in windows[k].iter().enumerate() {
+                scissor(&mut pass, rect);
                 for mesh in &self.meshes {
-                    for range in ranges.drawn_with(mesh.kind, overview).into_iter().flatten() {
+                    let drawn = match &culled[k] {
+                        Some(draws) => match mesh.kind {
+                            Mesh::Cube => [Some(&draws[w].cubes), None],
+                            Mesh::CylinderCoarse => [Some(&draws[w].cylinders), None],
+                            Mesh::Cylinder | Mesh::Sphere => [None, None],
+                        },
+                        None => ranges.drawn_with(mesh.kind, overview),
+                    };
+                    for range in drawn.into_iter().flatten() {
                         if !range.is_empty() {
                             pass.set_vertex_buffer(0, mesh.vertices.slice(..));
                             pass.draw(0..mesh.count, range.clone());
                         }
                     }
                 }
-                if let Some(range) = markers
-                    && !range.is_empty()
-                {
-                    pass.set_pipeline(&self.pipelines.marker);
+            }
+            if let Some(range) = markers
+                && !range.is_empty()
+            {
+                pass.set_pipeline(&self.pipelines.marker);
+                for rect in &windows[k] {
+                    scissor(&mut pass, rect);
                     pass.draw(0..6, range.clone());
                 }
             }
@@ -470,6 +581,69 @@ impl Renderer {
             }
         }
     }
+}
+
+/// The scene's cubes and cylinders (their indices in `Scene`) that may
+/// touch one window.
+struct WindowInstances {
+    cubes: Vec<usize>,
+    cylinders: Vec<usize>,
+}
+
+/// Where a window's own copies of those instances lie in the instance
+/// buffer.
+struct WindowDraws {
+    cubes: Range<u32>,
+    cylinders: Range<u32>,
+}
+
+/// The pixel box (u_min, v_min, u_max, v_max) the instance may cover in a
+/// pinhole view (`view`: world → camera frame, camera looking along +Z),
+/// or `None` where its box reaches from in front of the camera to near or
+/// behind it (it is then drawn in every window); an empty box where it
+/// lies wholly behind the near plane.
+fn image_bounds(
+    view: &Matrix4<f64>,
+    intr: &crate::vision::camera::Intrinsics,
+    instance: &Instance,
+    mesh_bounds: [[f64; 3]; 2],
+) -> Option<[f64; 4]> {
+    let m = &instance.model;
+    let corners: [nalgebra::Vector4<f64>; 8] = std::array::from_fn(|corner| {
+        let p: [f64; 3] = std::array::from_fn(|k| mesh_bounds[(corner >> k) & 1][k]);
+        let world: [f64; 3] =
+            std::array::from_fn(|r| (0..3).map(|c| m[c][r] as f64 * p[c]).sum::<f64>() + m[3][r] as f64);
+        view * nalgebra::Vector4::new(world[0], world[1], world[2], 1.0)
+    });
+    // Wholly behind the near plane: clipped away, it touches nothing.
+    if corners.iter().all(|x| x[2] <= intr.near) {
+        return Some([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY]);
+    }
+    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    for x in &corners {
+        if x[2] <= 1e-3 {
+            return None;
+        }
+        let (u, v) = (
+            intr.cx + intr.focal_px * x[0] / x[2],
+            intr.cy + intr.focal_px * x[1] / x[2],
+        );
+        b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
+    }
+    Some([b[0] - 1.0, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0])
+}
+
+/// The instances, in order, whose bounds may touch `rect`.
+fn touching_rect(bounds: &[Option<[f64; 4]>], rect: &Rect) -> Vec<usize> {
+    let touches = |b: &Option<[f64; 4]>| {
+        b.is_none_or(|b| {
+            b[2] >= rect.x as f64
+                && b[0] <= (rect.right() - 1) as f64
+                && b[3] >= rect.y as f64
+                && b[1] <= (rect.bottom() - 1) as f64
+        })
+    };
+    (0..bounds.len()).filter(|&k| touches(&bounds[k])).collect()
 }
 
 /// Where each window of a readback lies in the staging buffer.

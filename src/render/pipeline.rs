@@ -239,6 +239,9 @@ pub(super) struct MeshBuffer {
     pub kind: Mesh,
     pub vertices: wgpu::Buffer,
     pub count: u32,
+    /// The mesh's bounding box (min, max per axis): an instance lies in
+    /// this box transformed by its model matrix.
+    pub bounds: [[f64; 3]; 2],
 }
 
 /// Every unit mesh, in the order the passes draw them.
@@ -254,10 +257,16 @@ pub(super) fn upload_meshes(ctx: &GpuContext) -> Vec<MeshBuffer> {
                 mapped_at_creation: false,
             });
             ctx.queue.write_buffer(&vertices, 0, bytemuck::cast_slice(&data));
+            let axis = |k: usize| data.iter().map(move |v| v.position[k] as f64);
+            let bounds = [
+                std::array::from_fn(|k| axis(k).fold(f64::INFINITY, f64::min)),
+                std::array::from_fn(|k| axis(k).fold(f64::NEG_INFINITY, f64::max)),
+            ];
             MeshBuffer {
                 kind,
                 vertices,
                 count: data.len() as u32,
+                bounds,
             }
         })
         .collect()
