@@ -294,24 +294,42 @@ impl Renderer {
         views: &[ViewSpec],
         touching: &[Option<Vec<WindowInstances>>],
     ) -> (InstanceRanges, Vec<Option<Vec<WindowDraws>>>) {
-        let mut sorted: Vec<Vec<Instance>> = Vec::with_capacity(views.len());
-        for v in views.iter().filter(|v| v.pinhole.is_some()) {
-            let depth = |i: &Instance| {
-                let t = i.model[3];
-                (v.view * nalgebra::Vector4::new(t[0] as f64, t[1] as f64, t[2] as f64, 1.0))
-                    .xyz()
-                    .norm()
-            };
-            let mut markers = scene.spheres.clone();
-            markers.sort_by(|a, b| depth(b).total_cmp(&depth(a)));
-            sorted.push(markers);
-        }
+        // Per pinhole view, its markers' indices from back to front.
+        let order: Vec<Option<Vec<usize>>> = views
+            .iter()
+            .map(|v| {
+                v.pinhole?;
+                let depth = |i: &Instance| {
+                    let t = i.model[3];
+                    (v.view * nalgebra::Vector4::new(t[0] as f64, t[1] as f64, t[2] as f64, 1.0))
+                        .xyz()
+                        .norm()
+                };
+                let mut order: Vec<usize> = (0..scene.spheres.len()).collect();
+                order.sort_by(|&a, &b| depth(&scene.spheres[b]).total_cmp(&depth(&scene.spheres[a])));
+                Some(order)
+            })
+            .collect();
+        let sorted: Vec<Vec<Instance>> = order
+            .iter()
+            .flatten()
+            .map(|o| o.iter().map(|&i| scene.spheres[i]).collect())
+            .collect();
         let picked = |all: &[Instance], which: &[usize]| which.iter().map(|&i| all[i]).collect::<Vec<Instance>>();
         let per_window: Vec<Vec<Instance>> = touching
             .iter()
-            .flatten()
-            .flatten()
-            .flat_map(|w| [picked(&scene.cubes, &w.cubes), picked(&scene.cylinders, &w.cylinders)])
+            .zip(&order)
+            .filter_map(|(t, o)| Some((t.as_ref()?, o.as_ref()?)))
+            .flat_map(|(windows, order)| {
+                windows.iter().flat_map(move |w| {
+                    let markers: Vec<usize> = order.iter().copied().filter(|&i| w.markers[i]).collect();
+                    [
+                        picked(&scene.cubes, &w.cubes),
+                        picked(&scene.cylinders, &w.cylinders),
+                        picked(&scene.spheres, &markers),
+                    ]
+                })
+            })
             .collect();
         let groups = [&scene.cubes, &scene.cylinders, &scene.spheres, &scene.overlay]
             .into_iter()
@@ -350,6 +368,7 @@ impl Renderer {
                         .map(|_| WindowDraws {
                             cubes: next(),
                             cylinders: next(),
+                            markers: next(),
                         })
                         .collect()
                 })
@@ -417,12 +436,19 @@ impl Renderer {
                         .collect()
                 };
                 let (cubes, cylinders) = (bounds(&scene.cubes, cube_box), bounds(&scene.cylinders, cylinder_box));
+                // A marker's instance scales the unit ball by its radius; its
+                // impostor writes only where the silhouette covers a pixel.
+                let markers = bounds(&scene.spheres, [[-1.0; 3], [1.0; 3]]);
                 Some(
                     rects
                         .iter()
-                        .map(|rect| WindowInstances {
-                            cubes: touching_rect(&cubes, rect),
-                            cylinders: touching_rect(&cylinders, rect),
+                        .map(|rect| {
+                            let touched = touching_rect(&markers, rect);
+                            WindowInstances {
+                                cubes: touching_rect(&cubes, rect),
+                                cylinders: touching_rect(&cylinders, rect),
+                                markers: (0..markers.len()).map(|i| touched.contains(&i)).collect(),
+                            }
                         })
                         .collect(),
                 )
@@ -537,13 +563,14 @@ impl Renderer {
                     }
                 }
             }
-            if let Some(range) = markers
-                && !range.is_empty()
-            {
+            if let Some(range) = markers {
                 pass.set_pipeline(&self.pipelines.marker);
-                for rect in &windows[k] {
-                    scissor(&mut pass, rect);
-                    pass.draw(0..6, range.clone());
+                for (w, rect) in windows[k].iter().enumerate() {
+                    let range = culled[k].as_ref().map_or(range, |draws| &draws[w].markers);
+                    if !range.is_empty() {
+                        scissor(&mut pass, rect);
+                        pass.draw(0..6, range.clone());
+                    }
                 }
             }
         }
@@ -583,18 +610,20 @@ impl Renderer {
     }
 }
 
-/// The scene's cubes and cylinders (their indices in `Scene`) that may
-/// touch one window.
+/// The scene's cubes, cylinders and markers that may touch one window.
 struct WindowInstances {
     cubes: Vec<usize>,
     cylinders: Vec<usize>,
+    /// Whether each marker (index in `Scene::spheres`) may touch it.
+    markers: Vec<bool>,
 }
 
 /// Where a window's own copies of those instances lie in the instance
-/// buffer.
+/// buffer (its markers in the view's back-to-front order).
 struct WindowDraws {
     cubes: Range<u32>,
     cylinders: Range<u32>,
+    markers: Range<u32>,
 }
 
 /// The pixel box (u_min, v_min, u_max, v_max) the instance may cover in a
