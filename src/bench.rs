@@ -9,10 +9,14 @@
 //!   connectedComponentsWithStats, about 2.7 ms per frame on one core);
 //! - the analytic closed loop of `paper` (follower control steps per
 //!   second, no outputs);
+//! - rendering and extraction as region-of-interest tracking does once it
+//!   follows every marker: the windows around the t = 5 s blobs;
 //! - the rendered closed loops of `paper` (8 views per frame) and `large`
-//!   (32 views) at 100 Hz, no outputs, for a few simulated seconds: the
-//!   real-time factor; and `paper` with one frame of latency, pipelined
-//!   (frame k + 1 drawn while frame k is extracted) and not.
+//!   (32 views) at 100 Hz, no outputs, for a few simulated seconds, with
+//!   `[render] roi` on and off (medians of runs alternating the two): the
+//!   real-time factor and the share of views rendered whole; and `paper`
+//!   with one frame of latency, pipelined (frame k + 1 drawn while frame k
+//!   is extracted) and not.
 
 use std::sync::Arc;
 use std::time::Instant;

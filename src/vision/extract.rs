@@ -238,10 +238,6 @@ impl Extractor {
         for window in &view.windows {
             self.label_window(window, view.width, view.height, &mut cut);
         }
-        if view.windows.len() > 1 {
-            // The whole image's scan order, for the components' order below.
-            self.marked.sort_unstable();
-        }
         let cut_robots = |cut: &[bool]| (1..cut.len()).filter(|&l| cut[l]).map(|l| l - 1).collect();
         if self.marked.is_empty() {
             return Extracted {
@@ -249,10 +245,13 @@ impl Extractor {
                 cut: cut_robots(&cut),
             };
         }
-        // Stage 2: connected components, largest per colour, started from
-        // the labelled pixels in index order (as a full scan would).
-        // Per label: (pixel count, bbox) of the best component, and count.
-        let mut best: Vec<Option<(usize, [u32; 4])>> = vec![None; self.palette.len() + 1];
+        // Stage 2: connected components, largest per colour; of equal ones
+        // the first in the whole image's scan order, i.e. the one whose
+        // first pixel comes first (a component inside one window is met
+        // first at that pixel, as the windows are scanned row by row).
+        // Per label: (pixel count, first pixel, bbox) of the best component,
+        // and the count of components.
+        let mut best: Vec<Option<(usize, usize, [u32; 4])>> = vec![None; self.palette.len() + 1];
         let mut components = vec![0u32; self.palette.len() + 1];
         for m in 0..self.marked.len() {
             let start = self.marked[m] as usize;
@@ -291,15 +290,16 @@ impl Extractor {
             }
             let l = label as usize;
             components[l] += 1;
-            if count >= self.params.min_pixels && best[l].is_none_or(|(c, _)| count > c) {
-                best[l] = Some((count, bbox));
+            let better = |&(c, first, _): &(usize, usize, [u32; 4])| count > c || (count == c && start < first);
+            if count >= self.params.min_pixels && best[l].as_ref().is_none_or(better) {
+                best[l] = Some((count, start, bbox));
             }
         }
         // Stage 3: refine each colour's blob, in the window that holds its
         // refinement window.
         let mut blobs = Vec::new();
         for (l, found) in best.iter().enumerate() {
-            let Some((_, bbox)) = *found else { continue };
+            let Some((_, _, bbox)) = *found else { continue };
             let robot = l - 1;
             let win = refine_window(bbox, view.width, view.height);
             let Some(window) = view.windows.iter().find(|x| x.rect.contains_box(win)) else {
@@ -336,6 +336,7 @@ impl Extractor {
         } else {
             (rect.height as usize, rect.width as usize)
         };
+        let mut last = ([0u8; 3], self.label_of(0, 0, 0));
         for line in 0..lines {
             let data = &window.data[line * window.stride..line * window.stride + 4 * line_px];
             for (run, chunk) in data.chunks(4 * RUN).enumerate() {
@@ -343,7 +344,13 @@ impl Extractor {
                     continue;
                 }
                 for (k, px) in chunk.chunks_exact(4).enumerate() {
-                    let label = self.label_of(px[0], px[1], px[2]);
+                    // A marker's inside is one colour: the last pixel's
+                    // label is looked up again only when the colour changes.
+                    let rgb = [px[0], px[1], px[2]];
+                    if rgb != last.0 {
+                        last = (rgb, self.label_of(rgb[0], rgb[1], rgb[2]));
+                    }
+                    let label = last.1;
                     if label != 0 {
                         // Position in the window, then in the image.
                         let at = line * line_px + run * RUN + k;
