@@ -271,7 +271,9 @@ impl Rendered {
                 plan.windows[v] = vec![full];
                 plan.whole[v] = true;
             }
-            let again = InFlight {
+            // The same frame, its unsettled views whole and the rest not
+            // drawn at all.
+            let mut again = InFlight {
                 world: frame.world.clone(),
                 index: frame.index,
                 plan,
@@ -281,7 +283,6 @@ impl Rendered {
                 },
                 redraw: false,
             };
-            let mut again = again;
             if matches!(again.stage, Stage::Drawn) {
                 self.draw(scenario, &again.world, &again.plan.windows)?;
                 self.start_readout(scenario, &mut again)?;

@@ -206,8 +206,14 @@ impl RoiTracker {
             let speed = track
                 .speed_bound
                 .max(image_speed_bound(scenario, world, view, j, track.depth));
-            let margin = (2.0 * speed * h + speed * exposure).ceil() as i64 + BORDER;
-            let (du, dv) = (track.velocity[0] * h, track.velocity[1] * h);
+            // Both bounded by the image's size (a window cannot reach past
+            // it anyway), so that no sum below can overflow.
+            let reach = (self.width + self.height) as f64;
+            let margin = (2.0 * speed * h + speed * exposure).ceil().min(reach) as i64 + BORDER;
+            let (du, dv) = (
+                (track.velocity[0] * h).clamp(-reach, reach),
+                (track.velocity[1] * h).clamp(-reach, reach),
+            );
             let b = track.bbox.map(|x| x as f64);
             let speck = |extent: f64| {
                 if self.for_moments {
