@@ -397,16 +397,18 @@ impl Renderer {
         ctx.queue.write_buffer(&self.uniforms.buffer, 0, &bytes);
     }
 
-    /// Per view rendered as windows, per window, the runs of mesh
-    /// instances that may touch it (`None` for a view rendered whole, which
-    /// draws every instance). An instance lies in its mesh's bounding box
+    /// Per pinhole view, per window (the whole view is one), the meshes
+    /// and markers that may touch it (`None` for the overview, which draws
+    /// every instance, and for a view not rendered). An instance lies in
+    /// its mesh's bounding box
     /// transformed by its model matrix, whose perspective image is the
     /// hull of its eight corners' images, grown by a pixel. Leaving out
     /// an instance that touches no pixel of a window changes no pixel of
     /// it, and the rest are drawn in their order, so the window's pixels
     /// are exactly those of the whole view; only the vertex work of the
-    /// instances elsewhere is saved (which, repeated for every window, cost
-    /// more than the windows' pixels on llvmpipe).
+    /// instances elsewhere (behind the camera, out of the window) is saved,
+    /// which, repeated for every window, cost more than the windows'
+    /// pixels on llvmpipe (and ~7 % of a whole view's rendering).
     fn cull_to_windows(
         &self,
         scene: &Scene,
@@ -426,7 +428,7 @@ impl Renderer {
             .zip(windows)
             .map(|(spec, rects)| {
                 let intr = spec.pinhole?;
-                if rects.is_empty() || rects == &[Rect::full(self.width, self.height)] {
+                if rects.is_empty() {
                     return None;
                 }
                 let bounds = |instances: &[Instance], b: [[f64; 3]; 2]| -> Vec<Option<[f64; 4]>> {
