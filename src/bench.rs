@@ -25,11 +25,11 @@ use crate::error::Result;
 use crate::render::moments::GpuMoments;
 use crate::render::scene::marker_palette;
 use crate::render::{GpuContext, Renderer, stereo_frame};
-use crate::rendered::{Rendered, adapter_info};
+use crate::rendered::{Rendered, adapter_info, still_windows};
 use crate::scenario::{Override, RenderOptions, Scenario};
 use crate::sim::{self, AdapterInfo, Analytic, Discard};
 use crate::vision::extract::{Extractor, ExtractorParams};
-use crate::vision::image::{Rect, ViewWindows, merge_touching};
+use crate::vision::image::{Rect, ViewWindows};
 
 /// How long each figure is measured for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -65,8 +65,8 @@ pub struct BenchReport {
     /// Views rendered per second, the GPU waited for but nothing read back.
     pub views_per_s_no_readback: f64,
     /// Views rendered per second as the windows region-of-interest
-    /// tracking renders once it follows every marker (their labelled
-    /// boxes grown by 5 px, merged), readback of the windows included.
+    /// tracking renders around markers that stand still
+    /// (`rendered::still_windows`), readback of the windows included.
     pub views_per_s_roi: f64,
     /// The same windows rendered, the GPU waited for but nothing read back.
     pub views_per_s_roi_no_readback: f64,
@@ -153,7 +153,10 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     progress("rendering and extracting windows (region of interest)");
     let window_blobs: Vec<Vec<crate::vision::extract::Blob>> =
         images.iter().map(|img| extractor.extract(&img.view(), &intr)).collect();
-    let windows = steady_windows(&window_blobs, intr.width, intr.height);
+    let windows: Vec<Vec<Rect>> = window_blobs
+        .iter()
+        .map(|b| still_windows(b, intr.width, intr.height))
+        .collect();
     let views_per_s_roi = 1e3
         / ms_per_view(frames, n, || {
             renderer.draw_windows(&ctx, &scene, &views, &windows)?;
@@ -286,30 +289,6 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         rendered_repeats: params.rendered_repeats.max(1),
         peak_rss_mb: crate::record::memory::memory_use().map(|m| m.peak_rss_mb),
     })
-}
-
-/// The windows region-of-interest tracking settles on for markers that
-/// stand still: each view's labelled boxes grown by 5 px (the refinement
-/// border, the rim, the edge, one pixel of margin), merged.
-fn steady_windows(blobs: &[Vec<crate::vision::extract::Blob>], width: u32, height: u32) -> Vec<Vec<Rect>> {
-    blobs
-        .iter()
-        .map(|view| {
-            let rects = view
-                .iter()
-                .map(|b| {
-                    let [u0, v0, u1, v1] = b.bbox;
-                    Rect::of_box([
-                        u0.saturating_sub(5),
-                        v0.saturating_sub(5),
-                        (u1 + 5).min(width - 1),
-                        (v1 + 5).min(height - 1),
-                    ])
-                })
-                .collect();
-            merge_touching(rects)
-        })
-        .collect()
 }
 
 /// Wall ms per view of `frames` calls of `frame`, each over `views` views,

@@ -111,6 +111,12 @@ impl CameraPose {
         self.cam_from_world * v_world
     }
 
+    /// The rectified stereo pair whose left camera this is: [left, right],
+    /// the right one `baseline` along the camera's x axis.
+    pub fn stereo_pair(&self, baseline: f64) -> [CameraPose; 2] {
+        [*self, self.right_of(baseline)]
+    }
+
     /// The same camera displaced by `dx` along its own x axis (the right
     /// camera of a rectified pair is `right_of(baseline)`).
     pub fn right_of(&self, dx: f64) -> CameraPose {

@@ -164,7 +164,7 @@ pub fn stereo_views(intrinsics: &Intrinsics, baseline: f64, cameras: &[CameraPos
     let proj = pinhole_projection(intrinsics, FAR_PLANE);
     cameras
         .iter()
-        .flat_map(|left| [*left, left.right_of(baseline)])
+        .flat_map(|left| left.stereo_pair(baseline))
         .map(|pose| super::ViewSpec {
             view: view_matrix(&pose),
             proj,

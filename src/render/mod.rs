@@ -7,7 +7,7 @@
 //! [`pipeline`]), then per camera frame one instance upload, one pass per
 //! view, all in one command submission, one mapped readback:
 //! [`Renderer::render`], or in steps ([`Renderer::draw`],
-//! [`Renderer::start_readback`], [`Renderer::finish_readback`]) so that the
+//! [`Renderer::start_readback`], [`Renderer::finish_window_readback`]) so that the
 //! CPU can work while the GPU draws. Every layout the GPU reads is a typed
 //! struct of [`gpu_types`].
 
@@ -27,7 +27,7 @@ pub use scene::Scene;
 
 use crate::error::{Error, Result};
 use crate::scenario::{RenderOptions, Scenario};
-use crate::vision::image::{Image, ImageRgba, Rect, ViewRgba, WindowRgba, copy_views};
+use crate::vision::image::{Image, Rect, ViewRgba, WindowRgba, copy_whole_views};
 use crate::world::WorldSnapshot;
 use gpu_types::{Instance, ViewUniform};
 use pipeline::{MeshBuffer, ScenePipelines, Targets, UNIFORM_STRIDE, ViewUniforms};
@@ -100,8 +100,6 @@ pub struct Renderer {
     readback: Option<(context::PendingMap, ReadbackLayout)>,
     /// Host copies for [`Renderer::render`], reused from frame to frame.
     images: Vec<Image>,
-    /// The readback without its row padding, where rows are padded.
-    unpadded: Vec<u8>,
 }
 
 impl Renderer {
@@ -125,7 +123,6 @@ impl Renderer {
             drawn: Vec::new(),
             readback: None,
             images: Vec::new(),
-            unpadded: Vec::new(),
         };
         ctx.take_error()?;
         Ok(renderer)
@@ -137,7 +134,7 @@ impl Renderer {
         self.draw(ctx, scene, views)?;
         self.start_readback(ctx, views.len());
         let mut images = std::mem::take(&mut self.images);
-        let copied = self.finish_readback(ctx, |views| copy_views(&mut images, views));
+        let copied = self.finish_window_readback(ctx, |views| copy_whole_views(&mut images, views));
         self.images = images;
         copied?;
         Ok(&self.images[..views.len()])
@@ -179,8 +176,7 @@ impl Renderer {
 
     /// Submits the copy of the windows of the first `views` views of the
     /// last draw into the staging buffer and asks for it mapped, without
-    /// waiting: [`Renderer::finish_readback`] or
-    /// [`Renderer::finish_window_readback`] waits. Once this is submitted
+    /// waiting: [`Renderer::finish_window_readback`] waits. Once this is submitted
     /// the next frame may be drawn: the queue runs the copy first.
     pub fn start_readback(&mut self, ctx: &GpuContext, views: usize) {
         let layout = ReadbackLayout::new(&self.drawn[..views]);
@@ -233,46 +229,6 @@ impl Renderer {
                 .collect();
             read(&views)
         })
-    }
-
-    /// [`Renderer::finish_window_readback`] for views rendered whole: hands
-    /// `read` the images, not copied when rows need no padding (widths
-    /// that are multiples of 64 px), else copied without it.
-    pub fn finish_readback<R>(&mut self, ctx: &GpuContext, read: impl FnOnce(&[ImageRgba<'_>]) -> R) -> Result<R> {
-        let mut unpadded = std::mem::take(&mut self.unpadded);
-        let out = self.finish_window_readback(ctx, |views| {
-            let rows: usize = views
-                .iter()
-                .map(|v| {
-                    assert!(v.is_whole(), "finish_readback of a view not rendered whole");
-                    v.height as usize * 4 * v.width as usize
-                })
-                .sum();
-            if views.iter().all(|v| v.as_image().is_some()) {
-                let images: Vec<ImageRgba<'_>> = views.iter().filter_map(ViewRgba::as_image).collect();
-                return read(&images);
-            }
-            let unpadded = &mut unpadded;
-            unpadded.clear();
-            unpadded.reserve(rows);
-            for v in views {
-                let w = &v.windows[0];
-                let row = 4 * v.width as usize;
-                unpadded.extend(w.data.chunks(w.stride).flat_map(|r| &r[..row]));
-            }
-            let images: Vec<ImageRgba<'_>> = unpadded
-                .chunks_exact(rows / views.len().max(1))
-                .zip(views)
-                .map(|(rgba, v)| ImageRgba {
-                    width: v.width,
-                    height: v.height,
-                    data: rgba,
-                })
-                .collect();
-            read(&images)
-        });
-        self.unpadded = unpadded;
-        out
     }
 
     /// Renders as [`Renderer::render`] and waits for the GPU, but reads
@@ -655,10 +611,7 @@ fn image_bounds(
         if x[2] <= 1e-3 {
             return None;
         }
-        let (u, v) = (
-            intr.cx + intr.focal_px * x[0] / x[2],
-            intr.cy + intr.focal_px * x[1] / x[2],
-        );
+        let [u, v] = intr.project(&x.xyz());
         b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
     }
     Some([b[0] - 1.0, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0])

@@ -31,6 +31,7 @@ use crate::vision::noise::{ImageNoise, NoiseKey, Window, jitter_observation};
 use crate::vision::stereo_match::{MatchParams, match_pair};
 use crate::vision::truth::loss_cause;
 use crate::world::WorldSnapshot;
+pub use roi::still_windows;
 use roi::{Plan, RoiTracker};
 
 mod roi;
@@ -456,10 +457,7 @@ impl Rendered {
                         }
                     } else {
                         for (a, w) in acc.iter_mut().zip(&view.windows) {
-                            let row = 4 * w.rect.width as usize;
-                            let pixels =
-                                (0..w.rect.height as usize).flat_map(|r| &w.data[r * w.stride..r * w.stride + row]);
-                            for (a, &v) in a.iter_mut().zip(pixels) {
+                            for (a, &v) in a.iter_mut().zip(w.rows().flatten()) {
                                 *a += v as u32;
                             }
                         }

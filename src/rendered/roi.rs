@@ -117,6 +117,8 @@ pub struct RoiTracker {
     /// Windows for the GPU extraction: grown further, see
     /// [`RoiTracker::new`].
     for_moments: bool,
+    /// [`corner_rho2`] of the scenario's camera.
+    corner_rho2: f64,
     counts: RoiCounts,
 }
 
@@ -148,6 +150,7 @@ impl RoiTracker {
             expected,
             tracks: vec![vec![None; scenario.robot_count()]; 2 * followers],
             for_moments,
+            corner_rho2: corner_rho2(scenario),
             counts: RoiCounts::default(),
         }
     }
@@ -203,9 +206,14 @@ impl RoiTracker {
         for &j in &self.expected[view] {
             let track = self.tracks[view][j].as_ref()?;
             let h = (world.t - track.t).max(0.0);
-            let speed = track
-                .speed_bound
-                .max(image_speed_bound(scenario, world, view, j, track.depth));
+            let speed = track.speed_bound.max(image_speed_bound(
+                scenario,
+                world,
+                view,
+                j,
+                track.depth,
+                self.corner_rho2,
+            ));
             // Both bounded by the image's size (a window cannot reach past
             // it anyway), so that no sum below can overflow.
             let reach = (self.width + self.height) as f64;
@@ -223,18 +231,7 @@ impl RoiTracker {
                 }
             };
             let (mx, my) = (margin + speck(b[2] - b[0] + 1.0), margin + speck(b[3] - b[1] + 1.0));
-            let x0 = (b[0] + du).floor() as i64 - mx;
-            let y0 = (b[1] + dv).floor() as i64 - my;
-            let x1 = (b[2] + du).ceil() as i64 + mx;
-            let y1 = (b[3] + dv).ceil() as i64 + my;
-            let clip = |x: i64, n: u32| x.clamp(0, n as i64 - 1) as u32;
-            let (x0, y0, x1, y1) = (
-                clip(x0, self.width),
-                clip(y0, self.height),
-                clip(x1, self.width),
-                clip(y1, self.height),
-            );
-            rects.push(Rect::of_box([x0, y0, x1, y1]));
+            rects.push(window_around(track.bbox, [du, dv], [mx, my], self.width, self.height));
         }
         Some(merge_touching(rects))
     }
@@ -294,13 +291,7 @@ impl RoiTracker {
             // touches (centres at integer coordinates) lie within half a
             // pixel of it (a little more for rounding), and the refinement
             // looks 2 px further.
-            let [du, dv] = img.major_axis;
-            let (a2, b2) = (img.semi_major.powi(2), img.semi_minor.powi(2));
-            let reach = [
-                (a2 * du * du + b2 * dv * dv).sqrt(),
-                (a2 * dv * dv + b2 * du * du).sqrt(),
-            ]
-            .map(|r| r + 0.55);
+            let reach = img.half_extents().map(|r| r + 0.55);
             let [u, v] = img.centre;
             let (w, h) = (self.width as f64, self.height as f64);
             let lo = [(u - reach[0]).ceil() - REFINE_PAD, (v - reach[1]).ceil() - REFINE_PAD];
@@ -316,7 +307,7 @@ impl RoiTracker {
             // A marker seen whole that reaches past its window is a miss;
             // one seen in part (occluded, or clipped by the image's edge)
             // may have its hidden part anywhere in the ellipse.
-            let area = std::f64::consts::PI * img.semi_major * img.semi_minor;
+            let area = img.area();
             let seen = blobs.iter().find(|b| b.robot == j).map_or(0.0, |b| b.area_px);
             if seen >= WHOLE_AREA * area {
                 return Truth::Missed;
@@ -332,6 +323,7 @@ impl RoiTracker {
             return;
         }
         let intr = scenario.intrinsics();
+        let rho2 = self.corner_rho2;
         for (view, found) in blobs.iter().enumerate() {
             for (j, slot) in self.tracks[view].iter_mut().enumerate() {
                 let Some(b) = found.iter().find(|b| b.robot == j) else {
@@ -348,7 +340,6 @@ impl RoiTracker {
                 };
                 // A sphere of radius R at distance d images to a disc of
                 // area π (f R / d)²; the depth is at least d cos θ.
-                let rho2 = corner_rho2(scenario);
                 let distance =
                     intr.focal_px * scenario.marker().radius * (std::f64::consts::PI / b.area_px.max(1.0)).sqrt();
                 let depth = distance / (1.0 + rho2).sqrt();
@@ -358,21 +349,40 @@ impl RoiTracker {
                     t: world.t,
                     velocity,
                     depth,
-                    speed_bound: image_speed_bound(scenario, world, view, j, depth),
+                    speed_bound: image_speed_bound(scenario, world, view, j, depth, rho2),
                 });
             }
         }
     }
 }
 
+/// The labelled box `bbox` moved by `shift` and grown by `grow` (px, per
+/// axis), clipped to the image.
+fn window_around(bbox: [u32; 4], shift: [f64; 2], grow: [i64; 2], width: u32, height: u32) -> Rect {
+    let b = bbox.map(|x| x as f64);
+    let clip = |x: i64, n: u32| x.clamp(0, n as i64 - 1) as u32;
+    Rect::of_box([
+        clip((b[0] + shift[0]).floor() as i64 - grow[0], width),
+        clip((b[1] + shift[1]).floor() as i64 - grow[1], height),
+        clip((b[2] + shift[0]).ceil() as i64 + grow[0], width),
+        clip((b[3] + shift[1]).ceil() as i64 + grow[1], height),
+    ])
+}
+
+/// The windows tracking settles on around markers that stand still (each
+/// blob's box grown by the border alone, merged): what `bench` times.
+pub fn still_windows(blobs: &[Blob], width: u32, height: u32) -> Vec<Rect> {
+    merge_touching(
+        blobs
+            .iter()
+            .map(|b| window_around(b.bbox, [0.0; 2], [BORDER; 2], width, height))
+            .collect(),
+    )
+}
+
 /// The pose of a view's camera (left or right of its follower).
 fn camera_of(scenario: &Scenario, world: &WorldSnapshot, view: usize) -> crate::model::kinematics::CameraPose {
-    let left = world.cameras[view / 2];
-    if view.is_multiple_of(2) {
-        left
-    } else {
-        left.right_of(scenario.mount().baseline)
-    }
+    world.cameras[view / 2].stereo_pair(scenario.mount().baseline)[view % 2]
 }
 
 /// ρ² of the image corner farthest from the principal point, in
@@ -385,10 +395,10 @@ fn corner_rho2(scenario: &Scenario) -> f64 {
 }
 
 /// The bound ṡ (module docs) on how fast robot `j`'s marker image moves in
-/// `view`, px/s, from the current speeds of the camera and the marker.
-fn image_speed_bound(scenario: &Scenario, world: &WorldSnapshot, view: usize, j: usize, depth: f64) -> f64 {
+/// `view`, px/s, from the current speeds of the camera and the marker
+/// (`rho2`: [`corner_rho2`]).
+fn image_speed_bound(scenario: &Scenario, world: &WorldSnapshot, view: usize, j: usize, depth: f64, rho2: f64) -> f64 {
     let f = scenario.intrinsics().focal_px;
-    let rho2 = corner_rho2(scenario);
     let observer = &world.robots[view / 2];
     let c = camera_of(scenario, world, view).origin;
     let horizontal = |p: Vector3<f64>| (p[0] * p[0] + p[1] * p[1]).sqrt();

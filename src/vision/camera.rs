@@ -47,6 +47,15 @@ impl Intrinsics {
         }
     }
 
+    /// The pixel (u, v) = (cx + f X/Z, cy + f Y/Z) of a point in the camera
+    /// frame (Z > 0).
+    pub fn project(&self, x_cam: &Vector3<f64>) -> [f64; 2] {
+        [
+            self.cx + self.focal_px * (x_cam[0] / x_cam[2]),
+            self.cy + self.focal_px * (x_cam[1] / x_cam[2]),
+        ]
+    }
+
     /// Whether the paper's image coordinates (x, y) = (u − cx, v − cy)
     /// fall inside the image.
     pub fn contains(&self, x: f64, y: f64) -> bool {
@@ -138,6 +147,21 @@ impl SphereImage {
     pub fn equivalent_radius(&self) -> f64 {
         (self.semi_major * self.semi_minor).sqrt()
     }
+
+    /// The ellipse's area, π a b, px².
+    pub fn area(&self) -> f64 {
+        std::f64::consts::PI * self.semi_major * self.semi_minor
+    }
+
+    /// Half the ellipse's extent along u and along v, px.
+    pub fn half_extents(&self) -> [f64; 2] {
+        let [du, dv] = self.major_axis;
+        let (a2, b2) = (self.semi_major.powi(2), self.semi_minor.powi(2));
+        [
+            (a2 * du * du + b2 * dv * dv).sqrt(),
+            (a2 * dv * dv + b2 * du * du).sqrt(),
+        ]
+    }
 }
 
 /// The exact image of a sphere of radius `r` centred at `x_cam` (camera
@@ -169,7 +193,7 @@ pub fn sphere_image(intrinsics: &Intrinsics, x_cam: &Vector3<f64>, r: f64) -> Op
     };
     Some(SphereImage {
         centre: [intrinsics.cx + f * xn * k, intrinsics.cy + f * yn * k],
-        centre_projection: [intrinsics.cx + f * xn, intrinsics.cy + f * yn],
+        centre_projection: intrinsics.project(x_cam),
         semi_major: f * sin_a * cos_a / denom,
         semi_minor: f * sin_a / denom.sqrt(),
         major_axis,

@@ -35,21 +35,6 @@ impl Image {
     }
 }
 
-/// Copies views (wherever they lie) into reused host images.
-pub fn copy_views(dst: &mut Vec<Image>, src: &[ImageRgba<'_>]) {
-    dst.resize_with(src.len(), || Image {
-        width: 0,
-        height: 0,
-        rgba: Vec::new(),
-    });
-    for (d, s) in dst.iter_mut().zip(src) {
-        d.width = s.width;
-        d.height = s.height;
-        d.rgba.clear();
-        d.rgba.extend_from_slice(s.data);
-    }
-}
-
 /// A rectangle of a view's pixels: columns `x .. x + width`, rows
 /// `y .. y + height`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
@@ -169,6 +154,13 @@ impl<'a> WindowRgba<'a> {
         }
     }
 
+    /// The window's rows, top first, each `4 × width` bytes (without the
+    /// padding between them).
+    pub fn rows(&self) -> impl Iterator<Item = &'a [u8]> + '_ {
+        let row = 4 * self.rect.width as usize;
+        (0..self.rect.height as usize).map(move |r| &self.data[r * self.stride..r * self.stride + row])
+    }
+
     /// The RGB of view pixel (u, v), which must lie in the window.
     #[inline]
     pub fn rgb(&self, u: u32, v: u32) -> &[u8] {
@@ -200,16 +192,6 @@ impl<'a> ViewRgba<'a> {
     pub fn is_whole(&self) -> bool {
         self.windows.len() == 1 && self.windows[0].rect == Rect::full(self.width, self.height)
     }
-
-    /// The whole view as an image, when it was rendered whole with rows
-    /// unpadded.
-    pub fn as_image(&self) -> Option<ImageRgba<'a>> {
-        (self.is_whole() && self.windows[0].stride == 4 * self.width as usize).then(|| ImageRgba {
-            width: self.width,
-            height: self.height,
-            data: self.windows[0].data,
-        })
-    }
 }
 
 /// Owned copies of a view's windows, tightly packed (what image noise and
@@ -230,10 +212,7 @@ impl ViewWindows {
         for ((rect, data), w) in self.windows.iter_mut().zip(&view.windows) {
             *rect = w.rect;
             data.clear();
-            let row = 4 * w.rect.width as usize;
-            for r in 0..w.rect.height as usize {
-                data.extend_from_slice(&w.data[r * w.stride..r * w.stride + row]);
-            }
+            w.rows().for_each(|r| data.extend_from_slice(r));
         }
     }
 
@@ -274,14 +253,10 @@ pub fn copy_whole_views(dst: &mut Vec<Image>, src: &[ViewRgba<'_>]) {
     });
     for (d, s) in dst.iter_mut().zip(src) {
         assert!(s.is_whole(), "a view not rendered whole has no image");
-        let w = &s.windows[0];
-        let row = 4 * s.width as usize;
         d.width = s.width;
         d.height = s.height;
         d.rgba.clear();
-        for r in 0..s.height as usize {
-            d.rgba.extend_from_slice(&w.data[r * w.stride..r * w.stride + row]);
-        }
+        s.windows[0].rows().for_each(|r| d.rgba.extend_from_slice(r));
     }
 }
 

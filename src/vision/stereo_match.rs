@@ -66,7 +66,7 @@ pub fn match_pair(
     };
     for (blob, centre) in [(left, c), (right, c - Vector3::new(stereo.baseline, 0.0, 0.0))] {
         if let Some(img) = sphere_image(&believed, &centre, radius) {
-            let expected = std::f64::consts::PI * img.semi_major * img.semi_minor;
+            let expected = img.area();
             let ratio = blob.area_px / expected;
             if ratio < params.min_area_ratio {
                 return Err(NotSeen::PartiallyOccluded { area_ratio: ratio });
@@ -87,7 +87,7 @@ mod tests {
         let [u, v] = img.centre_projection;
         Blob {
             robot: 0,
-            area_px: std::f64::consts::PI * img.semi_major * img.semi_minor,
+            area_px: img.area(),
             u,
             v,
             centroid_u: img.centre[0],

@@ -43,7 +43,7 @@ pub fn loss_cause(
     markers: &[Vector3<f64>],
     j: usize,
 ) -> LossCause {
-    for pose in [*left, left.right_of(baseline)] {
+    for pose in left.stereo_pair(baseline) {
         let xj = pose.to_camera(&markers[j]);
         let Some(ej) = sphere_image(intr, &xj, radius) else {
             return LossCause::OutOfView;
@@ -140,7 +140,7 @@ pub fn stereo_truth(
 ) -> Vec<ViewTruth> {
     let mut out = Vec::with_capacity(2 * cameras.len());
     for (i, left) in cameras.iter().enumerate() {
-        for (side, pose) in [(Side::Left, *left), (Side::Right, left.right_of(baseline))] {
+        for (side, pose) in [Side::Left, Side::Right].into_iter().zip(left.stereo_pair(baseline)) {
             let markers = markers
                 .iter()
                 .enumerate()
