@@ -16,6 +16,9 @@ struct View {
     // All three matrices and numbers are built on the CPU from the
     // model's camera pose and intrinsics (src/render/camera.rs).
     intrinsics: vec4<f32>,
+    // The lens (OpenCV's Brown–Conrady): k1, k2, p1, p2, then k3.
+    lens: vec4<f32>,
+    lens_k3: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> view: View;
@@ -150,4 +153,167 @@ fn vs_clear(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
 @fragment
 fn fs_clear() -> @location(0) vec4<f32> {
     return vec4<f32>(BACKGROUND, 1.0);
+}
+
+// ---- Views through a lens (`[camera] distortion`) ----
+// The pinhole entry points above stay as they are for pinhole views; these
+// draw the same scene through the lens, in normalised camera coordinates
+// exactly as OpenCV's projectPoints: r² = x² + y²,
+// x_d = x (1 + k1 r² + k2 r⁴ + k3 r⁶) + 2 p1 x y + p2 (r² + 2 x²),
+// y_d = y (1 + k1 r² + k2 r⁴ + k3 r⁶) + p1 (r² + 2 y²) + 2 p2 x y.
+
+fn distort(p: vec2<f32>) -> vec2<f32> {
+    let k = view.lens;
+    let r2 = dot(p, p);
+    let radial = 1.0 + r2 * (k.x + r2 * (k.y + r2 * view.lens_k3.x));
+    return vec2<f32>(
+        p.x * radial + 2.0 * k.z * p.x * p.y + k.w * (r2 + 2.0 * p.x * p.x),
+        p.y * radial + k.z * (r2 + 2.0 * p.y * p.y) + 2.0 * k.w * p.x * p.y,
+    );
+}
+
+// d(x_d, y_d)/d(x, y), columns.
+fn distort_jacobian(p: vec2<f32>) -> mat2x2<f32> {
+    let k = view.lens;
+    let r2 = dot(p, p);
+    let radial = 1.0 + r2 * (k.x + r2 * (k.y + r2 * view.lens_k3.x));
+    // d radial / d r²
+    let dr = k.x + r2 * (2.0 * k.y + 3.0 * r2 * view.lens_k3.x);
+    let xx = radial + 2.0 * p.x * p.x * dr + 2.0 * k.z * p.y + 6.0 * k.w * p.x;
+    let xy = 2.0 * p.x * p.y * dr + 2.0 * k.z * p.x + 2.0 * k.w * p.y;
+    let yx = 2.0 * p.x * p.y * dr + 2.0 * k.z * p.x + 2.0 * k.w * p.y;
+    let yy = radial + 2.0 * p.y * p.y * dr + 6.0 * k.z * p.y + 2.0 * k.w * p.x;
+    return mat2x2<f32>(vec2<f32>(xx, yx), vec2<f32>(xy, yy));
+}
+
+// The undistorted point whose image is `pd`: Newton's method from pd.
+fn undistort(pd: vec2<f32>) -> vec2<f32> {
+    var p = pd;
+    for (var i = 0; i < 12; i++) {
+        let j = distort_jacobian(p);
+        let e = distort(p) - pd;
+        let det = j[0].x * j[1].y - j[1].x * j[0].y;
+        let step = vec2<f32>(j[1].y * e.x - j[1].x * e.y, -j[0].y * e.x + j[0].x * e.y) / det;
+        p -= step;
+        if (dot(step, step) < 1e-14) {
+            break;
+        }
+    }
+    return p;
+}
+
+// A camera-frame point moved along its ray's plane so that the pinhole
+// projection of the result is the lens image of the point (same depth).
+fn through_lens(c: vec3<f32>) -> vec3<f32> {
+    if (c.z <= 0.0) {
+        return c;
+    }
+    let d = distort(c.xy / c.z);
+    return vec3<f32>(d * c.z, c.z);
+}
+
+// Meshes through the lens: each vertex of the finely tessellated meshes
+// goes to its lens image, so edges follow the curved outline to within the
+// chord error of the tessellation.
+@vertex
+fn vs_mesh_lens(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>, inst: InstanceIn) -> MeshOut {
+    // vs_mesh's lighting (an entry point cannot be called, and vs_mesh is
+    // left as it is so that pinhole views render bit for bit as before).
+    let linear = mat3x3<f32>(inst.m0.xyz, inst.m1.xyz, inst.m2.xyz);
+    let world = linear * position + inst.m3.xyz;
+    let n = normal.x * cross(inst.m1.xyz, inst.m2.xyz)
+          + normal.y * cross(inst.m2.xyz, inst.m0.xyz)
+          + normal.z * cross(inst.m0.xyz, inst.m1.xyz);
+    var out: MeshOut;
+    if (inst.colour.a > 0.5) {
+        out.colour = inst.colour.rgb;
+    } else {
+        out.colour = inst.colour.rgb * (AMBIENT + DIFFUSE * abs(dot(normalize(n), normalize(LIGHT_DIR))));
+    }
+    let c = (view.view * vec4<f32>(world, 1.0)).xyz;
+    out.clip = view.proj * vec4<f32>(through_lens(c), 1.0);
+    return out;
+}
+
+// The impostor through the lens: the pinhole impostor's square (which
+// holds the silhouette) taken through the lens at its corners and edge
+// midpoints, boxed and grown by 2 px for the curvature in between; at
+// the depth of the sphere's front. Its set-up repeats vs_marker's, which
+// is left as it is so that pinhole views render bit for bit as before.
+@vertex
+fn vs_marker_lens(@builtin(vertex_index) corner: u32, inst: InstanceIn) -> MarkerOut {
+    var out: MarkerOut;
+    let r = length(inst.m0.xyz);
+    let c = (view.view * vec4<f32>(inst.m3.xyz, 1.0)).xyz;
+    let dist = length(c);
+    let axis = c / dist;
+    let front = dist - r;
+    out.axis = axis;
+    out.sin_alpha = r / dist;
+    out.colour = inst.colour.rgb;
+    if (front <= 0.0 || c.z - r <= 0.0) {
+        out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
+        return out;
+    }
+    var helper = vec3<f32>(1.0, 0.0, 0.0);
+    if (abs(axis.x) > 0.9) {
+        helper = vec3<f32>(0.0, 1.0, 0.0);
+    }
+    let e1 = normalize(cross(axis, helper));
+    let e2 = cross(axis, e1);
+    let tan_alpha = r / sqrt(dist * dist - r * r);
+    let half = front * tan_alpha * 1.05 + 3.0 * front / view.intrinsics.x;
+    var lo = vec2<f32>(1e9, 1e9);
+    var hi = vec2<f32>(-1e9, -1e9);
+    for (var i = -1; i <= 1; i++) {
+        for (var j = -1; j <= 1; j++) {
+            let p = axis * front + (e1 * f32(i) + e2 * f32(j)) * half;
+            if (p.z <= 0.0) {
+                out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
+                return out;
+            }
+            let d = distort(p.xy / p.z);
+            lo = min(lo, d);
+            hi = max(hi, d);
+        }
+    }
+    let pad = 2.0 / view.intrinsics.x;
+    lo -= vec2<f32>(pad, pad);
+    hi += vec2<f32>(pad, pad);
+    var corners = array<vec2<f32>, 6>(
+        vec2<f32>(0.0, 0.0), vec2<f32>(1.0, 0.0), vec2<f32>(1.0, 1.0),
+        vec2<f32>(0.0, 0.0), vec2<f32>(1.0, 1.0), vec2<f32>(0.0, 1.0),
+    );
+    let k = corners[corner];
+    let z = c.z - r;
+    let q = mix(lo, hi, k);
+    out.clip = view.proj * vec4<f32>(q * z, z, 1.0);
+    return out;
+}
+
+// Coverage through the lens: the pixel centre's pre-image in the pinhole
+// image, where the silhouette is the exact projected-sphere ellipse
+// (q of fs_marker), and q's gradient taken back to the image through the
+// lens's Jacobian, so that s = q / |∇q| is the signed distance to the
+// distorted silhouette in image pixels, with the same coverage rule.
+@fragment
+fn fs_marker_lens(in: MarkerOut) -> @location(0) vec4<f32> {
+    let f = view.intrinsics.x;
+    let pd = vec2<f32>(in.clip.x - 0.5 - view.intrinsics.y, in.clip.y - 0.5 - view.intrinsics.z) / f;
+    let p = undistort(pd);
+    let d = vec3<f32>(p * f, f);
+    let cos2_alpha = 1.0 - in.sin_alpha * in.sin_alpha;
+    let ad = dot(in.axis, d);
+    let q = cos2_alpha * dot(d, d) - ad * ad;
+    // ∇q in pinhole pixels, then in image pixels: ∇_image q = J^-T ∇_pinhole q.
+    let grad_p = 2.0 * (cos2_alpha * d.xy - ad * in.axis.xy);
+    let j = distort_jacobian(p);
+    let det = j[0].x * j[1].y - j[1].x * j[0].y;
+    let grad = vec2<f32>(j[1].y * grad_p.x - j[0].y * grad_p.y, -j[1].x * grad_p.x + j[0].x * grad_p.y) / det;
+    let s = q / max(length(grad), 1e-6);
+    let coverage = clamp(0.5 - s, 0.0, 1.0);
+    if (coverage <= 0.0 || ad <= 0.0) {
+        discard;
+    }
+    return vec4<f32>(in.colour, coverage);
 }

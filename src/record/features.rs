@@ -12,23 +12,40 @@ use crate::render::scene::marker_palette;
 use crate::scenario::Scenario;
 use crate::sim::AdapterInfo;
 use crate::vision::extract::{Extractor, ExtractorParams};
-use crate::vision::image::Image;
+use crate::vision::image::{Image, ViewRgba};
 use crate::vision::truth::{ViewTruth, add_extracted, stereo_truth};
+use crate::vision::undistort::rig_maps;
 use crate::world::WorldSnapshot;
 
 /// Every follower's views of `world` (F1 left, F1 right, …) with the
 /// ground truth of each marker and the extractor's finds in `images`.
 pub fn features(scenario: &Scenario, world: &WorldSnapshot, images: &[Image]) -> Vec<ViewTruth> {
     let intr = scenario.intrinsics();
+    let rig = scenario.rig_calibration();
+    let maps = rig_maps(&rig);
     let mut truth = stereo_truth(
         intr,
+        maps.is_some().then_some(&rig.lens),
         scenario.mount().baseline,
         scenario.marker().radius,
         &world.cameras,
         &world.markers(),
     );
     let mut extractor = Extractor::new(ExtractorParams::default(), marker_palette(scenario.robot_count()));
-    let blobs: Vec<_> = images.iter().map(|img| extractor.extract(&img.view(), intr)).collect();
+    let blobs: Vec<_> = images
+        .iter()
+        .enumerate()
+        .map(|(k, img)| match &maps {
+            Some(maps) => {
+                let img = img.view();
+                let view = ViewRgba::whole(&img);
+                extractor
+                    .extract_view_through(&view, &rig.assumed, Some(&maps[k % 2]))
+                    .blobs
+            }
+            None => extractor.extract(&img.view(), intr),
+        })
+        .collect();
     add_extracted(&mut truth, &blobs);
     truth
 }
@@ -42,7 +59,7 @@ fn views_json(scenario: &Scenario, views: &[ViewTruth]) -> Value {
                 .markers
                 .iter()
                 .map(|m| {
-                    json!({
+                    let mut marker = json!({
                         "robot": scenario.robot_id(m.robot),
                         "own": m.own,
                         "truth_u": m.truth_u,
@@ -55,7 +72,14 @@ fn views_json(scenario: &Scenario, views: &[ViewTruth]) -> Value {
                         "u": m.u,
                         "v": m.v,
                         "area_px": m.area_px,
-                    })
+                    });
+                    if let Some([u, v]) = m.truth_distorted {
+                        marker["truth_distorted_u"] = json!(u);
+                        marker["truth_distorted_v"] = json!(v);
+                        marker["distorted_u"] = json!(m.distorted.map(|d| d[0]));
+                        marker["distorted_v"] = json!(m.distorted.map(|d| d[1]));
+                    }
+                    marker
                 })
                 .collect();
             json!({

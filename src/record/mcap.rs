@@ -342,7 +342,8 @@ fn calibration(sc: &Scenario, frame_id: &str, right: bool, t: f64) -> CameraCali
         width: i.width,
         height: i.height,
         distortion_model: "plumb_bob".into(),
-        d: vec![0.0; 5],
+        // The true lens the images were taken through, OpenCV's order.
+        d: sc.lens()[usize::from(right)].to_array().to_vec(),
         k: vec![f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0],
         r: vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
         p: vec![f, 0.0, cx, tx, 0.0, f, cy, 0.0, 0.0, 0.0, 1.0, 0.0],

@@ -119,6 +119,7 @@ impl Overview {
             view: Matrix4::identity(),
             proj: self.view_proj(),
             pinhole: None,
+            lens: None,
         }
     }
 
@@ -169,6 +170,7 @@ pub fn stereo_views(intrinsics: &Intrinsics, baseline: f64, cameras: &[CameraPos
             view: view_matrix(&pose),
             proj,
             pinhole: Some(*intrinsics),
+            lens: None,
         })
         .collect()
 }

@@ -37,6 +37,10 @@ pub struct ViewUniform {
     pub view: [[f32; 4]; 4],
     /// f, cx, cy in pixels, and 1 (pinhole views); zero for the overview.
     pub intrinsics: [f32; 4],
+    /// The lens's k1, k2, p1, p2 (OpenCV's order) ...
+    pub lens: [f32; 4],
+    /// ... and k3, then padding; all zero without a lens.
+    pub lens_k3: [f32; 4],
 }
 
 /// Colours the moments shader tells apart: the palette's size.

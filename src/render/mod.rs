@@ -28,6 +28,7 @@ pub use scene::Scene;
 use crate::error::{Error, Result};
 use crate::scenario::{RenderOptions, Scenario};
 use crate::vision::image::{Image, Rect, ViewRgba, WindowRgba, copy_whole_views};
+use crate::vision::lens::Distortion;
 use crate::world::WorldSnapshot;
 use gpu_types::{Instance, ViewUniform};
 use pipeline::{MeshBuffer, ScenePipelines, Targets, UNIFORM_STRIDE, ViewUniforms};
@@ -49,6 +50,9 @@ pub struct ViewSpec {
     /// impostors), or `None` for the orthographic overview (markers drawn
     /// as meshes, and the overlay too).
     pub pinhole: Option<crate::vision::camera::Intrinsics>,
+    /// The camera's lens, where it has one (pinhole views only): markers,
+    /// meshes and culling bounds then go through it.
+    pub lens: Option<Distortion>,
 }
 
 /// Where each group of a frame's instances lies in the instance buffer.
@@ -87,6 +91,8 @@ pub struct Renderer {
     pipelines: ScenePipelines,
     /// The unit meshes every instance refers to, uploaded once.
     meshes: Vec<MeshBuffer>,
+    /// The same, cut finely for views through a lens.
+    lens_meshes: Vec<MeshBuffer>,
     /// Per-frame instances; grown when a scene needs more room.
     instances: wgpu::Buffer,
     instance_capacity: usize,
@@ -114,7 +120,8 @@ impl Renderer {
             width,
             height,
             views,
-            meshes: pipeline::upload_meshes(ctx),
+            meshes: pipeline::upload_meshes(ctx, false),
+            lens_meshes: pipeline::upload_meshes(ctx, true),
             instances: pipeline::instance_buffer(device, instance_capacity),
             instance_capacity,
             uniforms: ViewUniforms::new(device, &pipelines.bind_layout, views),
@@ -346,6 +353,8 @@ impl Renderer {
                 intrinsics: v
                     .pinhole
                     .map_or([0.0; 4], |i| [i.focal_px as f32, i.cx as f32, i.cy as f32, 1.0]),
+                lens: v.lens.map_or([0.0; 4], |d| [d.k1, d.k2, d.p1, d.p2].map(|c| c as f32)),
+                lens_k3: [v.lens.map_or(0.0, |d| d.k3 as f32), 0.0, 0.0, 0.0],
             };
             let at = k * UNIFORM_STRIDE as usize;
             bytes[at..at + std::mem::size_of::<ViewUniform>()].copy_from_slice(bytemuck::bytes_of(&uniform));
@@ -390,7 +399,13 @@ impl Renderer {
                 let bounds = |instances: &[Instance], b: [[f64; 3]; 2]| -> Vec<Option<[f64; 4]>> {
                     instances
                         .iter()
-                        .map(|i| image_bounds(&spec.view, &intr, i, b))
+                        .map(|i| {
+                            let pinhole = image_bounds(&spec.view, &intr, i, b);
+                            match &spec.lens {
+                                Some(lens) => pinhole.map(|p| lens_bounds(&intr, lens, p)),
+                                None => pinhole,
+                            }
+                        })
                         .collect()
                 };
                 let (cubes, cylinders) = (bounds(&scene.cubes, cube_box), bounds(&scene.cylinders, cylinder_box));
@@ -501,10 +516,18 @@ impl Renderer {
                     pass.draw(0..3, 0..1);
                 }
             }
-            pass.set_pipeline(&self.pipelines.mesh);
+            let (mesh_pipeline, marker_pipeline, meshes) = match spec.lens {
+                Some(_) => (
+                    &self.pipelines.mesh_lens,
+                    &self.pipelines.marker_lens,
+                    &self.lens_meshes,
+                ),
+                None => (&self.pipelines.mesh, &self.pipelines.marker, &self.meshes),
+            };
+            pass.set_pipeline(mesh_pipeline);
             for (w, rect) in windows[k].iter().enumerate() {
                 scissor(&mut pass, rect);
-                for mesh in &self.meshes {
+                for mesh in meshes {
                     let drawn = match &culled[k] {
                         Some(draws) => match mesh.kind {
                             Mesh::Cube => [Some(&draws[w].cubes), None],
@@ -522,7 +545,7 @@ impl Renderer {
                 }
             }
             if let Some(range) = markers {
-                pass.set_pipeline(&self.pipelines.marker);
+                pass.set_pipeline(marker_pipeline);
                 for (w, rect) in windows[k].iter().enumerate() {
                     let range = culled[k].as_ref().map_or(range, |draws| &draws[w].markers);
                     if !range.is_empty() {
@@ -617,6 +640,28 @@ fn image_bounds(
     Some([b[0] - 1.0, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0])
 }
 
+/// The box holding the lens image of the pinhole box `b` (empty stays
+/// empty): the lens maps the box's boundary to the boundary of its image
+/// (a monotonic lens is one to one), so the image lies within the box of
+/// boundary points taken every few pixels, grown by a pixel for the bend
+/// between them.
+fn lens_bounds(intr: &crate::vision::camera::Intrinsics, lens: &Distortion, b: [f64; 4]) -> [f64; 4] {
+    if b[0] > b[2] || b[1] > b[3] {
+        return b;
+    }
+    const STEPS: usize = 16;
+    let mut out = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    for k in 0..=STEPS {
+        let t = k as f64 / STEPS as f64;
+        let (u, v) = (b[0] + t * (b[2] - b[0]), b[1] + t * (b[3] - b[1]));
+        for [x, y] in [[u, b[1]], [u, b[3]], [b[0], v], [b[2], v]] {
+            let [du, dv] = crate::vision::lens::distort_pixel(intr, lens, x, y);
+            out = [out[0].min(du), out[1].min(dv), out[2].max(du), out[3].max(dv)];
+        }
+    }
+    [out[0] - 1.0, out[1] - 1.0, out[2] + 1.0, out[3] + 1.0]
+}
+
 /// The instances, in order, whose bounds may touch `rect`.
 fn touching_rect(bounds: &[Option<[f64; 4]>], rect: &Rect) -> Vec<usize> {
     let touches = |b: &Option<[f64; 4]>| {
@@ -699,7 +744,11 @@ pub struct Frame {
 /// The scene of `world` and every follower's left and right view of it
 /// (F1 left, F1 right, …), as one frame renders them.
 pub fn stereo_frame(scenario: &Scenario, world: &WorldSnapshot) -> (Scene, Vec<ViewSpec>) {
-    let specs = camera::stereo_views(scenario.intrinsics(), scenario.mount().baseline, &world.cameras);
+    let mut specs = camera::stereo_views(scenario.intrinsics(), scenario.mount().baseline, &world.cameras);
+    for (k, spec) in specs.iter_mut().enumerate() {
+        let lens = scenario.lens()[k % 2];
+        spec.lens = (!lens.is_none()).then_some(lens);
+    }
     (Scene::from_world(scenario, world), specs)
 }
 

@@ -94,6 +94,10 @@ pub(super) struct ScenePipelines {
     /// The background and far depth over a window (instead of a clear of
     /// the whole view).
     pub clear: wgpu::RenderPipeline,
+    /// `mesh` and `marker` for views through a lens (scene.wgsl's `_lens`
+    /// entry points; the pinhole ones are left as they are).
+    pub mesh_lens: wgpu::RenderPipeline,
+    pub marker_lens: wgpu::RenderPipeline,
     /// One uniform block per view, bound with a dynamic offset.
     pub bind_layout: wgpu::BindGroupLayout,
 }
@@ -193,25 +197,51 @@ impl ScenePipelines {
             Some(wgpu::Face::Back),
             wgpu::CompareFunction::Less,
         );
+        let mesh_lens = pipeline(
+            "meshes through a lens",
+            "vs_mesh_lens",
+            "fs_mesh",
+            &[
+                Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &VERTEX_ATTRIBUTES,
+                }),
+                Some(instance_layout.clone()),
+            ],
+            None,
+            Some(wgpu::Face::Back),
+            wgpu::CompareFunction::Less,
+        );
         // Coverage in alpha, composited "over" what is behind; markers are
         // drawn last and back to front, so overlaps blend correctly.
+        let over = wgpu::BlendState {
+            color: wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::SrcAlpha,
+                dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+                operation: wgpu::BlendOperation::Add,
+            },
+            alpha: wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::One,
+                dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+                operation: wgpu::BlendOperation::Add,
+            },
+        };
         let marker = pipeline(
             "marker impostors",
             "vs_marker",
             "fs_marker",
+            &[None, Some(instance_layout.clone())],
+            Some(over),
+            None,
+            wgpu::CompareFunction::Less,
+        );
+        let marker_lens = pipeline(
+            "marker impostors through a lens",
+            "vs_marker_lens",
+            "fs_marker_lens",
             &[None, Some(instance_layout)],
-            Some(wgpu::BlendState {
-                color: wgpu::BlendComponent {
-                    src_factor: wgpu::BlendFactor::SrcAlpha,
-                    dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
-                    operation: wgpu::BlendOperation::Add,
-                },
-                alpha: wgpu::BlendComponent {
-                    src_factor: wgpu::BlendFactor::One,
-                    dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
-                    operation: wgpu::BlendOperation::Add,
-                },
-            }),
+            Some(over),
             None,
             wgpu::CompareFunction::Less,
         );
@@ -228,6 +258,8 @@ impl ScenePipelines {
         Self {
             mesh,
             marker,
+            mesh_lens,
+            marker_lens,
             clear,
             bind_layout,
         }
@@ -244,12 +276,17 @@ pub(super) struct MeshBuffer {
     pub bounds: [[f64; 3]; 2],
 }
 
-/// Every unit mesh, in the order the passes draw them.
-pub(super) fn upload_meshes(ctx: &GpuContext) -> Vec<MeshBuffer> {
+/// Every unit mesh, in the order the passes draw them; `lens`: cut for
+/// views through a lens (`scene::lens_mesh_vertices`).
+pub(super) fn upload_meshes(ctx: &GpuContext, lens: bool) -> Vec<MeshBuffer> {
     [Mesh::Cube, Mesh::Cylinder, Mesh::CylinderCoarse, Mesh::Sphere]
         .into_iter()
         .map(|kind| {
-            let data = mesh_vertices(kind);
+            let data = if lens {
+                super::scene::lens_mesh_vertices(kind)
+            } else {
+                mesh_vertices(kind)
+            };
             let vertices = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("unit mesh"),
                 size: std::mem::size_of_val(data.as_slice()) as u64,

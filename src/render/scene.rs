@@ -206,6 +206,24 @@ pub fn mesh_vertices(mesh: Mesh) -> Vec<Vertex> {
     }
 }
 
+/// Pieces the long axis of a mesh is cut into for views through a lens: a
+/// lens bends straight edges, a vertex mapping only moves corners, so a
+/// link (a cube stretched along x) and a post or joint (a cylinder along
+/// z) are cut across that axis; their short cross-sections bend by far
+/// less than a pixel. The outline test (tests/gpu/lens.rs) measures the
+/// chord error left.
+pub const LENS_PIECES: usize = 32;
+
+/// [`mesh_vertices`] cut for views through a lens ([`LENS_PIECES`]).
+pub fn lens_mesh_vertices(mesh: Mesh) -> Vec<Vertex> {
+    match mesh {
+        Mesh::Cube => cube_cut(LENS_PIECES),
+        Mesh::Cylinder => cylinder_cut(48, LENS_PIECES),
+        Mesh::CylinderCoarse => cylinder_cut(24, LENS_PIECES),
+        Mesh::Sphere => sphere(48, 24),
+    }
+}
+
 fn push_tri(out: &mut Vec<Vertex>, p: [Vector3<f64>; 3], n: [Vector3<f64>; 3]) {
     for k in 0..3 {
         out.push(Vertex {
@@ -233,6 +251,56 @@ fn cube() -> Vec<Vertex> {
             push_tri(&mut out, [q[0], q[1], q[2]], [n; 3]);
             push_tri(&mut out, [q[0], q[2], q[3]], [n; 3]);
         }
+    }
+    out
+}
+
+/// The unit cube with each face cut into `pieces` strips across x.
+fn cube_cut(pieces: usize) -> Vec<Vertex> {
+    let mut out = Vec::new();
+    for axis in 0..3 {
+        for sign in [-1.0, 1.0] {
+            let n = Vector3::from_fn(|k, _| if k == axis { sign } else { 0.0 });
+            let (mut a_axis, mut b_axis) = ((axis + 1) % 3, (axis + 2) % 3);
+            if sign < 0.0 {
+                std::mem::swap(&mut a_axis, &mut b_axis);
+            }
+            let unit = |k: usize| Vector3::from_fn(|i, _| if i == k { 1.0 } else { 0.0 });
+            let (a, b) = (unit(a_axis), unit(b_axis));
+            let cuts = |k: usize| if k == 0 { pieces } else { 1 };
+            let (na, nb) = (cuts(a_axis), cuts(b_axis));
+            let c = 0.5 * n;
+            let at = |i: usize, j: usize| c + a * (i as f64 / na as f64 - 0.5) + b * (j as f64 / nb as f64 - 0.5);
+            for i in 0..na {
+                for j in 0..nb {
+                    let q = [at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)];
+                    push_tri(&mut out, [q[0], q[1], q[2]], [n; 3]);
+                    push_tri(&mut out, [q[0], q[2], q[3]], [n; 3]);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The unit cylinder (z from 0 to 1) with its side cut into `pieces`
+/// rings along z.
+fn cylinder_cut(segments: usize, pieces: usize) -> Vec<Vertex> {
+    let mut out = Vec::new();
+    let ring = |k: usize| {
+        let phi = std::f64::consts::TAU * k as f64 / segments as f64;
+        Vector3::new(phi.cos(), phi.sin(), 0.0)
+    };
+    let up = Vector3::z();
+    for k in 0..segments {
+        let (a, b) = (ring(k), ring(k + 1));
+        for p in 0..pieces {
+            let (z0, z1) = (up * (p as f64 / pieces as f64), up * ((p + 1) as f64 / pieces as f64));
+            push_tri(&mut out, [a + z0, b + z0, b + z1], [a, b, b]);
+            push_tri(&mut out, [a + z0, b + z1, a + z1], [a, b, a]);
+        }
+        push_tri(&mut out, [up, a + up, b + up], [up; 3]);
+        push_tri(&mut out, [Vector3::zeros(), b, a], [-up; 3]);
     }
     out
 }

@@ -30,6 +30,7 @@ use crate::vision::image::{Image, Rect, ViewRgba, ViewWindows, copy_whole_views}
 use crate::vision::noise::{ImageNoise, NoiseKey, Window, jitter_observation};
 use crate::vision::stereo_match::{MatchParams, match_pair};
 use crate::vision::truth::loss_cause;
+use crate::vision::undistort::{UndistortMap, rig_maps};
 use crate::world::WorldSnapshot;
 pub use roi::still_windows;
 use roi::{Plan, RoiTracker};
@@ -51,6 +52,8 @@ pub struct Rendered {
     renderer: Renderer,
     /// One extractor (scratch buffers) per worker thread.
     extractors: Vec<Extractor>,
+    /// The cameras as the extractor and the matcher believe them.
+    vision: VisionCalibration,
     match_params: MatchParams,
     noise: ImageNoise,
     /// Frames whose images have been noised: the frame of the next one's
@@ -144,7 +147,8 @@ impl Rendered {
         let on_gpu = match scenario.render().extract {
             Extraction::Gpu => true,
             Extraction::Cpu => false,
-            Extraction::Auto => ctx.info.device_type != wgpu::DeviceType::Cpu,
+            // Moments are image-plane sums: through a lens, the CPU.
+            Extraction::Auto => ctx.info.device_type != wgpu::DeviceType::Cpu && !scenario.uses_lens_model(),
         };
         let moments = if on_gpu && !scenario.noise().touches_pixels() {
             Some(GpuMoments::new(&ctx, &renderer, &extractors[0])?)
@@ -155,6 +159,7 @@ impl Rendered {
             ctx,
             renderer,
             extractors,
+            vision: VisionCalibration::new(scenario),
             match_params: MatchParams::default(),
             noise: ImageNoise::new(),
             noised_frames: 0,
@@ -335,12 +340,12 @@ impl Rendered {
             Stage::Copying => {
                 // Extracted where the windows lie (the mapped buffer);
                 // copied to the host only for the outputs that want them.
-                let (extractors, images) = (&mut self.extractors, &mut self.images);
+                let (extractors, images, vision) = (&mut self.extractors, &mut self.images, &self.vision);
                 let extracted = self.renderer.finish_window_readback(&self.ctx, |views| {
                     if wanted {
                         copy_whole_views(images, views);
                     }
-                    extract_all(extractors, views, &intr)
+                    extract_all(extractors, views, vision)
                 })?;
                 self.have_images = wanted;
                 Ok(extracted)
@@ -416,7 +421,7 @@ impl Rendered {
                 }
             })
             .collect();
-        let extracted = extract_all(&mut self.extractors, &views, scenario.intrinsics());
+        let extracted = extract_all(&mut self.extractors, &views, &self.vision);
         if all_whole {
             copy_whole_views(&mut self.images, &views);
             self.have_images = true;
@@ -484,6 +489,7 @@ impl Rendered {
     fn matched(&mut self, scenario: &Scenario, world: &WorldSnapshot) -> MeasurementSet {
         let noise = scenario.noise();
         let intr = *scenario.intrinsics();
+        let believed = self.vision.intr;
         let stereo = scenario.controller_stereo();
         let r = scenario.marker().radius;
         let baseline = scenario.mount().baseline;
@@ -498,7 +504,7 @@ impl Rendered {
                         let observation = match_pair(
                             find(2 * i, j),
                             find(2 * i + 1, j),
-                            &intr,
+                            &believed,
                             &stereo,
                             r,
                             &self.match_params,
@@ -522,7 +528,7 @@ impl Rendered {
             .map(|i| {
                 let find = |view: usize| self.blobs[view].iter().find(|b| b.robot == i);
                 let (left, right) = (find(2 * i), find(2 * i + 1));
-                let observation = match_pair(left, right, &intr, &stereo, r, &self.match_params)
+                let observation = match_pair(left, right, &believed, &stereo, r, &self.match_params)
                     .map(|o| jitter_observation(&o, noise.centroid_sigma_px, &mut self.own_jitter_rng))
                     .ok()?;
                 Some(OwnMarker {
@@ -540,9 +546,36 @@ impl Rendered {
     }
 }
 
+/// What the vision side believes of the cameras: the intrinsics (the
+/// principal point may be off) and, where a lens or a calibration error
+/// makes the image differ from the pinhole one, each camera's believed
+/// lens tabulated over the image (left, right).
+struct VisionCalibration {
+    intr: Intrinsics,
+    maps: Option<[Arc<UndistortMap>; 2]>,
+}
+
+impl VisionCalibration {
+    fn new(scenario: &Scenario) -> Self {
+        let rig = scenario.rig_calibration();
+        Self {
+            intr: rig.assumed,
+            maps: rig_maps(&rig),
+        }
+    }
+
+    /// The blobs of view `view` (F1 left, F1 right, …) in the pinhole image.
+    fn extract(&self, extractor: &mut Extractor, img: &ViewRgba<'_>, view: usize) -> Extracted {
+        match &self.maps {
+            Some(maps) => extractor.extract_view_through(img, &self.intr, Some(&maps[view % 2])),
+            None => extractor.extract_view(img, &self.intr),
+        }
+    }
+}
+
 /// The blobs of every view's windows, the views split over the workers
 /// (one extractor each).
-fn extract_all(extractors: &mut [Extractor], views: &[ViewRgba<'_>], intr: &Intrinsics) -> Vec<Extracted> {
+fn extract_all(extractors: &mut [Extractor], views: &[ViewRgba<'_>], vision: &VisionCalibration) -> Vec<Extracted> {
     let per = views.len().div_ceil(extractors.len()).max(1);
     let mut out: Vec<Extracted> = vec![
         Extracted {
@@ -552,10 +585,15 @@ fn extract_all(extractors: &mut [Extractor], views: &[ViewRgba<'_>], intr: &Intr
         views.len()
     ];
     std::thread::scope(|scope| {
-        for ((ex, imgs), out) in extractors.iter_mut().zip(views.chunks(per)).zip(out.chunks_mut(per)) {
+        for (chunk, ((ex, imgs), out)) in extractors
+            .iter_mut()
+            .zip(views.chunks(per))
+            .zip(out.chunks_mut(per))
+            .enumerate()
+        {
             scope.spawn(move || {
-                for (img, o) in imgs.iter().zip(out) {
-                    *o = ex.extract_view(img, intr);
+                for (k, (img, o)) in imgs.iter().zip(out).enumerate() {
+                    *o = vision.extract(ex, img, chunk * per + k);
                 }
             });
         }

@@ -44,9 +44,10 @@ use crate::model::kinematics::elbow;
 use crate::render::moments::MIN_FILL;
 use crate::scenario::Scenario;
 use crate::sim::RoiCounts;
-use crate::vision::camera::sphere_image;
+use crate::vision::camera::{Intrinsics, SphereImage, sphere_image};
 use crate::vision::extract::{Blob, Extracted};
 use crate::vision::image::{Rect, merge_touching};
+use crate::vision::lens::{Distortion, distort_pixel, undistort_pixel};
 use crate::world::WorldSnapshot;
 
 /// Pixels a window extends past the predicted labelled box besides the
@@ -119,6 +120,11 @@ pub struct RoiTracker {
     for_moments: bool,
     /// [`corner_rho2`] of the scenario's camera.
     corner_rho2: f64,
+    /// The true lenses (left, right), where the cameras have them ...
+    lens: Option<[Distortion; 2]>,
+    /// ... and the most they stretch an image motion ([`lens_gain`]; 1
+    /// without).
+    lens_gain: f64,
     counts: RoiCounts,
 }
 
@@ -151,6 +157,8 @@ impl RoiTracker {
             tracks: vec![vec![None; scenario.robot_count()]; 2 * followers],
             for_moments,
             corner_rho2: corner_rho2(scenario),
+            lens: scenario.lens().iter().any(|d| !d.is_none()).then_some(*scenario.lens()),
+            lens_gain: lens_gain(scenario),
             counts: RoiCounts::default(),
         }
     }
@@ -294,8 +302,17 @@ impl RoiTracker {
             let reach = img.half_extents().map(|r| r + 0.55);
             let [u, v] = img.centre;
             let (w, h) = (self.width as f64, self.height as f64);
-            let lo = [(u - reach[0]).ceil() - REFINE_PAD, (v - reach[1]).ceil() - REFINE_PAD];
-            let hi = [(u + reach[0]).floor() + REFINE_PAD, (v + reach[1]).floor() + REFINE_PAD];
+            // Through a lens: the box of the ellipse's image, from points
+            // of its boundary (half a pixel more for the bend between them).
+            let [lo_u, lo_v, hi_u, hi_v] = match &self.lens {
+                Some(lens) => {
+                    let b = distorted_ellipse_box(intr, &lens[view % 2], &img);
+                    [b[0] - 1.05, b[1] - 1.05, b[2] + 1.05, b[3] + 1.05]
+                }
+                None => [u - reach[0], v - reach[1], u + reach[0], v + reach[1]],
+            };
+            let lo = [lo_u.ceil() - REFINE_PAD, lo_v.ceil() - REFINE_PAD];
+            let hi = [hi_u.floor() + REFINE_PAD, hi_v.floor() + REFINE_PAD];
             if hi[0] < 0.0 || hi[1] < 0.0 || lo[0] > w - 1.0 || lo[1] > h - 1.0 {
                 continue;
             }
@@ -349,7 +366,7 @@ impl RoiTracker {
                     t: world.t,
                     velocity,
                     depth,
-                    speed_bound: image_speed_bound(scenario, world, view, j, depth, rho2),
+                    speed_bound: self.lens_gain * image_speed_bound(scenario, world, view, j, depth, rho2),
                 });
             }
         }
@@ -386,12 +403,62 @@ fn camera_of(scenario: &Scenario, world: &WorldSnapshot, view: usize) -> crate::
 }
 
 /// ρ² of the image corner farthest from the principal point, in
-/// normalised coordinates.
+/// normalised coordinates (through a lens: of the corner's pinhole
+/// pre-image, farther out under a barrel lens).
 fn corner_rho2(scenario: &Scenario) -> f64 {
     let intr = scenario.intrinsics();
-    let du = intr.cx.max(intr.width as f64 - intr.cx);
-    let dv = intr.cy.max(intr.height as f64 - intr.cy);
-    (du * du + dv * dv) / (intr.focal_px * intr.focal_px)
+    let (w, h) = (intr.width as f64, intr.height as f64);
+    let mut rho2: f64 = 0.0;
+    for lens in scenario.lens() {
+        for [u, v] in [[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]] {
+            let [x, y] = undistort_pixel(intr, lens, u, v).unwrap_or([u, v]);
+            let (du, dv) = (x - intr.cx, y - intr.cy);
+            rho2 = rho2.max((du * du + dv * dv) / (intr.focal_px * intr.focal_px));
+        }
+    }
+    rho2
+}
+
+/// The largest factor by which the true lenses stretch a small motion of
+/// the pinhole image (the spectral norm of the lens's Jacobian) over the
+/// image, on a grid of its pixels, with 5 % to spare for what lies between
+/// grid points; 1 without a lens.
+fn lens_gain(scenario: &Scenario) -> f64 {
+    let intr = scenario.intrinsics();
+    let mut gain: f64 = 1.0;
+    for lens in scenario.lens().iter().filter(|d| !d.is_none()) {
+        for gv in 0..=16 {
+            for gu in 0..=16 {
+                let u = -0.5 + intr.width as f64 * gu as f64 / 16.0;
+                let v = -0.5 + intr.height as f64 * gv as f64 / 16.0;
+                let Some([x, y]) = undistort_pixel(intr, lens, u, v) else {
+                    continue;
+                };
+                let j = lens.jacobian((x - intr.cx) / intr.focal_px, (y - intr.cy) / intr.focal_px);
+                // Spectral norm of a 2×2 matrix from its Frobenius norm and determinant.
+                let fro2 = j[0][0].powi(2) + j[0][1].powi(2) + j[1][0].powi(2) + j[1][1].powi(2);
+                let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+                let sigma = ((fro2 + (fro2 * fro2 - 4.0 * det * det).max(0.0).sqrt()) / 2.0).sqrt();
+                gain = gain.max(1.05 * sigma);
+            }
+        }
+    }
+    gain
+}
+
+/// The box (u_min, v_min, u_max, v_max) of the lens image of a pinhole
+/// ellipse, from 64 points of its boundary.
+fn distorted_ellipse_box(intr: &Intrinsics, lens: &Distortion, img: &SphereImage) -> [f64; 4] {
+    let [mu, mv] = img.major_axis;
+    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    for k in 0..64 {
+        let t = std::f64::consts::TAU * k as f64 / 64.0;
+        let (a, c) = (img.semi_major * t.cos(), img.semi_minor * t.sin());
+        let (u, v) = (img.centre[0] + a * mu - c * mv, img.centre[1] + a * mv + c * mu);
+        let [du, dv] = distort_pixel(intr, lens, u, v);
+        b = [b[0].min(du), b[1].min(dv), b[2].max(du), b[3].max(dv)];
+    }
+    b
 }
 
 /// The bound ṡ (module docs) on how fast robot `j`'s marker image moves in

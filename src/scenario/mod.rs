@@ -25,19 +25,21 @@ use crate::model::graph::Graph;
 use crate::model::kinematics::{ArmGeometry, StereoMount};
 use crate::model::leaders::LeaderTrajectory;
 use crate::model::stereo::StereoParams;
-use crate::vision::camera::Intrinsics;
+use crate::vision::camera::{Intrinsics, RigCalibration};
+use crate::vision::lens::Distortion;
 
 pub use options::{BetweenFrames, Desired, Extraction, NoiseParams, RenderOptions, VelocitySource};
 pub use overrides::{Override, plain_value};
 
 /// The built-in scenarios, by name.
-pub const BUILTIN_NAMES: &[&str] = &["paper", "large"];
+pub const BUILTIN_NAMES: &[&str] = &["paper", "large", "wide_lens"];
 
 /// Source text of the built-in scenario `name`.
 pub fn builtin_source(name: &str) -> Option<&'static str> {
     match name {
         "paper" => Some(include_str!("../../scenarios/paper.toml")),
         "large" => Some(include_str!("../../scenarios/large.toml")),
+        "wide_lens" => Some(include_str!("../../scenarios/wide_lens.toml")),
         _ => None,
     }
 }
@@ -90,6 +92,11 @@ pub struct Scenario {
     seed: u64,
     arm: ArmGeometry,
     intrinsics: Intrinsics,
+    /// True lenses of the left and right cameras.
+    lens: [Distortion; 2],
+    /// The lenses the extractor undistorts with (`[noise]
+    /// assumed_distortion`, default the true ones).
+    assumed_lens: [Distortion; 2],
     mount: StereoMount,
     camera_rate_hz: f64,
     marker: MarkerParams,
@@ -238,6 +245,48 @@ impl Scenario {
 
     pub fn intrinsics(&self) -> &Intrinsics {
         &self.intrinsics
+    }
+
+    /// The true lenses, left and right camera (`[camera] distortion`,
+    /// `distortion_right`).
+    pub fn lens(&self) -> &[Distortion; 2] {
+        &self.lens
+    }
+
+    /// The lenses the vision side believes, left and right.
+    pub fn assumed_lens(&self) -> &[Distortion; 2] {
+        &self.assumed_lens
+    }
+
+    /// The intrinsics the vision side and the controllers believe: the
+    /// true ones with the principal point moved by `[noise]
+    /// principal_point_error` (f̂ is in [`Scenario::controller_stereo`]).
+    pub fn assumed_intrinsics(&self) -> Intrinsics {
+        let [du, dv] = self.noise.principal_point_error;
+        Intrinsics {
+            cx: self.intrinsics.cx + du,
+            cy: self.intrinsics.cy + dv,
+            ..self.intrinsics
+        }
+    }
+
+    /// Whether a camera has a lens or the calibration is off in its lens or
+    /// principal point: the measurements then map pixels through the lenses
+    /// ([`crate::vision::lens`]); otherwise they take the pinhole path, bit
+    /// for bit as without these keys.
+    pub fn uses_lens_model(&self) -> bool {
+        !self.rig_calibration().is_pinhole()
+    }
+
+    /// The rig's true and believed cameras (see
+    /// [`Scenario::uses_lens_model`]).
+    pub fn rig_calibration(&self) -> RigCalibration {
+        RigCalibration {
+            intrinsics: self.intrinsics,
+            lens: self.lens,
+            assumed: self.assumed_intrinsics(),
+            assumed_lens: self.assumed_lens,
+        }
     }
 
     pub fn mount(&self) -> &StereoMount {

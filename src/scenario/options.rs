@@ -31,6 +31,13 @@ pub struct NoiseParams {
     pub focal_scale: f64,
     /// The controller's B̂ = B × this. Default 1.
     pub baseline_scale: f64,
+    /// The lens `[k1, k2, p1, p2, k3]` the extractor undistorts with (both
+    /// cameras); `None` (the default): each camera's true
+    /// `camera.distortion`. A wrong one is a calibration error.
+    pub assumed_distortion: Option<[f64; 5]>,
+    /// Error of the principal point the vision side and the controller
+    /// believe, (du, dv) px: their ĉ = c + this. Default (0, 0).
+    pub principal_point_error: [f64; 2],
 }
 
 impl Default for NoiseParams {
@@ -45,6 +52,8 @@ impl Default for NoiseParams {
             blur_subframes: 1,
             focal_scale: 1.0,
             baseline_scale: 1.0,
+            assumed_distortion: None,
+            principal_point_error: [0.0; 2],
         }
     }
 }
@@ -84,6 +93,7 @@ impl NoiseParams {
         non_negative("noise.exposure_s", self.exposure_s)?;
         positive("noise.focal_scale", self.focal_scale)?;
         positive("noise.baseline_scale", self.baseline_scale)?;
+        finite("noise.principal_point_error", &self.principal_point_error)?;
         if self.blur_subframes == 0 || self.blur_subframes > 64 {
             return Err(format!(
                 "`noise.blur_subframes` must be in 1..=64, got {}",

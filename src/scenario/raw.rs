@@ -82,6 +82,11 @@ pub(super) struct RawCamera {
     pub(super) mount_behind_tip: f64,
     pub(super) mount_height: f64,
     pub(super) rate_hz: f64,
+    /// Brown–Conrady `[k1, k2, p1, p2, k3]` of both cameras (OpenCV's
+    /// order); default none.
+    pub(super) distortion: [f64; 5],
+    /// The right camera's, where it differs from `distortion`.
+    pub(super) distortion_right: Option<[f64; 5]>,
 }
 
 impl Default for RawCamera {
@@ -99,6 +104,8 @@ impl Default for RawCamera {
             mount_behind_tip: m.behind_tip,
             mount_height: m.height,
             rate_hz: 100.0,
+            distortion: [0.0; 5],
+            distortion_right: None,
         }
     }
 }

@@ -6,6 +6,7 @@
 use nalgebra::Vector2;
 use toml::Spanned;
 
+use super::options::Extraction;
 use super::raw::{
     RawArm, RawCamera, RawController, RawElbow, RawMarker, RawPlant, RawRbfCentres, RawRbfInput, RawScenario,
 };
@@ -19,6 +20,7 @@ use crate::model::leaders::LeaderTrajectory;
 use crate::model::rbf::{RbfCentres, RbfParams};
 use crate::model::stereo::Damping;
 use crate::vision::camera::Intrinsics;
+use crate::vision::lens::{Distortion, check_monotonic};
 
 /// Upper bounds that keep a typo from asking for days of work or memory.
 pub(super) const MAX_CONTROL_STEPS: f64 = 1e9;
@@ -65,6 +67,8 @@ impl TryFrom<&RawArm> for ArmGeometry {
 /// The `[camera]` table: the intrinsics, the mast and the frame rate.
 pub(super) struct Camera {
     pub intrinsics: Intrinsics,
+    /// The true lenses, left and right.
+    pub lens: [Distortion; 2],
     pub mount: StereoMount,
     /// Frames per second.
     pub rate_hz: f64,
@@ -94,8 +98,14 @@ impl TryFrom<&RawCamera> for Camera {
             finite("camera.cy", &[cy])?;
             intrinsics.cy = cy;
         }
+        let left = checked_lens("camera.distortion", &intrinsics, c.distortion)?;
+        let right = match c.distortion_right {
+            Some(d) => checked_lens("camera.distortion_right", &intrinsics, d)?,
+            None => left,
+        };
         Ok(Camera {
             intrinsics,
+            lens: [left, right],
             mount: StereoMount {
                 behind_tip: c.mount_behind_tip,
                 height: c.mount_height,
@@ -104,6 +114,15 @@ impl TryFrom<&RawCamera> for Camera {
             rate_hz: c.rate_hz,
         })
     }
+}
+
+/// A lens `key` gives, refused where a coefficient is not finite or the
+/// mapping is not monotonic over the image (vision::lens::check_monotonic).
+pub(super) fn checked_lens(key: &str, intr: &Intrinsics, c: [f64; 5]) -> Result<Distortion, String> {
+    finite(key, &c)?;
+    let lens = Distortion::from_array(c);
+    check_monotonic(intr, &lens).map_err(|e| format!("`{key}` = {c:?}: {e}"))?;
+    Ok(lens)
 }
 
 impl TryFrom<&RawMarker> for MarkerParams {
@@ -315,7 +334,24 @@ impl Validator<'_> {
         let plant = self.table(PlantParams::try_from(&raw.plant))?;
         let controller = self.table(Controller::from_raw(&raw.controller, 1.0 / camera.rate_hz))?;
         self.table(raw.noise.check(1.0 / camera.rate_hz))?;
+        let assumed_lens = match raw.noise.assumed_distortion {
+            Some(c) => {
+                let d = self.table(checked_lens("noise.assumed_distortion", &camera.intrinsics, c))?;
+                [d, d]
+            }
+            None => camera.lens,
+        };
         self.table(raw.render.check(MAX_IMAGE_SIDE))?;
+        let pinhole =
+            camera.lens.iter().chain(&assumed_lens).all(|d| d.is_none()) && raw.noise.principal_point_error == [0.0; 2];
+        if raw.render.extract == Extraction::Gpu && !pinhole {
+            return Err(self.err(
+                None,
+                "`render.extract` = \"gpu\" measures blobs in the image plane, not through a lens: with \
+                 `camera.distortion`, `noise.assumed_distortion` or `noise.principal_point_error` use \"cpu\" or \"auto\""
+                    .to_string(),
+            ));
+        }
         let ids = self.ids(&raw)?;
         let followers = self.followers(&raw, &arm)?;
         self.check_law_keys(&raw.controller, &followers)?;
@@ -329,6 +365,8 @@ impl Validator<'_> {
             seed: raw.seed,
             arm,
             intrinsics: camera.intrinsics,
+            lens: camera.lens,
+            assumed_lens,
             mount: camera.mount,
             camera_rate_hz: camera.rate_hz,
             marker,

@@ -1,6 +1,9 @@
 //! The analytic measurement: exact pinhole projection of each marker
 //! centre into both cameras, with field-of-view and behind-camera checks,
-//! plus optional centroid jitter (`[noise] centroid_sigma_px`). The own
+//! plus optional centroid jitter (`[noise] centroid_sigma_px`). With a
+//! lens or a calibration error in it (`Scenario::uses_lens_model`) the
+//! centre's image goes through the true lens and back through the
+//! believed one and principal point, as an exact centroid would. The own
 //! marker is projected exactly (the set-point a follower is taught). The
 //! neighbours' true velocity comes along for `[controller] velocity =
 //! "exact"`.
@@ -13,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use super::measurement::{Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker};
 use crate::error::Result;
 use crate::scenario::{Scenario, VelocitySource};
-use crate::vision::camera::project_stereo;
+use crate::vision::camera::{project_stereo, project_stereo_through_lens};
 use crate::vision::noise::jitter_observation;
 use crate::world::WorldSnapshot;
 
@@ -54,6 +57,12 @@ impl Measurement for Analytic {
             return Ok(None);
         };
         let stereo = scenario.stereo();
+        let rig = scenario.uses_lens_model().then(|| scenario.rig_calibration());
+        let baseline = scenario.mount().baseline;
+        let project = |cam, p| match &rig {
+            Some(rig) => project_stereo_through_lens(rig, baseline, cam, p),
+            None => project_stereo(scenario.intrinsics(), &stereo, cam, p),
+        };
         let sigma = scenario.noise().centroid_sigma_px;
         let exact_velocity = scenario.velocity() == VelocitySource::Exact;
         let followers = (0..scenario.followers().len())
@@ -66,8 +75,7 @@ impl Measurement for Analytic {
                         let r = &world.robots[j];
                         NeighbourMeasurement {
                             robot: j,
-                            observation: project_stereo(scenario.intrinsics(), &stereo, cam, &r.marker)
-                                .map(|o| jitter_observation(&o, sigma, &mut self.rng)),
+                            observation: project(cam, &r.marker).map(|o| jitter_observation(&o, sigma, &mut self.rng)),
                             velocity_cam: exact_velocity.then(|| cam.rotate_to_camera(&r.marker_velocity)),
                             ground_truth: None,
                         }
@@ -77,17 +85,12 @@ impl Measurement for Analytic {
             .collect();
         let own = (0..scenario.followers().len())
             .map(|i| {
-                project_stereo(
-                    scenario.intrinsics(),
-                    &stereo,
-                    &world.cameras[i],
-                    &world.robots[i].marker,
-                )
-                .ok()
-                .map(|observation| OwnMarker {
-                    observation,
-                    area_px: None,
-                })
+                project(&world.cameras[i], &world.robots[i].marker)
+                    .ok()
+                    .map(|observation| OwnMarker {
+                        observation,
+                        area_px: None,
+                    })
             })
             .collect();
         let set = MeasurementSet {

@@ -7,6 +7,7 @@
 
 use nalgebra::Vector3;
 
+use super::lens::{Distortion, distort_pixel, undistort_pixel};
 use crate::model::kinematics::CameraPose;
 use crate::model::stereo::{StereoObservation, StereoParams, observe_point};
 
@@ -124,6 +125,83 @@ pub fn project_stereo(
     } else {
         Err(NotSeen::OutOfView)
     }
+}
+
+/// A stereo rig's cameras as they are and as the vision side believes
+/// them: the true intrinsics and lenses make the image, the believed ones
+/// map its pixels back to the pinhole image the controller works in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigCalibration {
+    pub intrinsics: Intrinsics,
+    /// True lenses, left and right.
+    pub lens: [Distortion; 2],
+    /// Believed intrinsics (the principal point may be off).
+    pub assumed: Intrinsics,
+    /// Believed lenses, left and right.
+    pub assumed_lens: [Distortion; 2],
+}
+
+impl RigCalibration {
+    /// Whether neither camera has a lens, truly or believed, and the
+    /// principal point is believed where it is: measurements then take the
+    /// pinhole path, bit for bit as before lenses existed.
+    pub fn is_pinhole(&self) -> bool {
+        self.lens.iter().chain(&self.assumed_lens).all(|d| d.is_none())
+            && self.assumed.cx == self.intrinsics.cx
+            && self.assumed.cy == self.intrinsics.cy
+    }
+
+    /// Where the pinhole pixel `pinhole` of camera `side` (0 left, 1
+    /// right) lands in its image, through the true lens.
+    pub fn image_of(&self, side: usize, pinhole: [f64; 2]) -> [f64; 2] {
+        distort_pixel(&self.intrinsics, &self.lens[side], pinhole[0], pinhole[1])
+    }
+
+    /// The pinhole pixel the vision side takes an image pixel of camera
+    /// `side` for (through the believed principal point and lens); `None`
+    /// where the believed lens cannot be inverted there.
+    pub fn believed_pinhole(&self, side: usize, image: [f64; 2]) -> Option<[f64; 2]> {
+        undistort_pixel(&self.assumed, &self.assumed_lens[side], image[0], image[1])
+    }
+
+    /// Whether an image pixel lies on the image.
+    pub fn in_image(&self, image: [f64; 2]) -> bool {
+        let i = &self.intrinsics;
+        (-0.5..=i.width as f64 - 0.5).contains(&image[0]) && (-0.5..=i.height as f64 - 0.5).contains(&image[1])
+    }
+}
+
+/// [`project_stereo`] through lenses: each camera's pinhole image of the
+/// point goes through its true lens (field of view checked in the
+/// distorted image) and back through the believed lens and principal
+/// point, as the vision side would measure it from an exact centroid;
+/// (x1, x2, y) are then taken about the believed principal point, y the
+/// mean of the two rows as stereo matching takes it. With true beliefs
+/// this is the pinhole observation (to the lens inversion's precision).
+pub fn project_stereo_through_lens(
+    rig: &RigCalibration,
+    baseline: f64,
+    left: &CameraPose,
+    p_world: &Vector3<f64>,
+) -> Result<StereoObservation, NotSeen> {
+    let mut seen = [[0.0; 2]; 2];
+    for (side, pose) in left.stereo_pair(baseline).iter().enumerate() {
+        let x_cam = pose.to_camera(p_world);
+        if x_cam[2].is_nan() || x_cam[2] < rig.intrinsics.near {
+            return Err(NotSeen::Behind);
+        }
+        let image = rig.image_of(side, rig.intrinsics.project(&x_cam));
+        if !rig.in_image(image) {
+            return Err(NotSeen::OutOfView);
+        }
+        seen[side] = rig.believed_pinhole(side, image).ok_or(NotSeen::OutOfView)?;
+    }
+    let c = &rig.assumed;
+    Ok(StereoObservation {
+        x1: seen[0][0] - c.cx,
+        x2: seen[1][0] - c.cx,
+        y: 0.5 * (seen[0][1] + seen[1][1]) - c.cy,
+    })
 }
 
 /// The image of a sphere: an ellipse whose centre is not the projection of

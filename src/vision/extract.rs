@@ -21,6 +21,7 @@
 
 use super::camera::Intrinsics;
 use super::image::{ImageRgba, ViewRgba, WindowRgba};
+use super::undistort::UndistortMap;
 
 /// Parameters of the extractor. Defaults suit the palette and noise up to
 /// σ ≈ 10 grey levels.
@@ -53,12 +54,15 @@ impl Default for ExtractorParams {
 pub struct Blob {
     /// Palette index = robot index.
     pub robot: usize,
-    /// Σ α: the blob's area in pixels.
+    /// Σ α: the blob's area in pixels (with a lens: in the pinhole image,
+    /// Σ α × each pixel's pinhole area).
     pub area_px: f64,
-    /// Projection of the marker centre (sphere bias corrected), px.
+    /// Projection of the marker centre (sphere bias corrected), px; with a
+    /// lens in the pinhole (undistorted) image.
     pub u: f64,
     pub v: f64,
-    /// Coverage-weighted centroid: the image ellipse's centre, px.
+    /// Coverage-weighted centroid in the image, px: without a lens the
+    /// image ellipse's centre.
     pub centroid_u: f64,
     pub centroid_v: f64,
     /// Inclusive bounding box of the labelled pixels: u_min, v_min, u_max, v_max.
@@ -220,6 +224,21 @@ impl Extractor {
     /// and order. Colours that may go on outside the windows are listed in
     /// [`Extracted::cut`].
     pub fn extract_view(&mut self, view: &ViewRgba, intrinsics: &Intrinsics) -> Extracted {
+        self.extract_view_through(view, intrinsics, None)
+    }
+
+    /// As [`Extractor::extract_view`], through a lens: each blob pixel
+    /// enters the refinement at its pinhole position with its pinhole area
+    /// (`lens`, the believed lens tabulated over the image), so that the
+    /// centroid, the area and the sphere-bias correction are the pinhole
+    /// image's (`intrinsics`: the believed ones). Labelling, components and
+    /// boxes stay in the image.
+    pub fn extract_view_through(
+        &mut self,
+        view: &ViewRgba,
+        intrinsics: &Intrinsics,
+        lens: Option<&UndistortMap>,
+    ) -> Extracted {
         let (w, h) = (view.width as usize, view.height as usize);
         let n = w * h;
         if self.labels.len() == n {
@@ -306,9 +325,9 @@ impl Extractor {
                 cut[l] = true;
                 continue;
             };
-            if let Some(mut blob) = self.refine(window, view.width, view.height, robot, bbox) {
+            if let Some((mut blob, pinhole)) = self.refine(window, view.width, view.height, robot, bbox, lens) {
                 blob.rejected_components = components[l] - 1;
-                let [u, v] = sphere_bias_corrected(intrinsics, blob.centroid_u, blob.centroid_v, blob.area_px);
+                let [u, v] = sphere_bias_corrected(intrinsics, pinhole[0], pinhole[1], blob.area_px);
                 blob.u = u;
                 blob.v = v;
                 blobs.push(blob);
@@ -370,7 +389,17 @@ impl Extractor {
         }
     }
 
-    fn refine(&self, img: &WindowRgba, w: u32, h: u32, robot: usize, bbox: [u32; 4]) -> Option<Blob> {
+    /// The blob of `robot` whose labelled box is `bbox`, and its centroid
+    /// in the pinhole image (the image's own without a lens).
+    fn refine(
+        &self,
+        img: &WindowRgba,
+        w: u32,
+        h: u32,
+        robot: usize,
+        bbox: [u32; 4],
+        lens: Option<&UndistortMap>,
+    ) -> Option<(Blob, [f64; 2])> {
         let own = robot as u16 + 1;
         let c = self.palette[robot].map(|v| v as f64);
         let (c_sum, det) = coverage_system(self.palette[robot]);
@@ -404,6 +433,8 @@ impl Extractor {
         };
         let snap = (3.5 * sigma).clamp(MIN_SNAP, 0.4);
         let (mut sa, mut su, mut sv) = (0.0, 0.0, 0.0);
+        // The same sums over the pixels' pinhole positions and areas.
+        let (mut pa, mut pu, mut pv) = (0.0, 0.0, 0.0);
         for v in win[1]..=win[3] {
             for u in win[0]..=win[2] {
                 let i = (v * w + u) as usize;
@@ -421,19 +452,36 @@ impl Extractor {
                 sa += a;
                 su += a * u as f64;
                 sv += a * v as f64;
+                if let Some(map) = lens {
+                    let ([x, y], area) = map.at(u, v);
+                    let weight = a * area;
+                    pa += weight;
+                    pu += weight * x;
+                    pv += weight * y;
+                }
             }
         }
-        (sa > 0.0).then(|| Blob {
-            robot,
-            area_px: sa,
-            u: su / sa,
-            v: sv / sa,
-            centroid_u: su / sa,
-            centroid_v: sv / sa,
-            bbox,
-            touches_border: touches_border(bbox, w, h),
-            rejected_components: 0,
-        })
+        if sa <= 0.0 {
+            return None;
+        }
+        let (area_px, pinhole) = match lens {
+            Some(_) => (pa, [pu / pa, pv / pa]),
+            None => (sa, [su / sa, sv / sa]),
+        };
+        Some((
+            Blob {
+                robot,
+                area_px,
+                u: pinhole[0],
+                v: pinhole[1],
+                centroid_u: su / sa,
+                centroid_v: sv / sa,
+                bbox,
+                touches_border: touches_border(bbox, w, h),
+                rejected_components: 0,
+            },
+            pinhole,
+        ))
     }
 }
 

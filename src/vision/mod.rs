@@ -6,6 +6,8 @@
 pub mod camera;
 pub mod extract;
 pub mod image;
+pub mod lens;
 pub mod noise;
 pub mod stereo_match;
 pub mod truth;
+pub mod undistort;

@@ -8,6 +8,7 @@ use nalgebra::Vector3;
 
 use super::camera::{Intrinsics, sphere_image};
 use super::extract::Blob;
+use super::lens::{Distortion, distort_pixel};
 use crate::model::kinematics::CameraPose;
 
 /// The true reason a neighbour went unmeasured.
@@ -100,6 +101,11 @@ pub struct MarkerTruth {
     pub u: Option<f64>,
     pub v: Option<f64>,
     pub area_px: Option<f64>,
+    /// Through a lens (`None` for the pinhole): the sphere centre's image
+    /// through the true lens, px ...
+    pub truth_distorted: Option<[f64; 2]>,
+    /// ... and the extractor's blob centroid in the image.
+    pub distorted: Option<[f64; 2]>,
 }
 
 /// Which camera of a follower's pair.
@@ -130,9 +136,11 @@ pub struct ViewTruth {
 /// What each camera sees, in the order F1 left, F1 right, F2 left, …
 /// (`cameras` are the followers' left-camera poses): every marker whose
 /// image ellipse lies in front of the camera and whose centre falls inside
-/// the image (occlusion is not considered here).
+/// the image (occlusion is not considered here). With `lens` (left and
+/// right) the centre's image is taken through it, inside the image.
 pub fn stereo_truth(
     intr: &Intrinsics,
+    lens: Option<&[Distortion; 2]>,
     baseline: f64,
     radius: f64,
     cameras: &[CameraPose],
@@ -140,14 +148,20 @@ pub fn stereo_truth(
 ) -> Vec<ViewTruth> {
     let mut out = Vec::with_capacity(2 * cameras.len());
     for (i, left) in cameras.iter().enumerate() {
-        for (side, pose) in [Side::Left, Side::Right].into_iter().zip(left.stereo_pair(baseline)) {
+        for (k, (side, pose)) in [Side::Left, Side::Right]
+            .into_iter()
+            .zip(left.stereo_pair(baseline))
+            .enumerate()
+        {
             let markers = markers
                 .iter()
                 .enumerate()
                 .filter_map(|(j, p)| {
                     let img = sphere_image(intr, &pose.to_camera(p), radius)?;
                     let [u, v] = img.centre_projection;
-                    intr.contains(u - intr.cx, v - intr.cy).then(|| MarkerTruth {
+                    let truth_distorted = lens.map(|l| distort_pixel(intr, &l[k], u, v));
+                    let [iu, iv] = truth_distorted.unwrap_or([u, v]);
+                    intr.contains(iu - intr.cx, iv - intr.cy).then(|| MarkerTruth {
                         robot: j,
                         own: j == i,
                         truth_u: u,
@@ -160,6 +174,8 @@ pub fn stereo_truth(
                         u: None,
                         v: None,
                         area_px: None,
+                        truth_distorted,
+                        distorted: None,
                     })
                 })
                 .collect();
@@ -182,6 +198,9 @@ pub fn add_extracted(truth: &mut [ViewTruth], blobs: &[Vec<Blob>]) {
                 m.u = Some(b.u);
                 m.v = Some(b.v);
                 m.area_px = Some(b.area_px);
+                if m.truth_distorted.is_some() {
+                    m.distorted = Some([b.centroid_u, b.centroid_v]);
+                }
             }
         }
     }

@@ -24,6 +24,7 @@ use stereoservo::world::WorldSnapshot;
 fn truth(sc: &Scenario, world: &WorldSnapshot) -> Vec<ViewTruth> {
     stereo_truth(
         sc.intrinsics(),
+        None,
         sc.mount().baseline,
         sc.marker().radius,
         &world.cameras,

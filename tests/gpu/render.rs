@@ -167,6 +167,7 @@ fn a_marker_behind_another_on_the_same_line_of_sight_is_hidden() {
         view: view_matrix(&cam),
         proj: pinhole_projection(sc.intrinsics(), FAR_PLANE),
         pinhole: Some(*sc.intrinsics()),
+        lens: None,
     };
     let mut renderer = Renderer::new(&ctx, 640, 640, 1, &RenderOptions::default()).unwrap();
     let img = &renderer.render(&ctx, &scene, &[view]).unwrap()[0];
