@@ -8,6 +8,7 @@
 mod common;
 
 mod commands;
+mod lens;
 mod outputs;
 mod overrides;
 mod reliability;

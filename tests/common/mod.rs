@@ -93,6 +93,29 @@ pub fn summary(out: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
 }
 
+/// `run` with `args` (after `run --quiet --no-mcap --out DIR`): per
+/// follower its id, final containment error (m) and whether it ends in
+/// the hull.
+pub fn run_containment(args: &[&str]) -> Vec<(String, f64, bool)> {
+    let dir = tempfile::tempdir().unwrap();
+    let mut all = vec!["run", "--quiet", "--no-mcap", "--out", dir.path().to_str().unwrap()];
+    all.extend_from_slice(args);
+    let o = stereoservo(&all);
+    assert!(o.status.success(), "{}", stderr(&o));
+    summary(dir.path())["followers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| {
+            (
+                f["id"].as_str().unwrap().to_string(),
+                f["final_containment_error_m"].as_f64().unwrap(),
+                f["hull_entry_time_s"].is_number(),
+            )
+        })
+        .collect()
+}
+
 /// `check` on scenario `text`: exit 2, the file named, no panic, and every
 /// needle in the message.
 pub fn refused(text: &str, needles: &[&str]) {

@@ -11,6 +11,7 @@ mod closed_loop_rendered;
 mod extract;
 mod golden;
 mod gpu_moments;
+mod lens;
 mod pipelining;
 mod render;
 mod roi;

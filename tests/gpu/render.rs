@@ -17,7 +17,7 @@ use crate::common;
 /// Coverage α of `colour` in a pixel that holds that colour plus any grey
 /// (background, links, posts are all grey): p = α c + γ (1, 1, 1), solved
 /// by least squares; `None` if the residual shows another colour.
-fn coverage(pixel: [u8; 4], colour: [u8; 3], tol: f64) -> Option<f64> {
+pub(crate) fn coverage(pixel: [u8; 4], colour: [u8; 3], tol: f64) -> Option<f64> {
     let p = [pixel[0] as f64, pixel[1] as f64, pixel[2] as f64];
     let c = colour.map(|v| v as f64);
     let (cc, c1, p_c, p_1) = (
@@ -37,7 +37,7 @@ fn coverage(pixel: [u8; 4], colour: [u8; 3], tol: f64) -> Option<f64> {
 
 /// Coverage-weighted centroid of an isolated marker inside `bbox`, or
 /// `None` if any pixel there holds something else.
-fn centroid(img: &Image, colour: [u8; 3], bbox: [i64; 4]) -> Option<[f64; 2]> {
+pub(crate) fn centroid(img: &Image, colour: [u8; 3], bbox: [i64; 4]) -> Option<[f64; 2]> {
     let (mut sw, mut su, mut sv) = (0.0, 0.0, 0.0);
     for v in bbox[2]..=bbox[3] {
         for u in bbox[0]..=bbox[1] {
