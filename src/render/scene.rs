@@ -206,20 +206,24 @@ pub fn mesh_vertices(mesh: Mesh) -> Vec<Vertex> {
     }
 }
 
-/// Pieces the long axis of a mesh is cut into for views through a lens: a
-/// lens bends straight edges, a vertex mapping only moves corners, so a
-/// link (a cube stretched along x) and a post or joint (a cylinder along
-/// z) are cut across that axis; their short cross-sections bend by far
-/// less than a pixel. The outline test (tests/gpu/lens.rs) measures the
-/// chord error left.
-pub const LENS_PIECES: usize = 32;
+/// Pieces a link's long axis is cut into for views through a lens: a lens
+/// bends straight edges, a vertex mapping only moves corners, so a link (a
+/// cube stretched along x) is cut across its length; its short
+/// cross-section bends by far less than a pixel. The outline test
+/// (tests/gpu/lens.rs) holds the chord error left under half a pixel.
+pub const LENS_PIECES: usize = 24;
 
-/// [`mesh_vertices`] cut for views through a lens ([`LENS_PIECES`]).
+/// The same for posts and joints (cylinders along z), a few centimetres
+/// long: their 24- or 48-gon rings already follow the bend.
+pub const LENS_CYLINDER_PIECES: usize = 2;
+
+/// [`mesh_vertices`] cut for views through a lens ([`LENS_PIECES`],
+/// [`LENS_CYLINDER_PIECES`]).
 pub fn lens_mesh_vertices(mesh: Mesh) -> Vec<Vertex> {
     match mesh {
         Mesh::Cube => cube_cut(LENS_PIECES),
-        Mesh::Cylinder => cylinder_cut(48, LENS_PIECES),
-        Mesh::CylinderCoarse => cylinder_cut(24, LENS_PIECES),
+        Mesh::Cylinder => cylinder_cut(48, LENS_CYLINDER_PIECES),
+        Mesh::CylinderCoarse => cylinder_cut(24, LENS_CYLINDER_PIECES),
         Mesh::Sphere => sphere(48, 24),
     }
 }
