@@ -201,6 +201,8 @@ mod tests {
                 ("proj".to_string(), offset_of!(ViewUniform, proj) as u32),
                 ("view".to_string(), offset_of!(ViewUniform, view) as u32),
                 ("intrinsics".to_string(), offset_of!(ViewUniform, intrinsics) as u32),
+                ("lens".to_string(), offset_of!(ViewUniform, lens) as u32),
+                ("lens_k3".to_string(), offset_of!(ViewUniform, lens_k3) as u32),
             ]
         );
         let moments = moments_shader();

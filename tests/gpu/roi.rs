@@ -108,6 +108,14 @@ fn roi_measures_what_whole_frames_do_on_large() {
     assert_same_measurements("large", "large", "2", &[]);
 }
 
+/// Through a lens the tracker's windows, the culling and its truth check
+/// go through the lens too.
+#[test]
+fn roi_measures_what_whole_frames_do_through_a_wide_lens() {
+    let Some(_ctx) = common::gpu() else { return };
+    assert_same_measurements("wide_lens", "wide_lens", "4", &[]);
+}
+
 #[test]
 fn roi_measures_what_whole_frames_do_with_pixel_and_shot_noise() {
     let Some(_ctx) = common::gpu() else { return };
