@@ -17,12 +17,14 @@
 //! validated configuration) → [`world`] (the true state at an instant) →
 //! [`sim`] (the loop and its `Measurement` and `SampleSink` seams, the
 //! analytic measurement; no GPU) → [`render`] (wgpu) → [`rendered`] (the
-//! measurement through pixels) → [`record`] (files) → [`sweep`],
-//! [`bench`] and the command line.
+//! measurement through pixels) → [`record`] (files) → [`job`] (one run
+//! as the command line and Python start it), [`sweep`], [`bench`] and the
+//! command line.
 
 pub mod bench;
 pub mod control;
 pub mod error;
+pub mod job;
 pub mod model;
 pub mod record;
 pub mod render;

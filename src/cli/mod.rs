@@ -7,7 +7,6 @@
 
 mod bench;
 mod check;
-mod outputs;
 mod render;
 mod run;
 mod sweep;

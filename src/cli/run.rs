@@ -3,23 +3,15 @@
 //! interrupted.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 use anyhow::Result;
 use clap::Args;
 
-use stereoservo::Error;
-use stereoservo::record::csv::TimeseriesCsv;
-use stereoservo::record::frames::FrameWriter;
-use stereoservo::record::mcap::McapRecorder;
-use stereoservo::record::summary::{sight_statement, summary_json};
-use stereoservo::record::{prepare_output_dir, write_atomic};
-use stereoservo::render::{self, GpuContext};
-use stereoservo::rendered::Rendered;
+use stereoservo::job::{MeasureKind, RunJob, run_job};
+use stereoservo::record::summary::sight_statement;
 use stereoservo::scenario::{Override, Scenario};
-use stereoservo::sim::{self, Analytic, Measurement};
+use stereoservo::sim;
 
-use super::outputs::Outputs;
 use super::{Measure, ScenarioArgs, bad_input};
 
 #[derive(Debug, Args)]
@@ -134,177 +126,46 @@ fn configured_scenario(args: &RunArgs) -> Result<Scenario> {
     if args.no_rbf {
         shorthands.push(Override::flag("--no-rbf", "controller.rbf", false));
     }
-    let scenario = args.scenario.load(shorthands)?;
-    if args.image_every == 0 {
-        return Err(bad_input("--image-every must be at least 1".into()));
-    }
-    if (args.frames || args.video) && args.measure == Measure::Analytic {
-        return Err(bad_input(
-            "--frames writes the rendered camera images: use --measure rendered".into(),
-        ));
-    }
-    if args.measure == Measure::Analytic && scenario.noise().touches_pixels() {
-        return Err(bad_input(
-            "[noise] pixel_sigma, full_well and exposure_s act on rendered images, which --measure analytic \
-             has none of; set them to 0, or use centroid_sigma_px / --noise-px"
-                .into(),
-        ));
-    }
-    Ok(scenario)
-}
-
-/// What `run` writes into its output directory.
-fn run_owns(name: &str) -> bool {
-    matches!(
-        name,
-        "summary.json" | "timeseries.csv" | "run.mcap" | "plots" | "frames" | "overview.mp4"
-    )
+    Ok(args.scenario.load(shorthands)?)
 }
 
 pub(super) fn run(args: RunArgs) -> Result<()> {
-    let scenario = configured_scenario(&args)?;
-    let wants_frames = args.frames || args.video;
-    // The GPU before any file: a machine without an adapter fails with
-    // nothing written and nothing of an earlier run removed. One context
-    // serves the measurement and the frame writer.
-    let (mut measurement, ctx): (Box<dyn Measurement>, Option<Arc<GpuContext>>) = match args.measure {
-        Measure::Analytic => (Box::new(Analytic::new(scenario.seed())), None),
-        Measure::Rendered => {
-            render::check_distinct_colours(&scenario)?;
-            let ctx = Arc::new(GpuContext::new()?);
-            let mut rendered = Rendered::new(ctx.clone(), &scenario)?;
-            rendered.inject_gpu_loss_at(args.inject_gpu_loss_at);
-            if wants_frames || !args.no_mcap {
-                rendered.keep_images_every(args.image_every);
-            }
-            (Box::new(rendered), Some(ctx))
-        }
+    let job = RunJob {
+        scenario: configured_scenario(&args)?,
+        measure: match args.measure {
+            Measure::Rendered => MeasureKind::Rendered,
+            Measure::Analytic => MeasureKind::Analytic,
+        },
+        out: Some(args.out.clone()),
+        mcap: !args.no_mcap,
+        frames: args.frames,
+        video: args.video,
+        image_every: args.image_every,
+        force: args.force,
+        announce: !args.quiet,
+        inject_nan_at: args.inject_nan_at,
+        inject_gpu_loss_at: args.inject_gpu_loss_at,
     };
-    prepare_output_dir(&args.out, &run_owns, args.force)?;
-    let summary_path = args.out.join("summary.json");
-    let csv = TimeseriesCsv::create(&args.out.join("timeseries.csv"), &scenario)?;
-    if let Some(a) = measurement.adapter() {
-        log::info!("adapter: {} ({})", a.name, a.backend);
-    }
+    let outcome = run_job(&job, interrupted)?;
+    let report = &outcome.report;
     if !args.quiet {
-        if let Some(a) = measurement.adapter() {
-            eprintln!("adapter: {} ({})", a.name, a.backend);
-        }
-        eprintln!(
-            "running `{}`: {} followers, {} leaders, {} s at dt = {} s, camera {} Hz, measure {}",
-            scenario.name(),
-            scenario.followers().len(),
-            scenario.leaders().len(),
-            scenario.duration(),
-            scenario.dt(),
-            scenario.camera_rate_hz(),
-            measurement.name()
-        );
-    }
-    let frames = match (&ctx, wants_frames) {
-        (Some(ctx), true) => Some(FrameWriter::new(
-            ctx.clone(),
-            &args.out.join("frames"),
-            &scenario,
-            args.image_every,
-        )?),
-        _ => None,
-    };
-    let mcap = if args.no_mcap {
-        None
-    } else {
-        Some(McapRecorder::create(
-            &args.out.join("run.mcap"),
-            &scenario,
-            args.image_every,
-        )?)
-    };
-    let mut outputs = Outputs::new(&scenario, csv, frames, mcap, !args.quiet, interrupted);
-    let ended = sim::Simulation::new(&scenario)
-        .with_nan_torque_at(args.inject_nan_at)
-        .run_to_end(measurement.as_mut(), &mut outputs);
-    let report = ended.report;
-    // Everything up to a failure is still worth having: every output is
-    // finished, the summary says how the run ended. The first failure is
-    // the one reported; later ones (a full disk while finishing) only warn.
-    let mut failure = ended.failure;
-    let memory = outputs.finish(&mut failure, report.ended_at_s);
-    if args.video && failure.is_none() {
-        make_video(&args.out, &scenario, args.image_every, args.quiet);
-    }
-    let mut summary = summary_json(&scenario, &report, failure.as_ref());
-    summary["memory"] = serde_json::json!(
-        memory
-            .iter()
-            .map(|(t, m)| serde_json::json!({ "t_s": t, "rss_mb": m.rss_mb, "peak_rss_mb": m.peak_rss_mb }))
-            .collect::<Vec<_>>()
-    );
-    keep(
-        &mut failure,
-        write_atomic(&summary_path, |w| {
-            serde_json::to_writer_pretty(&mut *w, &summary)?;
-            writeln!(w)
-        }),
-    );
-    keep(
-        &mut failure,
-        stereoservo::record::figures::write_figures(&args.out).map(|_| ()),
-    );
-    if !args.quiet {
-        print_report(&report, &args.out);
+        print_report(report, &args.out);
     }
     // What was lost ends the run, on stderr, whether or not it succeeded.
-    for line in sight_statement(&report) {
+    for line in sight_statement(report) {
         eprintln!("sight: {line}");
     }
-    match failure {
+    match outcome.failure {
         None => Ok(()),
         Some(e) => {
             eprintln!(
                 "the run stopped at t = {:.3} s; {} holds everything up to then (summary.json: \"status\": \"{}\")",
                 report.ended_at_s,
                 args.out.display(),
-                summary["status"].as_str().unwrap_or("failed")
+                outcome.summary["status"].as_str().unwrap_or("failed")
             );
             Err(e.into())
         }
-    }
-}
-
-/// Keeps the first failure of a run; later ones only warn.
-pub(super) fn keep(failure: &mut Option<Error>, result: stereoservo::Result<()>) {
-    if let Err(e) = result {
-        match failure {
-            None => *failure = Some(e),
-            Some(_) => eprintln!("warning: {e}"),
-        }
-    }
-}
-
-/// overview.mp4 from the overview frames, if ffmpeg is on PATH.
-fn make_video(out: &Path, scenario: &Scenario, every: usize, quiet: bool) {
-    let fps = (scenario.camera_rate_hz() / every as f64).max(1.0);
-    let pattern = out.join("frames").join("overview_%06d.png");
-    let status = std::process::Command::new("ffmpeg")
-        .args(["-y", "-loglevel", "error", "-framerate", &format!("{fps}"), "-i"])
-        .arg(&pattern)
-        .args(["-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"])
-        .arg(out.join("overview.mp4"))
-        .status();
-    match status {
-        Ok(s) if s.success() => {
-            if !quiet {
-                eprintln!("video: {}", out.join("overview.mp4").display());
-            }
-        }
-        Ok(s) => eprintln!(
-            "warning: ffmpeg failed ({s}); the frames are in {}",
-            out.join("frames").display()
-        ),
-        Err(_) => eprintln!(
-            "note: --video skipped, ffmpeg is not on PATH; the frames are in {}",
-            out.join("frames").display()
-        ),
     }
 }
 

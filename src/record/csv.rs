@@ -28,34 +28,7 @@ impl TimeseriesCsv {
         let tmp = super::partial_path(path);
         let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         let mut out = BufWriter::new(file);
-        let mut header = vec!["t".to_string()];
-        for f in scenario.followers() {
-            for col in [
-                "q1",
-                "q2",
-                "dq1",
-                "dq2",
-                "tau1",
-                "tau2",
-                "x",
-                "y",
-                "e_x1",
-                "e_y",
-                "e_sigma",
-                "sigma",
-                "containment_error",
-            ] {
-                header.push(format!("{}_{col}", f.id));
-            }
-            for name in f.law.diagnostic_names() {
-                header.push(format!("{}_{name}", f.id));
-            }
-        }
-        for l in scenario.leaders() {
-            header.push(format!("{}_x", l.id));
-            header.push(format!("{}_y", l.id));
-        }
-        writeln!(out, "{}", header.join(",")).map_err(|e| Error::io(&tmp, e))?;
+        writeln!(out, "{}", columns(scenario).join(",")).map_err(|e| Error::io(&tmp, e))?;
         Ok(Self {
             path: path.to_path_buf(),
             tmp,
@@ -74,39 +47,112 @@ impl TimeseriesCsv {
 
 impl SampleSink for TimeseriesCsv {
     fn sample(&mut self, s: &Sample) -> Result<()> {
-        let mut row = String::with_capacity(64 * (1 + s.followers.len()));
-        row.push_str(&fmt(s.t));
-        for f in s.followers {
-            for v in [
-                f.q[0],
-                f.q[1],
-                f.qdot[0],
-                f.qdot[1],
-                f.tau[0],
-                f.tau[1],
-                f.tip[0],
-                f.tip[1],
-                f.e[0],
-                f.e[1],
-                f.e[2],
-                f.m[2],
-                f.containment_error,
-            ] {
-                row.push(',');
-                row.push_str(&fmt(v));
+        let values = row(s);
+        let mut line = String::with_capacity(24 * values.len());
+        for (k, v) in values.iter().enumerate() {
+            if k > 0 {
+                line.push(',');
             }
-            for v in &f.diagnostics {
-                row.push(',');
-                row.push_str(&fmt(*v));
-            }
+            line.push_str(&fmt(*v));
         }
-        for p in s.leader_tips {
-            row.push(',');
-            row.push_str(&fmt(p[0]));
-            row.push(',');
-            row.push_str(&fmt(p[1]));
+        writeln!(self.out, "{line}").map_err(|e| Error::io(&self.tmp, e))
+    }
+}
+
+/// The columns of timeseries.csv for `scenario` (the module's doc).
+pub fn columns(scenario: &Scenario) -> Vec<String> {
+    let mut header = vec!["t".to_string()];
+    for f in scenario.followers() {
+        for col in [
+            "q1",
+            "q2",
+            "dq1",
+            "dq2",
+            "tau1",
+            "tau2",
+            "x",
+            "y",
+            "e_x1",
+            "e_y",
+            "e_sigma",
+            "sigma",
+            "containment_error",
+        ] {
+            header.push(format!("{}_{col}", f.id));
         }
-        writeln!(self.out, "{row}").map_err(|e| Error::io(&self.tmp, e))
+        for name in f.law.diagnostic_names() {
+            header.push(format!("{}_{name}", f.id));
+        }
+    }
+    for l in scenario.leaders() {
+        header.push(format!("{}_x", l.id));
+        header.push(format!("{}_y", l.id));
+    }
+    header
+}
+
+/// One row of timeseries.csv, in [`columns`]' order (NaN where the CSV
+/// has an empty cell).
+pub fn row(s: &Sample) -> Vec<f64> {
+    let mut row = Vec::with_capacity(1 + 16 * s.followers.len() + 2 * s.leader_tips.len());
+    row.push(s.t);
+    for f in s.followers {
+        row.extend([
+            f.q[0],
+            f.q[1],
+            f.qdot[0],
+            f.qdot[1],
+            f.tau[0],
+            f.tau[1],
+            f.tip[0],
+            f.tip[1],
+            f.e[0],
+            f.e[1],
+            f.e[2],
+            f.m[2],
+            f.containment_error,
+        ]);
+        row.extend(f.diagnostics.iter().copied());
+    }
+    for p in s.leader_tips {
+        row.extend([p[0], p[1]]);
+    }
+    row.iter_mut().for_each(|v| {
+        if !v.is_finite() {
+            *v = f64::NAN;
+        }
+    });
+    row
+}
+
+/// The time series in memory, as timeseries.csv holds it: what a run
+/// hands back to a caller that writes no files (the Python package).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Timeseries {
+    pub columns: Vec<String>,
+    /// One row per camera frame, in `columns`' order.
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Timeseries {
+    pub fn new(scenario: &Scenario) -> Self {
+        Self {
+            columns: columns(scenario),
+            rows: Vec::new(),
+        }
+    }
+
+    /// The column `name`, one value per row.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let k = self.columns.iter().position(|c| c == name)?;
+        Some(self.rows.iter().map(|r| r[k]).collect())
+    }
+}
+
+impl SampleSink for Timeseries {
+    fn sample(&mut self, s: &Sample) -> Result<()> {
+        self.rows.push(row(s));
+        Ok(())
     }
 }
 

@@ -9,6 +9,7 @@ pub mod figures;
 pub mod frames;
 pub mod mcap;
 pub mod memory;
+pub mod outputs;
 pub mod plots;
 pub mod png;
 pub mod summary;

@@ -36,6 +36,12 @@ const LAYERS: &[(&str, &[&str])] = &[
         ],
     ),
     (
+        "job",
+        &[
+            "error", "model", "control", "vision", "scenario", "world", "sim", "render", "rendered", "record",
+        ],
+    ),
+    (
         "bench",
         &[
             "error", "model", "control", "vision", "scenario", "world", "sim", "render", "rendered", "record",

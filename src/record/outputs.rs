@@ -1,23 +1,33 @@
-//! The sink of a `run`: everything the run writes as it goes
-//! (timeseries.csv, run.mcap, frames/), the progress bar, the memory
-//! record and the Ctrl-C check.
+//! The sink of a run: everything it writes as it goes (timeseries.csv,
+//! run.mcap, frames/; none of them for a caller that wants no files), the
+//! time series in memory, the progress bar, the memory record and the
+//! interruption check.
 
-use stereoservo::Error;
-use stereoservo::record::csv::TimeseriesCsv;
-use stereoservo::record::frames::FrameWriter;
-use stereoservo::record::mcap::McapRecorder;
-use stereoservo::record::memory::{MemoryUse, memory_use};
-use stereoservo::scenario::Scenario;
-use stereoservo::sim::{self, MeasurementSet};
-use stereoservo::vision::image::Image;
-use stereoservo::world::WorldSnapshot;
+use super::csv::{Timeseries, TimeseriesCsv};
+use super::frames::FrameWriter;
+use super::mcap::McapRecorder;
+use super::memory::{MemoryUse, memory_use};
+use crate::error::{Error, Result};
+use crate::scenario::Scenario;
+use crate::sim::{self, MeasurementSet};
+use crate::vision::image::Image;
+use crate::world::WorldSnapshot;
 
-use super::run::keep;
+/// Keeps the first failure of a run; later ones only warn.
+pub fn keep(failure: &mut Option<Error>, result: Result<()>) {
+    if let Err(e) = result {
+        match failure {
+            None => *failure = Some(e),
+            Some(_) => eprintln!("warning: {e}"),
+        }
+    }
+}
 
 /// Everything a run writes as it goes.
-pub(super) struct Outputs<'a> {
+pub struct Outputs<'a> {
     scenario: &'a Scenario,
-    csv: TimeseriesCsv,
+    csv: Option<TimeseriesCsv>,
+    table: Timeseries,
     frames: Option<FrameWriter>,
     mcap: Option<McapRecorder>,
     progress: Option<indicatif::ProgressBar>,
@@ -33,7 +43,7 @@ impl<'a> Outputs<'a> {
     /// when the user asked the run to stop.
     pub fn new(
         scenario: &'a Scenario,
-        csv: TimeseriesCsv,
+        csv: Option<TimeseriesCsv>,
         frames: Option<FrameWriter>,
         mcap: Option<McapRecorder>,
         progress: bool,
@@ -50,6 +60,7 @@ impl<'a> Outputs<'a> {
         Self {
             scenario,
             csv,
+            table: Timeseries::new(scenario),
             frames,
             mcap,
             progress,
@@ -61,10 +72,12 @@ impl<'a> Outputs<'a> {
     }
 
     /// Finishes every file (the first failure kept in `failure`) and
-    /// returns the memory record, its last entry at `ended_at_s`.
-    pub fn finish(self, failure: &mut Option<Error>, ended_at_s: f64) -> Vec<(f64, MemoryUse)> {
+    /// returns the time series and the memory record, its last entry at
+    /// `ended_at_s`.
+    pub fn finish(self, failure: &mut Option<Error>, ended_at_s: f64) -> (Timeseries, Vec<(f64, MemoryUse)>) {
         let Self {
             csv,
+            table,
             frames,
             mcap,
             progress,
@@ -74,7 +87,9 @@ impl<'a> Outputs<'a> {
         if let Some(bar) = progress {
             bar.finish_and_clear();
         }
-        keep(failure, csv.finish());
+        if let Some(csv) = csv {
+            keep(failure, csv.finish());
+        }
         if let Some(mut f) = frames {
             keep(failure, f.finish());
         }
@@ -84,12 +99,12 @@ impl<'a> Outputs<'a> {
         if let Some(m) = memory_use() {
             memory.push((ended_at_s, m));
         }
-        memory
+        (table, memory)
     }
 }
 
 impl sim::SampleSink for Outputs<'_> {
-    fn sample(&mut self, sample: &sim::Sample) -> stereoservo::Result<()> {
+    fn sample(&mut self, sample: &sim::Sample) -> Result<()> {
         if sample.t >= self.next_memory_t {
             self.next_memory_t += 60.0;
             if let Some(m) = memory_use() {
@@ -106,14 +121,18 @@ impl sim::SampleSink for Outputs<'_> {
                 bar.set_message(format!("{:.2}× real time", sample.t / wall));
             }
         }
-        self.csv.sample(sample)
+        self.table.sample(sample)?;
+        match &mut self.csv {
+            Some(csv) => csv.sample(sample),
+            None => Ok(()),
+        }
     }
 
     fn interrupted(&self) -> bool {
         (self.interrupted)()
     }
 
-    fn event(&mut self, event: &sim::Event) -> stereoservo::Result<()> {
+    fn event(&mut self, event: &sim::Event) -> Result<()> {
         log::info!(
             "t = {:.3} s {}: {:?} {}",
             event.t,
@@ -133,7 +152,7 @@ impl sim::SampleSink for Outputs<'_> {
         world: &WorldSnapshot,
         set: &MeasurementSet,
         images: &[Image],
-    ) -> stereoservo::Result<()> {
+    ) -> Result<()> {
         if let Some(m) = &mut self.mcap {
             m.camera_frame(index, self.scenario, world, set, images);
         }

@@ -1,0 +1,244 @@
+//! One run, as the command line (`stereoservo run`) and the Python package
+//! start it: the measurement set up, the output directory prepared (or no
+//! files at all), the loop run to its end, every output finished whether
+//! it completes, fails or is interrupted, and what it gives back (the
+//! report, summary.json's content, the time series).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use crate::error::{Error, Result};
+use crate::record::csv::{Timeseries, TimeseriesCsv};
+use crate::record::frames::FrameWriter;
+use crate::record::mcap::McapRecorder;
+use crate::record::outputs::{Outputs, keep};
+use crate::record::summary::summary_json;
+use crate::record::{prepare_output_dir, write_atomic};
+use crate::render::{self, GpuContext};
+use crate::rendered::Rendered;
+use crate::scenario::Scenario;
+use crate::sim::{self, Analytic, Measurement, RunReport};
+
+/// How followers measure their neighbours.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeasureKind {
+    /// Rendered stereo frames and feature extraction.
+    Rendered,
+    /// Exact pinhole projection of the marker centres.
+    Analytic,
+}
+
+/// What to run and what to write.
+#[derive(Debug, Clone)]
+pub struct RunJob {
+    pub scenario: Scenario,
+    pub measure: MeasureKind,
+    /// Output directory; `None`: no files at all (the results come back
+    /// in [`RunOutcome`] only).
+    pub out: Option<PathBuf>,
+    /// Write run.mcap (with `out`). Default true.
+    pub mcap: bool,
+    /// Write image sequences to `out/frames/` (rendered). Default false.
+    pub frames: bool,
+    /// Make ffmpeg (if on PATH) turn the overview frames into overview.mp4.
+    pub video: bool,
+    /// Keep one camera frame in this many for the images of run.mcap and
+    /// `frames/`. Default 10.
+    pub image_every: usize,
+    /// Replace the outputs of an earlier run in `out`.
+    pub force: bool,
+    /// Say on stderr what runs and show a progress bar on a terminal.
+    pub announce: bool,
+    /// Test hook: a NaN torque at this simulated time.
+    pub inject_nan_at: Option<f64>,
+    /// Test hook: destroy the GPU device at this simulated time.
+    pub inject_gpu_loss_at: Option<f64>,
+}
+
+impl RunJob {
+    /// `scenario` measured by `measure`, writing nothing, with the
+    /// command line's defaults otherwise.
+    pub fn new(scenario: Scenario, measure: MeasureKind) -> Self {
+        Self {
+            scenario,
+            measure,
+            out: None,
+            mcap: true,
+            frames: false,
+            video: false,
+            image_every: 10,
+            force: false,
+            announce: false,
+            inject_nan_at: None,
+            inject_gpu_loss_at: None,
+        }
+    }
+
+    /// The checks that depend on the measurement and the outputs.
+    pub fn check(&self) -> Result<()> {
+        let bad = |m: &str| Err(Error::Unsupported(m.into()));
+        if self.image_every == 0 {
+            return bad("--image-every must be at least 1");
+        }
+        if (self.frames || self.video) && self.measure == MeasureKind::Analytic {
+            return bad("--frames writes the rendered camera images: use --measure rendered");
+        }
+        if self.measure == MeasureKind::Analytic && self.scenario.noise().touches_pixels() {
+            return bad(
+                "[noise] pixel_sigma, full_well and exposure_s act on rendered images, which --measure analytic \
+                 has none of; set them to 0, or use centroid_sigma_px / --noise-px",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// What a run gives back. `failure` is how it stopped early, if it did:
+/// the outputs then hold everything up to it.
+#[derive(Debug)]
+pub struct RunOutcome {
+    pub report: RunReport,
+    /// summary.json's content.
+    pub summary: serde_json::Value,
+    pub timeseries: Timeseries,
+    pub failure: Option<Error>,
+}
+
+/// What `run` writes into its output directory.
+fn run_owns(name: &str) -> bool {
+    matches!(
+        name,
+        "summary.json" | "timeseries.csv" | "run.mcap" | "plots" | "frames" | "overview.mp4"
+    )
+}
+
+/// Runs `job`; `interrupted` is asked at every camera frame (Ctrl-C). An
+/// error before the loop (bad input, no GPU, an output directory an
+/// earlier run owns) writes nothing; one in the loop comes back in
+/// [`RunOutcome::failure`] with every output finished.
+pub fn run_job(job: &RunJob, interrupted: fn() -> bool) -> Result<RunOutcome> {
+    job.check()?;
+    let scenario = &job.scenario;
+    let wants_frames = job.out.is_some() && (job.frames || job.video);
+    let wants_mcap = job.out.is_some() && job.mcap;
+    // The GPU before any file: a machine without an adapter fails with
+    // nothing written and nothing of an earlier run removed. One context
+    // serves the measurement and the frame writer.
+    let (mut measurement, ctx): (Box<dyn Measurement>, Option<Arc<GpuContext>>) = match job.measure {
+        MeasureKind::Analytic => (Box::new(Analytic::new(scenario.seed())), None),
+        MeasureKind::Rendered => {
+            render::check_distinct_colours(scenario)?;
+            let ctx = Arc::new(GpuContext::new()?);
+            let mut rendered = Rendered::new(ctx.clone(), scenario)?;
+            rendered.inject_gpu_loss_at(job.inject_gpu_loss_at);
+            if wants_frames || wants_mcap {
+                rendered.keep_images_every(job.image_every);
+            }
+            (Box::new(rendered), Some(ctx))
+        }
+    };
+    let csv = match &job.out {
+        Some(out) => {
+            prepare_output_dir(out, &run_owns, job.force)?;
+            Some(TimeseriesCsv::create(&out.join("timeseries.csv"), scenario)?)
+        }
+        None => None,
+    };
+    if let Some(a) = measurement.adapter() {
+        log::info!("adapter: {} ({})", a.name, a.backend);
+    }
+    if job.announce {
+        if let Some(a) = measurement.adapter() {
+            eprintln!("adapter: {} ({})", a.name, a.backend);
+        }
+        eprintln!(
+            "running `{}`: {} followers, {} leaders, {} s at dt = {} s, camera {} Hz, measure {}",
+            scenario.name(),
+            scenario.followers().len(),
+            scenario.leaders().len(),
+            scenario.duration(),
+            scenario.dt(),
+            scenario.camera_rate_hz(),
+            measurement.name()
+        );
+    }
+    let frames = match (&ctx, &job.out, wants_frames) {
+        (Some(ctx), Some(out), true) => Some(FrameWriter::new(
+            ctx.clone(),
+            &out.join("frames"),
+            scenario,
+            job.image_every,
+        )?),
+        _ => None,
+    };
+    let mcap = match (&job.out, wants_mcap) {
+        (Some(out), true) => Some(McapRecorder::create(&out.join("run.mcap"), scenario, job.image_every)?),
+        _ => None,
+    };
+    let mut outputs = Outputs::new(scenario, csv, frames, mcap, job.announce, interrupted);
+    let ended = sim::Simulation::new(scenario)
+        .with_nan_torque_at(job.inject_nan_at)
+        .run_to_end(measurement.as_mut(), &mut outputs);
+    let report = ended.report;
+    // Everything up to a failure is still worth having: every output is
+    // finished, the summary says how the run ended. The first failure is
+    // the one reported; later ones (a full disk while finishing) only warn.
+    let mut failure = ended.failure;
+    let (timeseries, memory) = outputs.finish(&mut failure, report.ended_at_s);
+    if let Some(out) = &job.out
+        && job.video
+        && failure.is_none()
+    {
+        make_video(out, scenario, job.image_every, !job.announce);
+    }
+    let mut summary = summary_json(scenario, &report, failure.as_ref());
+    summary["memory"] = serde_json::json!(
+        memory
+            .iter()
+            .map(|(t, m)| serde_json::json!({ "t_s": t, "rss_mb": m.rss_mb, "peak_rss_mb": m.peak_rss_mb }))
+            .collect::<Vec<_>>()
+    );
+    if let Some(out) = &job.out {
+        keep(
+            &mut failure,
+            write_atomic(&out.join("summary.json"), |w| {
+                serde_json::to_writer_pretty(&mut *w, &summary)?;
+                writeln!(w)
+            }),
+        );
+        keep(&mut failure, crate::record::figures::write_figures(out).map(|_| ()));
+    }
+    Ok(RunOutcome {
+        report,
+        summary,
+        timeseries,
+        failure,
+    })
+}
+
+/// overview.mp4 from the overview frames, if ffmpeg is on PATH.
+fn make_video(out: &Path, scenario: &Scenario, every: usize, quiet: bool) {
+    let fps = (scenario.camera_rate_hz() / every as f64).max(1.0);
+    let pattern = out.join("frames").join("overview_%06d.png");
+    let status = std::process::Command::new("ffmpeg")
+        .args(["-y", "-loglevel", "error", "-framerate", &format!("{fps}"), "-i"])
+        .arg(&pattern)
+        .args(["-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2"])
+        .arg(out.join("overview.mp4"))
+        .status();
+    match status {
+        Ok(s) if s.success() => {
+            if !quiet {
+                eprintln!("video: {}", out.join("overview.mp4").display());
+            }
+        }
+        Ok(s) => eprintln!(
+            "warning: ffmpeg failed ({s}); the frames are in {}",
+            out.join("frames").display()
+        ),
+        Err(_) => eprintln!(
+            "note: --video skipped, ffmpeg is not on PATH; the frames are in {}",
+            out.join("frames").display()
+        ),
+    }
+}
