@@ -126,7 +126,7 @@ fn configured_scenario(args: &RunArgs) -> Result<Scenario> {
     if args.no_rbf {
         shorthands.push(Override::flag("--no-rbf", "controller.rbf", false));
     }
-    Ok(args.scenario.load(shorthands)?)
+    args.scenario.load(shorthands)
 }
 
 pub(super) fn run(args: RunArgs) -> Result<()> {
