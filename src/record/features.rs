@@ -101,17 +101,28 @@ pub fn write_features(
     adapter: &AdapterInfo,
     images: &[Image],
 ) -> Result<()> {
+    let doc = features_document(scenario, world, t, adapter, images);
+    write_atomic(path, |w| {
+        serde_json::to_writer_pretty(&mut *w, &doc)?;
+        writeln!(w)
+    })
+}
+
+/// features.json's content for the frame of `world` at time `t`.
+pub fn features_document(
+    scenario: &Scenario,
+    world: &WorldSnapshot,
+    t: f64,
+    adapter: &AdapterInfo,
+    images: &[Image],
+) -> Value {
     let views = features(scenario, world, images);
-    let doc = json!({
+    json!({
         "scenario": scenario.name(),
         "t": t,
         "adapter": adapter,
         "width": scenario.intrinsics().width,
         "height": scenario.intrinsics().height,
         "views": views_json(scenario, &views),
-    });
-    write_atomic(path, |w| {
-        serde_json::to_writer_pretty(&mut *w, &doc)?;
-        writeln!(w)
     })
 }

@@ -1,0 +1,238 @@
+//! `stereoservo._stereoservo`: the Rust library seen from Python, as thin
+//! as it can be. Everything runs in the library with the GIL released;
+//! this layer converts arguments and results and maps the library's input
+//! errors (exit code 2 on the command line) to `ValueError` with the same
+//! message, everything else to `RuntimeError`.
+
+use std::path::PathBuf;
+
+use numpy::{IntoPyArray, PyArrayMethods};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+
+use stereoservo::job::{MeasureKind, RunJob, run_job};
+use stereoservo::scenario::Override;
+
+/// The library's error as the matching Python exception.
+fn to_py(e: stereoservo::Error) -> PyErr {
+    if e.exit_code() == 2 {
+        PyValueError::new_err(e.to_string())
+    } else {
+        PyRuntimeError::new_err(e.to_string())
+    }
+}
+
+/// A validated scenario (immutable: `with_set` gives a new one).
+#[pyclass(frozen, name = "Scenario", module = "stereoservo")]
+#[derive(Clone)]
+struct PyScenario {
+    inner: stereoservo::Scenario,
+}
+
+/// A Python value as the TOML literal `--set` takes, or why it has none.
+fn toml_literal(key: &str, v: &Bound<'_, PyAny>) -> PyResult<String> {
+    if v.is_instance_of::<PyBool>() {
+        return Ok(if v.extract::<bool>()? { "true" } else { "false" }.into());
+    }
+    if v.is_instance_of::<PyInt>() {
+        return Ok(v.extract::<i64>()?.to_string());
+    }
+    if v.is_instance_of::<PyFloat>() {
+        let x: f64 = v.extract()?;
+        return Ok(if x.is_nan() {
+            "nan".into()
+        } else if x.is_infinite() {
+            if x > 0.0 { "inf".into() } else { "-inf".into() }
+        } else {
+            format!("{x:?}")
+        });
+    }
+    if v.is_instance_of::<PyString>() {
+        // A JSON string's escapes are all TOML basic-string escapes.
+        let s: String = v.extract()?;
+        return Ok(serde_json::Value::from(s).to_string());
+    }
+    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        let items: Vec<String> = v
+            .try_iter()?
+            .map(|item| toml_literal(key, &item?))
+            .collect::<PyResult<_>>()?;
+        return Ok(format!("[{}]", items.join(", ")));
+    }
+    Err(PyValueError::new_err(format!(
+        "--set {key}: a {} has no TOML value (use a bool, int, float, str or list)",
+        v.get_type().name()?
+    )))
+}
+
+#[pymethods]
+impl PyScenario {
+    /// A built-in scenario by name (`"paper"`, `"large"`, `"wide_lens"`)
+    /// or a scenario file.
+    #[staticmethod]
+    fn load(spec: &str) -> PyResult<Self> {
+        stereoservo::Scenario::load(spec)
+            .map(|inner| Self { inner })
+            .map_err(to_py)
+    }
+
+    /// A scenario from TOML text (`name` is what messages call it).
+    #[staticmethod]
+    #[pyo3(signature = (text, name = "<python>"))]
+    fn from_toml(text: &str, name: &str) -> PyResult<Self> {
+        stereoservo::Scenario::from_toml(text, name)
+            .map(|inner| Self { inner })
+            .map_err(to_py)
+    }
+
+    /// The scenario with dotted keys set, as `--set KEY=VALUE` does (the
+    /// same keys, values and checks; a bad one raises `ValueError`).
+    fn with_set(&self, sets: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let overrides = sets
+            .iter()
+            .map(|(k, v)| {
+                let key: String = k.extract()?;
+                let value = toml_literal(&key, &v)?;
+                Override::parse_set(&format!("{key}={value}")).map_err(to_py)
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        self.inner
+            .with_overrides(&overrides)
+            .map(|inner| Self { inner })
+            .map_err(to_py)
+    }
+
+    /// The TOML text of the scenario (with every `with_set` applied).
+    fn to_toml(&self) -> &str {
+        self.inner.to_toml()
+    }
+
+    #[getter]
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.inner.duration()
+    }
+
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.inner.seed()
+    }
+
+    /// The followers' ids, in the paper's order.
+    #[getter]
+    fn followers(&self) -> Vec<String> {
+        self.inner.followers().iter().map(|f| f.id.clone()).collect()
+    }
+
+    /// The leaders' ids.
+    #[getter]
+    fn leaders(&self) -> Vec<String> {
+        self.inner.leaders().iter().map(|l| l.id.clone()).collect()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Scenario({:?}: {} followers, {} leaders, {} s)",
+            self.inner.name(),
+            self.inner.followers().len(),
+            self.inner.leaders().len(),
+            self.inner.duration()
+        )
+    }
+}
+
+/// Runs a scenario closed-loop. Returns (summary.json's text, the
+/// timeseries columns, the rows as a 2-D float64 array). `out`: the
+/// directory to write the usual outputs to, or `None` for none.
+#[pyfunction]
+#[pyo3(signature = (scenario, measure = "rendered", out = None, force = false, mcap = true, image_every = 10))]
+fn run<'py>(
+    py: Python<'py>,
+    scenario: &PyScenario,
+    measure: &str,
+    out: Option<PathBuf>,
+    force: bool,
+    mcap: bool,
+    image_every: usize,
+) -> PyResult<(String, Vec<String>, Bound<'py, PyAny>)> {
+    let measure = match measure {
+        "rendered" => MeasureKind::Rendered,
+        "analytic" => MeasureKind::Analytic,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "measure must be \"rendered\" or \"analytic\", got {other:?}"
+            )));
+        }
+    };
+    let job = RunJob {
+        out,
+        force,
+        mcap,
+        image_every,
+        ..RunJob::new(scenario.inner.clone(), measure)
+    };
+    let outcome = py.detach(|| run_job(&job, || false)).map_err(to_py)?;
+    if let Some(e) = outcome.failure {
+        return Err(to_py(e));
+    }
+    let ts = outcome.timeseries;
+    let (rows, cols) = (ts.rows.len(), ts.columns.len());
+    let flat: Vec<f64> = ts.rows.into_iter().flatten().collect();
+    let table = flat.into_pyarray(py).reshape([rows, cols])?.into_any();
+    Ok((outcome.summary.to_string(), ts.columns, table))
+}
+
+/// Named images (`"F1_left"`, …, `"overview"`), each H × W × 3 uint8.
+type NamedImages<'py> = Vec<(String, Bound<'py, PyAny>)>;
+
+/// Renders every follower's stereo pair and the overview at time `t` of
+/// an analytic run. Returns ([(name, H × W × 3 uint8 array)], the text of
+/// features.json).
+#[pyfunction]
+#[pyo3(signature = (scenario, t = 0.0))]
+fn render<'py>(py: Python<'py>, scenario: &PyScenario, t: f64) -> PyResult<(NamedImages<'py>, String)> {
+    if !(t.is_finite() && t >= 0.0) {
+        return Err(PyValueError::new_err(format!("t must be a finite time ≥ 0, got {t}")));
+    }
+    let sc = &scenario.inner;
+    let (frame, features) = py
+        .detach(|| -> stereoservo::Result<_> {
+            stereoservo::render::check_distinct_colours(sc)?;
+            let world = stereoservo::sim::world_at(sc, t)?;
+            let ctx = stereoservo::render::GpuContext::new()?;
+            let adapter = stereoservo::rendered::adapter_info(&ctx);
+            let frame = stereoservo::render::render_frame(&ctx, sc, &world)?;
+            let features = stereoservo::record::features::features_document(sc, &world, t, &adapter, &frame.views);
+            Ok((frame, features))
+        })
+        .map_err(to_py)?;
+    let rgb = |img: &stereoservo::vision::image::Image| -> PyResult<Bound<'py, PyAny>> {
+        let data: Vec<u8> = img.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+        Ok(data
+            .into_pyarray(py)
+            .reshape([img.height as usize, img.width as usize, 3])?
+            .into_any())
+    };
+    let mut images = Vec::new();
+    for (i, f) in sc.followers().iter().enumerate() {
+        for (k, side) in ["left", "right"].into_iter().enumerate() {
+            images.push((format!("{}_{side}", f.id), rgb(&frame.views[2 * i + k])?));
+        }
+    }
+    images.push(("overview".into(), rgb(&frame.overview)?));
+    Ok((images, features.to_string()))
+}
+
+#[pymodule]
+fn _stereoservo(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyScenario>()?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(render, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,102 @@
+"""stereoservo from Python: a thin layer over the Rust library.
+
+Everything runs in Rust with the GIL released; bad input raises
+``ValueError`` with the message the command line would print (exit code 2
+there), any other failure ``RuntimeError``.
+
+>>> import stereoservo as ss
+>>> sc = ss.Scenario.load("paper").with_set({"duration": 2.0})
+>>> result = ss.run(sc, measure="analytic")
+>>> result.timeseries["F1_containment_error"][-1]   # m
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Union
+
+import numpy as np
+
+from ._stereoservo import Scenario, __version__
+from . import _stereoservo as _core
+
+__all__ = ["Scenario", "RunResult", "RenderResult", "run", "render", "__version__"]
+
+
+@dataclass
+class RunResult:
+    """What a run gives back."""
+
+    #: summary.json's content.
+    summary: Dict[str, Any]
+    #: timeseries.csv's columns, one float64 array each (NaN where the CSV
+    #: has an empty cell).
+    timeseries: Dict[str, np.ndarray]
+    #: Every event, in order (summary.json's ``event_log``).
+    events: List[Dict[str, Any]] = field(default_factory=list)
+
+    def to_pandas(self):
+        """The time series as a ``pandas.DataFrame`` (pandas must be installed)."""
+        import pandas as pd
+
+        return pd.DataFrame(self.timeseries)
+
+
+@dataclass
+class RenderResult:
+    """One rendered frame: ``images["F1_left"]`` is an H × W × 3 uint8 array
+    (and ``"overview"``); ``features`` is features.json's content."""
+
+    images: Dict[str, np.ndarray]
+    features: Dict[str, Any]
+
+
+def _scenario(scenario: Union[Scenario, str]) -> Scenario:
+    return Scenario.load(scenario) if isinstance(scenario, str) else scenario
+
+
+def run(
+    scenario: Union[Scenario, str] = "paper",
+    measure: str = "rendered",
+    duration: Optional[float] = None,
+    seed: Optional[int] = None,
+    out: Optional[Union[str, Path]] = None,
+    force: bool = False,
+    mcap: bool = True,
+    image_every: int = 10,
+) -> RunResult:
+    """Runs ``scenario`` closed-loop, as ``stereoservo run`` does.
+
+    ``measure``: ``"rendered"`` (through pixels) or ``"analytic"``;
+    ``duration``, ``seed``: ``--duration``, ``--seed``; ``out=None`` writes
+    no files, a path writes the usual outputs there (``force`` replaces an
+    earlier run's, ``mcap`` and ``image_every`` as on the command line).
+    """
+    sc = _scenario(scenario)
+    sets = {}
+    if duration is not None:
+        sets["duration"] = float(duration)
+    if seed is not None:
+        sets["seed"] = int(seed)
+    if sets:
+        sc = sc.with_set(sets)
+    summary, columns, table = _core.run(
+        sc,
+        measure=measure,
+        out=None if out is None else str(out),
+        force=force,
+        mcap=mcap,
+        image_every=image_every,
+    )
+    summary = json.loads(summary)
+    timeseries = {name: np.ascontiguousarray(table[:, k]) for k, name in enumerate(columns)}
+    return RunResult(summary=summary, timeseries=timeseries, events=summary.get("event_log", []))
+
+
+def render(scenario: Union[Scenario, str] = "paper", t: float = 0.0) -> RenderResult:
+    """Renders every follower's stereo pair and the overview at time ``t``
+    of an analytic run, as ``stereoservo render`` does."""
+    images, features = _core.render(_scenario(scenario), t=float(t))
+    return RenderResult(images=dict(images), features=json.loads(features))

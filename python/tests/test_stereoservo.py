@@ -1,0 +1,106 @@
+"""The Python package against the command line: the same numbers, the
+same images, the same refusals."""
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+import stereoservo as ss
+from conftest import run_cli
+from png import read_png
+
+# Wall-clock and memory figures differ from run to run.
+VOLATILE = {"timing", "memory"}
+
+
+def stable(summary):
+    return {k: v for k, v in summary.items() if k not in VOLATILE}
+
+
+def read_csv(path):
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    return {name: np.array([float(r[k]) if r[k] else math.nan for r in body]) for k, name in enumerate(header)}
+
+
+@pytest.mark.parametrize("measure", ["analytic", "rendered"])
+def test_run_gives_the_numbers_of_the_command_line(cli, tmp_path, measure):
+    out = tmp_path / "cli"
+    run_cli(cli, "run", "--measure", measure, "--duration", "2", "--seed", "3", "--quiet", "--no-mcap", "--out", str(out))
+    result = ss.run("paper", measure=measure, duration=2.0, seed=3)
+    expected = json.loads((out / "summary.json").read_text())
+    assert stable(result.summary) == stable(expected)
+    assert result.events == expected["event_log"]
+    table = read_csv(out / "timeseries.csv")
+    assert list(result.timeseries) == list(table)
+    for name, column in table.items():
+        # The CSV prints the shortest representation that round-trips.
+        np.testing.assert_array_equal(result.timeseries[name], column, err_msg=name)
+
+
+def test_out_writes_the_usual_outputs_and_none_writes_nothing(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    ss.run("paper", measure="analytic", duration=0.5)
+    assert list(tmp_path.iterdir()) == []
+    out = tmp_path / "run"
+    ss.run("paper", measure="analytic", duration=0.5, out=out)
+    assert {p.name for p in out.iterdir()} >= {"summary.json", "timeseries.csv", "run.mcap", "plots"}
+    # An earlier run's outputs are refused unless forced, as on the command line.
+    with pytest.raises(ValueError, match="already holds output"):
+        ss.run("paper", measure="analytic", duration=0.5, out=out)
+    ss.run("paper", measure="analytic", duration=0.5, out=out, force=True)
+
+
+def test_render_gives_the_images_and_features_of_the_command_line(cli, tmp_path):
+    run_cli(cli, "render", "--scenario", "wide_lens", "--t", "1.5", "--quiet", "--out", str(tmp_path))
+    frame = ss.render(ss.Scenario.load("wide_lens"), t=1.5)
+    names = {p.stem for p in tmp_path.glob("*.png")}
+    assert set(frame.images) == names
+    for name, image in frame.images.items():
+        assert image.dtype == np.uint8 and image.shape[2] == 3
+        np.testing.assert_array_equal(image, read_png(tmp_path / f"{name}.png"), err_msg=name)
+    assert frame.features == json.loads((tmp_path / "features.json").read_text())
+
+
+def test_scenarios_load_set_and_round_trip():
+    sc = ss.Scenario.load("paper")
+    assert sc.name == "paper" and sc.followers == ["F1", "F2", "F3", "F4"] and sc.leaders == ["L1", "L2", "L3"]
+    changed = sc.with_set({"duration": 3.5, "noise.centroid_sigma_px": 1, "camera.distortion": [-0.1, 0, 0, 0, 0]})
+    assert changed.duration == 3.5 and sc.duration == 20.0
+    again = ss.Scenario.from_toml(changed.to_toml())
+    assert again.to_toml() == changed.to_toml() and again.duration == 3.5
+
+
+def cli_error(cli, *args):
+    done = run_cli(cli, *args, check=False)
+    assert done.returncode == 2, done.stderr
+    return done.stderr.strip().removeprefix("error: ")
+
+
+def test_bad_input_raises_value_error_with_the_message_of_the_command_line(cli):
+    sc = ss.Scenario.load("paper")
+    for key, value, literal in [
+        ("noise.nope", 1, "1"),
+        ("duration", "long", '"long"'),
+        ("controller.kv", float("nan"), "nan"),
+        ("camera.distortion", [-0.6, 0.0, 0.0, 0.0, 0.0], "[-0.6, 0.0, 0.0, 0.0, 0.0]"),
+    ]:
+        with pytest.raises(ValueError) as raised:
+            sc.with_set({key: value})
+        expected = cli_error(cli, "check", "--set", f"{key}={literal}")
+        assert str(raised.value) == expected
+        assert key.split(".")[-1] in str(raised.value)
+    with pytest.raises(ValueError, match="no TOML value"):
+        sc.with_set({"duration": object()})
+    with pytest.raises(ValueError, match="measure"):
+        ss.run(sc, measure="psychic")
+    with pytest.raises(ValueError, match="no scenario file or built-in"):
+        ss.Scenario.load("no-such-scenario")
+    with pytest.raises(ValueError):
+        ss.Scenario.from_toml("duration = ")
+    with pytest.raises(ValueError, match="t must be"):
+        ss.render(sc, t=-1.0)
