@@ -13,6 +13,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 use stereoservo::job::{MeasureKind, RunJob, run_job};
 use stereoservo::scenario::Override;
+use stereoservo::sweep::{Axis, SweepSpec, run_sweep};
 
 /// The library's error as the matching Python exception.
 fn to_py(e: stereoservo::Error) -> PyErr {
@@ -228,11 +229,67 @@ fn render<'py>(py: Python<'py>, scenario: &PyScenario, t: f64) -> PyResult<(Name
     Ok((images, features.to_string()))
 }
 
+/// Runs `scenario` over the product of `vary`'s axes (key → values, in
+/// order, the first outermost) × `seeds` seeds on `jobs` threads, as
+/// `stereoservo sweep` does. Returns sweep.csv's text.
+#[pyfunction]
+#[pyo3(signature = (scenario, vary, seeds = 3, jobs = None, measure = "rendered"))]
+fn sweep(
+    py: Python<'_>,
+    scenario: &PyScenario,
+    vary: Vec<(String, Vec<Bound<'_, PyAny>>)>,
+    seeds: u64,
+    jobs: Option<usize>,
+    measure: &str,
+) -> PyResult<String> {
+    let rendered = match measure {
+        "rendered" => true,
+        "analytic" => false,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "measure must be \"rendered\" or \"analytic\", got {other:?}"
+            )));
+        }
+    };
+    if seeds == 0 {
+        return Err(PyValueError::new_err("seeds must be at least 1"));
+    }
+    if vary.is_empty() {
+        return Err(PyValueError::new_err("vary: give at least one key and its values"));
+    }
+    let axes = vary
+        .iter()
+        .map(|(key, values)| {
+            if values.is_empty() {
+                return Err(PyValueError::new_err(format!("vary[{key:?}]: no values")));
+            }
+            Ok(Axis {
+                key: key.clone(),
+                values: values.iter().map(|v| toml_literal(key, v)).collect::<PyResult<_>>()?,
+            })
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    let spec = SweepSpec {
+        axes,
+        seeds,
+        shard: None,
+        rendered,
+        jobs: jobs
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+            .max(1),
+    };
+    let keys: Vec<String> = spec.axes.iter().map(|a| a.key.clone()).collect();
+    let sc = &scenario.inner;
+    let rows = py.detach(|| run_sweep(sc, &spec, &|_, _, _| {})).map_err(to_py)?;
+    Ok(stereoservo::sweep::to_csv(&keys, &rows))
+}
+
 #[pymodule]
 fn _stereoservo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScenario>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

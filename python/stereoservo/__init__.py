@@ -12,6 +12,8 @@ there), any other failure ``RuntimeError``.
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,7 +24,7 @@ import numpy as np
 from ._stereoservo import Scenario, __version__
 from . import _stereoservo as _core
 
-__all__ = ["Scenario", "RunResult", "RenderResult", "run", "render", "__version__"]
+__all__ = ["Scenario", "RunResult", "RenderResult", "run", "render", "sweep", "__version__"]
 
 
 @dataclass
@@ -100,3 +102,40 @@ def render(scenario: Union[Scenario, str] = "paper", t: float = 0.0) -> RenderRe
     of an analytic run, as ``stereoservo render`` does."""
     images, features = _core.render(_scenario(scenario), t=float(t))
     return RenderResult(images=dict(images), features=json.loads(features))
+
+
+def _cell(text: str):
+    """A sweep.csv cell as a Python value: int, float (empty: NaN) or str."""
+    if text == "":
+        return float("nan")
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def sweep(
+    scenario: Union[Scenario, str],
+    vary: Dict[str, List[Any]],
+    seeds: int = 3,
+    jobs: Optional[int] = None,
+    measure: str = "rendered",
+    duration: Optional[float] = None,
+) -> List[Dict[str, Any]]:
+    """The scenario over the product of ``vary``'s axes (key → values, the
+    first outermost) × ``seeds`` seeds, ``jobs`` runs at a time (default:
+    the number of cores), as ``stereoservo sweep`` does: one dict per run
+    with the columns of sweep.csv (each varied key, ``seed``, ``status``
+    and the metrics)."""
+    sc = _scenario(scenario)
+    if duration is not None:
+        sc = sc.with_set({"duration": float(duration)})
+    text = _core.sweep(sc, list(vary.items()), seeds=seeds, jobs=jobs, measure=measure)
+    rows = list(csv.reader(io.StringIO(text)))
+    header = rows[0]
+    return [
+        {name: (cell if name == "status" else _cell(cell)) for name, cell in zip(header, row)}
+        for row in rows[1:]
+    ]

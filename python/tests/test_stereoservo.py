@@ -104,3 +104,30 @@ def test_bad_input_raises_value_error_with_the_message_of_the_command_line(cli):
         ss.Scenario.from_toml("duration = ")
     with pytest.raises(ValueError, match="t must be"):
         ss.render(sc, t=-1.0)
+
+
+def test_sweep_gives_the_rows_of_the_command_line(cli, tmp_path):
+    run_cli(
+        cli, "sweep", "--measure", "analytic", "--duration", "1", "--vary", "noise.centroid_sigma_px=0,1.5",
+        "--seeds", "2", "--quiet", "--out", str(tmp_path),
+    )
+    with open(tmp_path / "sweep.csv") as f:
+        expected = list(csv.DictReader(f))
+    rows = ss.sweep("paper", vary={"noise.centroid_sigma_px": [0, 1.5]}, seeds=2, measure="analytic", duration=1.0)
+    assert len(rows) == len(expected) == 4
+    for got, want in zip(rows, expected):
+        assert list(got) == list(want)
+        for key, cell in want.items():
+            if key == "wall_s":
+                continue
+            value = got[key]
+            if key == "status":
+                assert value == cell
+            elif isinstance(value, float) and math.isnan(value):
+                assert cell == ""
+            else:
+                assert float(value) == float(cell), key
+    with pytest.raises(ValueError, match="at least 1"):
+        ss.sweep("paper", vary={"duration": [1.0]}, seeds=0)
+    with pytest.raises(ValueError, match="act on rendered images"):
+        ss.sweep("paper", vary={"noise.pixel_sigma": [1.0]}, seeds=1, measure="analytic")

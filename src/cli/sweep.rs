@@ -158,13 +158,7 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
         jobs: jobs.max(1),
     };
     // Every point validated before anything runs or is written.
-    for sc in spec.check(&scenario)? {
-        if !spec.rendered && sc.noise().touches_pixels() {
-            return Err(bad_input(
-                "[noise] pixel_sigma, full_well and exposure_s act on rendered images: use --measure rendered".into(),
-            ));
-        }
-    }
+    spec.check(&scenario)?;
     let keys: Vec<String> = spec.axes.iter().map(|a| a.key.clone()).collect();
     // Shards of one sweep share a directory: each owns only its own files.
     let name = match shard {

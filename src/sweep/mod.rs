@@ -226,10 +226,17 @@ impl SweepSpec {
     /// Every point's scenario, validated before anything runs: a bad key
     /// or value is refused with the point that shows it.
     pub fn check(&self, scenario: &Scenario) -> Result<Vec<Scenario>> {
-        self.grid(scenario.seed())
+        let scenarios: Vec<Scenario> = self
+            .grid(scenario.seed())
             .iter()
             .map(|p| self.scenario_at(scenario, p))
-            .collect()
+            .collect::<Result<_>>()?;
+        if !self.rendered && scenarios.iter().any(|sc| sc.noise().touches_pixels()) {
+            return Err(Error::Unsupported(
+                "[noise] pixel_sigma, full_well and exposure_s act on rendered images: use --measure rendered".into(),
+            ));
+        }
+        Ok(scenarios)
     }
 }
 
