@@ -7,6 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use crate::control::Controller;
 use crate::error::{Error, Result};
 use crate::record::csv::{Timeseries, TimeseriesCsv};
 use crate::record::frames::FrameWriter;
@@ -117,7 +118,22 @@ fn run_owns(name: &str) -> bool {
 /// earlier run owns) writes nothing; one in the loop comes back in
 /// [`RunOutcome::failure`] with every output finished.
 pub fn run_job(job: &RunJob, interrupted: fn() -> bool) -> Result<RunOutcome> {
+    run_job_with(job, Vec::new(), interrupted)
+}
+
+/// [`run_job`] with some followers (by index, in the scenario's order) on
+/// laws of the caller's own instead of the scenario's (Python's
+/// controllers).
+pub fn run_job_with(
+    job: &RunJob,
+    laws: Vec<(usize, Box<dyn Controller>)>,
+    interrupted: fn() -> bool,
+) -> Result<RunOutcome> {
     job.check()?;
+    let mut simulation = sim::Simulation::new(&job.scenario).with_nan_torque_at(job.inject_nan_at);
+    for (index, law) in laws {
+        simulation = simulation.with_controller(index, law)?;
+    }
     let scenario = &job.scenario;
     let wants_frames = job.out.is_some() && (job.frames || job.video);
     let wants_mcap = job.out.is_some() && job.mcap;
@@ -176,9 +192,7 @@ pub fn run_job(job: &RunJob, interrupted: fn() -> bool) -> Result<RunOutcome> {
         _ => None,
     };
     let mut outputs = Outputs::new(scenario, csv, frames, mcap, job.announce, interrupted);
-    let ended = sim::Simulation::new(scenario)
-        .with_nan_torque_at(job.inject_nan_at)
-        .run_to_end(measurement.as_mut(), &mut outputs);
+    let ended = simulation.run_to_end(measurement.as_mut(), &mut outputs);
     let report = ended.report;
     // Everything up to a failure is still worth having: every output is
     // finished, the summary says how the run ended. The first failure is

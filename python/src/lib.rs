@@ -11,7 +11,7 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
-use stereoservo::job::{MeasureKind, RunJob, run_job};
+use stereoservo::job::{MeasureKind, RunJob, run_job_with};
 use stereoservo::scenario::Override;
 use stereoservo::sweep::{Axis, SweepSpec, run_sweep};
 
@@ -147,11 +147,222 @@ impl PyScenario {
     }
 }
 
+/// What a Python controller is handed at every control step: what the
+/// library's `Controller` trait receives, as numpy arrays and floats, and
+/// the servo reference (11)–(12) the built-in laws share, so that a law of
+/// one's own can start from it.
+#[pyclass(frozen, get_all, name = "Observation", module = "stereoservo")]
+struct PyObservation {
+    /// Simulated time and control period, s.
+    t: f64,
+    dt: f64,
+    /// The follower's id.
+    follower: String,
+    /// Joint angles (rad) and rates (rad/s) from the encoders.
+    q: Py<PyAny>,
+    qdot: Py<PyAny>,
+    /// m (the target point's features, px), e = m_d − m, J_i (3 × 2,
+    /// px/rad), J_o (3 × 3, px/m), V_o (m/s): `None` while the follower sees
+    /// none of its neighbours.
+    m: Py<PyAny>,
+    e: Py<PyAny>,
+    robot_jacobian: Py<PyAny>,
+    object_jacobian: Py<PyAny>,
+    target_velocity: Py<PyAny>,
+    /// m_d, px.
+    m_d: Py<PyAny>,
+    /// M̂(q), Ĉ(q, q̇) (2 × 2) and Ĝ(q) of the nominal model.
+    #[pyo3(name = "M")]
+    mass: Py<PyAny>,
+    #[pyo3(name = "C")]
+    coriolis: Py<PyAny>,
+    #[pyo3(name = "G")]
+    gravity: Py<PyAny>,
+    /// Whether a camera frame arrived at this step.
+    new_frame: bool,
+    /// q̇_r, q̈_r and s = q̇ − q̇_r of the paper's servo reference.
+    qdot_r: Py<PyAny>,
+    qddot_r: Py<PyAny>,
+    s: Py<PyAny>,
+}
+
+#[pymethods]
+impl PyObservation {
+    fn __repr__(&self) -> String {
+        format!("Observation({} at t = {:.4} s)", self.follower, self.t)
+    }
+}
+
+/// A follower's law written in Python: the callable gets an
+/// `Observation` every control step and returns τ (two floats, N·m).
+struct PyController {
+    callable: Py<PyAny>,
+    follower: String,
+    reference: stereoservo::model::control::ServoReference,
+    /// The scenario law's diagnostic names, logged as NaN (timeseries.csv
+    /// keeps its columns).
+    diagnostic_names: Vec<String>,
+    /// The first failure, raised once the run is over.
+    failure: std::sync::Arc<std::sync::Mutex<Option<PyErr>>>,
+}
+
+impl PyController {
+    fn observe<'py>(&mut self, py: Python<'py>, obs: &stereoservo::control::Observation) -> PyResult<PyObservation> {
+        let v2 = |v: &nalgebra::Vector2<f64>| v.as_slice().to_vec().into_pyarray(py).into_any().unbind();
+        let v3 = |v: &nalgebra::Vector3<f64>| v.as_slice().to_vec().into_pyarray(py).into_any().unbind();
+        let matrix = |rows: usize, cols: usize, at: &dyn Fn(usize, usize) -> f64| -> PyResult<Py<PyAny>> {
+            let data: Vec<f64> = (0..rows).flat_map(|r| (0..cols).map(move |c| at(r, c))).collect();
+            Ok(data.into_pyarray(py).reshape([rows, cols])?.into_any().unbind())
+        };
+        let r = self.reference.step(&obs.q, &obs.qdot, &obs.m_d, obs.target, obs.dt);
+        let none = || py.None();
+        let (m, e, jr, jo, vo) = match obs.target {
+            Some(t) => (
+                v3(&t.m),
+                v3(&(obs.m_d - t.m)),
+                matrix(3, 2, &|r, c| t.robot_jacobian[(r, c)])?,
+                matrix(3, 3, &|r, c| t.object_jacobian[(r, c)])?,
+                v3(&t.target_velocity),
+            ),
+            None => (none(), none(), none(), none(), none()),
+        };
+        let (mm, cc) = (obs.model.mass_matrix(&obs.q), obs.model.coriolis(&obs.q, &obs.qdot));
+        Ok(PyObservation {
+            t: obs.t,
+            dt: obs.dt,
+            follower: self.follower.clone(),
+            q: v2(&obs.q),
+            qdot: v2(&obs.qdot),
+            m,
+            e,
+            robot_jacobian: jr,
+            object_jacobian: jo,
+            target_velocity: vo,
+            m_d: v3(&obs.m_d),
+            mass: matrix(2, 2, &|r, c| mm[(r, c)])?,
+            coriolis: matrix(2, 2, &|r, c| cc[(r, c)])?,
+            gravity: v2(&obs.model.gravity(&obs.q)),
+            new_frame: obs.new_frame,
+            qdot_r: v2(&r.qdot_r),
+            qddot_r: v2(&r.qddot_r),
+            s: v2(&r.s),
+        })
+    }
+
+    /// τ from the callable, or the error that stops the run.
+    fn torque(&mut self, obs: &stereoservo::control::Observation) -> PyResult<nalgebra::Vector2<f64>> {
+        Python::attach(|py| {
+            let observation = Py::new(py, self.observe(py, obs)?)?;
+            let at = format!("{} at t = {:.4} s", self.follower, obs.t);
+            let returned = self.callable.call1(py, (observation,)).map_err(|e| {
+                let wrapped = PyRuntimeError::new_err(format!("{at}: the controller raised {e}"));
+                wrapped.set_cause(py, Some(e));
+                wrapped
+            })?;
+            let tau: Vec<f64> = returned.extract(py).map_err(|_| {
+                PyValueError::new_err(format!(
+                    "{at}: the controller returned {}, not a sequence of 2 floats (τ, N·m)",
+                    returned.bind(py).repr().map_or("?".into(), |r| r.to_string())
+                ))
+            })?;
+            if tau.len() != 2 || tau.iter().any(|v| !v.is_finite()) {
+                return Err(PyValueError::new_err(format!(
+                    "{at}: the controller returned τ = {tau:?}: expected 2 finite values (N·m)"
+                )));
+            }
+            Ok(nalgebra::Vector2::new(tau[0], tau[1]))
+        })
+    }
+}
+
+impl stereoservo::control::Controller for PyController {
+    fn law(&self) -> &str {
+        "python"
+    }
+
+    fn diagnostic_names(&self) -> Vec<String> {
+        self.diagnostic_names.clone()
+    }
+
+    fn diagnostics(&self) -> Vec<f64> {
+        vec![f64::NAN; self.diagnostic_names.len()]
+    }
+
+    fn step(&mut self, obs: &stereoservo::control::Observation) -> stereoservo::control::Command {
+        let failed = self.failure.lock().map_or(true, |f| f.is_some());
+        let tau = if failed {
+            None
+        } else {
+            match self.torque(obs) {
+                Ok(tau) => Some(tau),
+                Err(e) => {
+                    if let Ok(mut slot) = self.failure.lock() {
+                        slot.get_or_insert(e);
+                    }
+                    None
+                }
+            }
+        };
+        // A NaN torque stops the run (the loop's own check); the Python
+        // error is raised after it.
+        stereoservo::control::Command::torque(tau.unwrap_or(nalgebra::Vector2::new(f64::NAN, f64::NAN)))
+    }
+}
+
+/// The followers' Python laws: `controller` is one callable for every
+/// follower or a dict follower id → callable.
+fn python_laws(
+    scenario: &stereoservo::Scenario,
+    controller: &Bound<'_, PyAny>,
+    failure: &std::sync::Arc<std::sync::Mutex<Option<PyErr>>>,
+) -> PyResult<Vec<(usize, Box<dyn stereoservo::control::Controller>)>> {
+    let ids: Vec<String> = scenario.followers().iter().map(|f| f.id.clone()).collect();
+    let chosen: Vec<(usize, Py<PyAny>)> = if let Ok(dict) = controller.cast::<PyDict>() {
+        dict.iter()
+            .map(|(k, v)| {
+                let id: String = k.extract()?;
+                let index = ids.iter().position(|f| *f == id).ok_or_else(|| {
+                    PyValueError::new_err(format!(
+                        "controller: no follower `{id}` (followers: {})",
+                        ids.join(", ")
+                    ))
+                })?;
+                if !v.is_callable() {
+                    return Err(PyValueError::new_err(format!("controller[{id:?}] is not callable")));
+                }
+                Ok((index, v.unbind()))
+            })
+            .collect::<PyResult<_>>()?
+    } else if controller.is_callable() {
+        (0..ids.len()).map(|k| (k, controller.clone().unbind())).collect()
+    } else {
+        return Err(PyValueError::new_err(
+            "controller must be a callable or a dict follower id → callable",
+        ));
+    };
+    let p = scenario.controller();
+    Ok(chosen
+        .into_iter()
+        .map(|(index, callable)| {
+            let f = &scenario.followers()[index];
+            let law: Box<dyn stereoservo::control::Controller> = Box::new(PyController {
+                callable,
+                follower: f.id.clone(),
+                reference: stereoservo::model::control::ServoReference::new(p.lambda, p.damping, p.accel_filter_s),
+                diagnostic_names: f.law.diagnostic_names().iter().map(|n| n.to_string()).collect(),
+                failure: failure.clone(),
+            });
+            (index, law)
+        })
+        .collect())
+}
+
 /// Runs a scenario closed-loop. Returns (summary.json's text, the
 /// timeseries columns, the rows as a 2-D float64 array). `out`: the
 /// directory to write the usual outputs to, or `None` for none.
 #[pyfunction]
-#[pyo3(signature = (scenario, measure = "rendered", out = None, force = false, mcap = true, image_every = 10))]
+#[pyo3(signature = (scenario, measure = "rendered", out = None, force = false, mcap = true, image_every = 10, controller = None))]
+#[allow(clippy::too_many_arguments)]
 fn run<'py>(
     py: Python<'py>,
     scenario: &PyScenario,
@@ -160,6 +371,7 @@ fn run<'py>(
     force: bool,
     mcap: bool,
     image_every: usize,
+    controller: Option<Bound<'py, PyAny>>,
 ) -> PyResult<(String, Vec<String>, Bound<'py, PyAny>)> {
     let measure = match measure {
         "rendered" => MeasureKind::Rendered,
@@ -177,7 +389,16 @@ fn run<'py>(
         image_every,
         ..RunJob::new(scenario.inner.clone(), measure)
     };
-    let outcome = py.detach(|| run_job(&job, || false)).map_err(to_py)?;
+    let failure = std::sync::Arc::new(std::sync::Mutex::new(None));
+    let laws = match &controller {
+        Some(c) => python_laws(&scenario.inner, c, &failure)?,
+        None => Vec::new(),
+    };
+    let outcome = py.detach(|| run_job_with(&job, laws, || false)).map_err(to_py)?;
+    // A Python law's own failure first: the run's (a NaN torque) follows from it.
+    if let Some(e) = failure.lock().ok().and_then(|mut f| f.take()) {
+        return Err(e);
+    }
     if let Some(e) = outcome.failure {
         return Err(to_py(e));
     }
@@ -287,6 +508,7 @@ fn sweep(
 #[pymodule]
 fn _stereoservo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScenario>()?;
+    m.add_class::<PyObservation>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;

@@ -21,10 +21,10 @@ from typing import Any, Dict, List, Optional, Union
 
 import numpy as np
 
-from ._stereoservo import Scenario, __version__
+from ._stereoservo import Observation, Scenario, __version__
 from . import _stereoservo as _core
 
-__all__ = ["Scenario", "RunResult", "RenderResult", "run", "render", "sweep", "__version__"]
+__all__ = ["Observation", "Scenario", "RunResult", "RenderResult", "run", "render", "sweep", "__version__"]
 
 
 @dataclass
@@ -68,6 +68,7 @@ def run(
     force: bool = False,
     mcap: bool = True,
     image_every: int = 10,
+    controller=None,
 ) -> RunResult:
     """Runs ``scenario`` closed-loop, as ``stereoservo run`` does.
 
@@ -75,6 +76,16 @@ def run(
     ``duration``, ``seed``: ``--duration``, ``--seed``; ``out=None`` writes
     no files, a path writes the usual outputs there (``force`` replaces an
     earlier run's, ``mcap`` and ``image_every`` as on the command line).
+
+    ``controller``: a callable, or a dict follower id → callable, run in
+    place of the scenario's law. It is called every control step with an
+    :class:`Observation` (``t, dt, follower, q, qdot, m, m_d, e,
+    robot_jacobian, object_jacobian, target_velocity, M, C, G, new_frame``
+    and the servo reference ``qdot_r, qddot_r, s``; the target's fields are
+    ``None`` while the follower sees no neighbour) and returns τ, two
+    floats (N·m). An exception in it stops the run and is raised again
+    (``RuntimeError`` naming the follower and time, the original as its
+    cause); a wrong shape or a NaN is a ``ValueError`` with the same details.
     """
     sc = _scenario(scenario)
     sets = {}
@@ -91,6 +102,7 @@ def run(
         force=force,
         mcap=mcap,
         image_every=image_every,
+        controller=controller,
     )
     summary = json.loads(summary)
     timeseries = {name: np.ascontiguousarray(table[:, k]) for k, name in enumerate(columns)}

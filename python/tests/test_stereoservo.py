@@ -131,3 +131,53 @@ def test_sweep_gives_the_rows_of_the_command_line(cli, tmp_path):
         ss.sweep("paper", vary={"duration": [1.0]}, seeds=0)
     with pytest.raises(ValueError, match="act on rendered images"):
         ss.sweep("paper", vary={"noise.pixel_sigma": [1.0]}, seeds=1, measure="analytic")
+
+
+def test_a_python_paper_law_without_rbf_equals_the_built_in_one():
+    sc = ss.Scenario.load("paper")
+    p = {"kv": 50.0, "gamma": 0.2}
+    gain = p["kv"] + 0.5 / p["gamma"] ** 2
+    seen = []
+
+    def law(o):
+        seen.append((o.follower, o.t))
+        assert o.q.shape == (2,) and o.M.shape == (2, 2) and o.m_d.shape == (3,)
+        if o.m is not None:
+            assert o.robot_jacobian.shape == (3, 2) and np.allclose(o.e, o.m_d - o.m)
+        return o.M @ o.qddot_r + o.C @ o.qdot_r + o.G - gain * o.s
+
+    mine = ss.run(sc, measure="analytic", duration=3.0, controller=law)
+    theirs = ss.run(sc.with_set({"controller.rbf": False}), measure="analytic", duration=3.0)
+    assert len(seen) == 4 * 3000 and {f for f, _ in seen} == {"F1", "F2", "F3", "F4"}
+    for name, column in theirs.timeseries.items():
+        np.testing.assert_allclose(mine.timeseries[name], column, rtol=0, atol=1e-9, err_msg=name)
+    # One follower only: the others keep the scenario's law (the RBF on;
+    # at t = 0, before any motion couples them, each torque is its own law's).
+    only = ss.run(sc, measure="analytic", duration=1.0, controller={"F2": law})
+    base = ss.run(sc, measure="analytic", duration=1.0)
+    for k in (1, 2):
+        assert only.timeseries[f"F1_tau{k}"][0] == base.timeseries[f"F1_tau{k}"][0]
+        assert abs(only.timeseries[f"F2_tau{k}"][0] - theirs.timeseries[f"F2_tau{k}"][0]) <= 1e-9
+
+
+def test_a_failing_python_controller_stops_the_run_and_says_where():
+    sc = ss.Scenario.load("paper")
+
+    def boom(o):
+        if o.t >= 0.5:
+            raise KeyError("no such gain")
+        return [0.0, 0.0]
+
+    with pytest.raises(RuntimeError, match=r"F1 at t = 0.5000 s: the controller raised") as raised:
+        ss.run(sc, measure="analytic", duration=1.0, controller=boom)
+    assert isinstance(raised.value.__cause__, KeyError)
+    with pytest.raises(ValueError, match=r"F1 at t = 0.0000 s: .*expected 2 finite values"):
+        ss.run(sc, measure="analytic", duration=1.0, controller=lambda o: [1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match=r"expected 2 finite values"):
+        ss.run(sc, measure="analytic", duration=1.0, controller=lambda o: [float("nan"), 0.0])
+    with pytest.raises(ValueError, match="not a sequence of 2 floats"):
+        ss.run(sc, measure="analytic", duration=1.0, controller=lambda o: "left")
+    with pytest.raises(ValueError, match="no follower `F9`"):
+        ss.run(sc, measure="analytic", duration=1.0, controller={"F9": boom})
+    with pytest.raises(ValueError, match="callable"):
+        ss.run(sc, measure="analytic", duration=1.0, controller=42)

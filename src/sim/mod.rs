@@ -158,6 +158,18 @@ impl<'s> Simulation<'s> {
         Ok(self)
     }
 
+    /// Runs follower `index` (in the scenario's order) with `controller`
+    /// in place of the law the scenario names.
+    pub fn with_controller(mut self, index: usize, controller: Box<dyn Controller>) -> Result<Self> {
+        let m = self.followers.len();
+        let follower = self
+            .followers
+            .get_mut(index)
+            .ok_or_else(|| Error::Unsupported(format!("with_controller: follower {index} of {m} (they are 0..{m})")))?;
+        follower.controller = controller;
+        Ok(self)
+    }
+
     /// Test hook: makes follower 1's torque NaN from simulated time `t` on
     /// (to check that a failing run still finishes its outputs).
     pub fn with_nan_torque_at(mut self, t: Option<f64>) -> Self {
