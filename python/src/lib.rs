@@ -24,6 +24,17 @@ fn to_py(e: stereoservo::Error) -> PyErr {
     }
 }
 
+/// `measure="rendered" | "analytic"`, as `--measure` takes it.
+fn measure_kind(name: &str) -> PyResult<MeasureKind> {
+    match name {
+        "rendered" => Ok(MeasureKind::Rendered),
+        "analytic" => Ok(MeasureKind::Analytic),
+        other => Err(PyValueError::new_err(format!(
+            "measure must be \"rendered\" or \"analytic\", got {other:?}"
+        ))),
+    }
+}
+
 /// A validated scenario (immutable: `with_set` gives a new one).
 #[pyclass(frozen, name = "Scenario", module = "stereoservo")]
 #[derive(Clone)]
@@ -128,6 +139,12 @@ impl PyScenario {
     #[getter]
     fn followers(&self) -> Vec<String> {
         self.inner.followers().iter().map(|f| f.id.clone()).collect()
+    }
+
+    /// `plant.torque_limit`, N·m (`None`: unlimited).
+    #[getter]
+    fn torque_limit(&self) -> Option<f64> {
+        self.inner.plant().torque_limit
     }
 
     /// The leaders' ids.
@@ -373,15 +390,7 @@ fn run<'py>(
     image_every: usize,
     controller: Option<Bound<'py, PyAny>>,
 ) -> PyResult<(String, Vec<String>, Bound<'py, PyAny>)> {
-    let measure = match measure {
-        "rendered" => MeasureKind::Rendered,
-        "analytic" => MeasureKind::Analytic,
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "measure must be \"rendered\" or \"analytic\", got {other:?}"
-            )));
-        }
-    };
+    let measure = measure_kind(measure)?;
     let job = RunJob {
         out,
         force,
@@ -463,15 +472,7 @@ fn sweep(
     jobs: Option<usize>,
     measure: &str,
 ) -> PyResult<String> {
-    let rendered = match measure {
-        "rendered" => true,
-        "analytic" => false,
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "measure must be \"rendered\" or \"analytic\", got {other:?}"
-            )));
-        }
-    };
+    let rendered = measure_kind(measure)? == MeasureKind::Rendered;
     if seeds == 0 {
         return Err(PyValueError::new_err("seeds must be at least 1"));
     }
@@ -505,10 +506,191 @@ fn sweep(
     Ok(stereoservo::sweep::to_csv(&keys, &rows))
 }
 
+/// What an episode's follower sees at one control step (the environment's
+/// observation and what its reward needs).
+#[derive(Debug, Clone, Copy)]
+struct StepState {
+    t: f64,
+    /// e = m_d − m, px (zero while no target).
+    e: [f64; 3],
+    /// σ of the target point, px (zero while no target).
+    sigma: f64,
+    q: [f64; 2],
+    qdot: [f64; 2],
+    /// Whether a target point was known.
+    sees: bool,
+}
+
+/// The environment's follower: each control step it hands the state to
+/// the episode and waits for the torque to apply. A closed channel (the
+/// episode dropped or reset) answers NaN, which ends the run.
+struct ChannelController {
+    states: std::sync::mpsc::SyncSender<StepState>,
+    actions: std::sync::mpsc::Receiver<[f64; 2]>,
+}
+
+impl stereoservo::control::Controller for ChannelController {
+    fn law(&self) -> &str {
+        "gymnasium"
+    }
+
+    fn step(&mut self, obs: &stereoservo::control::Observation) -> stereoservo::control::Command {
+        let (e, sigma, sees) = match obs.target {
+            Some(t) => {
+                let e = obs.m_d - t.m;
+                ([e[0], e[1], e[2]], t.m[2], true)
+            }
+            None => ([0.0; 3], 0.0, false),
+        };
+        let state = StepState {
+            t: obs.t,
+            e,
+            sigma,
+            q: [obs.q[0], obs.q[1]],
+            qdot: [obs.qdot[0], obs.qdot[1]],
+            sees,
+        };
+        let tau = self
+            .states
+            .send(state)
+            .ok()
+            .and_then(|_| self.actions.recv().ok())
+            .unwrap_or([f64::NAN; 2]);
+        stereoservo::control::Command::torque(nalgebra::Vector2::new(tau[0], tau[1]))
+    }
+}
+
+/// One episode of the Gymnasium environment: the run goes on in a thread
+/// of its own, one control step per `step`.
+#[pyclass(name = "Episode", module = "stereoservo")]
+struct PyEpisode {
+    actions: Option<std::sync::mpsc::SyncSender<[f64; 2]>>,
+    /// (A mutex only to make the class `Sync`, as Python objects must be.)
+    states: std::sync::Mutex<std::sync::mpsc::Receiver<StepState>>,
+    run: Option<std::thread::JoinHandle<stereoservo::Result<stereoservo::job::RunOutcome>>>,
+    /// Why the run ended, once it has.
+    ended: Option<String>,
+}
+
+fn state_tuple(s: &StepState) -> (f64, [f64; 3], f64, [f64; 2], [f64; 2], bool) {
+    (s.t, s.e, s.sigma, s.q, s.qdot, s.sees)
+}
+
+type StateTuple = (f64, [f64; 3], f64, [f64; 2], [f64; 2], bool);
+
+#[pymethods]
+impl PyEpisode {
+    /// Starts `scenario` with follower `follower` driven by the episode
+    /// (the others on the scenario's laws) and returns it with the first
+    /// state (t, e, σ, q, q̇, sees).
+    #[staticmethod]
+    fn start(py: Python<'_>, scenario: &PyScenario, follower: &str, measure: &str) -> PyResult<(Self, StateTuple)> {
+        let sc = scenario.inner.clone();
+        let index = sc.followers().iter().position(|f| f.id == follower).ok_or_else(|| {
+            let ids: Vec<&str> = sc.followers().iter().map(|f| f.id.as_str()).collect();
+            PyValueError::new_err(format!("no follower `{follower}` (followers: {})", ids.join(", ")))
+        })?;
+        let measure = measure_kind(measure)?;
+        let (state_tx, states) = std::sync::mpsc::sync_channel(1);
+        let (actions, action_rx) = std::sync::mpsc::sync_channel(1);
+        let job = RunJob::new(sc, measure);
+        job.check().map_err(to_py)?;
+        let run = std::thread::spawn(move || {
+            let law: Box<dyn stereoservo::control::Controller> = Box::new(ChannelController {
+                states: state_tx,
+                actions: action_rx,
+            });
+            run_job_with(&job, vec![(index, law)], || false)
+        });
+        let mut episode = Self {
+            actions: Some(actions),
+            states: std::sync::Mutex::new(states),
+            run: Some(run),
+            ended: None,
+        };
+        match episode.next_state(py)? {
+            Some(s) => Ok((episode, state_tuple(&s))),
+            None => Err(PyRuntimeError::new_err(episode.ended.clone().unwrap_or_default())),
+        }
+    }
+
+    /// Applies τ for one control step and returns the next state, or
+    /// `None` when the run is over (`ended` says how).
+    fn step(&mut self, py: Python<'_>, tau: [f64; 2]) -> PyResult<Option<StateTuple>> {
+        if !tau.iter().all(|v| v.is_finite()) {
+            return Err(PyValueError::new_err(format!("the action τ = {tau:?} is not finite")));
+        }
+        let Some(actions) = &self.actions else {
+            return Ok(None);
+        };
+        if actions.send(tau).is_err() {
+            return Ok(None);
+        }
+        Ok(self.next_state(py)?.map(|s| state_tuple(&s)))
+    }
+
+    /// Why the run ended ("ok" at the scenario's duration), or `None`
+    /// while it goes on.
+    #[getter]
+    fn ended(&self) -> Option<String> {
+        self.ended.clone()
+    }
+
+    /// Ends the run now.
+    fn close(&mut self, py: Python<'_>) {
+        self.actions = None;
+        if let Some(run) = self.run.take() {
+            let states = &self.states;
+            py.detach(|| {
+                // The run sees the closed channel at its next step.
+                if let Ok(states) = states.lock() {
+                    while states.recv().is_ok() {}
+                }
+                let _ = run.join();
+            });
+        }
+    }
+}
+
+impl PyEpisode {
+    /// The next state, or `None` (with `ended` set) once the run is over.
+    fn next_state(&mut self, py: Python<'_>) -> PyResult<Option<StepState>> {
+        let states = &self.states;
+        let next = py.detach(|| states.lock().map_err(|_| ()).and_then(|s| s.recv().map_err(|_| ())));
+        match next {
+            Ok(s) => Ok(Some(s)),
+            Err(_) => {
+                self.actions = None;
+                let outcome = self.run.take().map(|r| r.join());
+                self.ended = Some(match outcome {
+                    Some(Ok(Ok(o))) => o.failure.map_or("ok".into(), |e| e.to_string()),
+                    Some(Ok(Err(e))) => e.to_string(),
+                    Some(Err(_)) => "the run panicked".into(),
+                    None => "ended".into(),
+                });
+                Ok(None)
+            }
+        }
+    }
+}
+
+impl Drop for PyEpisode {
+    fn drop(&mut self) {
+        self.actions = None;
+        if let Some(run) = self.run.take() {
+            if let Ok(states) = self.states.lock() {
+                while states.recv().is_ok() {}
+            }
+            let _ = run.join();
+        }
+    }
+}
+
 #[pymodule]
 fn _stereoservo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScenario>()?;
     m.add_class::<PyObservation>()?;
+    m.add_class::<PyEpisode>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;

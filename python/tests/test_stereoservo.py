@@ -181,3 +181,30 @@ def test_a_failing_python_controller_stops_the_run_and_says_where():
         ss.run(sc, measure="analytic", duration=1.0, controller={"F9": boom})
     with pytest.raises(ValueError, match="callable"):
         ss.run(sc, measure="analytic", duration=1.0, controller=42)
+
+
+def test_containment_env_passes_gymnasiums_checker_and_is_deterministic():
+    import gymnasium
+    from gymnasium.utils.env_checker import check_env
+
+    import stereoservo.gym  # registers stereoservo/Containment-v0
+
+    env = gymnasium.make("stereoservo/Containment-v0", scenario="paper", follower="F2")
+    check_env(env.unwrapped, skip_render_check=True)
+    actions = [np.array([20.0 * math.sin(0.01 * k), -10.0]) for k in range(200)]
+
+    def episode(seed):
+        obs, _ = env.reset(seed=seed)
+        trajectory = [obs]
+        for a in actions:
+            obs, reward, terminated, truncated, info = env.step(a)
+            assert np.isfinite(reward) and not truncated
+            trajectory.append(obs)
+        return np.array(trajectory)
+
+    first, second = episode(7), episode(7)
+    np.testing.assert_array_equal(first, second)
+    assert first.shape == (201, 8) and np.any(first[1:, 6:] != first[0, 6:]), "the follower moved"
+    env.close()
+    with pytest.raises(ValueError, match="no follower `F9`"):
+        stereoservo.gym.ContainmentEnv(follower="F9")
