@@ -11,6 +11,7 @@ use crate::control::Controller;
 use crate::error::{Error, Result};
 use crate::record::csv::{Timeseries, TimeseriesCsv};
 use crate::record::frames::FrameWriter;
+use crate::record::live::LiveServer;
 use crate::record::mcap::McapRecorder;
 use crate::record::outputs::{Outputs, keep};
 use crate::record::summary::summary_json;
@@ -50,6 +51,12 @@ pub struct RunJob {
     pub force: bool,
     /// Say on stderr what runs and show a progress bar on a terminal.
     pub announce: bool,
+    /// Serve run.mcap's channels over the Foxglove WebSocket protocol on
+    /// this port while the run goes (`--live`, `--live-port`).
+    pub live: Option<u16>,
+    /// Pace the loop to the wall clock (simulated time no faster than
+    /// real time).
+    pub realtime: bool,
     /// Test hook: a NaN torque at this simulated time.
     pub inject_nan_at: Option<f64>,
     /// Test hook: destroy the GPU device at this simulated time.
@@ -70,6 +77,8 @@ impl RunJob {
             image_every: 10,
             force: false,
             announce: false,
+            live: None,
+            realtime: false,
             inject_nan_at: None,
             inject_gpu_loss_at: None,
         }
@@ -83,6 +92,9 @@ impl RunJob {
         }
         if (self.frames || self.video) && self.measure == MeasureKind::Analytic {
             return bad("--frames writes the rendered camera images: use --measure rendered");
+        }
+        if self.live.is_some() && self.out.is_some() && !self.mcap {
+            return bad("--live serves run.mcap's channels: drop --no-mcap");
         }
         if self.measure == MeasureKind::Analytic && self.scenario.noise().touches_pixels() {
             return bad(
@@ -137,6 +149,8 @@ pub fn run_job_with(
     let scenario = &job.scenario;
     let wants_frames = job.out.is_some() && (job.frames || job.video);
     let wants_mcap = job.out.is_some() && job.mcap;
+    // The channels are logged for the file, a live view, or both.
+    let records = wants_mcap || job.live.is_some();
     // The GPU before any file: a machine without an adapter fails with
     // nothing written and nothing of an earlier run removed. One context
     // serves the measurement and the frame writer.
@@ -147,12 +161,20 @@ pub fn run_job_with(
             let ctx = Arc::new(GpuContext::new()?);
             let mut rendered = Rendered::new(ctx.clone(), scenario)?;
             rendered.inject_gpu_loss_at(job.inject_gpu_loss_at);
-            if wants_frames || wants_mcap {
+            if wants_frames || records {
                 rendered.keep_images_every(job.image_every);
             }
             (Box::new(rendered), Some(ctx))
         }
     };
+    // The port before any file, as the GPU: one in use writes nothing.
+    let live = job.live.map(LiveServer::start).transpose()?;
+    if let (Some(server), true) = (&live, job.announce) {
+        eprintln!(
+            "live view: Foxglove → Open connection → ws://localhost:{}",
+            server.port()
+        );
+    }
     let csv = match &job.out {
         Some(out) => {
             prepare_output_dir(out, &run_owns, job.force)?;
@@ -187,11 +209,22 @@ pub fn run_job_with(
         )?),
         _ => None,
     };
-    let mcap = match (&job.out, wants_mcap) {
-        (Some(out), true) => Some(McapRecorder::create(&out.join("run.mcap"), scenario, job.image_every)?),
-        _ => None,
+    let file = job.out.as_ref().filter(|_| wants_mcap).map(|out| out.join("run.mcap"));
+    let mcap = match (&live, records) {
+        (Some(server), _) => Some(McapRecorder::with_context(
+            file.as_deref(),
+            scenario,
+            job.image_every,
+            server.context(),
+        )?),
+        (None, true) => Some(McapRecorder::create(
+            file.as_deref().expect("a file where there is no live view"),
+            scenario,
+            job.image_every,
+        )?),
+        (None, false) => None,
     };
-    let mut outputs = Outputs::new(scenario, csv, frames, mcap, job.announce, interrupted);
+    let mut outputs = Outputs::new(scenario, csv, frames, mcap, job.announce, interrupted).paced(job.realtime);
     let ended = simulation.run_to_end(measurement.as_mut(), &mut outputs);
     let report = ended.report;
     // Everything up to a failure is still worth having: every output is
@@ -199,6 +232,9 @@ pub fn run_job_with(
     // the one reported; later ones (a full disk while finishing) only warn.
     let mut failure = ended.failure;
     let (timeseries, memory) = outputs.finish(&mut failure, report.ended_at_s);
+    if let Some(server) = live {
+        server.stop();
+    }
     if let Some(out) = &job.out
         && job.video
         && failure.is_none()

@@ -378,7 +378,7 @@ fn python_laws(
 /// timeseries columns, the rows as a 2-D float64 array). `out`: the
 /// directory to write the usual outputs to, or `None` for none.
 #[pyfunction]
-#[pyo3(signature = (scenario, measure = "rendered", out = None, force = false, mcap = true, image_every = 10, controller = None))]
+#[pyo3(signature = (scenario, measure = "rendered", out = None, force = false, mcap = true, image_every = 10, controller = None, live = None, realtime = false))]
 #[allow(clippy::too_many_arguments)]
 fn run<'py>(
     py: Python<'py>,
@@ -389,6 +389,8 @@ fn run<'py>(
     mcap: bool,
     image_every: usize,
     controller: Option<Bound<'py, PyAny>>,
+    live: Option<u16>,
+    realtime: bool,
 ) -> PyResult<(String, Vec<String>, Bound<'py, PyAny>)> {
     let measure = measure_kind(measure)?;
     let job = RunJob {
@@ -396,6 +398,8 @@ fn run<'py>(
         force,
         mcap,
         image_every,
+        live,
+        realtime,
         ..RunJob::new(scenario.inner.clone(), measure)
     };
     let failure = std::sync::Arc::new(std::sync::Mutex::new(None));

@@ -69,6 +69,8 @@ def run(
     mcap: bool = True,
     image_every: int = 10,
     controller=None,
+    live: Optional[int] = None,
+    realtime: bool = False,
 ) -> RunResult:
     """Runs ``scenario`` closed-loop, as ``stereoservo run`` does.
 
@@ -86,6 +88,11 @@ def run(
     floats (N·m). An exception in it stops the run and is raised again
     (``RuntimeError`` naming the follower and time, the original as its
     cause); a wrong shape or a NaN is a ``ValueError`` with the same details.
+
+    ``live=8765`` serves every channel of run.mcap over the Foxglove
+    WebSocket protocol while the run goes (Foxglove → Open connection →
+    ``ws://localhost:8765``; a port in use is a ``ValueError``);
+    ``realtime=True`` paces the run to the wall clock.
     """
     sc = _scenario(scenario)
     sets = {}
@@ -103,6 +110,8 @@ def run(
         mcap=mcap,
         image_every=image_every,
         controller=controller,
+        live=live,
+        realtime=realtime,
     )
     summary = json.loads(summary)
     timeseries = {name: np.ascontiguousarray(table[:, k]) for k, name in enumerate(columns)}

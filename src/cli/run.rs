@@ -60,6 +60,16 @@ pub(super) struct RunArgs {
     /// Keep one camera frame in N for the images of run.mcap and --frames.
     #[arg(long, default_value_t = 10, value_name = "N")]
     image_every: usize,
+    /// Serve every channel of run.mcap over the Foxglove WebSocket protocol
+    /// while the run goes (Foxglove → Open connection → ws://localhost:PORT).
+    #[arg(long)]
+    live: bool,
+    /// The live view's port.
+    #[arg(long, default_value_t = 8765, value_name = "PORT", requires = "live")]
+    live_port: u16,
+    /// Pace the loop to the wall clock (simulated time no faster than real time).
+    #[arg(long)]
+    realtime: bool,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -83,6 +93,9 @@ impl Default for RunArgs {
             inject_gpu_loss_at: None,
             force: false,
             image_every: 10,
+            live: false,
+            live_port: 8765,
+            realtime: false,
             quiet: false,
         }
     }
@@ -143,6 +156,8 @@ pub(super) fn run(args: RunArgs) -> Result<()> {
         image_every: args.image_every,
         force: args.force,
         announce: !args.quiet,
+        live: args.live.then_some(args.live_port),
+        realtime: args.realtime,
         inject_nan_at: args.inject_nan_at,
         inject_gpu_loss_at: args.inject_gpu_loss_at,
     };

@@ -100,8 +100,9 @@ struct FollowerChannels {
 /// Streams a run into `run.mcap.partial`; [`McapRecorder::finish`] closes
 /// it and gives it its final name (also after a failed run).
 pub struct McapRecorder {
-    path: PathBuf,
-    tmp: PathBuf,
+    /// run.mcap and its partial name; `None` when the channels only go
+    /// to a live view.
+    file: Option<(PathBuf, PathBuf)>,
     writer: Option<McapWriterHandle<BufWriter<File>>>,
     followers: Vec<FollowerChannels>,
     tf: Channel<FrameTransforms>,
@@ -154,8 +155,17 @@ const MCAP_CHUNK_BYTES: u64 = 16 << 20;
 
 impl McapRecorder {
     pub fn create(path: &Path, scenario: &Scenario, image_every: usize) -> Result<Self> {
-        let tmp = super::partial_path(path);
-        let context = Context::new();
+        Self::with_context(Some(path), scenario, image_every, Context::new())
+    }
+
+    /// The channels in `context` (which a live view may also serve),
+    /// written to `path` if given.
+    pub fn with_context(
+        path: Option<&Path>,
+        scenario: &Scenario,
+        image_every: usize,
+        context: Arc<Context>,
+    ) -> Result<Self> {
         // Chunks of 16 MiB: with mcap's default 1 MiB every 1.2 MB RawImage
         // closed a chunk of its own, and the chunk indexes the summary needs
         // (kept in memory to the end) grew by 1.4 MB per simulated minute
@@ -164,10 +174,16 @@ impl McapRecorder {
             .compression(Some(foxglove::McapCompression::Zstd))
             .chunk_size(Some(MCAP_CHUNK_BYTES))
             .profile("");
-        let writer = McapWriter::with_options(options)
-            .context(&context)
-            .create_new_buffered_file(&tmp)
-            .map_err(|e| Error::io(&tmp, std::io::Error::other(e.to_string())))?;
+        let file = path.map(|p| (p.to_path_buf(), super::partial_path(p)));
+        let writer = match &file {
+            Some((_, tmp)) => Some(
+                McapWriter::with_options(options)
+                    .context(&context)
+                    .create_new_buffered_file(tmp)
+                    .map_err(|e| Error::io(tmp, std::io::Error::other(e.to_string())))?,
+            ),
+            None => None,
+        };
         let channel = |topic: String| context.channel_builder(topic);
         let followers = scenario
             .followers()
@@ -189,9 +205,8 @@ impl McapRecorder {
             })
             .collect();
         Ok(Self {
-            path: path.to_path_buf(),
-            tmp,
-            writer: Some(writer),
+            file,
+            writer,
             followers,
             tf: channel("/tf".into()).build(),
             scene: channel("/scene".into()).build(),
@@ -304,10 +319,10 @@ impl McapRecorder {
     }
 
     fn close(&mut self) -> Result<()> {
-        if let Some(w) = self.writer.take() {
+        if let (Some(w), Some((path, tmp))) = (self.writer.take(), &self.file) {
             w.close()
-                .map_err(|e| Error::io(&self.tmp, std::io::Error::other(e.to_string())))?;
-            std::fs::rename(&self.tmp, &self.path).map_err(|e| Error::io(&self.path, e))?;
+                .map_err(|e| Error::io(tmp, std::io::Error::other(e.to_string())))?;
+            std::fs::rename(tmp, path).map_err(|e| Error::io(path, e))?;
         }
         Ok(())
     }

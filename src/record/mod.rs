@@ -7,6 +7,7 @@ pub mod csv;
 pub mod features;
 pub mod figures;
 pub mod frames;
+pub mod live;
 pub mod mcap;
 pub mod memory;
 pub mod outputs;

@@ -36,6 +36,8 @@ pub struct Outputs<'a> {
     memory: Vec<(f64, MemoryUse)>,
     next_memory_t: f64,
     interrupted: fn() -> bool,
+    /// Hold each sample until the wall clock reaches its simulated time.
+    realtime: bool,
 }
 
 impl<'a> Outputs<'a> {
@@ -68,7 +70,15 @@ impl<'a> Outputs<'a> {
             memory: Vec::new(),
             next_memory_t: 0.0,
             interrupted,
+            realtime: false,
         }
+    }
+
+    /// Paced to the wall clock (`--realtime`): the run goes no faster than
+    /// real time (a live view of an analytic run, far faster otherwise).
+    pub fn paced(mut self, realtime: bool) -> Self {
+        self.realtime = realtime;
+        self
     }
 
     /// Finishes every file (the first failure kept in `failure`) and
@@ -105,6 +115,12 @@ impl<'a> Outputs<'a> {
 
 impl sim::SampleSink for Outputs<'_> {
     fn sample(&mut self, sample: &sim::Sample) -> Result<()> {
+        if self.realtime {
+            let ahead = sample.t - self.started.elapsed().as_secs_f64();
+            if ahead > 0.0 {
+                std::thread::sleep(std::time::Duration::from_secs_f64(ahead));
+            }
+        }
         if sample.t >= self.next_memory_t {
             self.next_memory_t += 60.0;
             if let Some(m) = memory_use() {
