@@ -650,15 +650,12 @@ fn lens_bounds(intr: &crate::vision::camera::Intrinsics, lens: &Distortion, b: [
         return b;
     }
     const STEPS: usize = 16;
-    let mut out = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
-    for k in 0..=STEPS {
+    let edges = (0..=STEPS).flat_map(|k| {
         let t = k as f64 / STEPS as f64;
         let (u, v) = (b[0] + t * (b[2] - b[0]), b[1] + t * (b[3] - b[1]));
-        for [x, y] in [[u, b[1]], [u, b[3]], [b[0], v], [b[2], v]] {
-            let [du, dv] = crate::vision::lens::distort_pixel(intr, lens, x, y);
-            out = [out[0].min(du), out[1].min(dv), out[2].max(du), out[3].max(dv)];
-        }
-    }
+        [[u, b[1]], [u, b[3]], [b[0], v], [b[2], v]]
+    });
+    let out = crate::vision::lens::distorted_box(intr, lens, edges);
     [out[0] - 1.0, out[1] - 1.0, out[2] + 1.0, out[3] + 1.0]
 }
 

@@ -181,38 +181,28 @@ impl ScenePipelines {
                     cache: None,
                 })
             };
-        let mesh = pipeline(
-            "meshes",
-            "vs_mesh",
-            "fs_mesh",
-            &[
-                Some(wgpu::VertexBufferLayout {
-                    array_stride: std::mem::size_of::<Vertex>() as u64,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &VERTEX_ATTRIBUTES,
-                }),
-                Some(instance_layout.clone()),
-            ],
-            None,
-            Some(wgpu::Face::Back),
-            wgpu::CompareFunction::Less,
-        );
-        let mesh_lens = pipeline(
-            "meshes through a lens",
-            "vs_mesh_lens",
-            "fs_mesh",
-            &[
-                Some(wgpu::VertexBufferLayout {
-                    array_stride: std::mem::size_of::<Vertex>() as u64,
-                    step_mode: wgpu::VertexStepMode::Vertex,
-                    attributes: &VERTEX_ATTRIBUTES,
-                }),
-                Some(instance_layout.clone()),
-            ],
-            None,
-            Some(wgpu::Face::Back),
-            wgpu::CompareFunction::Less,
-        );
+        // The meshes, pinhole and through a lens: the same buffers and
+        // state, only the vertex stage differs.
+        let meshes = |label, vs| {
+            pipeline(
+                label,
+                vs,
+                "fs_mesh",
+                &[
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<Vertex>() as u64,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &VERTEX_ATTRIBUTES,
+                    }),
+                    Some(instance_layout.clone()),
+                ],
+                None,
+                Some(wgpu::Face::Back),
+                wgpu::CompareFunction::Less,
+            )
+        };
+        let mesh = meshes("meshes", "vs_mesh");
+        let mesh_lens = meshes("meshes through a lens", "vs_mesh_lens");
         // Coverage in alpha, composited "over" what is behind; markers are
         // drawn last and back to front, so overlaps blend correctly.
         let over = wgpu::BlendState {

@@ -44,10 +44,10 @@ use crate::model::kinematics::elbow;
 use crate::render::moments::MIN_FILL;
 use crate::scenario::Scenario;
 use crate::sim::RoiCounts;
-use crate::vision::camera::{Intrinsics, SphereImage, sphere_image};
+use crate::vision::camera::sphere_image;
 use crate::vision::extract::{Blob, Extracted};
 use crate::vision::image::{Rect, merge_touching};
-use crate::vision::lens::{Distortion, distort_pixel, undistort_pixel};
+use crate::vision::lens::{Distortion, distorted_box, undistort_pixel};
 use crate::world::WorldSnapshot;
 
 /// Pixels a window extends past the predicted labelled box besides the
@@ -306,7 +306,8 @@ impl RoiTracker {
             // of its boundary (half a pixel more for the bend between them).
             let [lo_u, lo_v, hi_u, hi_v] = match &self.lens {
                 Some(lens) => {
-                    let b = distorted_ellipse_box(intr, &lens[view % 2], &img);
+                    // 64 boundary points: ~2 px apart on a 20 px marker.
+                    let b = distorted_box(intr, &lens[view % 2], img.boundary(64));
                     [b[0] - 1.05, b[1] - 1.05, b[2] + 1.05, b[3] + 1.05]
                 }
                 None => [u - reach[0], v - reach[1], u + reach[0], v + reach[1]],
@@ -444,21 +445,6 @@ fn lens_gain(scenario: &Scenario) -> f64 {
         }
     }
     gain
-}
-
-/// The box (u_min, v_min, u_max, v_max) of the lens image of a pinhole
-/// ellipse, from 64 points of its boundary.
-fn distorted_ellipse_box(intr: &Intrinsics, lens: &Distortion, img: &SphereImage) -> [f64; 4] {
-    let [mu, mv] = img.major_axis;
-    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
-    for k in 0..64 {
-        let t = std::f64::consts::TAU * k as f64 / 64.0;
-        let (a, c) = (img.semi_major * t.cos(), img.semi_minor * t.sin());
-        let (u, v) = (img.centre[0] + a * mu - c * mv, img.centre[1] + a * mv + c * mu);
-        let [du, dv] = distort_pixel(intr, lens, u, v);
-        b = [b[0].min(du), b[1].min(dv), b[2].max(du), b[3].max(dv)];
-    }
-    b
 }
 
 /// The bound ṡ (module docs) on how fast robot `j`'s marker image moves in

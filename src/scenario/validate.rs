@@ -342,23 +342,13 @@ impl Validator<'_> {
             None => camera.lens,
         };
         self.table(raw.render.check(MAX_IMAGE_SIDE))?;
-        let pinhole =
-            camera.lens.iter().chain(&assumed_lens).all(|d| d.is_none()) && raw.noise.principal_point_error == [0.0; 2];
-        if raw.render.extract == Extraction::Gpu && !pinhole {
-            return Err(self.err(
-                None,
-                "`render.extract` = \"gpu\" measures blobs in the image plane, not through a lens: with \
-                 `camera.distortion`, `noise.assumed_distortion` or `noise.principal_point_error` use \"cpu\" or \"auto\""
-                    .to_string(),
-            ));
-        }
         let ids = self.ids(&raw)?;
         let followers = self.followers(&raw, &arm)?;
         self.check_law_keys(&raw.controller, &followers)?;
         let leaders = self.leaders(&raw, &arm)?;
         self.check_starts_apart(&ids, &arm, &followers, &leaders, marker.radius)?;
         let graph = self.graph(&raw, &ids)?;
-        Ok(Scenario {
+        let scenario = Scenario {
             name: raw.name,
             duration: raw.duration,
             dt: raw.dt,
@@ -386,7 +376,16 @@ impl Validator<'_> {
                 text: self.src.to_string(),
                 label: self.file.to_string(),
             },
-        })
+        };
+        if scenario.render.extract == Extraction::Gpu && scenario.uses_lens_model() {
+            return Err(self.err(
+                None,
+                "`render.extract` = \"gpu\" measures blobs in the image plane, not through a lens: with \
+                 `camera.distortion`, `noise.assumed_distortion` or `noise.principal_point_error` use \"cpu\" or \"auto\""
+                    .to_string(),
+            ));
+        }
+        Ok(scenario)
     }
 
     /// Every robot's id, checked for being printable and unique.

@@ -163,12 +163,6 @@ impl RigCalibration {
     pub fn believed_pinhole(&self, side: usize, image: [f64; 2]) -> Option<[f64; 2]> {
         undistort_pixel(&self.assumed, &self.assumed_lens[side], image[0], image[1])
     }
-
-    /// Whether an image pixel lies on the image.
-    pub fn in_image(&self, image: [f64; 2]) -> bool {
-        let i = &self.intrinsics;
-        (-0.5..=i.width as f64 - 0.5).contains(&image[0]) && (-0.5..=i.height as f64 - 0.5).contains(&image[1])
-    }
 }
 
 /// [`project_stereo`] through lenses: each camera's pinhole image of the
@@ -191,7 +185,8 @@ pub fn project_stereo_through_lens(
             return Err(NotSeen::Behind);
         }
         let image = rig.image_of(side, rig.intrinsics.project(&x_cam));
-        if !rig.in_image(image) {
+        let i = &rig.intrinsics;
+        if !i.contains(image[0] - i.cx, image[1] - i.cy) {
             return Err(NotSeen::OutOfView);
         }
         seen[side] = rig.believed_pinhole(side, image).ok_or(NotSeen::OutOfView)?;
@@ -229,6 +224,17 @@ impl SphereImage {
     /// The ellipse's area, π a b, px².
     pub fn area(&self) -> f64 {
         std::f64::consts::PI * self.semi_major * self.semi_minor
+    }
+
+    /// `n` points of the ellipse's boundary, evenly spaced in its
+    /// parametric angle, px.
+    pub fn boundary(&self, n: usize) -> impl Iterator<Item = [f64; 2]> + '_ {
+        let [mu, mv] = self.major_axis;
+        (0..n).map(move |k| {
+            let t = std::f64::consts::TAU * k as f64 / n as f64;
+            let (a, c) = (self.semi_major * t.cos(), self.semi_minor * t.sin());
+            [self.centre[0] + a * mu - c * mv, self.centre[1] + a * mv + c * mu]
+        })
     }
 
     /// Half the ellipse's extent along u and along v, px.

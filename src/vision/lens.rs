@@ -228,6 +228,19 @@ pub fn undistort_pixel(intr: &Intrinsics, d: &Distortion, u: f64, v: f64) -> Opt
     Some([intr.cx + f * x, intr.cy + f * y])
 }
 
+/// The box (u_min, v_min, u_max, v_max) of pinhole pixels' images through
+/// `d`: of a curve's image when `points` sample the curve (the bend between
+/// samples is the caller's margin to add).
+pub fn distorted_box(intr: &Intrinsics, d: &Distortion, points: impl IntoIterator<Item = [f64; 2]>) -> [f64; 4] {
+    points.into_iter().fold(
+        [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY],
+        |b, [u, v]| {
+            let [du, dv] = distort_pixel(intr, d, u, v);
+            [b[0].min(du), b[1].min(dv), b[2].max(du), b[3].max(dv)]
+        },
+    )
+}
+
 /// |det| of d(undistorted pixel)/d(distorted pixel) at a distorted pixel:
 /// the area an image pixel covers in the undistorted (pinhole) image, px².
 /// The focal length cancels, so it is 1/|det J| at the pre-image. `None`
