@@ -17,11 +17,12 @@
 //! velocity (from its last two measurements) over the time since, grown by
 //! the refinement border plus one pixel (so that no pixel of a settled
 //! blob lies on the window's edge) and by a margin for what the
-//! constant-velocity prediction can miss. Both the prediction and the
-//! truth move the blob at most `ṡ h` in `h` seconds when the image speed
-//! stays below `ṡ`, so the miss is at most `2 ṡ h` (`+ ṡ` times the
-//! exposure with motion blur, whose sub-frames reach back that far), with
-//! `ṡ` bounded from the speeds of the observing camera and of the marker
+//! constant-velocity prediction can miss. The prediction moves the blob by
+//! `û h` (û its measured image velocity) and the truth moves it at most
+//! `ṡ h` in `h` seconds when the image speed stays below `ṡ`, so along
+//! each axis the miss is at most `ṡ h + |û h|` (`+ ṡ` times the exposure
+//! with motion blur, whose sub-frames reach back that far), with `ṡ`
+//! bounded from the speeds of the observing camera and of the marker
 //! (docs/design.md §9):
 //!
 //! `ṡ ≤ f (|v_cam| + |v_marker|) √(2 + ρ²) / Z + f |ω_cam| (1 + ρ²)`,
@@ -214,22 +215,13 @@ impl RoiTracker {
         for &j in &self.expected[view] {
             let track = self.tracks[view][j].as_ref()?;
             let h = (world.t - track.t).max(0.0);
-            let speed = track.speed_bound.max(image_speed_bound(
-                scenario,
-                world,
-                view,
-                j,
-                track.depth,
-                self.corner_rho2,
-            ));
+            let speed = track
+                .speed_bound
+                .max(self.lens_gain * image_speed_bound(scenario, world, view, j, track.depth, self.corner_rho2));
             // Both bounded by the image's size (a window cannot reach past
             // it anyway), so that no sum below can overflow.
             let reach = (self.width + self.height) as f64;
-            let margin = (2.0 * speed * h + speed * exposure).ceil().min(reach) as i64 + BORDER;
-            let (du, dv) = (
-                (track.velocity[0] * h).clamp(-reach, reach),
-                (track.velocity[1] * h).clamp(-reach, reach),
-            );
+            let shift = track.velocity.map(|v| (v * h).clamp(-reach, reach));
             let b = track.bbox.map(|x| x as f64);
             let speck = |extent: f64| {
                 if self.for_moments {
@@ -238,8 +230,13 @@ impl RoiTracker {
                     0
                 }
             };
-            let (mx, my) = (margin + speck(b[2] - b[0] + 1.0), margin + speck(b[3] - b[1] + 1.0));
-            rects.push(window_around(track.bbox, [du, dv], [mx, my], self.width, self.height));
+            // Per axis, the truth's move bound and the prediction's own.
+            let margin = |k: usize| (speed * (h + exposure) + shift[k].abs()).ceil().min(reach) as i64 + BORDER;
+            let (mx, my) = (
+                margin(0) + speck(b[2] - b[0] + 1.0),
+                margin(1) + speck(b[3] - b[1] + 1.0),
+            );
+            rects.push(window_around(track.bbox, shift, [mx, my], self.width, self.height));
         }
         Some(merge_touching(rects))
     }
