@@ -20,6 +20,43 @@ pub struct RobotState {
     pub marker: Vector3<f64>,
     /// Marker velocity in the world, m/s.
     pub marker_velocity: Vector3<f64>,
+    /// The largest speeds over the control steps since the previous camera
+    /// frame, this one's included (a snapshot made alone: its own).
+    pub peak: PeakSpeeds,
+}
+
+/// A robot's largest speeds over an interval: what bounds how far its
+/// marker, and a follower's camera, moved in it (the region-of-interest
+/// windows' margin).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PeakSpeeds {
+    /// |q̇₁| and |q̇₂|, rad/s.
+    pub joint: [f64; 2],
+    /// |q̇₁ + q̇₂|, the turn rate of the last link and of a camera on it,
+    /// rad/s.
+    pub turn: f64,
+    /// The marker's speed, m/s.
+    pub marker: f64,
+}
+
+impl PeakSpeeds {
+    /// The speeds of joint rates `qdot` and marker velocity `v`.
+    pub fn of(qdot: &Vector2<f64>, v: &Vector3<f64>) -> Self {
+        Self {
+            joint: [qdot[0].abs(), qdot[1].abs()],
+            turn: (qdot[0] + qdot[1]).abs(),
+            marker: v.norm(),
+        }
+    }
+
+    /// Each speed the larger of the two.
+    pub fn max(self, other: Self) -> Self {
+        Self {
+            joint: [self.joint[0].max(other.joint[0]), self.joint[1].max(other.joint[1])],
+            turn: self.turn.max(other.turn),
+            marker: self.marker.max(other.marker),
+        }
+    }
 }
 
 /// The true world at a camera frame: what a measurement may look at.
@@ -48,22 +85,26 @@ impl WorldSnapshot {
         let mut robots = Vec::with_capacity(sc.robot_count());
         let mut cameras = Vec::with_capacity(sc.followers().len());
         for (f, (q, qdot)) in sc.followers().iter().zip(followers) {
+            let marker_velocity = on_plane(kinematics::tip_velocity(arm, q, qdot), 0.0);
             robots.push(RobotState {
                 base: f.base,
                 q: *q,
                 qdot: *qdot,
                 marker: on_plane(kinematics::tip(arm, &f.base, q), h),
-                marker_velocity: on_plane(kinematics::tip_velocity(arm, q, qdot), 0.0),
+                marker_velocity,
+                peak: PeakSpeeds::of(qdot, &marker_velocity),
             });
             cameras.push(kinematics::left_camera_pose(arm, sc.mount(), &f.base, q));
         }
         for (l, q) in sc.leaders().iter().zip(leader_q) {
+            let marker_velocity = on_plane(l.trajectory.tip_velocity(t), 0.0);
             robots.push(RobotState {
                 base: l.trajectory.base,
                 q: *q,
                 qdot: Vector2::zeros(),
                 marker: on_plane(l.trajectory.tip(t), h),
-                marker_velocity: on_plane(l.trajectory.tip_velocity(t), 0.0),
+                marker_velocity,
+                peak: PeakSpeeds::of(&Vector2::zeros(), &marker_velocity),
             });
         }
         Self { t, robots, cameras }

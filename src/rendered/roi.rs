@@ -25,19 +25,28 @@
 //! bounded from the speeds of the observing camera and of the marker
 //! (docs/design.md §9):
 //!
-//! `ṡ ≤ f (|v_cam| + |v_marker|) √(2 + ρ²) / Z + f |ω_cam| (1 + ρ²)`,
+//! `ṡ ≤ f (|v_cam| + |v_marker|) T(X, Y) / Z + f |ω_cam| R(X, Y)`,
 //!
-//! ρ the normalised radius of the image corner, Z the marker's depth
-//! (from its blob's area), v_cam ≤ |q̇₁| |c − base| + |q̇₂| |c − elbow| and
-//! ω_cam = q̇₁ + q̇₂ for the camera at c on a planar arm.
+//! the point's interaction matrix for a camera whose x axis is the world
+//! vertical, moving in the horizontal plane and turning about the vertical
+//! (every camera on a planar arm): T = √(½ (1 + X² + Y² + √((1 + X² + Y²)²
+//! − 4 X²))) and R = √(X² Y² + (1 + Y²)²) at X, Y the largest normalised
+//! |x|, |y| of the image's corners; Z the marker's depth (from its blob's
+//! area), v_cam ≤ |q̇₁| (l₁ + |c − elbow|) + |q̇₂| |c − elbow| and ω_cam =
+//! q̇₁ + q̇₂ for the camera at c. The speeds are the peaks over the control
+//! steps since the marker was measured ([`crate::world::PeakSpeeds`]), so
+//! that ṡ holds over the whole interval, not only at the frames.
 //!
 //! As a last check the true scene (what the renderer draws) must agree:
 //! a tracked marker whose true image is not inside its window sends its
 //! view whole too. Where the marker was seen whole that is a miss the
-//! tracker's own checks let through, counted apart (`guard_views`; every
-//! test asserts none); where it was seen in part (occluded, or clipped by
-//! the image's edge) its hidden part could lie anywhere in its ellipse,
-//! and the whole view settles it.
+//! tracker's own checks let through, counted apart (`guard_views`; the
+//! tests assert none but where a marker teleports between control steps);
+//! where it was seen in part (occluded, or clipped by the image's edge)
+//! its hidden part could lie anywhere in its ellipse, and the whole view
+//! settles it.
+
+use std::collections::VecDeque;
 
 use nalgebra::Vector3;
 
@@ -49,7 +58,7 @@ use crate::vision::camera::sphere_image;
 use crate::vision::extract::{Blob, Extracted};
 use crate::vision::image::{Rect, merge_touching};
 use crate::vision::lens::{Distortion, distorted_box, undistort_pixel};
-use crate::world::WorldSnapshot;
+use crate::world::{PeakSpeeds, WorldSnapshot};
 
 /// Pixels a window extends past the predicted labelled box besides the
 /// margin: the extractor's refinement border (2 px), one for the marker's
@@ -92,8 +101,6 @@ struct Track {
     velocity: [f64; 2],
     /// Depth of the marker estimated from the blob's area, m.
     depth: f64,
-    /// Bound on the image speed at `t`, px/s.
-    speed_bound: f64,
 }
 
 /// What one frame renders of each view.
@@ -119,13 +126,16 @@ pub struct RoiTracker {
     /// Windows for the GPU extraction: grown further, see
     /// [`RoiTracker::new`].
     for_moments: bool,
-    /// [`corner_rho2`] of the scenario's camera.
-    corner_rho2: f64,
+    /// [`image_extent`] of the scenario's camera.
+    extent: [f64; 2],
     /// The true lenses (left, right), where the cameras have them ...
     lens: Option<[Distortion; 2]>,
     /// ... and the most they stretch an image motion ([`lens_gain`]; 1
     /// without).
     lens_gain: f64,
+    /// Per frame planned and not yet past every track: its time and each
+    /// robot's peak speeds since the frame before, oldest first.
+    peaks: VecDeque<(f64, Vec<PeakSpeeds>)>,
     counts: RoiCounts,
 }
 
@@ -157,9 +167,10 @@ impl RoiTracker {
             expected,
             tracks: vec![vec![None; scenario.robot_count()]; 2 * followers],
             for_moments,
-            corner_rho2: corner_rho2(scenario),
+            extent: image_extent(scenario),
             lens: scenario.lens().iter().any(|d| !d.is_none()).then_some(*scenario.lens()),
             lens_gain: lens_gain(scenario),
+            peaks: VecDeque::new(),
             counts: RoiCounts::default(),
         }
     }
@@ -173,6 +184,10 @@ impl RoiTracker {
     pub fn plan(&mut self, scenario: &Scenario, world: &WorldSnapshot, index: usize, whole: bool) -> Plan {
         let views = self.expected.len();
         let full = Rect::full(self.width, self.height);
+        if self.enabled {
+            self.peaks
+                .push_back((world.t, world.robots.iter().map(|r| r.peak).collect()));
+        }
         let frame_whole = !self.enabled || whole || index.is_multiple_of(self.full_every);
         let mut plan = Plan {
             windows: Vec::with_capacity(views),
@@ -215,9 +230,23 @@ impl RoiTracker {
         for &j in &self.expected[view] {
             let track = self.tracks[view][j].as_ref()?;
             let h = (world.t - track.t).max(0.0);
-            let speed = track
-                .speed_bound
-                .max(self.lens_gain * image_speed_bound(scenario, world, view, j, track.depth, self.corner_rho2));
+            // The peak speeds over the steps since the track's frame.
+            let peak = |r: usize| {
+                self.peaks
+                    .iter()
+                    .filter(|(t, _)| *t > track.t && *t <= world.t)
+                    .fold(world.robots[r].peak, |p, (_, peaks)| p.max(peaks[r]))
+            };
+            let speed = self.lens_gain
+                * image_speed_bound(
+                    scenario,
+                    world,
+                    view,
+                    &peak(view / 2),
+                    &peak(j),
+                    track.depth,
+                    self.extent,
+                );
             // Both bounded by the image's size (a window cannot reach past
             // it anyway), so that no sum below can overflow.
             let reach = (self.width + self.height) as f64;
@@ -337,8 +366,14 @@ impl RoiTracker {
         if !self.enabled {
             return;
         }
+        // Every track is from this frame on: the intervals before it are
+        // done with.
+        while self.peaks.front().is_some_and(|(t, _)| *t <= world.t) {
+            self.peaks.pop_front();
+        }
         let intr = scenario.intrinsics();
-        let rho2 = self.corner_rho2;
+        let extent = self.extent;
+        let rho2 = extent[0] * extent[0] + extent[1] * extent[1];
         for (view, found) in blobs.iter().enumerate() {
             for (j, slot) in self.tracks[view].iter_mut().enumerate() {
                 let Some(b) = found.iter().find(|b| b.robot == j) else {
@@ -364,7 +399,6 @@ impl RoiTracker {
                     t: world.t,
                     velocity,
                     depth,
-                    speed_bound: self.lens_gain * image_speed_bound(scenario, world, view, j, depth, rho2),
                 });
             }
         }
@@ -400,21 +434,43 @@ fn camera_of(scenario: &Scenario, world: &WorldSnapshot, view: usize) -> crate::
     world.cameras[view / 2].stereo_pair(scenario.mount().baseline)[view % 2]
 }
 
-/// ρ² of the image corner farthest from the principal point, in
-/// normalised coordinates (through a lens: of the corner's pinhole
-/// pre-image, farther out under a barrel lens).
-fn corner_rho2(scenario: &Scenario) -> f64 {
+/// The largest |x| and |y| of the image's corners in normalised
+/// coordinates (through a lens: of the corners' pinhole pre-images,
+/// farther out under a barrel lens).
+fn image_extent(scenario: &Scenario) -> [f64; 2] {
     let intr = scenario.intrinsics();
     let (w, h) = (intr.width as f64, intr.height as f64);
-    let mut rho2: f64 = 0.0;
+    let mut extent = [0.0f64; 2];
     for lens in scenario.lens() {
         for [u, v] in [[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]] {
             let [x, y] = undistort_pixel(intr, lens, u, v).unwrap_or([u, v]);
-            let (du, dv) = (x - intr.cx, y - intr.cy);
-            rho2 = rho2.max((du * du + dv * dv) / (intr.focal_px * intr.focal_px));
+            extent[0] = extent[0].max((x - intr.cx).abs() / intr.focal_px);
+            extent[1] = extent[1].max((y - intr.cy).abs() / intr.focal_px);
         }
     }
-    rho2
+    extent
+}
+
+/// The most a unit relative velocity of a point at depth 1 moves its image
+/// anywhere within |x| ≤ `x`, |y| ≤ `y` (normalised), for velocities with
+/// no component along the camera's x axis (the world vertical: cameras and
+/// markers move in the horizontal plane). The translational part of the
+/// point's interaction matrix (Chaumette & Hutchinson 2006, eq. 11) is then
+/// ẋ = −x V_z, ẏ = V_y − y V_z (sign aside), whose largest singular value is
+/// √λ_max of [[1, −y], [−y, x² + y²]], growing with |x| and |y|: largest at
+/// the corner.
+fn translation_gain(x: f64, y: f64) -> f64 {
+    let trace = 1.0 + x * x + y * y;
+    (0.5 * (trace + (trace * trace - 4.0 * x * x).max(0.0).sqrt())).sqrt()
+}
+
+/// The most a unit angular velocity about the camera's x axis (the world
+/// vertical, about which a planar arm turns its camera) moves the image of
+/// a point within |x| ≤ `x`, |y| ≤ `y`: the rotational part of the
+/// interaction matrix gives ẋ = x y ω, ẏ = (1 + y²) ω, growing with |x|
+/// and |y|.
+fn rotation_gain(x: f64, y: f64) -> f64 {
+    (x * x * y * y + (1.0 + y * y).powi(2)).sqrt()
 }
 
 /// The largest factor by which the true lenses stretch a small motion of
@@ -444,19 +500,81 @@ fn lens_gain(scenario: &Scenario) -> f64 {
     gain
 }
 
-/// The bound ṡ (module docs) on how fast robot `j`'s marker image moves in
-/// `view`, px/s, from the current speeds of the camera and the marker
-/// (`rho2`: [`corner_rho2`]).
-fn image_speed_bound(scenario: &Scenario, world: &WorldSnapshot, view: usize, j: usize, depth: f64, rho2: f64) -> f64 {
+/// The bound ṡ (module docs) on how fast a marker's image moves in `view`,
+/// px/s, from the peak speeds of the observing follower (`observer`) and
+/// of the marker's robot (`marker`) over the interval (`extent`:
+/// [`image_extent`]).
+fn image_speed_bound(
+    scenario: &Scenario,
+    world: &WorldSnapshot,
+    view: usize,
+    observer: &PeakSpeeds,
+    marker: &PeakSpeeds,
+    depth: f64,
+    extent: [f64; 2],
+) -> f64 {
     let f = scenario.intrinsics().focal_px;
-    let observer = &world.robots[view / 2];
+    let robot = &world.robots[view / 2];
     let c = camera_of(scenario, world, view).origin;
     let horizontal = |p: Vector3<f64>| (p[0] * p[0] + p[1] * p[1]).sqrt();
-    let e = elbow(scenario.arm(), &observer.base, &observer.q);
-    let base = Vector3::new(observer.base[0], observer.base[1], c[2]);
-    let elbow = Vector3::new(e[0], e[1], c[2]);
-    let v_cam = observer.qdot[0].abs() * horizontal(c - base) + observer.qdot[1].abs() * horizontal(c - elbow);
-    let omega = (observer.qdot[0] + observer.qdot[1]).abs();
-    let v_marker = world.robots[j].marker_velocity.norm();
-    f * (v_cam + v_marker) * (2.0 + rho2).sqrt() / depth.max(1e-6) + f * omega * (1.0 + rho2)
+    let e = elbow(scenario.arm(), &robot.base, &robot.q);
+    // The camera's lever arms about the two joints: about the elbow a
+    // rigid one, about the base at most the upper arm's length more,
+    // whatever the arm does over the interval.
+    let from_elbow = horizontal(c - Vector3::new(e[0], e[1], c[2]));
+    let from_base = scenario.arm().l1 + from_elbow;
+    let v_cam = observer.joint[0] * from_base + observer.joint[1] * from_elbow;
+    let [x, y] = extent;
+    f * (v_cam + marker.marker) * translation_gain(x, y) / depth.max(1e-6) + f * observer.turn * rotation_gain(x, y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The image velocity of a point at `p` (camera frame) seen from a
+    /// camera translating at `v` (no x component) and turning at `omega`
+    /// about its x axis, by a central difference of its projection.
+    fn image_velocity(p: Vector3<f64>, v: Vector3<f64>, omega: f64) -> [f64; 2] {
+        let at = |t: f64| {
+            // The point relative to the moved camera: translated back, then
+            // turned the other way about x.
+            let q = p - v * t;
+            let (s, c) = (-omega * t).sin_cos();
+            let r = Vector3::new(q[0], c * q[1] - s * q[2], s * q[1] + c * q[2]);
+            [r[0] / r[2], r[1] / r[2]]
+        };
+        let dt = 1e-6;
+        let (a, b) = (at(dt), at(-dt));
+        [(a[0] - b[0]) / (2.0 * dt), (a[1] - b[1]) / (2.0 * dt)]
+    }
+
+    #[test]
+    fn the_speed_bound_holds_anywhere_in_the_image_and_is_tight_at_its_corner() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (xmax, ymax) = (0.8, 0.6);
+        let mut tightest: f64 = 0.0;
+        for _ in 0..20_000 {
+            let (x, y) = (rng.random_range(-xmax..=xmax), rng.random_range(-ymax..=ymax));
+            let z = rng.random_range(0.2..3.0);
+            let p = Vector3::new(x * z, y * z, z);
+            let v = Vector3::new(0.0, rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+            let omega = rng.random_range(-2.0..2.0);
+            let [du, dv] = image_velocity(p, v, omega);
+            let speed = (du * du + dv * dv).sqrt();
+            let bound = v.norm() / z * translation_gain(xmax, ymax) + omega.abs() * rotation_gain(xmax, ymax);
+            assert!(speed <= bound * (1.0 + 1e-6), "{speed} > {bound} at ({x}, {y}, {z})");
+            tightest = tightest.max(speed / bound);
+        }
+        assert!(tightest > 0.9, "the bound is far from tight: {tightest}");
+        // At the corner, each gain is reached: turning alone, and the
+        // translation along the matrix's top singular direction.
+        let [du, dv] = image_velocity(Vector3::new(xmax, ymax, 1.0), Vector3::zeros(), 1.0);
+        assert!(((du * du + dv * dv).sqrt() - rotation_gain(xmax, ymax)).abs() < 1e-6);
+        // Both never exceed the isotropic gains they replace.
+        let rho2 = xmax * xmax + ymax * ymax;
+        assert!(translation_gain(xmax, ymax) <= (2.0 + rho2).sqrt());
+        assert!(rotation_gain(xmax, ymax) <= 1.0 + rho2);
+    }
 }

@@ -40,7 +40,7 @@ pub use velocity::VelocityEstimator;
 use std::collections::VecDeque;
 use std::time::Instant;
 
-use nalgebra::Vector2;
+use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -51,7 +51,7 @@ use crate::model::hull::{convex_hull, hull_contains};
 use crate::model::kinematics;
 use crate::model::stereo::{image_jacobian, object_jacobian, robot_jacobian};
 use crate::scenario::{BetweenFrames, Scenario};
-use crate::world::WorldSnapshot;
+use crate::world::{PeakSpeeds, WorldSnapshot};
 use follower::{Applied, FollowerRun};
 use metrics::{Crossings, Separation};
 use stats::{Gains, StepRecord};
@@ -90,6 +90,9 @@ pub struct Simulation<'s> {
     plant: Plant,
     followers: Vec<FollowerRun>,
     leader_q: Vec<Vector2<f64>>,
+    /// Per robot, its largest speeds over the steps since the last camera
+    /// frame (the next snapshot's `peak`).
+    peak_speeds: Vec<PeakSpeeds>,
     pending: VecDeque<MeasurementSet>,
     drop_rng: ChaCha8Rng,
     events: Vec<Event>,
@@ -129,6 +132,7 @@ impl<'s> Simulation<'s> {
             },
             followers,
             leader_q,
+            peak_speeds: vec![PeakSpeeds::default(); scenario.robot_count()],
             pending: VecDeque::new(),
             drop_rng,
             events: Vec::new(),
@@ -247,6 +251,7 @@ impl<'s> Simulation<'s> {
             }
             self.forwarded = self.events.len();
             self.integrate(t)?;
+            self.track_peak_speeds(t + sc.dt());
             self.steps_done = k + 1;
         }
         Ok(())
@@ -266,7 +271,28 @@ impl<'s> Simulation<'s> {
             }
         }
         let followers: Vec<_> = self.followers.iter().map(|f| (f.q, f.qdot)).collect();
-        WorldSnapshot::new(sc, t, &followers, &self.leader_q)
+        let mut world = WorldSnapshot::new(sc, t, &followers, &self.leader_q);
+        // The steps since the last frame, and from this frame on the next
+        // interval, which starts here.
+        for (robot, peak) in world.robots.iter_mut().zip(self.peak_speeds.iter_mut()) {
+            robot.peak = robot.peak.max(*peak);
+            *peak = PeakSpeeds::of(&robot.qdot, &robot.marker_velocity);
+        }
+        world
+    }
+
+    /// Folds the state at `t` into the peak speeds since the last frame.
+    fn track_peak_speeds(&mut self, t: f64) {
+        let sc = self.scenario;
+        let m = self.followers.len();
+        for (f, peak) in self.followers.iter().zip(self.peak_speeds.iter_mut()) {
+            let v = crate::model::kinematics::tip_velocity(sc.arm(), &f.q, &f.qdot);
+            *peak = peak.max(PeakSpeeds::of(&f.qdot, &Vector3::new(v[0], v[1], 0.0)));
+        }
+        for (l, peak) in sc.leaders().iter().zip(self.peak_speeds[m..].iter_mut()) {
+            let v = l.trajectory.tip_velocity(t);
+            *peak = peak.max(PeakSpeeds::of(&Vector2::zeros(), &Vector3::new(v[0], v[1], 0.0)));
+        }
     }
 
     /// Stage 1: measure, apply frame drops and latency, update tracks and
