@@ -61,6 +61,9 @@ pub struct RunJob {
     pub inject_nan_at: Option<f64>,
     /// Test hook: destroy the GPU device at this simulated time.
     pub inject_gpu_loss_at: Option<f64>,
+    /// Test hook: the region-of-interest speed bound takes this robot's
+    /// marker to stand still, so that it can leave its windows.
+    pub inject_roi_still: Option<usize>,
 }
 
 impl RunJob {
@@ -81,6 +84,7 @@ impl RunJob {
             realtime: false,
             inject_nan_at: None,
             inject_gpu_loss_at: None,
+            inject_roi_still: None,
         }
     }
 
@@ -161,6 +165,7 @@ pub fn run_job_with(
             let ctx = Arc::new(GpuContext::new()?);
             let mut rendered = Rendered::new(ctx.clone(), scenario)?;
             rendered.inject_gpu_loss_at(job.inject_gpu_loss_at);
+            rendered.inject_roi_still(job.inject_roi_still);
             if wants_frames || records {
                 rendered.keep_images_every(job.image_every);
             }

@@ -5,7 +5,8 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use crate::model::kinematics::{self, CameraPose};
+use crate::model::kinematics::{self, ArmGeometry, CameraPose};
+use crate::model::leaders::LeaderTrajectory;
 use crate::scenario::Scenario;
 
 /// One robot as the world has it at a camera frame (true state).
@@ -20,8 +21,9 @@ pub struct RobotState {
     pub marker: Vector3<f64>,
     /// Marker velocity in the world, m/s.
     pub marker_velocity: Vector3<f64>,
-    /// The largest speeds over the control steps since the previous camera
-    /// frame, this one's included (a snapshot made alone: its own).
+    /// The largest speeds since the previous camera frame, this one's
+    /// included: a follower's over the control steps, a leader's from its
+    /// trajectory (a snapshot made alone: its own).
     pub peak: PeakSpeeds,
 }
 
@@ -40,12 +42,20 @@ pub struct PeakSpeeds {
 }
 
 impl PeakSpeeds {
-    /// The speeds of joint rates `qdot` and marker velocity `v`.
-    pub fn of(qdot: &Vector2<f64>, v: &Vector3<f64>) -> Self {
+    /// A follower's at joint state (q, q̇).
+    pub fn follower(arm: &ArmGeometry, q: &Vector2<f64>, qdot: &Vector2<f64>) -> Self {
         Self {
             joint: [qdot[0].abs(), qdot[1].abs()],
             turn: (qdot[0] + qdot[1]).abs(),
-            marker: v.norm(),
+            marker: kinematics::tip_speed(arm, q, qdot),
+        }
+    }
+
+    /// A leader's over [t0, t1] (its arm's joints are not simulated).
+    pub fn leader(trajectory: &LeaderTrajectory, t0: f64, t1: f64) -> Self {
+        Self {
+            marker: trajectory.peak_tip_speed(t0, t1),
+            ..Self::default()
         }
     }
 
@@ -85,26 +95,24 @@ impl WorldSnapshot {
         let mut robots = Vec::with_capacity(sc.robot_count());
         let mut cameras = Vec::with_capacity(sc.followers().len());
         for (f, (q, qdot)) in sc.followers().iter().zip(followers) {
-            let marker_velocity = on_plane(kinematics::tip_velocity(arm, q, qdot), 0.0);
             robots.push(RobotState {
                 base: f.base,
                 q: *q,
                 qdot: *qdot,
                 marker: on_plane(kinematics::tip(arm, &f.base, q), h),
-                marker_velocity,
-                peak: PeakSpeeds::of(qdot, &marker_velocity),
+                marker_velocity: on_plane(kinematics::tip_velocity(arm, q, qdot), 0.0),
+                peak: PeakSpeeds::follower(arm, q, qdot),
             });
             cameras.push(kinematics::left_camera_pose(arm, sc.mount(), &f.base, q));
         }
         for (l, q) in sc.leaders().iter().zip(leader_q) {
-            let marker_velocity = on_plane(l.trajectory.tip_velocity(t), 0.0);
             robots.push(RobotState {
                 base: l.trajectory.base,
                 q: *q,
                 qdot: Vector2::zeros(),
                 marker: on_plane(l.trajectory.tip(t), h),
-                marker_velocity,
-                peak: PeakSpeeds::of(&Vector2::zeros(), &marker_velocity),
+                marker_velocity: on_plane(l.trajectory.tip_velocity(t), 0.0),
+                peak: PeakSpeeds::leader(&l.trajectory, t, t),
             });
         }
         Self { t, robots, cameras }

@@ -54,6 +54,10 @@ pub(super) struct RunArgs {
     /// Test hook: destroy the GPU device at this simulated time.
     #[arg(long, hide = true, value_name = "T")]
     inject_gpu_loss_at: Option<f64>,
+    /// Test hook: the region-of-interest speed bound takes robot N's marker
+    /// (index in the scenario's order) to stand still.
+    #[arg(long, hide = true, value_name = "N")]
+    inject_roi_still: Option<usize>,
     /// Replace the outputs of an earlier run in --out (otherwise refused).
     #[arg(long)]
     force: bool,
@@ -91,6 +95,7 @@ impl Default for RunArgs {
             video: false,
             inject_nan_at: None,
             inject_gpu_loss_at: None,
+            inject_roi_still: None,
             force: false,
             image_every: 10,
             live: false,
@@ -160,6 +165,7 @@ pub(super) fn run(args: RunArgs) -> Result<()> {
         realtime: args.realtime,
         inject_nan_at: args.inject_nan_at,
         inject_gpu_loss_at: args.inject_gpu_loss_at,
+        inject_roi_still: args.inject_roi_still,
     };
     let outcome = run_job(&job, interrupted)?;
     let report = &outcome.report;

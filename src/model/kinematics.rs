@@ -81,6 +81,15 @@ pub fn tip_velocity(arm: &ArmGeometry, q: &Vector2<f64>, qdot: &Vector2<f64>) ->
     tip_jacobian(arm, q) * qdot
 }
 
+/// ‖ṗ‖: the tip's velocity is the two links' velocities added, l₁ q̇₁ and
+/// l₂ (q̇₁ + q̇₂), at the elbow angle q₂ to each other, so
+/// ‖ṗ‖² = l₁² q̇₁² + l₂² (q̇₁ + q̇₂)² + 2 l₁ l₂ q̇₁ (q̇₁ + q̇₂) cos q₂
+/// (one cosine, where [`tip_velocity`] takes four sines and cosines).
+pub fn tip_speed(arm: &ArmGeometry, q: &Vector2<f64>, qdot: &Vector2<f64>) -> f64 {
+    let (a, b) = (arm.l1 * qdot[0], arm.l2 * (qdot[0] + qdot[1]));
+    (a * a + b * b + 2.0 * a * b * q[1].cos()).max(0.0).sqrt()
+}
+
 /// R_B^C: rotation from the world (base) frame to the left camera frame;
 /// its rows are the camera axes in world coordinates:
 /// x_c = world +z, y_c = (−cos q12, −sin q12, 0), z_c = a.
@@ -232,4 +241,26 @@ pub fn wrap_angle(a: f64) -> f64 {
         w -= two_pi;
     }
     w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tip_speed_is_the_norm_of_tip_velocity() {
+        let arm = ArmGeometry { l1: 0.46, l2: 0.76 };
+        for k in 0..200 {
+            let t = k as f64 * 0.37;
+            let (q, qdot) = (
+                Vector2::new(t.sin() * 3.0, (1.7 * t).cos() * 3.0),
+                Vector2::new(2.0 * t.cos(), -1.3 * t.sin()),
+            );
+            let exact = tip_velocity(&arm, &q, &qdot).norm();
+            assert!(
+                (tip_speed(&arm, &q, &qdot) - exact).abs() < 1e-12,
+                "{exact} at {q:?} {qdot:?}"
+            );
+        }
+    }
 }

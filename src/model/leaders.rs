@@ -39,6 +39,21 @@ impl LeaderTrajectory {
             .component_mul(&(self.omega * t + self.phase).map(f64::cos))
     }
 
+    /// The most the tip's speed reaches over [t0, t1]: per axis |A ω| where
+    /// ω t + φ passes a multiple of π in the interval (cos = ±1), else the
+    /// larger of its ends; the speed is at most the norm of the two axes'
+    /// maxima.
+    pub fn peak_tip_speed(&self, t0: f64, t1: f64) -> f64 {
+        let axis = |k: usize| {
+            let (a, b) = (self.omega[k] * t0 + self.phase[k], self.omega[k] * t1 + self.phase[k]);
+            let (lo, hi) = (a.min(b), a.max(b));
+            let crest = (lo / std::f64::consts::PI).ceil() * std::f64::consts::PI <= hi;
+            let cos = if crest { 1.0 } else { a.cos().abs().max(b.cos().abs()) };
+            (self.amplitude[k] * self.omega[k]).abs() * cos
+        };
+        axis(0).hypot(axis(1))
+    }
+
     /// Joint angles that put the tip on the trajectory at time t.
     pub fn joint_angles(&self, arm: &ArmGeometry, t: f64) -> Result<Vector2<f64>, Unreachable> {
         inverse_kinematics(arm, &self.base, &self.tip(t), self.elbow)
@@ -82,5 +97,41 @@ impl LeaderTrajectory {
             };
             t = (t + step).min(duration);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::kinematics::ElbowBranch;
+
+    #[test]
+    fn the_peak_tip_speed_bounds_every_instant_of_the_interval_and_meets_the_crest() {
+        let leader = LeaderTrajectory {
+            base: Vector2::zeros(),
+            tip0: Vector2::new(0.5, 0.5),
+            amplitude: Vector2::new(0.03, -0.04),
+            omega: Vector2::new(7.0, -3.0),
+            phase: Vector2::new(0.2, 1.1),
+            elbow: ElbowBranch::Up,
+        };
+        for k in 0..400 {
+            let (t0, t1) = (k as f64 * 0.0137, k as f64 * 0.0137 + 0.01 * (1 + k % 7) as f64);
+            let peak = leader.peak_tip_speed(t0, t1);
+            let sampled = (0..=1000)
+                .map(|i| leader.tip_velocity(t0 + (t1 - t0) * i as f64 / 1000.0).norm())
+                .fold(0.0, f64::max);
+            assert!(sampled <= peak + 1e-12, "{sampled} > {peak} over [{t0}, {t1}]");
+        }
+        // One axis moving, over an interval holding its crest: exactly |A ω|.
+        let one = LeaderTrajectory {
+            amplitude: Vector2::new(0.03, 0.0),
+            ..leader.clone()
+        };
+        let crest = -0.2 / 7.0 + std::f64::consts::PI / 7.0;
+        assert!((one.peak_tip_speed(crest - 0.01, crest + 0.01) - 0.21).abs() < 1e-12);
+        // Without a crest inside, its larger end.
+        let (a, b) = (crest + 0.05, crest + 0.1);
+        assert!((one.peak_tip_speed(a, b) - one.tip_velocity(a).norm()).abs() < 1e-12);
     }
 }

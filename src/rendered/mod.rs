@@ -185,6 +185,13 @@ impl Rendered {
         self.gpu_loss_at = t;
     }
 
+    /// Test hook: the region-of-interest speed bound takes `robot`'s marker
+    /// to stand still (the full-frame fallback then finds it when it moves
+    /// faster than its windows allow).
+    pub fn inject_roi_still(&mut self, robot: Option<usize>) {
+        self.roi.still = robot;
+    }
+
     /// Outputs will want the images of every n-th frame (from the first):
     /// those frames are rendered whole and read back.
     pub fn keep_images_every(&mut self, n: usize) {

@@ -33,15 +33,16 @@
 //! − 4 X²))) and R = √(X² Y² + (1 + Y²)²) at X, Y the largest normalised
 //! |x|, |y| of the image's corners; Z the marker's depth (from its blob's
 //! area), v_cam ≤ |q̇₁| (l₁ + |c − elbow|) + |q̇₂| |c − elbow| and ω_cam =
-//! q̇₁ + q̇₂ for the camera at c. The speeds are the peaks over the control
-//! steps since the marker was measured ([`crate::world::PeakSpeeds`]), so
-//! that ṡ holds over the whole interval, not only at the frames.
+//! q̇₁ + q̇₂ for the camera at c. The speeds are the peaks since the marker
+//! was measured ([`crate::world::PeakSpeeds`]: a follower's over the
+//! control steps, a leader's from its trajectory), so that ṡ holds over
+//! the whole interval, not only at the frames.
 //!
 //! As a last check the true scene (what the renderer draws) must agree:
 //! a tracked marker whose true image is not inside its window sends its
 //! view whole too. Where the marker was seen whole that is a miss the
-//! tracker's own checks let through, counted apart (`guard_views`; the
-//! tests assert none but where a marker teleports between control steps);
+//! tracker's own checks let through, counted apart (`guard_views`; every
+//! test asserts none);
 //! where it was seen in part (occluded, or clipped by the image's edge)
 //! its hidden part could lie anywhere in its ellipse, and the whole view
 //! settles it.
@@ -136,6 +137,8 @@ pub struct RoiTracker {
     /// Per frame planned and not yet past every track: its time and each
     /// robot's peak speeds since the frame before, oldest first.
     peaks: VecDeque<(f64, Vec<PeakSpeeds>)>,
+    /// Test hook: a robot whose marker the speed bound takes to stand still.
+    pub(super) still: Option<usize>,
     counts: RoiCounts,
 }
 
@@ -171,6 +174,7 @@ impl RoiTracker {
             lens: scenario.lens().iter().any(|d| !d.is_none()).then_some(*scenario.lens()),
             lens_gain: lens_gain(scenario),
             peaks: VecDeque::new(),
+            still: None,
             counts: RoiCounts::default(),
         }
     }
@@ -230,12 +234,13 @@ impl RoiTracker {
         for &j in &self.expected[view] {
             let track = self.tracks[view][j].as_ref()?;
             let h = (world.t - track.t).max(0.0);
-            // The peak speeds over the steps since the track's frame.
+            // The peak speeds over the frames since the track's, this one
+            // (planned last) included.
             let peak = |r: usize| {
                 self.peaks
                     .iter()
-                    .filter(|(t, _)| *t > track.t && *t <= world.t)
-                    .fold(world.robots[r].peak, |p, (_, peaks)| p.max(peaks[r]))
+                    .filter(|(t, _)| *t > track.t)
+                    .fold(PeakSpeeds::default(), |p, (_, peaks)| p.max(peaks[r]))
             };
             let speed = self.lens_gain
                 * image_speed_bound(
@@ -243,7 +248,11 @@ impl RoiTracker {
                     world,
                     view,
                     &peak(view / 2),
-                    &peak(j),
+                    &if self.still == Some(j) {
+                        PeakSpeeds::default()
+                    } else {
+                        peak(j)
+                    },
                     track.depth,
                     self.extent,
                 );

@@ -40,7 +40,7 @@ pub use velocity::VelocityEstimator;
 use std::collections::VecDeque;
 use std::time::Instant;
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector2;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -90,9 +90,11 @@ pub struct Simulation<'s> {
     plant: Plant,
     followers: Vec<FollowerRun>,
     leader_q: Vec<Vector2<f64>>,
-    /// Per robot, its largest speeds over the steps since the last camera
-    /// frame (the next snapshot's `peak`).
+    /// Per follower, its largest speeds over the steps since the last
+    /// camera frame, and that frame's time: the next snapshot's `peak`
+    /// (the leaders' follows from their trajectories).
     peak_speeds: Vec<PeakSpeeds>,
+    last_frame_t: f64,
     pending: VecDeque<MeasurementSet>,
     drop_rng: ChaCha8Rng,
     events: Vec<Event>,
@@ -132,7 +134,8 @@ impl<'s> Simulation<'s> {
             },
             followers,
             leader_q,
-            peak_speeds: vec![PeakSpeeds::default(); scenario.robot_count()],
+            peak_speeds: vec![PeakSpeeds::default(); scenario.followers().len()],
+            last_frame_t: 0.0,
             pending: VecDeque::new(),
             drop_rng,
             events: Vec::new(),
@@ -251,7 +254,7 @@ impl<'s> Simulation<'s> {
             }
             self.forwarded = self.events.len();
             self.integrate(t)?;
-            self.track_peak_speeds(t + sc.dt());
+            self.track_peak_speeds();
             self.steps_done = k + 1;
         }
         Ok(())
@@ -272,26 +275,27 @@ impl<'s> Simulation<'s> {
         }
         let followers: Vec<_> = self.followers.iter().map(|f| (f.q, f.qdot)).collect();
         let mut world = WorldSnapshot::new(sc, t, &followers, &self.leader_q);
-        // The steps since the last frame, and from this frame on the next
-        // interval, which starts here.
+        // The interval since the last frame ends here, and the next one
+        // starts here.
+        let m = self.followers.len();
         for (robot, peak) in world.robots.iter_mut().zip(self.peak_speeds.iter_mut()) {
-            robot.peak = robot.peak.max(*peak);
-            *peak = PeakSpeeds::of(&robot.qdot, &robot.marker_velocity);
+            let now = robot.peak;
+            robot.peak = peak.max(now);
+            *peak = now;
         }
+        for (robot, l) in world.robots[m..].iter_mut().zip(sc.leaders()) {
+            robot.peak = PeakSpeeds::leader(&l.trajectory, self.last_frame_t, t);
+        }
+        self.last_frame_t = t;
         world
     }
 
-    /// Folds the state at `t` into the peak speeds since the last frame.
-    fn track_peak_speeds(&mut self, t: f64) {
-        let sc = self.scenario;
-        let m = self.followers.len();
+    /// Folds the followers' speeds now into their peaks since the last
+    /// frame.
+    fn track_peak_speeds(&mut self) {
+        let arm = self.scenario.arm();
         for (f, peak) in self.followers.iter().zip(self.peak_speeds.iter_mut()) {
-            let v = crate::model::kinematics::tip_velocity(sc.arm(), &f.q, &f.qdot);
-            *peak = peak.max(PeakSpeeds::of(&f.qdot, &Vector3::new(v[0], v[1], 0.0)));
-        }
-        for (l, peak) in sc.leaders().iter().zip(self.peak_speeds[m..].iter_mut()) {
-            let v = l.trajectory.tip_velocity(t);
-            *peak = peak.max(PeakSpeeds::of(&Vector2::zeros(), &Vector3::new(v[0], v[1], 0.0)));
+            *peak = peak.max(PeakSpeeds::follower(arm, &f.q, &f.qdot));
         }
     }
 

@@ -14,7 +14,7 @@ use crate::common;
 /// into `dir/name`. Images go into run.mcap on the first frame only, so
 /// that the frames an output keeps (rendered whole) do not hide the
 /// windowed ones.
-fn run(dir: &Path, name: &str, scenario: &str, duration: &str, sets: &[String]) -> PathBuf {
+fn run(dir: &Path, name: &str, scenario: &str, duration: &str, sets: &[String], hooks: &[&str]) -> PathBuf {
     let out = dir.join(name);
     let mut args = vec![
         "run",
@@ -31,6 +31,7 @@ fn run(dir: &Path, name: &str, scenario: &str, duration: &str, sets: &[String]) 
     for s in sets {
         args.extend(["--set", s.as_str()]);
     }
+    args.extend(hooks);
     let o = common::stereoservo(&args);
     assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
     out
@@ -54,17 +55,17 @@ fn features(out: &Path) -> Vec<(String, u64, Vec<u8>)> {
 /// Runs `scenario` with and without `roi` and compares the outputs;
 /// returns the windowed run's summary.
 fn assert_same_measurements(name: &str, scenario: &str, duration: &str, sets: &[&str]) -> serde_json::Value {
-    let s = same_measurements(name, scenario, duration, sets);
-    assert_eq!(
-        s["roi"]["guard_views"], 0,
-        "{name}: the tracker let a miss through: {}",
-        s["roi"]
-    );
-    s
+    assert_same_measurements_with(name, scenario, duration, sets, &[])
 }
 
-/// As [`assert_same_measurements`], whatever the guard saw.
-fn same_measurements(name: &str, scenario: &str, duration: &str, sets: &[&str]) -> serde_json::Value {
+/// As [`assert_same_measurements`], with test hooks (hidden `run` flags).
+fn assert_same_measurements_with(
+    name: &str,
+    scenario: &str,
+    duration: &str,
+    sets: &[&str],
+    hooks: &[&str],
+) -> serde_json::Value {
     let dir = tempfile::tempdir().unwrap();
     let dir = dir.path();
     let with = |roi: bool| {
@@ -72,8 +73,8 @@ fn same_measurements(name: &str, scenario: &str, duration: &str, sets: &[&str]) 
         all.push(format!("render.roi={roi}"));
         all
     };
-    let on = run(dir, &format!("{name}-roi"), scenario, duration, &with(true));
-    let off = run(dir, &format!("{name}-whole"), scenario, duration, &with(false));
+    let on = run(dir, &format!("{name}-roi"), scenario, duration, &with(true), hooks);
+    let off = run(dir, &format!("{name}-whole"), scenario, duration, &with(false), hooks);
     let series = std::fs::read(on.join("timeseries.csv")).unwrap();
     assert!(series.len() > 10_000, "{name}: a time series was written");
     assert!(
@@ -90,6 +91,7 @@ fn same_measurements(name: &str, scenario: &str, duration: &str, sets: &[&str]) 
     let roi = sa["roi"].clone();
     let count = |key: &str| roi[key].as_u64().unwrap();
     assert!(count("windowed_views") > 0, "{name}: windows were rendered: {roi}");
+    assert_eq!(count("guard_views"), 0, "{name}: the tracker let a miss through: {roi}");
     let frames = sa["timing"]["frames_rendered"].as_u64().unwrap();
     let views = 2 * sa["followers"].as_array().unwrap().len() as u64;
     assert_eq!(
@@ -196,31 +198,28 @@ fn roi_loses_and_finds_a_neighbour_leaving_the_view_on_the_same_frames() {
     assert!(s["sight"].to_string().contains("out of view"), "{}", s["sight"]);
 }
 
-/// L1 oscillates at 500 Hz, half the control rate, with its velocity zero
-/// at every control step: at the control steps (where the loop samples the
-/// world, and the window margins take their peak speeds) it stands still,
-/// while its marker sits 2 × 3 cm (tens of pixels) away from one camera
-/// frame to the next (200 Hz: 5 steps apart). So it leaves every predicted
-/// window; the full-frame fallback finds it the same frame, with the
-/// measurement of a whole frame. A teleported marker may land anywhere in
-/// a window, its refinement window against the window's edge: the
-/// extractor has every pixel it needs, the truth check (the ellipse's box,
-/// half a pixel wider than the labelled one, plus the refinement border)
-/// sends the view whole all the same and counts it a guard view.
+/// L1 oscillates at 1.5 times the camera rate with its velocity zero at
+/// every frame: between two frames its marker jumps 2 × 3 cm (tens of
+/// pixels). The margins' speed bound takes the peaks between frames, so it
+/// would grow the windows to hold the jumps; the test hook
+/// `--inject-roi-still 4` (L1 is robot 4 of `paper`) makes it take L1 to
+/// stand still, as a tracker blind to a marker's speed would, so that the
+/// marker leaves every predicted window. The full-frame fallback finds it
+/// the same frame, with the measurement of a whole frame.
 #[test]
 fn a_marker_that_jumps_out_of_its_window_is_found_by_the_fallback_the_same_frame() {
     let Some(_ctx) = common::gpu() else { return };
-    let omega = 2.0 * std::f64::consts::PI * 500.0;
+    let omega = 2.0 * std::f64::consts::PI * 150.0;
     let half_pi = std::f64::consts::FRAC_PI_2;
-    let s = same_measurements(
+    let s = assert_same_measurements_with(
         "jump",
         "paper",
         "1",
         &[
-            "camera.rate_hz=200",
             &format!("leader.L1.omega=[{omega:?}, {omega:?}]"),
             &format!("leader.L1.phase=[{half_pi:?}, {half_pi:?}]"),
         ],
+        &["--inject-roi-still", "4"],
     );
     // Every frame L1 is away from where its velocity says: the views whose
     // merged windows do not hold both of its places fall back, and find it.
