@@ -104,7 +104,13 @@ fn vs_marker(@builtin(vertex_index) corner: u32, inst: InstanceIn) -> MarkerOut 
     let e1 = normalize(cross(axis, helper));
     let e2 = cross(axis, e1);
     let tan_alpha = r / sqrt(dist * dist - r * r);
-    let half = front * tan_alpha * 1.05 + 3.0 * front / view.intrinsics.x;
+    // The square holds the silhouette cone's section and 1.5 px more (in
+    // the image at least as much: the square faces the camera). Coverage is
+    // nonzero only within about half a pixel outside the silhouette, so
+    // this leaves a pixel for multisample points and for the first-order
+    // distance; a wider square shades more pixels only to discard them
+    // (3 px cost llvmpipe ~5 % more of a windowed frame's rasterising).
+    let half = front * tan_alpha * 1.05 + 1.5 * front / view.intrinsics.x;
     var corners = array<vec2<f32>, 6>(
         vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, -1.0), vec2<f32>(1.0, 1.0),
         vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(-1.0, 1.0),

@@ -13,6 +13,7 @@
 
 pub mod camera;
 pub mod context;
+mod footprint;
 pub mod gpu_types;
 pub mod moments;
 mod pipeline;
@@ -30,6 +31,7 @@ use crate::scenario::{RenderOptions, Scenario};
 use crate::vision::image::{Image, Rect, ViewRgba, WindowRgba, copy_whole_views};
 use crate::vision::lens::Distortion;
 use crate::world::WorldSnapshot;
+use footprint::Footprint;
 use gpu_types::{Instance, ViewUniform};
 use pipeline::{MeshBuffer, ScenePipelines, Targets, UNIFORM_STRIDE, ViewUniforms};
 use scene::Mesh;
@@ -247,16 +249,17 @@ impl Renderer {
 
     /// Writes the frame's instances: cubes, cylinders, spheres, overlay,
     /// then each pinhole view's markers sorted back to front (the
-    /// impostors blend over what is behind them), then for each window of
-    /// a view rendered as windows the cubes and the cylinders that may
-    /// touch it (`touching`), so that each is one draw.
+    /// impostors blend over what is behind them), then for each view
+    /// rendered as windows, the cubes and the cylinders that may touch
+    /// each window and the markers that may touch any (`touching`), so
+    /// that each is one draw.
     fn upload_instances(
         &mut self,
         ctx: &GpuContext,
         scene: &Scene,
         views: &[ViewSpec],
-        touching: &[Option<Vec<WindowInstances>>],
-    ) -> (InstanceRanges, Vec<Option<Vec<WindowDraws>>>) {
+        touching: &[Option<ViewInstances>],
+    ) -> (InstanceRanges, Vec<Option<ViewDraws>>) {
         // Per pinhole view, its markers' indices from back to front.
         let order: Vec<Option<Vec<usize>>> = views
             .iter()
@@ -283,15 +286,12 @@ impl Renderer {
             .iter()
             .zip(&order)
             .filter_map(|(t, o)| Some((t.as_ref()?, o.as_ref()?)))
-            .flat_map(|(windows, order)| {
-                windows.iter().flat_map(move |w| {
-                    let markers: Vec<usize> = order.iter().copied().filter(|&i| w.markers[i]).collect();
-                    [
-                        picked(&scene.cubes, &w.cubes),
-                        picked(&scene.cylinders, &w.cylinders),
-                        picked(&scene.spheres, &markers),
-                    ]
-                })
+            .flat_map(|(view, order)| {
+                let markers: Vec<usize> = order.iter().copied().filter(|&i| view.markers[i]).collect();
+                view.windows
+                    .iter()
+                    .flat_map(|w| [picked(&scene.cubes, &w.cubes), picked(&scene.cylinders, &w.cylinders)])
+                    .chain([picked(&scene.spheres, &markers)])
             })
             .collect();
         let groups = [&scene.cubes, &scene.cylinders, &scene.spheres, &scene.overlay]
@@ -313,7 +313,7 @@ impl Renderer {
         let mut next = || {
             ranges
                 .next()
-                .expect("four groups, one per pinhole view, two per window")
+                .expect("four groups, one per pinhole view, two per window and one per view rendered as windows")
         };
         let instance_ranges = InstanceRanges {
             cubes: next(),
@@ -325,15 +325,16 @@ impl Renderer {
         let culled = touching
             .iter()
             .map(|view| {
-                view.as_ref().map(|windows| {
-                    windows
+                view.as_ref().map(|view| ViewDraws {
+                    windows: view
+                        .windows
                         .iter()
                         .map(|_| WindowDraws {
                             cubes: next(),
                             cylinders: next(),
-                            markers: next(),
                         })
-                        .collect()
+                        .collect(),
+                    markers: next(),
                 })
             })
             .collect();
@@ -363,23 +364,16 @@ impl Renderer {
     }
 
     /// Per pinhole view, per window (the whole view is one), the meshes
-    /// and markers that may touch it (`None` for the overview, which draws
-    /// every instance, and for a view not rendered). An instance lies in
-    /// its mesh's bounding box
-    /// transformed by its model matrix, whose perspective image is the
-    /// hull of its eight corners' images, grown by a pixel. Leaving out
-    /// an instance that touches no pixel of a window changes no pixel of
-    /// it, and the rest are drawn in their order, so the window's pixels
-    /// are exactly those of the whole view; only the vertex work of the
-    /// instances elsewhere (behind the camera, out of the window) is saved,
-    /// which, repeated for every window, cost more than the windows'
-    /// pixels on llvmpipe (and ~7 % of a whole view's rendering).
-    fn cull_to_windows(
-        &self,
-        scene: &Scene,
-        views: &[ViewSpec],
-        windows: &[Vec<Rect>],
-    ) -> Vec<Option<Vec<WindowInstances>>> {
+    /// that may touch it, and the markers that may touch any of its
+    /// windows (`None` for the overview, which draws every instance, and
+    /// for a view not rendered), by their [`footprint`]s. Leaving out an
+    /// instance that touches no pixel of a window changes no pixel of it,
+    /// and the rest are drawn in their order, so the window's pixels are
+    /// exactly those of the whole view; what is saved is the work of the
+    /// instances elsewhere (behind the camera, out of the window), which,
+    /// repeated for every window, cost more than the windows' pixels on
+    /// llvmpipe (and ~7 % of a whole view's rendering).
+    fn cull_to_windows(&self, scene: &Scene, views: &[ViewSpec], windows: &[Vec<Rect>]) -> Vec<Option<ViewInstances>> {
         let bounds_of = |kind: Mesh| {
             self.meshes
                 .iter()
@@ -396,35 +390,26 @@ impl Renderer {
                 if rects.is_empty() {
                     return None;
                 }
-                let bounds = |instances: &[Instance], b: [[f64; 3]; 2]| -> Vec<Option<[f64; 4]>> {
+                let bounds = |instances: &[Instance], b: [[f64; 3]; 2]| -> Vec<Footprint> {
                     instances
                         .iter()
-                        .map(|i| {
-                            let pinhole = image_bounds(&spec.view, &intr, i, b);
-                            match &spec.lens {
-                                Some(lens) => pinhole.map(|p| lens_bounds(&intr, lens, p)),
-                                None => pinhole,
-                            }
-                        })
+                        .map(|i| footprint::footprint(&spec.view, &intr, spec.lens.as_ref(), i, b, rects))
                         .collect()
                 };
                 let (cubes, cylinders) = (bounds(&scene.cubes, cube_box), bounds(&scene.cylinders, cylinder_box));
                 // A marker's instance scales the unit ball by its radius; its
                 // impostor writes only where the silhouette covers a pixel.
                 let markers = bounds(&scene.spheres, [[-1.0; 3], [1.0; 3]]);
-                Some(
-                    rects
+                Some(ViewInstances {
+                    windows: rects
                         .iter()
-                        .map(|rect| {
-                            let touched = touching_rect(&markers, rect);
-                            WindowInstances {
-                                cubes: touching_rect(&cubes, rect),
-                                cylinders: touching_rect(&cylinders, rect),
-                                markers: (0..markers.len()).map(|i| touched.contains(&i)).collect(),
-                            }
+                        .map(|rect| WindowInstances {
+                            cubes: footprint::touching(&cubes, rect),
+                            cylinders: footprint::touching(&cylinders, rect),
                         })
                         .collect(),
-                )
+                    markers: markers.iter().map(|m| rects.iter().any(|r| m.touches(r))).collect(),
+                })
             })
             .collect()
     }
@@ -437,7 +422,7 @@ impl Renderer {
         views: &[ViewSpec],
         windows: &[Vec<Rect>],
         ranges: &InstanceRanges,
-        culled: &[Option<Vec<WindowDraws>>],
+        culled: &[Option<ViewDraws>],
     ) {
         let bg = scene::BACKGROUND;
         let targets = &self.targets;
@@ -504,8 +489,9 @@ impl Renderer {
             // Stage by stage over the windows (disjoint, so their order
             // does not matter), each window's own order kept: its
             // background, its meshes, its markers over them. One pipeline
-            // change per stage, not per window: each costs llvmpipe a
-            // state validation.
+            // change per stage, not per window: each, like each change of
+            // scissor between draws, costs llvmpipe a validation and a copy
+            // of its whole fragment state (33 kB).
             let scissor = |pass: &mut wgpu::RenderPass<'_>, rect: &Rect| {
                 pass.set_scissor_rect(rect.x, rect.y, rect.width, rect.height)
             };
@@ -530,8 +516,8 @@ impl Renderer {
                 for mesh in meshes {
                     let drawn = match &culled[k] {
                         Some(draws) => match mesh.kind {
-                            Mesh::Cube => [Some(&draws[w].cubes), None],
-                            Mesh::CylinderCoarse => [Some(&draws[w].cylinders), None],
+                            Mesh::Cube => [Some(&draws.windows[w].cubes), None],
+                            Mesh::CylinderCoarse => [Some(&draws.windows[w].cylinders), None],
                             Mesh::Cylinder | Mesh::Sphere => [None, None],
                         },
                         None => ranges.drawn_with(mesh.kind, overview),
@@ -545,13 +531,16 @@ impl Renderer {
                 }
             }
             if let Some(range) = markers {
-                pass.set_pipeline(marker_pipeline);
-                for (w, rect) in windows[k].iter().enumerate() {
-                    let range = culled[k].as_ref().map_or(range, |draws| &draws[w].markers);
-                    if !range.is_empty() {
-                        scissor(&mut pass, rect);
-                        pass.draw(0..6, range.clone());
-                    }
+                // Once per view, unscissored: a window's pixels get the
+                // markers that may touch it, back to front, as they would
+                // drawn window by window; what they draw elsewhere is never
+                // read (a marker's impostor covers little more than its
+                // image, which its windows hold).
+                let range = culled[k].as_ref().map_or(range, |draws| &draws.markers);
+                if !range.is_empty() {
+                    pass.set_pipeline(marker_pipeline);
+                    pass.set_scissor_rect(0, 0, self.width, self.height);
+                    pass.draw(0..6, range.clone());
                 }
             }
         }
@@ -591,85 +580,31 @@ impl Renderer {
     }
 }
 
-/// The scene's cubes, cylinders and markers that may touch one window.
-struct WindowInstances {
-    cubes: Vec<usize>,
-    cylinders: Vec<usize>,
-    /// Whether each marker (index in `Scene::spheres`) may touch it.
+/// The instances that may touch a view rendered as windows.
+struct ViewInstances {
+    windows: Vec<WindowInstances>,
+    /// Whether each marker (index in `Scene::spheres`) may touch a window.
     markers: Vec<bool>,
 }
 
-/// Where a window's own copies of those instances lie in the instance
-/// buffer (its markers in the view's back-to-front order).
-struct WindowDraws {
-    cubes: Range<u32>,
-    cylinders: Range<u32>,
+/// The scene's cubes and cylinders that may touch one window.
+struct WindowInstances {
+    cubes: Vec<usize>,
+    cylinders: Vec<usize>,
+}
+
+/// Where a view's own copies of those instances lie in the instance
+/// buffer.
+struct ViewDraws {
+    windows: Vec<WindowDraws>,
+    /// Its markers, in the view's back-to-front order.
     markers: Range<u32>,
 }
 
-/// The pixel box (u_min, v_min, u_max, v_max) the instance may cover in a
-/// pinhole view (`view`: world → camera frame, camera looking along +Z),
-/// or `None` where its box reaches from in front of the camera to near or
-/// behind it (it is then drawn in every window); an empty box where it
-/// lies wholly behind the near plane.
-fn image_bounds(
-    view: &Matrix4<f64>,
-    intr: &crate::vision::camera::Intrinsics,
-    instance: &Instance,
-    mesh_bounds: [[f64; 3]; 2],
-) -> Option<[f64; 4]> {
-    let m = &instance.model;
-    let corners: [nalgebra::Vector4<f64>; 8] = std::array::from_fn(|corner| {
-        let p: [f64; 3] = std::array::from_fn(|k| mesh_bounds[(corner >> k) & 1][k]);
-        let world: [f64; 3] =
-            std::array::from_fn(|r| (0..3).map(|c| m[c][r] as f64 * p[c]).sum::<f64>() + m[3][r] as f64);
-        view * nalgebra::Vector4::new(world[0], world[1], world[2], 1.0)
-    });
-    // Wholly behind the near plane: clipped away, it touches nothing.
-    if corners.iter().all(|x| x[2] <= intr.near) {
-        return Some([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY]);
-    }
-    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
-    for x in &corners {
-        if x[2] <= 1e-3 {
-            return None;
-        }
-        let [u, v] = intr.project(&x.xyz());
-        b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
-    }
-    Some([b[0] - 1.0, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0])
-}
-
-/// The box holding the lens image of the pinhole box `b` (empty stays
-/// empty): the lens maps the box's boundary to the boundary of its image
-/// (a monotonic lens is one to one), so the image lies within the box of
-/// boundary points taken every few pixels, grown by a pixel for the bend
-/// between them.
-fn lens_bounds(intr: &crate::vision::camera::Intrinsics, lens: &Distortion, b: [f64; 4]) -> [f64; 4] {
-    if b[0] > b[2] || b[1] > b[3] {
-        return b;
-    }
-    const STEPS: usize = 16;
-    let edges = (0..=STEPS).flat_map(|k| {
-        let t = k as f64 / STEPS as f64;
-        let (u, v) = (b[0] + t * (b[2] - b[0]), b[1] + t * (b[3] - b[1]));
-        [[u, b[1]], [u, b[3]], [b[0], v], [b[2], v]]
-    });
-    let out = crate::vision::lens::distorted_box(intr, lens, edges);
-    [out[0] - 1.0, out[1] - 1.0, out[2] + 1.0, out[3] + 1.0]
-}
-
-/// The instances, in order, whose bounds may touch `rect`.
-fn touching_rect(bounds: &[Option<[f64; 4]>], rect: &Rect) -> Vec<usize> {
-    let touches = |b: &Option<[f64; 4]>| {
-        b.is_none_or(|b| {
-            b[2] >= rect.x as f64
-                && b[0] <= (rect.right() - 1) as f64
-                && b[3] >= rect.y as f64
-                && b[1] <= (rect.bottom() - 1) as f64
-        })
-    };
-    (0..bounds.len()).filter(|&k| touches(&bounds[k])).collect()
+/// The same for one window.
+struct WindowDraws {
+    cubes: Range<u32>,
+    cylinders: Range<u32>,
 }
 
 /// Where each window of a readback lies in the staging buffer.

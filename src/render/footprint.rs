@@ -1,0 +1,346 @@
+//! Where an instance may cover pixels of a camera view: what the renderer
+//! tests to leave out of a window's draws the instances that cannot touch
+//! it. Leaving out an instance that touches no pixel of a window changes
+//! no pixel of it, so every test here must hold what the GPU may cover
+//! (float rounding, the rasteriser's snapping, sample points off the
+//! pixel centre): each footprint is grown by a pixel.
+
+use nalgebra::{Matrix4, Vector4};
+
+use super::gpu_types::Instance;
+use crate::vision::camera::Intrinsics;
+use crate::vision::image::Rect;
+use crate::vision::lens::Distortion;
+
+/// The pixels an instance may cover in one view, in the image coordinates
+/// of [`Intrinsics::project`] (pixel (i, j) is centred on (i, j)).
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Footprint {
+    /// Within the box (u_min, v_min, u_max, v_max): empty where the
+    /// instance lies wholly behind the near plane, unbounded where it
+    /// reaches near or behind the camera in a view through a lens (drawn
+    /// in every window).
+    bbox: [f64; 4],
+    /// In a pinhole view, and within this convex polygon too.
+    hull: Option<Hull>,
+}
+
+/// A convex polygon, its corners in order around it (either way round).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Hull {
+    corners: [[f64; 2]; 12],
+    len: usize,
+}
+
+/// Where `instance` (its model matrix applied to the mesh's bounding box
+/// `mesh_bounds`) may cover pixels of a view (`view`: world → camera
+/// frame, the camera looking along +Z), through `lens` where it has one.
+///
+/// The GPU draws only the part of the box in front of the near plane, a
+/// convex solid whose corners are the box's corners in front and the
+/// points where its edges cross the plane. In front of the camera a
+/// perspective projection maps segments to segments, so the image of that
+/// solid is the convex hull of its corners' images, and the instance's
+/// triangles lie in it. A link's box lies along the arm: its image is a
+/// thin slanted band that the axis-aligned box around it overstates many
+/// times, and the links that reach behind the camera used to be drawn in
+/// every window. Through a lens straight edges bend: there only the box
+/// holds, taken through the lens.
+///
+/// `windows`: the rectangles it will be tested against; the polygon is
+/// worked out only where the box meets one of them.
+pub(super) fn footprint(
+    view: &Matrix4<f64>,
+    intr: &Intrinsics,
+    lens: Option<&Distortion>,
+    instance: &Instance,
+    mesh_bounds: [[f64; 3]; 2],
+    windows: &[Rect],
+) -> Footprint {
+    let m = &instance.model;
+    let corners: [Vector4<f64>; 8] = std::array::from_fn(|corner| {
+        let p: [f64; 3] = std::array::from_fn(|k| mesh_bounds[(corner >> k) & 1][k]);
+        let world: [f64; 3] =
+            std::array::from_fn(|r| (0..3).map(|c| m[c][r] as f64 * p[c]).sum::<f64>() + m[3][r] as f64);
+        view * Vector4::new(world[0], world[1], world[2], 1.0)
+    });
+    // Wholly behind the near plane: clipped away, it touches nothing.
+    if corners.iter().all(|x| x[2] <= intr.near) {
+        return Footprint {
+            bbox: [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY],
+            hull: None,
+        };
+    }
+    // Through a lens, points far outside the image have no image the lens
+    // polynomial keeps in order: a box reaching near the camera is drawn
+    // everywhere, as its clipped image is not bounded here.
+    if lens.is_some() && corners.iter().any(|x| x[2] <= 1e-3) {
+        return Footprint {
+            bbox: [f64::NEG_INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::INFINITY],
+            hull: None,
+        };
+    }
+    // The part in front of a plane a little nearer than the near plane
+    // (the GPU clips at the near plane, in f32): the box's corners there,
+    // and where its edges cross the plane. The eye-in-hand camera sits on
+    // its own arm, and the other arms pass beside and behind it: their
+    // links reach behind the camera, and only the part in front is drawn.
+    let plane = 0.99 * intr.near;
+    // At most 10: the corners a plane leaves in front of it and the edges
+    // it cuts add up to 10 at most (7 corners and 3 edges, 4 and 6, ...).
+    let mut images = [[0.0f64; 2]; 12];
+    let mut len = 0;
+    let mut push = |p: [f64; 2]| {
+        images[len] = p;
+        len += 1;
+    };
+    for (k, x) in corners.iter().enumerate() {
+        if x[2] >= plane {
+            push(intr.project(&x.xyz()));
+        }
+        for axis in 0..3 {
+            let j = k | (1 << axis);
+            if j == k {
+                continue;
+            }
+            let y = &corners[j];
+            if (x[2] < plane) != (y[2] < plane) {
+                let t = (plane - x[2]) / (y[2] - x[2]);
+                let p = x.xyz() + (y.xyz() - x.xyz()) * t;
+                push(intr.project(&p));
+            }
+        }
+    }
+    let images = &images[..len];
+    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    for &[u, v] in images {
+        b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
+    }
+    match lens {
+        Some(lens) => Footprint {
+            bbox: lens_bounds(intr, lens, b),
+            hull: None,
+        },
+        None => {
+            let bbox = [b[0] - 1.0, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0];
+            let boxed = Footprint { bbox, hull: None };
+            let hull = windows
+                .iter()
+                .any(|w| boxed.touches(w))
+                .then(|| Hull::of(images))
+                .flatten();
+            Footprint { bbox, hull }
+        }
+    }
+}
+
+impl Footprint {
+    /// Whether the instance may cover a pixel of `rect`.
+    pub fn touches(&self, rect: &Rect) -> bool {
+        // The centres of the rectangle's pixels span these.
+        let span = [
+            rect.x as f64,
+            rect.y as f64,
+            (rect.right() - 1) as f64,
+            (rect.bottom() - 1) as f64,
+        ];
+        let b = &self.bbox;
+        let boxes_meet = b[2] >= span[0] && b[0] <= span[2] && b[3] >= span[1] && b[1] <= span[3];
+        boxes_meet && self.hull.is_none_or(|h| h.meets_grown(span, 1.0))
+    }
+}
+
+/// The instances, in order, that may touch `rect`.
+pub(super) fn touching(footprints: &[Footprint], rect: &Rect) -> Vec<usize> {
+    (0..footprints.len()).filter(|&k| footprints[k].touches(rect)).collect()
+}
+
+impl Hull {
+    /// The convex hull of `points` (Andrew's monotone chain), or `None`
+    /// where they lie on a line (the box test alone then holds).
+    fn of(points: &[[f64; 2]]) -> Option<Hull> {
+        let mut sorted = [[0.0f64; 2]; 12];
+        let sorted = &mut sorted[..points.len()];
+        sorted.copy_from_slice(points);
+        sorted.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+        let cross =
+            |o: [f64; 2], a: [f64; 2], b: [f64; 2]| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+        // Lower chain left to right, then upper chain right to left; each
+        // drops the last corner while it does not turn the same way.
+        // Each point joins the chain once per pass, and the chain's last
+        // corner (the first again) is dropped: at most one more than there
+        // are points at any time.
+        let mut chain = [[0.0f64; 2]; 13];
+        let mut n = 0;
+        for &p in sorted.iter() {
+            while n >= 2 && cross(chain[n - 2], chain[n - 1], p) <= 0.0 {
+                n -= 1;
+            }
+            chain[n] = p;
+            n += 1;
+        }
+        let lower = n + 1;
+        for &p in sorted.iter().rev().skip(1) {
+            while n >= lower && cross(chain[n - 2], chain[n - 1], p) <= 0.0 {
+                n -= 1;
+            }
+            chain[n] = p;
+            n += 1;
+        }
+        // The last is the first again.
+        n -= 1;
+        if n < 3 {
+            return None;
+        }
+        let mut corners = [[0.0; 2]; 12];
+        corners[..n].copy_from_slice(&chain[..n]);
+        Some(Hull { corners, len: n })
+    }
+
+    /// Whether the polygon grown by `grow` (in every direction) meets the
+    /// box `span` (u_min, v_min, u_max, v_max). Two convex sets are apart
+    /// exactly when an edge of one or an axis of the box separates them;
+    /// the axes are the box test's, so only the edges are tried here: the
+    /// box is apart where all its corners lie more than `grow` beyond the
+    /// line of an edge.
+    fn meets_grown(&self, span: [f64; 4], grow: f64) -> bool {
+        let corners = &self.corners[..self.len];
+        let box_corners = [
+            [span[0], span[1]],
+            [span[2], span[1]],
+            [span[2], span[3]],
+            [span[0], span[3]],
+        ];
+        // The polygon's inside: the side of every edge its centroid is on.
+        let n = corners.len() as f64;
+        let centroid = corners.iter().fold([0.0; 2], |c, p| [c[0] + p[0] / n, c[1] + p[1] / n]);
+        !(0..corners.len()).any(|k| {
+            let (a, b) = (corners[k], corners[(k + 1) % corners.len()]);
+            let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+            let length = ex.hypot(ey);
+            // Signed distance from the edge's line, positive inside.
+            let inside_sign = (ex * (centroid[1] - a[1]) - ey * (centroid[0] - a[0])).signum();
+            let distance = |p: [f64; 2]| inside_sign * (ex * (p[1] - a[1]) - ey * (p[0] - a[0])) / length;
+            box_corners.iter().all(|&p| distance(p) < -grow)
+        })
+    }
+}
+
+/// The box holding the lens image of the pinhole box `b` (empty stays
+/// empty), grown by a pixel: the lens maps the box's boundary to the
+/// boundary of its image (a monotonic lens is one to one), so the image
+/// lies within the box of boundary points taken every few pixels, grown by
+/// a pixel for the bend between them.
+fn lens_bounds(intr: &Intrinsics, lens: &Distortion, b: [f64; 4]) -> [f64; 4] {
+    let b = [b[0] - 1.0, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0];
+    const STEPS: usize = 16;
+    let edges = (0..=STEPS).flat_map(|k| {
+        let t = k as f64 / STEPS as f64;
+        let (u, v) = (b[0] + t * (b[2] - b[0]), b[1] + t * (b[3] - b[1]));
+        [[u, b[1]], [u, b[3]], [b[0], v], [b[2], v]]
+    });
+    let out = crate::vision::lens::distorted_box(intr, lens, edges);
+    [out[0] - 1.0, out[1] - 1.0, out[2] + 1.0, out[3] + 1.0]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// An instance whose box is the unit cube stretched along a random
+    /// direction (a link), placed anywhere around a camera at the origin,
+    /// from wholly in front to reaching behind it.
+    fn random_link(rng: &mut impl Rng) -> Instance {
+        let axis = nalgebra::Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0f64),
+        )
+        .normalize();
+        let side = axis.cross(&nalgebra::Vector3::new(0.3, 0.5, 0.8)).normalize();
+        let third = axis.cross(&side);
+        let (long, thin) = (rng.random_range(0.05..0.6), rng.random_range(0.005..0.04));
+        let mut model = [[0.0f32; 4]; 4];
+        for (c, v) in [axis * long, side * thin, third * thin].iter().enumerate() {
+            for r in 0..3 {
+                model[c][r] = v[r] as f32;
+            }
+        }
+        let t = [
+            rng.random_range(-0.3..0.3),
+            rng.random_range(-0.3..0.3),
+            rng.random_range(-0.2..0.6),
+        ];
+        model[3] = [t[0], t[1], t[2], 1.0];
+        Instance {
+            model,
+            colour: [0.5; 4],
+        }
+    }
+
+    /// No pixel a point of the box in front of the near plane lands on is
+    /// left out: for random links and windows, every sampled point of the
+    /// drawn part whose pixel lies in a window has the window touched. And
+    /// the polygon does cull: most windows the axis-aligned box meets but
+    /// no point reaches are left out.
+    #[test]
+    fn footprint_holds_every_drawn_point_and_culls_the_rest() {
+        let intr = Intrinsics::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let bounds = [[0.0, -0.5, -0.5], [1.0, 0.5, 0.5]];
+        let (mut culled, mut box_only) = (0, 0);
+        for _ in 0..3000 {
+            let instance = random_link(&mut rng);
+            let windows: Vec<Rect> = (0..4)
+                .map(|_| {
+                    let (w, h) = (rng.random_range(8..80), rng.random_range(8..80));
+                    Rect {
+                        x: rng.random_range(0..intr.width - w),
+                        y: rng.random_range(0..intr.height - h),
+                        width: w,
+                        height: h,
+                    }
+                })
+                .collect();
+            let f = footprint(&Matrix4::identity(), &intr, None, &instance, bounds, &windows);
+            let m = &instance.model;
+            let mut reached = vec![false; windows.len()];
+            for _ in 0..4000 {
+                let p: [f64; 3] = std::array::from_fn(|k| rng.random_range(bounds[0][k]..=bounds[1][k]));
+                let x: [f64; 3] =
+                    std::array::from_fn(|r| (0..3).map(|c| m[c][r] as f64 * p[c]).sum::<f64>() + m[3][r] as f64);
+                if x[2] < intr.near {
+                    continue;
+                }
+                let [u, v] = intr.project(&nalgebra::Vector3::from(x));
+                let (i, j) = (u.round(), v.round());
+                for (k, w) in windows.iter().enumerate() {
+                    if i >= w.x as f64 && i < w.right() as f64 && j >= w.y as f64 && j < w.bottom() as f64 {
+                        reached[k] = true;
+                    }
+                }
+            }
+            for (k, w) in windows.iter().enumerate() {
+                assert!(
+                    !reached[k] || f.touches(w),
+                    "{instance:?} reaches {w:?}, left out: {f:?}"
+                );
+                let boxed = Footprint {
+                    bbox: f.bbox,
+                    hull: None,
+                };
+                if boxed.touches(w) && !f.touches(w) {
+                    culled += 1;
+                }
+                if boxed.touches(w) && !reached[k] {
+                    box_only += 1;
+                }
+            }
+        }
+        assert!(
+            culled * 2 > box_only,
+            "the polygon left out {culled} of the {box_only} windows the box met and no point reached"
+        );
+    }
+}
