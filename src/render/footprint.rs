@@ -5,9 +5,10 @@
 //! (float rounding, the rasteriser's snapping, sample points off the
 //! pixel centre): each footprint is grown by a pixel.
 
-use nalgebra::{Matrix4, Vector4};
+use nalgebra::{Matrix4, Vector2, Vector4};
 
 use super::gpu_types::Instance;
+use crate::model::hull::convex_hull;
 use crate::vision::camera::Intrinsics;
 use crate::vision::image::Rect;
 use crate::vision::lens::Distortion;
@@ -21,15 +22,10 @@ pub(super) struct Footprint {
     /// reaches near or behind the camera in a view through a lens (drawn
     /// in every window).
     bbox: [f64; 4],
-    /// In a pinhole view, and within this convex polygon too.
-    hull: Option<Hull>,
-}
-
-/// A convex polygon, its corners in order around it (either way round).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Hull {
-    corners: [[f64; 2]; 12],
-    len: usize,
+    /// In a pinhole view, and within this convex polygon too
+    /// (counter-clockwise, as [`convex_hull`] gives it; `None` where the box
+    /// meets no window, or the polygon is a point or a segment).
+    hull: Option<Vec<Vector2<f64>>>,
 }
 
 /// Where `instance` (its model matrix applied to the mesh's bounding box
@@ -57,12 +53,9 @@ pub(super) fn footprint(
     mesh_bounds: [[f64; 3]; 2],
     windows: &[Rect],
 ) -> Footprint {
-    let m = &instance.model;
     let corners: [Vector4<f64>; 8] = std::array::from_fn(|corner| {
-        let p: [f64; 3] = std::array::from_fn(|k| mesh_bounds[(corner >> k) & 1][k]);
-        let world: [f64; 3] =
-            std::array::from_fn(|r| (0..3).map(|c| m[c][r] as f64 * p[c]).sum::<f64>() + m[3][r] as f64);
-        view * Vector4::new(world[0], world[1], world[2], 1.0)
+        let world = instance.to_world(std::array::from_fn(|k| mesh_bounds[(corner >> k) & 1][k]));
+        view * world.push(1.0)
     });
     // Wholly behind the near plane: clipped away, it touches nothing.
     if corners.iter().all(|x| x[2] <= intr.near) {
@@ -88,10 +81,10 @@ pub(super) fn footprint(
     let plane = 0.99 * intr.near;
     // At most 10: the corners a plane leaves in front of it and the edges
     // it cuts add up to 10 at most (7 corners and 3 edges, 4 and 6, ...).
-    let mut images = [[0.0f64; 2]; 12];
+    let mut images = [Vector2::zeros(); 12];
     let mut len = 0;
-    let mut push = |p: [f64; 2]| {
-        images[len] = p;
+    let mut push = |[u, v]: [f64; 2]| {
+        images[len] = Vector2::new(u, v);
         len += 1;
     };
     for (k, x) in corners.iter().enumerate() {
@@ -113,8 +106,8 @@ pub(super) fn footprint(
     }
     let images = &images[..len];
     let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
-    for &[u, v] in images {
-        b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
+    for p in images {
+        b = [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])];
     }
     match lens {
         Some(lens) => Footprint {
@@ -127,8 +120,8 @@ pub(super) fn footprint(
             let hull = windows
                 .iter()
                 .any(|w| boxed.touches(w))
-                .then(|| Hull::of(images))
-                .flatten();
+                .then(|| convex_hull(images))
+                .filter(|h| h.len() >= 3);
             Footprint { bbox, hull }
         }
     }
@@ -146,7 +139,7 @@ impl Footprint {
         ];
         let b = &self.bbox;
         let boxes_meet = b[2] >= span[0] && b[0] <= span[2] && b[3] >= span[1] && b[1] <= span[3];
-        boxes_meet && self.hull.is_none_or(|h| h.meets_grown(span, 1.0))
+        boxes_meet && self.hull.as_ref().is_none_or(|h| meets_grown(h, span, 1.0))
     }
 }
 
@@ -155,75 +148,26 @@ pub(super) fn touching(footprints: &[Footprint], rect: &Rect) -> Vec<usize> {
     (0..footprints.len()).filter(|&k| footprints[k].touches(rect)).collect()
 }
 
-impl Hull {
-    /// The convex hull of `points` (Andrew's monotone chain), or `None`
-    /// where they lie on a line (the box test alone then holds).
-    fn of(points: &[[f64; 2]]) -> Option<Hull> {
-        let mut sorted = [[0.0f64; 2]; 12];
-        let sorted = &mut sorted[..points.len()];
-        sorted.copy_from_slice(points);
-        sorted.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
-        let cross =
-            |o: [f64; 2], a: [f64; 2], b: [f64; 2]| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
-        // Lower chain left to right, then upper chain right to left; each
-        // drops the last corner while it does not turn the same way.
-        // Each point joins the chain once per pass, and the chain's last
-        // corner (the first again) is dropped: at most one more than there
-        // are points at any time.
-        let mut chain = [[0.0f64; 2]; 13];
-        let mut n = 0;
-        for &p in sorted.iter() {
-            while n >= 2 && cross(chain[n - 2], chain[n - 1], p) <= 0.0 {
-                n -= 1;
-            }
-            chain[n] = p;
-            n += 1;
-        }
-        let lower = n + 1;
-        for &p in sorted.iter().rev().skip(1) {
-            while n >= lower && cross(chain[n - 2], chain[n - 1], p) <= 0.0 {
-                n -= 1;
-            }
-            chain[n] = p;
-            n += 1;
-        }
-        // The last is the first again.
-        n -= 1;
-        if n < 3 {
-            return None;
-        }
-        let mut corners = [[0.0; 2]; 12];
-        corners[..n].copy_from_slice(&chain[..n]);
-        Some(Hull { corners, len: n })
-    }
-
-    /// Whether the polygon grown by `grow` (in every direction) meets the
-    /// box `span` (u_min, v_min, u_max, v_max). Two convex sets are apart
-    /// exactly when an edge of one or an axis of the box separates them;
-    /// the axes are the box test's, so only the edges are tried here: the
-    /// box is apart where all its corners lie more than `grow` beyond the
-    /// line of an edge.
-    fn meets_grown(&self, span: [f64; 4], grow: f64) -> bool {
-        let corners = &self.corners[..self.len];
-        let box_corners = [
-            [span[0], span[1]],
-            [span[2], span[1]],
-            [span[2], span[3]],
-            [span[0], span[3]],
-        ];
-        // The polygon's inside: the side of every edge its centroid is on.
-        let n = corners.len() as f64;
-        let centroid = corners.iter().fold([0.0; 2], |c, p| [c[0] + p[0] / n, c[1] + p[1] / n]);
-        !(0..corners.len()).any(|k| {
-            let (a, b) = (corners[k], corners[(k + 1) % corners.len()]);
-            let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
-            let length = ex.hypot(ey);
-            // Signed distance from the edge's line, positive inside.
-            let inside_sign = (ex * (centroid[1] - a[1]) - ey * (centroid[0] - a[0])).signum();
-            let distance = |p: [f64; 2]| inside_sign * (ex * (p[1] - a[1]) - ey * (p[0] - a[0])) / length;
-            box_corners.iter().all(|&p| distance(p) < -grow)
-        })
-    }
+/// Whether the counter-clockwise convex polygon `hull`, grown by `grow`
+/// in every direction, meets the box `span` (u_min, v_min, u_max, v_max).
+/// Two convex sets are apart exactly when an edge of one or an axis of the
+/// box separates them; the axes are the box test's, so only the edges are
+/// tried here: the box is apart where all its corners lie more than `grow`
+/// beyond the line of an edge.
+fn meets_grown(hull: &[Vector2<f64>], span: [f64; 4], grow: f64) -> bool {
+    let box_corners = [
+        Vector2::new(span[0], span[1]),
+        Vector2::new(span[2], span[1]),
+        Vector2::new(span[2], span[3]),
+        Vector2::new(span[0], span[3]),
+    ];
+    !(0..hull.len()).any(|k| {
+        let (a, b) = (hull[k], hull[(k + 1) % hull.len()]);
+        let edge = b - a;
+        // Inward normal of a counter-clockwise edge.
+        let normal = Vector2::new(-edge[1], edge[0]) / edge.norm();
+        box_corners.iter().all(|p| normal.dot(&(p - a)) < -grow)
+    })
 }
 
 /// The box holding the lens image of the pinhole box `b` (empty stays
@@ -261,22 +205,13 @@ mod tests {
         let side = axis.cross(&nalgebra::Vector3::new(0.3, 0.5, 0.8)).normalize();
         let third = axis.cross(&side);
         let (long, thin) = (rng.random_range(0.05..0.6), rng.random_range(0.005..0.04));
-        let mut model = [[0.0f32; 4]; 4];
-        for (c, v) in [axis * long, side * thin, third * thin].iter().enumerate() {
-            for r in 0..3 {
-                model[c][r] = v[r] as f32;
-            }
-        }
-        let t = [
+        let linear = nalgebra::Matrix3::from_columns(&[axis * long, side * thin, third * thin]);
+        let t = nalgebra::Vector3::new(
             rng.random_range(-0.3..0.3),
             rng.random_range(-0.3..0.3),
             rng.random_range(-0.2..0.6),
-        ];
-        model[3] = [t[0], t[1], t[2], 1.0];
-        Instance {
-            model,
-            colour: [0.5; 4],
-        }
+        );
+        Instance::new(&linear, &t, [0.5; 3], false)
     }
 
     /// No pixel a point of the box in front of the near plane lands on is
@@ -304,16 +239,14 @@ mod tests {
                 })
                 .collect();
             let f = footprint(&Matrix4::identity(), &intr, None, &instance, bounds, &windows);
-            let m = &instance.model;
             let mut reached = vec![false; windows.len()];
             for _ in 0..4000 {
                 let p: [f64; 3] = std::array::from_fn(|k| rng.random_range(bounds[0][k]..=bounds[1][k]));
-                let x: [f64; 3] =
-                    std::array::from_fn(|r| (0..3).map(|c| m[c][r] as f64 * p[c]).sum::<f64>() + m[3][r] as f64);
+                let x = instance.to_world(p);
                 if x[2] < intr.near {
                     continue;
                 }
-                let [u, v] = intr.project(&nalgebra::Vector3::from(x));
+                let [u, v] = intr.project(&x);
                 let (i, j) = (u.round(), v.round());
                 for (k, w) in windows.iter().enumerate() {
                     if i >= w.x as f64 && i < w.right() as f64 && j >= w.y as f64 && j < w.bottom() as f64 {

@@ -265,12 +265,7 @@ impl Renderer {
             .iter()
             .map(|v| {
                 v.pinhole?;
-                let depth = |i: &Instance| {
-                    let t = i.model[3];
-                    (v.view * nalgebra::Vector4::new(t[0] as f64, t[1] as f64, t[2] as f64, 1.0))
-                        .xyz()
-                        .norm()
-                };
+                let depth = |i: &Instance| (v.view * i.to_world([0.0; 3]).push(1.0)).xyz().norm();
                 let mut order: Vec<usize> = (0..scene.spheres.len()).collect();
                 order.sort_by(|&a, &b| depth(&scene.spheres[b]).total_cmp(&depth(&scene.spheres[a])));
                 Some(order)

@@ -70,7 +70,8 @@ pub fn marker_palette(robots: usize) -> Vec<[u8; 3]> {
 }
 
 impl Instance {
-    fn new(linear: &Matrix3<f64>, translation: &Vector3<f64>, colour: [f32; 3], emissive: bool) -> Self {
+    /// `linear` and `translation` map the unit mesh into the world.
+    pub(super) fn new(linear: &Matrix3<f64>, translation: &Vector3<f64>, colour: [f32; 3], emissive: bool) -> Self {
         let mut model = [[0.0f32; 4]; 4];
         for c in 0..3 {
             for r in 0..3 {
@@ -82,6 +83,13 @@ impl Instance {
             model,
             colour: [colour[0], colour[1], colour[2], if emissive { 1.0 } else { 0.0 }],
         }
+    }
+
+    /// The world point of the unit mesh's point `p`, as the vertex shader
+    /// places it (`model * vec4(p, 1)`, the model in f32 as uploaded).
+    pub fn to_world(&self, p: [f64; 3]) -> Vector3<f64> {
+        let m = &self.model;
+        Vector3::from_fn(|r, _| (0..3).map(|c| m[c][r] as f64 * p[c]).sum::<f64>() + m[3][r] as f64)
     }
 }
 
