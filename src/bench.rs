@@ -103,6 +103,11 @@ pub struct BenchReport {
     /// (planned, or fallen back to), `paper` and `large`.
     pub roi_full_view_fraction_paper: f64,
     pub roi_full_view_fraction_large: f64,
+    /// Of those whole views, the share rendered as windows around every
+    /// marker the scene draws (`RoiCounts::full_views_as_windows`), `paper`
+    /// and `large`.
+    pub roi_full_as_windows_fraction_paper: f64,
+    pub roi_full_as_windows_fraction_large: f64,
     /// Simulated seconds per wall second, `paper` rendered with
     /// `latency_frames = 1`, pipelined (`[render] pipelined`, the default)
     /// and not: what the overlap of drawing and extraction buys.
@@ -170,16 +175,8 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         })?;
     renderer.draw_windows(&ctx, &scene, &views, &windows)?;
     renderer.start_readback(&ctx, n);
-    let owned: Vec<ViewWindows> = renderer.finish_window_readback(&ctx, |views| {
-        views
-            .iter()
-            .map(|v| {
-                let mut w = ViewWindows::default();
-                w.copy_from(v);
-                w
-            })
-            .collect()
-    })?;
+    let owned: Vec<ViewWindows> =
+        renderer.finish_window_readback(&ctx, |views| views.iter().map(ViewWindows::of).collect())?;
     let extract_cpu_ms_per_view_roi = ms_per_view(frames, n, || {
         for (w, whole) in owned.iter().zip(&window_blobs) {
             let got = extractor.extract_view(&w.view(), &intr);
@@ -208,9 +205,9 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     let analytic_follower_steps_per_s =
         (report.timing.control_steps * sc.followers().len()) as f64 / report.timing.wall_s.max(1e-9);
 
-    // One rendered closed loop: its real-time factor, wall ms per view and
-    // share of views rendered whole.
-    let rendered = |scenario: &Scenario| -> Result<(f64, f64, f64)> {
+    // One rendered closed loop: its real-time factor, wall ms per view,
+    // share of views rendered whole and share of those as windows.
+    let rendered = |scenario: &Scenario| -> Result<[f64; 4]> {
         progress(&format!("rendered closed loop ({})", scenario.name()));
         let sc = scenario.with_overrides(&[Override::flag(
             "--rendered-seconds",
@@ -220,28 +217,28 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         let mut m = Rendered::new(Arc::new(GpuContext::new()?), &sc)?;
         let report = sim::run(&sc, &mut m, &mut Discard)?;
         let views = (report.timing.frames_rendered * 2 * sc.followers().len()) as f64;
-        Ok((
+        Ok([
             report.timing.realtime_factor,
             report.timing.wall_s * 1e3 / views.max(1.0),
             report.roi.map_or(1.0, |r| r.full_view_fraction()),
-        ))
+            report.roi.map_or(0.0, |r| r.full_as_windows_fraction()),
+        ])
     };
     // Medians of runs alternating roi on and off, so that a slow spell of
     // the machine falls on both.
-    let alternating = |scenario: &Scenario| -> Result<[(f64, f64, f64); 2]> {
+    let alternating = |scenario: &Scenario| -> Result<[[f64; 4]; 2]> {
         let off = scenario.with_overrides(&[Override::set("render.roi", false)])?;
         let (mut on_runs, mut off_runs) = (Vec::new(), Vec::new());
         for _ in 0..params.rendered_repeats.max(1) {
             on_runs.push(rendered(scenario)?);
             off_runs.push(rendered(&off)?);
         }
-        let median = |runs: &[(f64, f64, f64)]| {
-            let pick = |f: fn(&(f64, f64, f64)) -> f64| {
-                let mut v: Vec<f64> = runs.iter().map(f).collect();
+        let median = |runs: &[[f64; 4]]| -> [f64; 4] {
+            std::array::from_fn(|k| {
+                let mut v: Vec<f64> = runs.iter().map(|r| r[k]).collect();
                 v.sort_by(f64::total_cmp);
                 v[v.len() / 2]
-            };
-            (pick(|r| r.0), pick(|r| r.1), pick(|r| r.2))
+            })
         };
         Ok([median(&on_runs), median(&off_runs)])
     };
@@ -258,8 +255,8 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
             Override::set("name", name),
         ])
     };
-    let (realtime_factor_paper_latency1_pipelined, _, _) = rendered(&latency1(true)?)?;
-    let (realtime_factor_paper_latency1_unpipelined, _, _) = rendered(&latency1(false)?)?;
+    let [realtime_factor_paper_latency1_pipelined, ..] = rendered(&latency1(true)?)?;
+    let [realtime_factor_paper_latency1_unpipelined, ..] = rendered(&latency1(false)?)?;
 
     Ok(BenchReport {
         adapter,
@@ -273,16 +270,18 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         extract_cpu_ms_per_view_roi,
         extract_gpu_ms_per_view,
         analytic_follower_steps_per_s,
-        realtime_factor_paper_rendered: paper_roi.0,
-        realtime_factor_paper_rendered_no_roi: paper_whole.0,
-        realtime_factor_large_rendered: large_roi.0,
-        realtime_factor_large_rendered_no_roi: large_whole.0,
-        ms_per_view_paper_rendered: paper_roi.1,
-        ms_per_view_paper_rendered_no_roi: paper_whole.1,
-        ms_per_view_large_rendered: large_roi.1,
-        ms_per_view_large_rendered_no_roi: large_whole.1,
-        roi_full_view_fraction_paper: paper_roi.2,
-        roi_full_view_fraction_large: large_roi.2,
+        realtime_factor_paper_rendered: paper_roi[0],
+        realtime_factor_paper_rendered_no_roi: paper_whole[0],
+        realtime_factor_large_rendered: large_roi[0],
+        realtime_factor_large_rendered_no_roi: large_whole[0],
+        ms_per_view_paper_rendered: paper_roi[1],
+        ms_per_view_paper_rendered_no_roi: paper_whole[1],
+        ms_per_view_large_rendered: large_roi[1],
+        ms_per_view_large_rendered_no_roi: large_whole[1],
+        roi_full_view_fraction_paper: paper_roi[2],
+        roi_full_view_fraction_large: large_roi[2],
+        roi_full_as_windows_fraction_paper: paper_roi[3],
+        roi_full_as_windows_fraction_large: large_roi[3],
         realtime_factor_paper_latency1_pipelined,
         realtime_factor_paper_latency1_unpipelined,
         rendered_seconds: params.rendered_seconds,
@@ -328,9 +327,11 @@ impl BenchReport {
              analytic closed loop (paper): {:.3e} follower control steps/s\n\
              rendered closed loop, 100 Hz, {} s simulated, no outputs, medians of {} runs:\n\
              \x20 paper (8 views/frame):  roi {:.3}× real time ({:.3} ms per view for everything, \
-             {:.1} % of views whole), without roi {:.3}× ({:.3} ms)\n\
+             {:.1} % of views whole, {:.0} % of those as windows around every marker), \
+             without roi {:.3}× ({:.3} ms)\n\
              \x20 large (32 views/frame): roi {:.3}× real time ({:.3} ms per view for everything, \
-             {:.1} % of views whole), without roi {:.3}× ({:.3} ms)\n\
+             {:.1} % of views whole, {:.0} % of those as windows around every marker), \
+             without roi {:.3}× ({:.3} ms)\n\
              \x20 paper, latency_frames = 1: {:.3}× real time pipelined, {:.3}× unpipelined\n\
              peak memory: {}",
             self.adapter.name,
@@ -356,11 +357,13 @@ impl BenchReport {
             self.realtime_factor_paper_rendered,
             self.ms_per_view_paper_rendered,
             100.0 * self.roi_full_view_fraction_paper,
+            100.0 * self.roi_full_as_windows_fraction_paper,
             self.realtime_factor_paper_rendered_no_roi,
             self.ms_per_view_paper_rendered_no_roi,
             self.realtime_factor_large_rendered,
             self.ms_per_view_large_rendered,
             100.0 * self.roi_full_view_fraction_large,
+            100.0 * self.roi_full_as_windows_fraction_large,
             self.realtime_factor_large_rendered_no_roi,
             self.ms_per_view_large_rendered_no_roi,
             self.realtime_factor_paper_latency1_pipelined,

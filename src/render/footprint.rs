@@ -5,7 +5,7 @@
 //! (float rounding, the rasteriser's snapping, sample points off the
 //! pixel centre): each footprint is grown by a pixel.
 
-use nalgebra::{Matrix4, Vector2, Vector4};
+use nalgebra::{Matrix4, Vector2, Vector3, Vector4};
 
 use super::gpu_types::Instance;
 use crate::model::hull::convex_hull;
@@ -168,6 +168,64 @@ fn meets_grown(hull: &[Vector2<f64>], span: [f64; 4], grow: f64) -> bool {
         let normal = Vector2::new(-edge[1], edge[0]) / edge.norm();
         box_corners.iter().all(|p| normal.dot(&(p - a)) < -grow)
     })
+}
+
+/// Where a marker's impostor may cover pixels of a pinhole view.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MarkerReach {
+    /// Not drawn: the sphere is not wholly in front of the camera.
+    Hidden,
+    /// Only pixels whose centres lie in this box (u_min, v_min, u_max,
+    /// v_max, image coordinates) may be covered.
+    Within([f64; 4]),
+    /// Not bounded here: the sphere is about as far in front of the camera
+    /// as its radius (whether the GPU, in f32, draws it is not settled), or
+    /// its square reaches behind the camera.
+    Unbounded,
+}
+
+/// Where the impostor of a marker of `radius` centred at `centre` (camera
+/// frame) may cover pixels, in a pinhole view with `intr`: the square that
+/// `vs_marker` (shaders/scene.wgsl) draws, set up the same way in f64. In
+/// front of the camera the image of a square is the convex hull of its
+/// corners' images, so the pixels the GPU shades lie in their box; the box
+/// is grown by a pixel for the shader's f32 arithmetic and multisample
+/// points half a pixel off the centre. Every pixel outside it is exactly
+/// what the view would be without the marker.
+pub fn marker_reach(centre: &Vector3<f64>, radius: f64, intr: &Intrinsics) -> MarkerReach {
+    // The shader draws when front and c.z − r are positive in f32; a
+    // tenth of a millimetre is far more than its rounding in a scene of
+    // metres.
+    const UNSETTLED: f64 = 1e-4;
+    let dist = centre.norm();
+    let front = dist - radius;
+    let ahead = centre[2] - radius;
+    if front < -UNSETTLED || ahead < -UNSETTLED {
+        return MarkerReach::Hidden;
+    }
+    if front <= UNSETTLED || ahead <= UNSETTLED {
+        return MarkerReach::Unbounded;
+    }
+    let axis = centre / dist;
+    let helper = if axis[0].abs() > 0.9 {
+        Vector3::new(0.0, 1.0, 0.0)
+    } else {
+        Vector3::new(1.0, 0.0, 0.0)
+    };
+    let e1 = axis.cross(&helper).normalize();
+    let e2 = axis.cross(&e1);
+    let tan_alpha = radius / (dist * dist - radius * radius).sqrt();
+    let half = front * tan_alpha * 1.05 + 1.5 * front / intr.focal_px;
+    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    for (i, j) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+        let p = axis * front + (e1 * i + e2 * j) * half;
+        if p[2] <= UNSETTLED {
+            return MarkerReach::Unbounded;
+        }
+        let [u, v] = intr.project(&p);
+        b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
+    }
+    MarkerReach::Within([b[0] - 1.0, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0])
 }
 
 /// The box holding the lens image of the pinhole box `b` (empty stays

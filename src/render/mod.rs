@@ -24,6 +24,7 @@ use std::ops::Range;
 use nalgebra::Matrix4;
 
 pub use context::GpuContext;
+pub use footprint::{MarkerReach, marker_reach};
 pub use scene::Scene;
 
 use crate::error::{Error, Result};

@@ -32,8 +32,8 @@ use crate::vision::stereo_match::{MatchParams, match_pair};
 use crate::vision::truth::loss_cause;
 use crate::vision::undistort::{UndistortMap, rig_maps};
 use crate::world::WorldSnapshot;
-pub use roi::still_windows;
-use roi::{Plan, RoiTracker};
+use roi::{Coverage, Plan, RoiTracker};
+pub use roi::{marker_windows, still_windows};
 
 mod roi;
 
@@ -277,12 +277,12 @@ impl Rendered {
             let views = 2 * scenario.followers().len();
             let mut plan = Plan {
                 windows: vec![Vec::new(); views],
-                whole: vec![false; views],
+                coverage: vec![Coverage::Tracked; views],
             };
             let full = Rect::full(scenario.intrinsics().width, scenario.intrinsics().height);
             for &v in &unsettled {
                 plan.windows[v] = vec![full];
-                plan.whole[v] = true;
+                plan.coverage[v] = Coverage::Whole;
             }
             // The same frame, its unsettled views whole and the rest not
             // drawn at all.
@@ -331,7 +331,7 @@ impl Rendered {
     ) -> Result<Vec<Extracted>> {
         let intr = *scenario.intrinsics();
         let noise = *scenario.noise();
-        let all_whole = frame.plan.whole.iter().all(|&w| w);
+        let all_whole = frame.plan.coverage.iter().all(|&c| c == Coverage::Whole);
         match &frame.stage {
             Stage::Drawn => unreachable!("the readout was started"),
             Stage::Blurred => {

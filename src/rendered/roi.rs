@@ -13,6 +13,11 @@
 //! extractor works in the whole image's coordinates and order, and a
 //! scissor leaves the pixels inside it unchanged).
 //!
+//! A view measured whole that no output keeps, with the pixels measured
+//! as rendered through a pinhole, is itself rendered as windows: around
+//! every marker the scene draws ([`marker_windows`]), outside which the
+//! whole view is exactly grey.
+//!
 //! The window of a marker is its last labelled box moved by its image
 //! velocity (from its last two measurements) over the time since, grown by
 //! the refinement border plus one pixel (so that no pixel of a settled
@@ -53,6 +58,7 @@ use nalgebra::Vector3;
 
 use crate::model::kinematics::elbow;
 use crate::render::moments::MIN_FILL;
+use crate::render::{MarkerReach, marker_reach};
 use crate::scenario::Scenario;
 use crate::sim::RoiCounts;
 use crate::vision::camera::sphere_image;
@@ -104,14 +110,27 @@ struct Track {
     depth: f64,
 }
 
+/// How a frame renders one view.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Coverage {
+    /// Every pixel.
+    Whole,
+    /// Measured as a whole view, rendered as windows around every marker
+    /// the scene draws in it ([`marker_windows`]): outside
+    /// them the whole view's pixels are exactly grey, which the extractor
+    /// labels nothing in.
+    Markers,
+    /// Windows around the tracked markers (none: not rendered).
+    Tracked,
+}
+
 /// What one frame renders of each view.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
     /// Per view: the rectangles to render (one of the whole view when it
     /// is rendered whole).
     pub windows: Vec<Vec<Rect>>,
-    /// Per view: whether it is rendered whole.
-    pub whole: Vec<bool>,
+    pub coverage: Vec<Coverage>,
 }
 
 /// The tracker: per view and robot the last measurement, and the counts
@@ -139,6 +158,10 @@ pub struct RoiTracker {
     peaks: VecDeque<(f64, Vec<PeakSpeeds>)>,
     /// Test hook: a robot whose marker the speed bound takes to stand still.
     pub(super) still: Option<usize>,
+    /// Whether a whole view that no output keeps may be rendered as
+    /// [`Coverage::Markers`]: the rendered pixels are measured as they are
+    /// (no image noise, no motion blur) through a pinhole (no lens).
+    markers_suffice: bool,
     counts: RoiCounts,
 }
 
@@ -175,6 +198,7 @@ impl RoiTracker {
             lens_gain: lens_gain(scenario),
             peaks: VecDeque::new(),
             still: None,
+            markers_suffice: !scenario.noise().touches_pixels() && scenario.lens().iter().all(|d| d.is_none()),
             counts: RoiCounts::default(),
         }
     }
@@ -195,29 +219,36 @@ impl RoiTracker {
         let frame_whole = !self.enabled || whole || index.is_multiple_of(self.full_every);
         let mut plan = Plan {
             windows: Vec::with_capacity(views),
-            whole: Vec::with_capacity(views),
+            coverage: Vec::with_capacity(views),
         };
         for view in 0..views {
-            let windows = if frame_whole {
+            let tracked = if frame_whole {
                 None
             } else {
                 self.windows_of(scenario, world, view)
             };
-            match windows {
+            let (windows, coverage) = match tracked {
                 Some(w) => {
                     self.counts.windowed_views += 1;
                     self.counts.windowed_pixels += w.iter().map(Rect::area).sum::<u64>();
-                    plan.windows.push(w);
-                    plan.whole.push(false);
+                    (w, Coverage::Tracked)
                 }
                 None => {
+                    let markers = (self.enabled && self.markers_suffice && !whole)
+                        .then(|| marker_windows(scenario, world, view))
+                        .flatten();
                     if self.enabled {
                         self.counts.full_views += 1;
+                        self.counts.full_views_as_windows += markers.is_some() as u64;
                     }
-                    plan.windows.push(vec![full]);
-                    plan.whole.push(true);
+                    match markers {
+                        Some(w) => (w, Coverage::Markers),
+                        None => (vec![full], Coverage::Whole),
+                    }
                 }
-            }
+            };
+            plan.windows.push(windows);
+            plan.coverage.push(coverage);
         }
         plan
     }
@@ -291,8 +322,19 @@ impl RoiTracker {
     ) -> Vec<usize> {
         let mut views = Vec::new();
         for (view, e) in extracted.iter().enumerate() {
-            if plan.whole[view] {
-                continue;
+            match plan.coverage[view] {
+                Coverage::Whole => continue,
+                Coverage::Markers => {
+                    // A colour on a window's inner edge: a marker drew
+                    // past its reach. Never seen; the whole view settles it.
+                    if !e.cut.is_empty() {
+                        self.counts.fallback_views += 1;
+                        self.counts.guard_views += 1;
+                        views.push(view);
+                    }
+                    continue;
+                }
+                Coverage::Tracked => {}
             }
             let measured_miss = self.expected[view]
                 .iter()
@@ -425,6 +467,44 @@ fn window_around(bbox: [u32; 4], shift: [f64; 2], grow: [i64; 2], width: u32, he
         clip((b[2] + shift[0]).ceil() as i64 + grow[0], width),
         clip((b[3] + shift[1]).ceil() as i64 + grow[1], height),
     ])
+}
+
+/// The windows of a view measured whole, rendered only where the
+/// scene's markers can draw: each marker's [`marker_reach`] grown by
+/// the refinement border and one pixel more (so that no pixel of its
+/// blob lies on a window's edge), merged. Every other pixel of the
+/// whole view is background or arm, exactly grey (r = g = b), so the
+/// extractor labels none there: every labelled pixel of the whole view
+/// lies in a window, each component and its refinement window in one,
+/// and the blobs are the whole view's bit for bit. `None` where a
+/// marker's reach is not bounded: the view is rendered whole.
+pub fn marker_windows(scenario: &Scenario, world: &WorldSnapshot, view: usize) -> Option<Vec<Rect>> {
+    let intr = scenario.intrinsics();
+    let pose = camera_of(scenario, world, view);
+    let (w, h) = (intr.width as f64, intr.height as f64);
+    let grow = REFINE_PAD + 1.0;
+    let mut rects = Vec::new();
+    for marker in world.markers() {
+        let b = match marker_reach(&pose.to_camera(&marker), scenario.marker().radius, intr) {
+            MarkerReach::Hidden => continue,
+            MarkerReach::Unbounded => return None,
+            MarkerReach::Within(b) => b,
+        };
+        // The pixels whose centres (at integer coordinates) it holds.
+        let lo = [b[0].ceil() - grow, b[1].ceil() - grow];
+        let hi = [b[2].floor() + grow, b[3].floor() + grow];
+        if hi[0] < 0.0 || hi[1] < 0.0 || lo[0] > w - 1.0 || lo[1] > h - 1.0 {
+            continue;
+        }
+        let clip = |x: f64, n: f64| x.clamp(0.0, n - 1.0) as u32;
+        rects.push(Rect::of_box([
+            clip(lo[0], w),
+            clip(lo[1], h),
+            clip(hi[0], w),
+            clip(hi[1], h),
+        ]));
+    }
+    Some(merge_touching(rects))
 }
 
 /// The windows tracking settles on around markers that stand still (each

@@ -211,20 +211,27 @@ pub struct Timing {
 /// (one follower's left or right image of one camera frame).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct RoiCounts {
-    /// Views rendered whole as planned: the first frame, frames whose
+    /// Views measured whole as planned: the first frame, frames whose
     /// images an output keeps, every `roi_full_every`-th frame, and views
     /// with a marker to measure that was not found the frame before.
     pub full_views: u64,
+    /// Of those, the ones rendered as windows around every marker the
+    /// scene draws in the view, outside which the whole view is exactly
+    /// grey (where no output keeps the images, with no image noise, no
+    /// motion blur and no lens); the rest are rendered whole.
+    pub full_views_as_windows: u64,
     /// Views rendered as windows only.
     pub windowed_views: u64,
-    /// Windowed views rendered again whole the same frame because their
-    /// windows did not settle a marker: not found, cut by a window's
-    /// edge, or seen in part (occluded, clipped by the image's edge) with
-    /// its true image reaching past its window.
+    /// Views rendered again whole the same frame because their windows
+    /// did not settle a marker: not found, cut by a window's edge, or seen
+    /// in part (occluded, clipped by the image's edge) with its true image
+    /// reaching past its window; or a full view rendered as windows whose
+    /// windows cut a colour.
     pub fallback_views: u64,
     /// Of those, the ones the tracker's checks let through and the true
     /// scene caught: a marker seen whole whose true image is not inside
-    /// its window.
+    /// its window; and full views rendered as windows with a colour on a
+    /// window's inner edge (a marker drawn past its bound).
     pub guard_views: u64,
     /// Pixels of the windowed views' windows.
     pub windowed_pixels: u64,
@@ -239,13 +246,24 @@ impl RoiCounts {
         }
         (self.full_views + self.fallback_views) as f64 / views as f64
     }
+
+    /// Share of the views rendered whole or as windows around every marker
+    /// (planned or fallen back) that were rendered as windows.
+    pub fn full_as_windows_fraction(&self) -> f64 {
+        let full = self.full_views + self.fallback_views;
+        if full == 0 {
+            return 0.0;
+        }
+        self.full_views_as_windows as f64 / full as f64
+    }
 }
 
 impl serde::Serialize for RoiCounts {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeStruct;
-        let mut st = s.serialize_struct("RoiCounts", 6)?;
+        let mut st = s.serialize_struct("RoiCounts", 7)?;
         st.serialize_field("full_views", &self.full_views)?;
+        st.serialize_field("full_views_as_windows", &self.full_views_as_windows)?;
         st.serialize_field("windowed_views", &self.windowed_views)?;
         st.serialize_field("fallback_views", &self.fallback_views)?;
         st.serialize_field("guard_views", &self.guard_views)?;

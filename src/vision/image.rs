@@ -204,6 +204,13 @@ pub struct ViewWindows {
 }
 
 impl ViewWindows {
+    /// A copy of `view`.
+    pub fn of(view: &ViewRgba<'_>) -> Self {
+        let mut copy = Self::default();
+        copy.copy_from(view);
+        copy
+    }
+
     /// Replaces the contents with a copy of `view`.
     pub fn copy_from(&mut self, view: &ViewRgba<'_>) {
         self.width = view.width;

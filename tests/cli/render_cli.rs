@@ -200,6 +200,8 @@ fn bench_json_has_every_contract_key_measured() {
         "ms_per_view_large_rendered_no_roi",
         "roi_full_view_fraction_paper",
         "roi_full_view_fraction_large",
+        "roi_full_as_windows_fraction_paper",
+        "roi_full_as_windows_fraction_large",
         "realtime_factor_paper_latency1_pipelined",
         "realtime_factor_paper_latency1_unpipelined",
         "extract_gpu_ms_per_frame",

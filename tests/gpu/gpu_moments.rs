@@ -6,13 +6,10 @@
 
 use rand::SeedableRng;
 use stereoservo::Scenario;
+use stereoservo::render::Scene;
 use stereoservo::render::camera::stereo_views;
 use stereoservo::render::moments::{GpuMoments, blobs_from_moments};
-use stereoservo::render::scene::marker_palette;
-use stereoservo::render::{Renderer, Scene};
-use stereoservo::scenario::RenderOptions;
 use stereoservo::sim::world_at;
-use stereoservo::vision::extract::{Extractor, ExtractorParams};
 use stereoservo::world::WorldSnapshot;
 
 use crate::common;
@@ -38,13 +35,7 @@ struct Tally {
 fn compare(sc: &Scenario, worlds: &[WorldSnapshot], tally: &mut Tally) {
     let ctx = common::gpu().expect("checked by the caller");
     let intr = *sc.intrinsics();
-    let options = RenderOptions {
-        msaa: sc.render().measure_msaa,
-        ..*sc.render()
-    };
-    let views = 2 * sc.followers().len();
-    let mut renderer = Renderer::new(&ctx, intr.width, intr.height, views, &options).unwrap();
-    let mut cpu = Extractor::new(ExtractorParams::default(), marker_palette(sc.robot_count()));
+    let (mut renderer, mut cpu) = crate::measuring(&ctx, sc);
     let mut gpu = GpuMoments::new(&ctx, &renderer, &cpu).unwrap();
     for world in worlds {
         let scene = Scene::from_world(sc, world);

@@ -32,3 +32,21 @@ fn truth(sc: &Scenario, world: &WorldSnapshot) -> Vec<ViewTruth> {
         &world.markers(),
     )
 }
+
+/// A renderer of every view of `sc` as the loop measures them (its
+/// `measure_msaa`) and a CPU extractor of its palette.
+fn measuring(
+    ctx: &stereoservo::render::GpuContext,
+    sc: &Scenario,
+) -> (stereoservo::render::Renderer, stereoservo::vision::extract::Extractor) {
+    use stereoservo::vision::extract::{Extractor, ExtractorParams};
+    let intr = sc.intrinsics();
+    let options = stereoservo::scenario::RenderOptions {
+        msaa: sc.render().measure_msaa,
+        ..*sc.render()
+    };
+    let views = 2 * sc.followers().len();
+    let renderer = stereoservo::render::Renderer::new(ctx, intr.width, intr.height, views, &options).unwrap();
+    let palette = stereoservo::render::scene::marker_palette(sc.robot_count());
+    (renderer, Extractor::new(ExtractorParams::default(), palette))
+}

@@ -217,3 +217,89 @@ fn unsupported_render_requests_are_input_errors() {
         assert!(err.to_string().contains(&format!("MSAA ×{msaa}")), "{err}");
     }
 }
+
+/// `render::marker_reach` is what lets a whole view be rendered as windows
+/// around its markers: every pixel a marker's impostor changes must have
+/// its centre in the box it gives, and a marker it calls hidden must
+/// change none. Markers of random size all around a camera: in view, past
+/// the image's edges, close enough to fill much of it, off to the side at
+/// steep angles, beside and behind the camera; with one sample per pixel
+/// (as measured) and four.
+#[test]
+fn a_marker_changes_no_pixel_outside_its_reach() {
+    use rand::Rng;
+    use stereoservo::model::kinematics::CameraPose;
+    use stereoservo::render::{MarkerReach, marker_reach};
+    let Some(ctx) = common::gpu() else { return };
+    let sc = Scenario::paper();
+    let intr = *sc.intrinsics();
+    let cam = CameraPose {
+        origin: Vector3::zeros(),
+        cam_from_world: nalgebra::Matrix3::identity(),
+    };
+    let view = ViewSpec {
+        view: view_matrix(&cam),
+        proj: pinhole_projection(&intr, FAR_PLANE),
+        pinhole: Some(intr),
+        lens: None,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    let (mut within, mut past_edge, mut hidden, mut unbounded, mut widest) = (0, 0, 0, 0, 0.0f64);
+    for msaa in [1, 4] {
+        let options = RenderOptions {
+            msaa,
+            ..RenderOptions::default()
+        };
+        let mut renderer = Renderer::new(&ctx, intr.width, intr.height, 1, &options).unwrap();
+        let background = renderer.render(&ctx, &Scene::default(), &[view]).unwrap()[0].clone();
+        for _ in 0..120 {
+            // Normalised image position up to twice the image's half-width
+            // out, at depths from behind the camera to 1.5 m.
+            let (x, y) = (rng.random_range(-1.6..1.6), rng.random_range(-1.6..1.6));
+            let z: f64 = rng.random_range(-0.05..1.5);
+            let radius = rng.random_range(0.005..0.04);
+            let centre = Vector3::new(x * z.abs().max(0.02), y * z.abs().max(0.02), z);
+            let mut scene = Scene::default();
+            scene.add_marker(&centre, radius, marker_colour(0));
+            let img = &renderer.render(&ctx, &scene, &[view]).unwrap()[0];
+            let reach = marker_reach(&centre, radius, &intr);
+            let mut changed = 0;
+            for v in 0..intr.height {
+                for u in 0..intr.width {
+                    if img.pixel(u, v) == background.pixel(u, v) {
+                        continue;
+                    }
+                    changed += 1;
+                    match reach {
+                        MarkerReach::Within(b) => assert!(
+                            b[0] <= u as f64 && u as f64 <= b[2] && b[1] <= v as f64 && v as f64 <= b[3],
+                            "msaa {msaa}: the marker at {centre:?} (r {radius}) changes pixel ({u}, {v}) outside {b:?}"
+                        ),
+                        MarkerReach::Hidden => {
+                            panic!(
+                                "msaa {msaa}: the marker at {centre:?} (r {radius}), called hidden, changes ({u}, {v})"
+                            )
+                        }
+                        MarkerReach::Unbounded => {}
+                    }
+                }
+            }
+            match reach {
+                MarkerReach::Within(b) if changed > 0 => {
+                    within += 1;
+                    widest = widest.max(b[2] - b[0]);
+                    past_edge +=
+                        (b[0] < 0.0 || b[1] < 0.0 || b[2] > intr.width as f64 || b[3] > intr.height as f64) as usize;
+                }
+                MarkerReach::Within(_) => {}
+                MarkerReach::Hidden => hidden += 1,
+                MarkerReach::Unbounded => unbounded += 1,
+            }
+        }
+    }
+    println!(
+        "{within} markers drawn within their reach ({past_edge} past the image's edge, widest {widest:.0} px), {hidden} hidden, {unbounded} unbounded"
+    );
+    assert!(within >= 60 && past_edge >= 10 && hidden >= 5, "the cases were met");
+    assert!(widest > 100.0, "a marker close to the camera was drawn");
+}

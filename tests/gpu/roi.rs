@@ -52,10 +52,26 @@ fn features(out: &Path) -> Vec<(String, u64, Vec<u8>)> {
         .collect()
 }
 
+/// How the windowed run renders the full views that no output keeps.
+#[derive(Clone, Copy, PartialEq)]
+enum Full {
+    /// As windows around every marker (the pixels are measured as
+    /// rendered, through a pinhole).
+    AsWindows,
+    /// Whole (image noise, motion blur or a lens).
+    Whole,
+}
+
 /// Runs `scenario` with and without `roi` and compares the outputs;
 /// returns the windowed run's summary.
-fn assert_same_measurements(name: &str, scenario: &str, duration: &str, sets: &[&str]) -> serde_json::Value {
-    assert_same_measurements_with(name, scenario, duration, sets, &[])
+fn assert_same_measurements(
+    name: &str,
+    scenario: &str,
+    duration: &str,
+    sets: &[&str],
+    full: Full,
+) -> serde_json::Value {
+    assert_same_measurements_with(name, scenario, duration, sets, &[], full)
 }
 
 /// As [`assert_same_measurements`], with test hooks (hidden `run` flags).
@@ -65,6 +81,7 @@ fn assert_same_measurements_with(
     duration: &str,
     sets: &[&str],
     hooks: &[&str],
+    full: Full,
 ) -> serde_json::Value {
     let dir = tempfile::tempdir().unwrap();
     let dir = dir.path();
@@ -99,6 +116,16 @@ fn assert_same_measurements_with(
         frames * views,
         "{name}: every view is counted once"
     );
+    // The first frame's images go into run.mcap: its views are rendered
+    // whole.
+    let as_windows = count("full_views_as_windows");
+    match full {
+        Full::AsWindows => assert!(
+            as_windows > 0 && as_windows <= count("full_views") - views,
+            "{name}: full views were rendered as windows but the first frame's: {roi}"
+        ),
+        Full::Whole => assert_eq!(as_windows, 0, "{name}: every full view was rendered whole: {roi}"),
+    }
     println!(
         "{name}: {} bytes of time series, {} feature messages, identical; roi {roi}",
         series.len(),
@@ -110,14 +137,14 @@ fn assert_same_measurements_with(
 #[test]
 fn roi_measures_what_whole_frames_do_on_paper() {
     let Some(_ctx) = common::gpu() else { return };
-    let roi = &assert_same_measurements("paper", "paper", "20", &[])["roi"];
+    let roi = &assert_same_measurements("paper", "paper", "20", &[], Full::AsWindows)["roi"];
     assert!(roi["full_view_fraction"].as_f64().unwrap() < 0.2, "{roi}");
 }
 
 #[test]
 fn roi_measures_what_whole_frames_do_on_large() {
     let Some(_ctx) = common::gpu() else { return };
-    assert_same_measurements("large", "large", "2", &[]);
+    assert_same_measurements("large", "large", "2", &[], Full::AsWindows);
 }
 
 /// Through a lens the tracker's windows, the culling and its truth check
@@ -125,7 +152,7 @@ fn roi_measures_what_whole_frames_do_on_large() {
 #[test]
 fn roi_measures_what_whole_frames_do_through_a_wide_lens() {
     let Some(_ctx) = common::gpu() else { return };
-    assert_same_measurements("wide_lens", "wide_lens", "4", &[]);
+    assert_same_measurements("wide_lens", "wide_lens", "4", &[], Full::Whole);
 }
 
 #[test]
@@ -136,6 +163,7 @@ fn roi_measures_what_whole_frames_do_with_pixel_and_shot_noise() {
         "paper",
         "3",
         &["noise.pixel_sigma=4.0", "noise.full_well=2000.0"],
+        Full::Whole,
     );
 }
 
@@ -147,6 +175,7 @@ fn roi_measures_what_whole_frames_do_with_latency_and_drops() {
         "paper",
         "3",
         &["noise.latency_frames=2", "noise.drop_prob=0.2"],
+        Full::AsWindows,
     );
 }
 
@@ -158,6 +187,7 @@ fn roi_measures_what_whole_frames_do_with_motion_blur() {
         "paper",
         "2",
         &["noise.exposure_s=0.008", "noise.blur_subframes=4"],
+        Full::Whole,
     );
 }
 
@@ -173,6 +203,7 @@ fn roi_measures_what_whole_frames_do_with_gpu_extraction() {
         "paper",
         "3",
         &["render.extract=\"gpu\"", "noise.latency_frames=1"],
+        Full::AsWindows,
     );
 }
 
@@ -187,6 +218,7 @@ fn roi_loses_and_finds_a_neighbour_leaving_the_view_on_the_same_frames() {
         "paper",
         "6",
         &["leader.L1.amplitude=[0.25, 0.0]", "leader.L1.omega=[1.5, 1.5]"],
+        Full::AsWindows,
     );
     // The run did lose and recover a neighbour out of view.
     assert!(s["events"]["neighbour_lost"].as_u64().unwrap() > 0, "{}", s["sight"]);
@@ -220,6 +252,7 @@ fn a_marker_that_jumps_out_of_its_window_is_found_by_the_fallback_the_same_frame
             &format!("leader.L1.phase=[{half_pi:?}, {half_pi:?}]"),
         ],
         &["--inject-roi-still", "4"],
+        Full::AsWindows,
     );
     // Every frame L1 is away from where its velocity says: the views whose
     // merged windows do not hold both of its places fall back, and find it.
@@ -228,4 +261,75 @@ fn a_marker_that_jumps_out_of_its_window_is_found_by_the_fallback_the_same_frame
         roi["fallback_views"].as_u64().unwrap() >= 20,
         "the jumps were caught: {roi}"
     );
+}
+
+/// A full view that no output keeps is rendered only where the scene's
+/// markers can draw (`rendered::marker_windows`): its blobs must be the
+/// whole view's bit for bit, with no colour cut by a window's edge. States
+/// of `paper`, of `large` and of a `paper` whose leader L1 swings out of
+/// the views, every view of each.
+#[test]
+fn a_full_view_rendered_at_its_markers_gives_the_whole_views_blobs() {
+    use stereoservo::Scenario;
+    use stereoservo::render::stereo_frame;
+    use stereoservo::rendered::marker_windows;
+    use stereoservo::vision::image::ViewWindows;
+    let Some(ctx) = common::gpu() else { return };
+    let swinging = Scenario::paper()
+        .with_set("leader.L1.amplitude", "[0.25, 0.0]")
+        .and_then(|s| s.with_set("leader.L1.omega", "[1.5, 1.5]"))
+        .unwrap();
+    let cases = [
+        (Scenario::paper(), 16),
+        (Scenario::from_builtin("large").unwrap(), 3),
+        (swinging, 12),
+    ];
+    let (mut views_checked, mut blobs, mut at_edge, mut pixels, mut in_windows) = (0, 0, 0, 0u64, 0u64);
+    for (sc, states) in cases {
+        let intr = *sc.intrinsics();
+        let views = 2 * sc.followers().len();
+        let (mut renderer, mut extractor) = crate::measuring(&ctx, &sc);
+        for k in 0..states {
+            let world = stereoservo::sim::world_at(&sc, 0.37 + 0.5 * k as f64).unwrap();
+            let (scene, specs) = stereo_frame(&sc, &world);
+            let whole: Vec<_> = renderer
+                .render(&ctx, &scene, &specs)
+                .unwrap()
+                .iter()
+                .map(|img| extractor.extract(&img.view(), &intr))
+                .collect();
+            let windows: Vec<_> = (0..views)
+                .map(|v| marker_windows(&sc, &world, v).expect("every marker's reach is bounded"))
+                .collect();
+            renderer.draw_windows(&ctx, &scene, &specs, &windows).unwrap();
+            renderer.start_readback(&ctx, views);
+            let owned: Vec<ViewWindows> = renderer
+                .finish_window_readback(&ctx, |rendered| rendered.iter().map(ViewWindows::of).collect())
+                .unwrap();
+            for (v, (w, whole)) in owned.iter().zip(&whole).enumerate() {
+                let got = extractor.extract_view(&w.view(), &intr);
+                assert!(
+                    got.cut.is_empty(),
+                    "view {v} at t = {}: colours {:?} cut",
+                    world.t,
+                    got.cut
+                );
+                assert_eq!(&got.blobs, whole, "view {v} at t = {}", world.t);
+                views_checked += 1;
+                blobs += whole.len();
+                at_edge += whole.iter().filter(|b| b.touches_border).count();
+                pixels += (intr.width * intr.height) as u64;
+                in_windows += windows[v].iter().map(|r| r.area()).sum::<u64>();
+            }
+        }
+    }
+    println!(
+        "{views_checked} views, {blobs} blobs ({at_edge} at the image's edge): identical; windows hold {:.1} % of the pixels",
+        100.0 * in_windows as f64 / pixels as f64
+    );
+    assert!(
+        blobs > 400 && at_edge > 0,
+        "the cases were met: {blobs} blobs, {at_edge} at the edge"
+    );
+    assert!(in_windows * 10 < pixels, "the windows are a small part of the views");
 }
