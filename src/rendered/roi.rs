@@ -116,9 +116,9 @@ pub enum Coverage {
     /// Every pixel.
     Whole,
     /// Measured as a whole view, rendered as windows around every marker
-    /// the scene draws in it ([`marker_windows`]): outside
-    /// them the whole view's pixels are exactly grey, which the extractor
-    /// labels nothing in.
+    /// the scene draws in it ([`marker_windows`]): outside them the whole
+    /// view's pixels are exactly grey, which the extractor labels nothing
+    /// in.
     Markers,
     /// Windows around the tracked markers (none: not rendered).
     Tracked,
@@ -130,6 +130,7 @@ pub struct Plan {
     /// Per view: the rectangles to render (one of the whole view when it
     /// is rendered whole).
     pub windows: Vec<Vec<Rect>>,
+    /// Per view: how it is rendered.
     pub coverage: Vec<Coverage>,
 }
 
@@ -469,8 +470,8 @@ fn window_around(bbox: [u32; 4], shift: [f64; 2], grow: [i64; 2], width: u32, he
     ])
 }
 
-/// The windows of a view measured whole, rendered only where the
-/// scene's markers can draw: each marker's [`marker_reach`] grown by
+/// The windows of a (pinhole) view measured whole, rendered only where
+/// the scene's markers can draw: each marker's [`marker_reach`] grown by
 /// the refinement border and one pixel more (so that no pixel of its
 /// blob lies on a window's edge), merged. Every other pixel of the
 /// whole view is background or arm, exactly grey (r = g = b), so the
