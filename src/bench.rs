@@ -205,9 +205,8 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     let analytic_follower_steps_per_s =
         (report.timing.control_steps * sc.followers().len()) as f64 / report.timing.wall_s.max(1e-9);
 
-    // One rendered closed loop: its real-time factor, wall ms per view,
-    // share of views rendered whole and share of those as windows.
-    let rendered = |scenario: &Scenario| -> Result<[f64; 4]> {
+    // One rendered closed loop.
+    let rendered = |scenario: &Scenario| -> Result<LoopFigures> {
         progress(&format!("rendered closed loop ({})", scenario.name()));
         let sc = scenario.with_overrides(&[Override::flag(
             "--rendered-seconds",
@@ -217,28 +216,35 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         let mut m = Rendered::new(Arc::new(GpuContext::new()?), &sc)?;
         let report = sim::run(&sc, &mut m, &mut Discard)?;
         let views = (report.timing.frames_rendered * 2 * sc.followers().len()) as f64;
-        Ok([
-            report.timing.realtime_factor,
-            report.timing.wall_s * 1e3 / views.max(1.0),
-            report.roi.map_or(1.0, |r| r.full_view_fraction()),
-            report.roi.map_or(0.0, |r| r.full_as_windows_fraction()),
-        ])
+        Ok(LoopFigures {
+            realtime_factor: report.timing.realtime_factor,
+            ms_per_view: report.timing.wall_s * 1e3 / views.max(1.0),
+            full_view_fraction: report.roi.map_or(1.0, |r| r.full_view_fraction()),
+            full_as_windows_fraction: report.roi.map_or(0.0, |r| r.full_as_windows_fraction()),
+        })
     };
     // Medians of runs alternating roi on and off, so that a slow spell of
     // the machine falls on both.
-    let alternating = |scenario: &Scenario| -> Result<[[f64; 4]; 2]> {
+    let alternating = |scenario: &Scenario| -> Result<[LoopFigures; 2]> {
         let off = scenario.with_overrides(&[Override::set("render.roi", false)])?;
         let (mut on_runs, mut off_runs) = (Vec::new(), Vec::new());
         for _ in 0..params.rendered_repeats.max(1) {
             on_runs.push(rendered(scenario)?);
             off_runs.push(rendered(&off)?);
         }
-        let median = |runs: &[[f64; 4]]| -> [f64; 4] {
-            std::array::from_fn(|k| {
-                let mut v: Vec<f64> = runs.iter().map(|r| r[k]).collect();
+        // Each figure's own median.
+        let median = |runs: &[LoopFigures]| {
+            let of = |f: fn(&LoopFigures) -> f64| {
+                let mut v: Vec<f64> = runs.iter().map(f).collect();
                 v.sort_by(f64::total_cmp);
                 v[v.len() / 2]
-            })
+            };
+            LoopFigures {
+                realtime_factor: of(|r| r.realtime_factor),
+                ms_per_view: of(|r| r.ms_per_view),
+                full_view_fraction: of(|r| r.full_view_fraction),
+                full_as_windows_fraction: of(|r| r.full_as_windows_fraction),
+            }
         };
         Ok([median(&on_runs), median(&off_runs)])
     };
@@ -255,8 +261,8 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
             Override::set("name", name),
         ])
     };
-    let [realtime_factor_paper_latency1_pipelined, ..] = rendered(&latency1(true)?)?;
-    let [realtime_factor_paper_latency1_unpipelined, ..] = rendered(&latency1(false)?)?;
+    let realtime_factor_paper_latency1_pipelined = rendered(&latency1(true)?)?.realtime_factor;
+    let realtime_factor_paper_latency1_unpipelined = rendered(&latency1(false)?)?.realtime_factor;
 
     Ok(BenchReport {
         adapter,
@@ -270,24 +276,36 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         extract_cpu_ms_per_view_roi,
         extract_gpu_ms_per_view,
         analytic_follower_steps_per_s,
-        realtime_factor_paper_rendered: paper_roi[0],
-        realtime_factor_paper_rendered_no_roi: paper_whole[0],
-        realtime_factor_large_rendered: large_roi[0],
-        realtime_factor_large_rendered_no_roi: large_whole[0],
-        ms_per_view_paper_rendered: paper_roi[1],
-        ms_per_view_paper_rendered_no_roi: paper_whole[1],
-        ms_per_view_large_rendered: large_roi[1],
-        ms_per_view_large_rendered_no_roi: large_whole[1],
-        roi_full_view_fraction_paper: paper_roi[2],
-        roi_full_view_fraction_large: large_roi[2],
-        roi_full_as_windows_fraction_paper: paper_roi[3],
-        roi_full_as_windows_fraction_large: large_roi[3],
+        realtime_factor_paper_rendered: paper_roi.realtime_factor,
+        realtime_factor_paper_rendered_no_roi: paper_whole.realtime_factor,
+        realtime_factor_large_rendered: large_roi.realtime_factor,
+        realtime_factor_large_rendered_no_roi: large_whole.realtime_factor,
+        ms_per_view_paper_rendered: paper_roi.ms_per_view,
+        ms_per_view_paper_rendered_no_roi: paper_whole.ms_per_view,
+        ms_per_view_large_rendered: large_roi.ms_per_view,
+        ms_per_view_large_rendered_no_roi: large_whole.ms_per_view,
+        roi_full_view_fraction_paper: paper_roi.full_view_fraction,
+        roi_full_view_fraction_large: large_roi.full_view_fraction,
+        roi_full_as_windows_fraction_paper: paper_roi.full_as_windows_fraction,
+        roi_full_as_windows_fraction_large: large_roi.full_as_windows_fraction,
         realtime_factor_paper_latency1_pipelined,
         realtime_factor_paper_latency1_unpipelined,
         rendered_seconds: params.rendered_seconds,
         rendered_repeats: params.rendered_repeats.max(1),
         peak_rss_mb: crate::record::memory::memory_use().map(|m| m.peak_rss_mb),
     })
+}
+
+/// What one rendered closed loop measured.
+struct LoopFigures {
+    /// Simulated seconds per wall second.
+    realtime_factor: f64,
+    /// Wall ms per rendered view, everything included.
+    ms_per_view: f64,
+    /// Share of the views rendered whole (1 without `roi`).
+    full_view_fraction: f64,
+    /// Of those, the share rendered as windows around every marker.
+    full_as_windows_fraction: f64,
 }
 
 /// Wall ms per view of `frames` calls of `frame`, each over `views` views,

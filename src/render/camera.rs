@@ -159,18 +159,22 @@ pub fn to_gpu(m: &Matrix4<f64>) -> [[f32; 4]; 4] {
     out
 }
 
+/// The pinhole view of a camera at `pose` with `intrinsics` (no lens).
+pub fn pinhole_view(intrinsics: &Intrinsics, pose: &CameraPose) -> super::ViewSpec {
+    super::ViewSpec {
+        view: view_matrix(pose),
+        proj: pinhole_projection(intrinsics, FAR_PLANE),
+        pinhole: Some(*intrinsics),
+        lens: None,
+    }
+}
+
 /// Every follower's left and right camera, in the order F1 left, F1
 /// right, F2 left, …, from the left-camera poses in `cameras`.
 pub fn stereo_views(intrinsics: &Intrinsics, baseline: f64, cameras: &[CameraPose]) -> Vec<super::ViewSpec> {
-    let proj = pinhole_projection(intrinsics, FAR_PLANE);
     cameras
         .iter()
         .flat_map(|left| left.stereo_pair(baseline))
-        .map(|pose| super::ViewSpec {
-            view: view_matrix(&pose),
-            proj,
-            pinhole: Some(*intrinsics),
-            lens: None,
-        })
+        .map(|pose| pinhole_view(intrinsics, &pose))
         .collect()
 }

@@ -130,17 +130,25 @@ pub(super) fn footprint(
 impl Footprint {
     /// Whether the instance may cover a pixel of `rect`.
     pub fn touches(&self, rect: &Rect) -> bool {
-        // The centres of the rectangle's pixels span these.
-        let span = [
-            rect.x as f64,
-            rect.y as f64,
-            (rect.right() - 1) as f64,
-            (rect.bottom() - 1) as f64,
-        ];
-        let b = &self.bbox;
-        let boxes_meet = b[2] >= span[0] && b[0] <= span[2] && b[3] >= span[1] && b[1] <= span[3];
-        boxes_meet && self.hull.as_ref().is_none_or(|h| meets_grown(h, span, 1.0))
+        let span = centres_span(rect);
+        box_meets(&self.bbox, span) && self.hull.as_ref().is_none_or(|h| meets_grown(h, span, 1.0))
     }
+}
+
+/// The box (u_min, v_min, u_max, v_max) the centres of `rect`'s pixels
+/// span.
+fn centres_span(rect: &Rect) -> [f64; 4] {
+    [
+        rect.x as f64,
+        rect.y as f64,
+        (rect.right() - 1) as f64,
+        (rect.bottom() - 1) as f64,
+    ]
+}
+
+/// Whether the boxes `b` and `span` (u_min, v_min, u_max, v_max) meet.
+fn box_meets(b: &[f64; 4], span: [f64; 4]) -> bool {
+    b[2] >= span[0] && b[0] <= span[2] && b[3] >= span[1] && b[1] <= span[3]
 }
 
 /// The instances, in order, that may touch `rect`.
@@ -182,6 +190,17 @@ pub enum MarkerReach {
     /// as its radius (whether the GPU, in f32, draws it is not settled), or
     /// its square reaches behind the camera.
     Unbounded,
+}
+
+impl MarkerReach {
+    /// Whether the marker may cover a pixel of `rect`.
+    pub fn touches(&self, rect: &Rect) -> bool {
+        match self {
+            MarkerReach::Hidden => false,
+            MarkerReach::Within(b) => box_meets(b, centres_span(rect)),
+            MarkerReach::Unbounded => true,
+        }
+    }
 }
 
 /// Where the impostor of a marker of `radius` centred at `centre` (camera
@@ -228,8 +247,8 @@ pub fn marker_reach(centre: &Vector3<f64>, radius: f64, intr: &Intrinsics) -> Ma
     MarkerReach::Within([b[0] - 1.0, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0])
 }
 
-/// The box holding the lens image of the pinhole box `b` (empty stays
-/// empty), grown by a pixel: the lens maps the box's boundary to the
+/// The box holding the lens image of the pinhole box `b` (not empty),
+/// grown by a pixel: the lens maps the box's boundary to the
 /// boundary of its image (a monotonic lens is one to one), so the image
 /// lies within the box of boundary points taken every few pixels, grown by
 /// a pixel for the bend between them.

@@ -266,7 +266,7 @@ impl Renderer {
             .iter()
             .map(|v| {
                 v.pinhole?;
-                let depth = |i: &Instance| (v.view * i.to_world([0.0; 3]).push(1.0)).xyz().norm();
+                let depth = |i: &Instance| marker_in_camera(&v.view, i).0.norm();
                 let mut order: Vec<usize> = (0..scene.spheres.len()).collect();
                 order.sort_by(|&a, &b| depth(&scene.spheres[b]).total_cmp(&depth(&scene.spheres[a])));
                 Some(order)
@@ -362,7 +362,9 @@ impl Renderer {
     /// Per pinhole view, per window (the whole view is one), the meshes
     /// that may touch it, and the markers that may touch any of its
     /// windows (`None` for the overview, which draws every instance, and
-    /// for a view not rendered), by their [`footprint`]s. Leaving out an
+    /// for a view not rendered), by their [`footprint`]s (a pinhole view's
+    /// markers by their [`marker_reach`], the bound the tracker renders
+    /// full views by). Leaving out an
     /// instance that touches no pixel of a window changes no pixel of it,
     /// and the rest are drawn in their order, so the window's pixels are
     /// exactly those of the whole view; what is saved is the work of the
@@ -393,9 +395,23 @@ impl Renderer {
                         .collect()
                 };
                 let (cubes, cylinders) = (bounds(&scene.cubes, cube_box), bounds(&scene.cylinders, cylinder_box));
-                // A marker's instance scales the unit ball by its radius; its
-                // impostor writes only where the silhouette covers a pixel.
-                let markers = bounds(&scene.spheres, [[-1.0; 3], [1.0; 3]]);
+                // A marker draws within its impostor's square; through a
+                // lens, within the lens image of the box around its ball.
+                let markers: Vec<bool> = match spec.lens {
+                    None => scene
+                        .spheres
+                        .iter()
+                        .map(|m| {
+                            let (centre, radius) = marker_in_camera(&spec.view, m);
+                            let reach = marker_reach(&centre, radius, &intr);
+                            rects.iter().any(|r| reach.touches(r))
+                        })
+                        .collect(),
+                    Some(_) => bounds(&scene.spheres, [[-1.0; 3], [1.0; 3]])
+                        .iter()
+                        .map(|m| rects.iter().any(|r| m.touches(r)))
+                        .collect(),
+                };
                 Some(ViewInstances {
                     windows: rects
                         .iter()
@@ -404,7 +420,7 @@ impl Renderer {
                             cylinders: footprint::touching(&cylinders, rect),
                         })
                         .collect(),
-                    markers: markers.iter().map(|m| rects.iter().any(|r| m.touches(r))).collect(),
+                    markers,
                 })
             })
             .collect()
@@ -574,6 +590,15 @@ impl Renderer {
             }
         }
     }
+}
+
+/// A marker instance's centre in the camera frame of `view` (world →
+/// camera) and its radius, as `vs_marker` takes them (the unit ball scaled
+/// by the radius, in f32 as uploaded).
+fn marker_in_camera(view: &Matrix4<f64>, marker: &Instance) -> (nalgebra::Vector3<f64>, f64) {
+    let centre = (view * marker.to_world([0.0; 3]).push(1.0)).xyz();
+    let radius = nalgebra::Vector3::from_fn(|k, _| marker.model[0][k] as f64).norm();
+    (centre, radius)
 }
 
 /// The instances that may touch a view rendered as windows.

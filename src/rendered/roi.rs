@@ -159,10 +159,6 @@ pub struct RoiTracker {
     peaks: VecDeque<(f64, Vec<PeakSpeeds>)>,
     /// Test hook: a robot whose marker the speed bound takes to stand still.
     pub(super) still: Option<usize>,
-    /// Whether a whole view that no output keeps may be rendered as
-    /// [`Coverage::Markers`]: the rendered pixels are measured as they are
-    /// (no image noise, no motion blur) through a pinhole (no lens).
-    markers_suffice: bool,
     counts: RoiCounts,
 }
 
@@ -199,7 +195,6 @@ impl RoiTracker {
             lens_gain: lens_gain(scenario),
             peaks: VecDeque::new(),
             still: None,
-            markers_suffice: !scenario.noise().touches_pixels() && scenario.lens().iter().all(|d| d.is_none()),
             counts: RoiCounts::default(),
         }
     }
@@ -235,7 +230,9 @@ impl RoiTracker {
                     (w, Coverage::Tracked)
                 }
                 None => {
-                    let markers = (self.enabled && self.markers_suffice && !whole)
+                    // Where the pixels are measured as rendered (no image
+                    // noise, no motion blur), through a pinhole.
+                    let markers = (self.enabled && !whole && self.lens.is_none() && !scenario.noise().touches_pixels())
                         .then(|| marker_windows(scenario, world, view))
                         .flatten();
                     if self.enabled {
@@ -379,7 +376,6 @@ impl RoiTracker {
             // looks 2 px further.
             let reach = img.half_extents().map(|r| r + 0.55);
             let [u, v] = img.centre;
-            let (w, h) = (self.width as f64, self.height as f64);
             // Through a lens: the box of the ellipse's image, from points
             // of its boundary (half a pixel more for the bend between them).
             let [lo_u, lo_v, hi_u, hi_v] = match &self.lens {
@@ -390,13 +386,9 @@ impl RoiTracker {
                 }
                 None => [u - reach[0], v - reach[1], u + reach[0], v + reach[1]],
             };
-            let lo = [lo_u.ceil() - REFINE_PAD, lo_v.ceil() - REFINE_PAD];
-            let hi = [hi_u.floor() + REFINE_PAD, hi_v.floor() + REFINE_PAD];
-            if hi[0] < 0.0 || hi[1] < 0.0 || lo[0] > w - 1.0 || lo[1] > h - 1.0 {
+            let Some(b) = pixel_box([lo_u, lo_v, hi_u, hi_v], REFINE_PAD, self.width, self.height) else {
                 continue;
-            }
-            let clip = |x: f64, n: f64| x.clamp(0.0, n - 1.0) as u32;
-            let b = [clip(lo[0], w), clip(lo[1], h), clip(hi[0], w), clip(hi[1], h)];
+            };
             if windows.iter().any(|r| r.contains_box(b)) {
                 continue;
             }
@@ -482,8 +474,6 @@ fn window_around(bbox: [u32; 4], shift: [f64; 2], grow: [i64; 2], width: u32, he
 pub fn marker_windows(scenario: &Scenario, world: &WorldSnapshot, view: usize) -> Option<Vec<Rect>> {
     let intr = scenario.intrinsics();
     let pose = camera_of(scenario, world, view);
-    let (w, h) = (intr.width as f64, intr.height as f64);
-    let grow = REFINE_PAD + 1.0;
     let mut rects = Vec::new();
     for marker in world.markers() {
         let b = match marker_reach(&pose.to_camera(&marker), scenario.marker().radius, intr) {
@@ -491,21 +481,25 @@ pub fn marker_windows(scenario: &Scenario, world: &WorldSnapshot, view: usize) -
             MarkerReach::Unbounded => return None,
             MarkerReach::Within(b) => b,
         };
-        // The pixels whose centres (at integer coordinates) it holds.
-        let lo = [b[0].ceil() - grow, b[1].ceil() - grow];
-        let hi = [b[2].floor() + grow, b[3].floor() + grow];
-        if hi[0] < 0.0 || hi[1] < 0.0 || lo[0] > w - 1.0 || lo[1] > h - 1.0 {
-            continue;
+        if let Some(b) = pixel_box(b, REFINE_PAD + 1.0, intr.width, intr.height) {
+            rects.push(Rect::of_box(b));
         }
-        let clip = |x: f64, n: f64| x.clamp(0.0, n - 1.0) as u32;
-        rects.push(Rect::of_box([
-            clip(lo[0], w),
-            clip(lo[1], h),
-            clip(hi[0], w),
-            clip(hi[1], h),
-        ]));
     }
     Some(merge_touching(rects))
+}
+
+/// The pixels (inclusive box) whose centres, at integer coordinates, lie in
+/// the box `b` (u_min, v_min, u_max, v_max), grown by `grow` px and clipped
+/// to the image; `None` where none of them is in it.
+fn pixel_box(b: [f64; 4], grow: f64, width: u32, height: u32) -> Option<[u32; 4]> {
+    let (w, h) = (width as f64, height as f64);
+    let lo = [b[0].ceil() - grow, b[1].ceil() - grow];
+    let hi = [b[2].floor() + grow, b[3].floor() + grow];
+    if hi[0] < 0.0 || hi[1] < 0.0 || lo[0] > w - 1.0 || lo[1] > h - 1.0 {
+        return None;
+    }
+    let clip = |x: f64, n: f64| x.clamp(0.0, n - 1.0) as u32;
+    Some([clip(lo[0], w), clip(lo[1], h), clip(hi[0], w), clip(hi[1], h)])
 }
 
 /// The windows tracking settles on around markers that stand still (each

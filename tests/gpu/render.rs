@@ -6,9 +6,11 @@ use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use stereoservo::Scenario;
-use stereoservo::render::camera::{FAR_PLANE, pinhole_projection, project_through, stereo_views, view_matrix};
+use stereoservo::render::camera::{
+    FAR_PLANE, pinhole_projection, pinhole_view, project_through, stereo_views, view_matrix,
+};
 use stereoservo::render::scene::marker_colour;
-use stereoservo::render::{Renderer, Scene, ViewSpec};
+use stereoservo::render::{Renderer, Scene};
 use stereoservo::scenario::RenderOptions;
 use stereoservo::vision::image::Image;
 
@@ -163,12 +165,7 @@ fn a_marker_behind_another_on_the_same_line_of_sight_is_hidden() {
     let mut scene = Scene::default();
     scene.add_marker(&(cam.origin + 0.5 * ray), 0.008, back_c);
     scene.add_marker(&(cam.origin + 0.3 * ray), 0.008, front_c);
-    let view = ViewSpec {
-        view: view_matrix(&cam),
-        proj: pinhole_projection(sc.intrinsics(), FAR_PLANE),
-        pinhole: Some(*sc.intrinsics()),
-        lens: None,
-    };
+    let view = pinhole_view(sc.intrinsics(), &cam);
     let mut renderer = Renderer::new(&ctx, 640, 640, 1, &RenderOptions::default()).unwrap();
     let img = &renderer.render(&ctx, &scene, &[view]).unwrap()[0];
     let (mut front, mut back) = (0usize, 0usize);
@@ -237,12 +234,7 @@ fn a_marker_changes_no_pixel_outside_its_reach() {
         origin: Vector3::zeros(),
         cam_from_world: nalgebra::Matrix3::identity(),
     };
-    let view = ViewSpec {
-        view: view_matrix(&cam),
-        proj: pinhole_projection(&intr, FAR_PLANE),
-        pinhole: Some(intr),
-        lens: None,
-    };
+    let view = pinhole_view(&intr, &cam);
     let mut rng = ChaCha8Rng::seed_from_u64(41);
     let (mut within, mut past_edge, mut hidden, mut unbounded, mut widest) = (0, 0, 0, 0, 0.0f64);
     for msaa in [1, 4] {
