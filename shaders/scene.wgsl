@@ -145,19 +145,29 @@ fn fs_marker(in: MarkerOut) -> @location(0) vec4<f32> {
     return vec4<f32>(in.colour, coverage);
 }
 
-// The background of a window: what clearing the view leaves there (colour
-// BACKGROUND, depth 1), drawn scissored to each window when a view is
-// rendered as windows, so that the rest of the view is not cleared (the
-// clears of whole targets were most of llvmpipe's time).
+// The background of a view rendered as windows, one rectangle per
+// instance (`BackgroundRect` of src/render/gpu_types.rs): what a clear
+// leaves there (colour BACKGROUND, depth 1). The rest of the view is not
+// cleared (clears of whole targets were most of llvmpipe's time).
+struct BackgroundRect {
+    // x0, y0, x1, y1 in normalised device coordinates.
+    @location(0) ndc: vec4<f32>,
+};
+
 @vertex
-fn vs_clear(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
-    // One triangle covering the whole view.
-    let corner = vec2<f32>(f32((i << 1u) & 2u), f32(i & 2u));
-    return vec4<f32>(corner * 2.0 - 1.0, 1.0, 1.0);
+fn vs_background(@builtin(vertex_index) i: u32, rect: BackgroundRect) -> @builtin(position) vec4<f32> {
+    // Two triangles, (x0, y0) (x1, y0) (x0, y1) and (x0, y1) (x1, y0)
+    // (x1, y1); select, not mix, so that each corner is the rectangle's
+    // own coordinate.
+    let right = i == 1u || i == 4u || i == 5u;
+    let far = i == 2u || i == 3u || i == 5u;
+    let x = select(rect.ndc.x, rect.ndc.z, right);
+    let y = select(rect.ndc.y, rect.ndc.w, far);
+    return vec4<f32>(x, y, 1.0, 1.0);
 }
 
 @fragment
-fn fs_clear() -> @location(0) vec4<f32> {
+fn fs_background() -> @location(0) vec4<f32> {
     return vec4<f32>(BACKGROUND, 1.0);
 }
 

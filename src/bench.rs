@@ -162,18 +162,20 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         .iter()
         .map(|b| still_windows(b, intr.width, intr.height))
         .collect();
+    // As the loop draws them.
+    let fidelity = crate::rendered::window_fidelity(&paper);
     let views_per_s_roi = 1e3
         / ms_per_view(frames, n, || {
-            renderer.draw_windows(&ctx, &scene, &views, &windows)?;
+            renderer.draw_windows(&ctx, &scene, &views, &windows, fidelity)?;
             renderer.start_readback(&ctx, n);
             renderer.finish_window_readback(&ctx, |_| ())
         })?;
     let views_per_s_roi_no_readback = 1e3
         / ms_per_view(frames, n, || {
-            renderer.draw_windows(&ctx, &scene, &views, &windows)?;
+            renderer.draw_windows(&ctx, &scene, &views, &windows, fidelity)?;
             ctx.wait(None)
         })?;
-    renderer.draw_windows(&ctx, &scene, &views, &windows)?;
+    renderer.draw_windows(&ctx, &scene, &views, &windows, fidelity)?;
     renderer.start_readback(&ctx, n);
     let owned: Vec<ViewWindows> =
         renderer.finish_window_readback(&ctx, |views| views.iter().map(ViewWindows::of).collect())?;

@@ -201,6 +201,24 @@ impl MarkerReach {
             MarkerReach::Unbounded => true,
         }
     }
+
+    /// The pixels of `rect` the marker may cover, boxed (all of `rect`
+    /// where the reach is unbounded); `None` where it covers none.
+    pub fn pixels_in(&self, rect: &Rect) -> Option<Rect> {
+        let b = match self {
+            MarkerReach::Hidden => return None,
+            MarkerReach::Unbounded => return Some(*rect),
+            MarkerReach::Within(b) => b,
+        };
+        if !self.touches(rect) {
+            return None;
+        }
+        let span = centres_span(rect);
+        // Within the span, so the casts hold.
+        let lo = [b[0].ceil().max(span[0]) as u32, b[1].ceil().max(span[1]) as u32];
+        let hi = [b[2].floor().min(span[2]) as u32, b[3].floor().min(span[3]) as u32];
+        (lo[0] <= hi[0] && lo[1] <= hi[1]).then(|| Rect::of_box([lo[0], lo[1], hi[0], hi[1]]))
+    }
 }
 
 /// Where the impostor of a marker of `radius` centred at `centre` (camera

@@ -27,6 +27,16 @@ pub struct Instance {
     pub colour: [f32; 4],
 }
 
+/// One rectangle of the background of a view rendered as windows
+/// (vertex buffer 0 of the background pipeline, one instance per
+/// rectangle: `BackgroundRect` in scene.wgsl, location 0).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct BackgroundRect {
+    /// x0, y0, x1, y1 in normalised device coordinates.
+    pub ndc: [f32; 4],
+}
+
 /// One view's uniform block (`View` in scene.wgsl).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]

@@ -29,11 +29,11 @@ pub use scene::Scene;
 
 use crate::error::{Error, Result};
 use crate::scenario::{RenderOptions, Scenario};
-use crate::vision::image::{Image, Rect, ViewRgba, WindowRgba, copy_whole_views};
+use crate::vision::image::{Image, Rect, ViewRgba, WindowRgba, copy_whole_views, merge_touching};
 use crate::vision::lens::Distortion;
 use crate::world::WorldSnapshot;
 use footprint::Footprint;
-use gpu_types::{Instance, ViewUniform};
+use gpu_types::{BackgroundRect, Instance, ViewUniform};
 use pipeline::{MeshBuffer, ScenePipelines, Targets, UNIFORM_STRIDE, ViewUniforms};
 use scene::Mesh;
 
@@ -56,6 +56,22 @@ pub struct ViewSpec {
     /// The camera's lens, where it has one (pinhole views only): markers,
     /// meshes and culling bounds then go through it.
     pub lens: Option<Distortion>,
+}
+
+/// Which pixels of a view rendered as windows must be those of the whole
+/// view ([`Renderer::draw_windows`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WindowFidelity {
+    /// Every pixel of every window.
+    EveryPixel,
+    /// In a pinhole view, the pixels each marker may cover (its
+    /// [`marker_reach`]), with whatever lies in front of it and behind it;
+    /// the rest of a window is background where the whole view may show
+    /// an arm or a post: both exactly grey (r = g = b), which the
+    /// extractor labels nothing and gives coverage exactly 0. Views through
+    /// a lens are drawn to [`WindowFidelity::EveryPixel`] (no reach is
+    /// bounded there).
+    Markers,
 }
 
 /// Where each group of a frame's instances lies in the instance buffer.
@@ -99,6 +115,17 @@ pub struct Renderer {
     /// Per-frame instances; grown when a scene needs more room.
     instances: wgpu::Buffer,
     instance_capacity: usize,
+    /// Per-frame background rectangles of the views rendered as windows;
+    /// grown when a frame needs more room.
+    backgrounds: wgpu::Buffer,
+    background_capacity: usize,
+    /// Per colour target (each view's own at one sample per pixel, else
+    /// the one multisampled target), where it may hold a colour that is
+    /// not grey: the reach of every marker drawn into it since it was last
+    /// set to background there (all of it where a reach is not bounded).
+    /// A view rendered to [`WindowFidelity::Markers`] sets it back to
+    /// background there, and leaves the rest as it is: grey.
+    stale: Vec<Vec<Rect>>,
     uniforms: ViewUniforms,
     targets: Targets,
     /// The windows of each view the last draw rendered (the whole view,
@@ -119,14 +146,19 @@ impl Renderer {
         let device = &ctx.device;
         let pipelines = ScenePipelines::new(device, options.msaa);
         let instance_capacity = 256;
+        let background_capacity = 64;
         let renderer = Self {
             width,
             height,
             views,
             meshes: pipeline::upload_meshes(ctx, false),
             lens_meshes: pipeline::upload_meshes(ctx, true),
-            instances: pipeline::instance_buffer(device, instance_capacity),
+            instances: pipeline::vertex_buffer::<Instance>(device, "instances", instance_capacity),
             instance_capacity,
+            backgrounds: pipeline::vertex_buffer::<BackgroundRect>(device, "window backgrounds", background_capacity),
+            background_capacity,
+            // New targets are zeroed: black, grey.
+            stale: vec![Vec::new(); if options.msaa > 1 { 1 } else { views }],
             uniforms: ViewUniforms::new(device, &pipelines.bind_layout, views),
             targets: Targets::new(device, width, height, views, options.msaa),
             pipelines,
@@ -155,29 +187,32 @@ impl Renderer {
     /// [`Renderer::start_readback`] later, while the CPU does other work).
     pub fn draw(&mut self, ctx: &GpuContext, scene: &Scene, views: &[ViewSpec]) -> Result<()> {
         let whole = vec![vec![Rect::full(self.width, self.height)]; views.len()];
-        self.draw_windows(ctx, scene, views, &whole)
+        self.draw_windows(ctx, scene, views, &whole, WindowFidelity::EveryPixel)
     }
 
     /// Renders only `windows[k]` of view k (disjoint rectangles; none: the
-    /// view is not rendered at all). Pixels inside a window are exactly
-    /// those of the whole view (the scissor test only discards fragments
-    /// outside it); the rest of a rendered view is background.
+    /// view is not rendered at all), to `fidelity`. The scene is drawn,
+    /// scissored, only where the windows' pixels must be the whole view's;
+    /// there they are exactly those, as the scissor test only discards
+    /// fragments outside it. What is outside the windows is never read.
     pub fn draw_windows(
         &mut self,
         ctx: &GpuContext,
         scene: &Scene,
         views: &[ViewSpec],
         windows: &[Vec<Rect>],
+        fidelity: WindowFidelity,
     ) -> Result<()> {
         assert!(views.len() <= self.views, "more views than the renderer was built for");
         assert_eq!(views.len(), windows.len(), "one window list per view");
-        let touching = self.cull_to_windows(scene, views, windows);
-        let (ranges, culled) = self.upload_instances(ctx, scene, views, &touching);
+        let passes = self.passes(scene, views, windows, fidelity);
+        let (ranges, culled) = self.upload_instances(ctx, scene, views, &passes);
+        let backgrounds = self.upload_backgrounds(ctx, windows, &passes);
         self.upload_uniforms(ctx, views);
         let mut encoder = ctx
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
-        self.encode_passes(&mut encoder, views, windows, &ranges, &culled);
+        self.encode_passes(&mut encoder, views, &ranges, &passes, &culled, &backgrounds);
         ctx.queue.submit([encoder.finish()]);
         self.drawn.clear();
         self.drawn.extend_from_slice(windows);
@@ -252,14 +287,14 @@ impl Renderer {
     /// then each pinhole view's markers sorted back to front (the
     /// impostors blend over what is behind them), then for each view
     /// rendered as windows, the cubes and the cylinders that may touch
-    /// each window and the markers that may touch any (`touching`), so
-    /// that each is one draw.
+    /// each rectangle it draws and the markers that may touch any window
+    /// (`passes`), so that each is one draw.
     fn upload_instances(
         &mut self,
         ctx: &GpuContext,
         scene: &Scene,
         views: &[ViewSpec],
-        touching: &[Option<ViewInstances>],
+        passes: &[Option<ViewPass>],
     ) -> (InstanceRanges, Vec<Option<ViewDraws>>) {
         // Per pinhole view, its markers' indices from back to front.
         let order: Vec<Option<Vec<usize>>> = views
@@ -278,26 +313,26 @@ impl Renderer {
             .map(|o| o.iter().map(|&i| scene.spheres[i]).collect())
             .collect();
         let picked = |all: &[Instance], which: &[usize]| which.iter().map(|&i| all[i]).collect::<Vec<Instance>>();
-        let per_window: Vec<Vec<Instance>> = touching
+        let culled_groups: Vec<Vec<Instance>> = passes
             .iter()
             .zip(&order)
-            .filter_map(|(t, o)| Some((t.as_ref()?, o.as_ref()?)))
+            .filter_map(|(p, o)| Some((p.as_ref()?.instances.as_ref()?, o.as_ref()?)))
             .flat_map(|(view, order)| {
                 let markers: Vec<usize> = order.iter().copied().filter(|&i| view.markers[i]).collect();
-                view.windows
+                view.rects
                     .iter()
-                    .flat_map(|w| [picked(&scene.cubes, &w.cubes), picked(&scene.cylinders, &w.cylinders)])
+                    .flat_map(|r| [picked(&scene.cubes, &r.cubes), picked(&scene.cylinders, &r.cylinders)])
                     .chain([picked(&scene.spheres, &markers)])
             })
             .collect();
         let groups = [&scene.cubes, &scene.cylinders, &scene.spheres, &scene.overlay]
             .into_iter()
             .chain(&sorted)
-            .chain(&per_window);
+            .chain(&culled_groups);
         let total = groups.clone().map(Vec::len).sum::<usize>();
         if total > self.instance_capacity {
             self.instance_capacity = total.next_power_of_two();
-            self.instances = pipeline::instance_buffer(&ctx.device, self.instance_capacity);
+            self.instances = pipeline::vertex_buffer::<Instance>(&ctx.device, "instances", self.instance_capacity);
         }
         // One write: each write is a staging copy of its own.
         let mut all: Vec<Instance> = Vec::with_capacity(total);
@@ -309,7 +344,7 @@ impl Renderer {
         let mut next = || {
             ranges
                 .next()
-                .expect("four groups, one per pinhole view, two per window and one per view rendered as windows")
+                .expect("four groups, one per pinhole view, two per rectangle drawn and one per culled view")
         };
         let instance_ranges = InstanceRanges {
             cubes: next(),
@@ -318,14 +353,15 @@ impl Renderer {
             overlay: next(),
             markers: (0..sorted.len()).map(|_| next()).collect(),
         };
-        let culled = touching
+        let culled = passes
             .iter()
-            .map(|view| {
-                view.as_ref().map(|view| ViewDraws {
-                    windows: view
-                        .windows
+            .map(|pass| {
+                let view = pass.as_ref()?.instances.as_ref()?;
+                Some(ViewDraws {
+                    rects: view
+                        .rects
                         .iter()
-                        .map(|_| WindowDraws {
+                        .map(|_| RectDraws {
                             cubes: next(),
                             cylinders: next(),
                         })
@@ -338,6 +374,63 @@ impl Renderer {
             ctx.queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&all));
         }
         (instance_ranges, culled)
+    }
+
+    /// Writes the background rectangles of the views rendered as windows
+    /// and returns where each view's lie; keeps [`Renderer::stale`] up to
+    /// date, pass by pass in the order they run. A view drawn to
+    /// [`WindowFidelity::Markers`] gets background where its target is
+    /// stale and where it draws the scene (grey elsewhere, its windows are
+    /// all grey but there); any other, over its windows.
+    fn upload_backgrounds(
+        &mut self,
+        ctx: &GpuContext,
+        windows: &[Vec<Rect>],
+        passes: &[Option<ViewPass>],
+    ) -> Vec<Option<Range<u32>>> {
+        let (w, h) = (self.width as f64, self.height as f64);
+        let rect = |r: &Rect| BackgroundRect {
+            // Framebuffer y runs down, normalised device y up.
+            ndc: [
+                (2.0 * r.x as f64 / w - 1.0) as f32,
+                (1.0 - 2.0 * r.y as f64 / h) as f32,
+                (2.0 * r.right() as f64 / w - 1.0) as f32,
+                (1.0 - 2.0 * r.bottom() as f64 / h) as f32,
+            ],
+        };
+        let shared = self.stale.len() == 1;
+        let mut all: Vec<BackgroundRect> = Vec::new();
+        let ranges = passes
+            .iter()
+            .zip(windows)
+            .enumerate()
+            .map(|(k, (pass, rects))| {
+                let pass = pass.as_ref()?;
+                let stale = &mut self.stale[if shared { 0 } else { k }];
+                let range = (!pass.whole).then(|| {
+                    let start = all.len() as u32;
+                    if pass.markers_only {
+                        let covered = |r: &Rect| pass.drawn.iter().any(|d| d.contains(r));
+                        all.extend(stale.iter().filter(|r| !covered(r)).map(rect));
+                        all.extend(pass.drawn.iter().map(rect));
+                    } else {
+                        all.extend(rects.iter().map(rect));
+                    }
+                    start..all.len() as u32
+                });
+                stale.clone_from(&pass.coloured);
+                range
+            })
+            .collect();
+        if all.len() > self.background_capacity {
+            self.background_capacity = all.len().next_power_of_two();
+            self.backgrounds =
+                pipeline::vertex_buffer::<BackgroundRect>(&ctx.device, "window backgrounds", self.background_capacity);
+        }
+        if !all.is_empty() {
+            ctx.queue.write_buffer(&self.backgrounds, 0, bytemuck::cast_slice(&all));
+        }
+        ranges
     }
 
     /// Writes each view's matrices and intrinsics at its uniform offset.
@@ -359,19 +452,99 @@ impl Renderer {
         ctx.queue.write_buffer(&self.uniforms.buffer, 0, &bytes);
     }
 
-    /// Per pinhole view, per window (the whole view is one), the meshes
-    /// that may touch it, and the markers that may touch any of its
-    /// windows (`None` for the overview, which draws every instance, and
-    /// for a view not rendered), by their [`footprint`]s (a pinhole view's
-    /// markers by their [`marker_reach`], the bound the tracker renders
-    /// full views by). Leaving out an
-    /// instance that touches no pixel of a window changes no pixel of it,
-    /// and the rest are drawn in their order, so the window's pixels are
-    /// exactly those of the whole view; what is saved is the work of the
-    /// instances elsewhere (behind the camera, out of the window), which,
-    /// repeated for every window, cost more than the windows' pixels on
-    /// llvmpipe (and ~7 % of a whole view's rendering).
-    fn cull_to_windows(&self, scene: &Scene, views: &[ViewSpec], windows: &[Vec<Rect>]) -> Vec<Option<ViewInstances>> {
+    /// What each view's pass draws (`None`: the view is not rendered): the
+    /// rectangles where the scene is drawn and, in a camera view, the
+    /// instances that may touch each (by their [`footprint`]s; the
+    /// markers, those that may touch a window, in a pinhole view by their
+    /// [`marker_reach`], the bound the tracker renders full views by).
+    /// Leaving out an instance that touches no pixel of a rectangle
+    /// changes no pixel of it; what is saved is the work of the instances
+    /// elsewhere (behind the camera, out of the rectangle), which, repeated
+    /// for every rectangle, costs more than the rectangles' pixels on
+    /// llvmpipe (and ~7 % of a whole view's rendering). The overview draws
+    /// every instance.
+    fn passes(
+        &self,
+        scene: &Scene,
+        views: &[ViewSpec],
+        windows: &[Vec<Rect>],
+        fidelity: WindowFidelity,
+    ) -> Vec<Option<ViewPass>> {
+        let full = Rect::full(self.width, self.height);
+        views
+            .iter()
+            .zip(windows)
+            .map(|(spec, rects)| {
+                if rects.is_empty() {
+                    return None;
+                }
+                let whole = *rects == [full];
+                let everything = |instances| ViewPass {
+                    whole,
+                    drawn: rects.clone(),
+                    markers_only: false,
+                    instances,
+                    coloured: vec![full],
+                };
+                let Some(intr) = spec.pinhole else {
+                    return Some(everything(None));
+                };
+                if spec.lens.is_some() {
+                    // Where a marker may colour the target is not bounded
+                    // here: the whole view.
+                    return Some(everything(Some(self.culled(scene, spec, &intr, rects, rects, None))));
+                }
+                let reaches: Vec<MarkerReach> = scene
+                    .spheres
+                    .iter()
+                    .map(|m| {
+                        let (centre, radius) = marker_in_camera(&spec.view, m);
+                        marker_reach(&centre, radius, &intr)
+                    })
+                    .collect();
+                let touching: Vec<bool> = reaches.iter().map(|r| rects.iter().any(|w| r.touches(w))).collect();
+                let coloured = reaches
+                    .iter()
+                    .zip(&touching)
+                    .filter(|(_, t)| **t)
+                    .filter_map(|(r, _)| r.pixels_in(&full))
+                    .collect();
+                let markers_only = !whole && fidelity == WindowFidelity::Markers;
+                let (drawn, coloured) = if markers_only {
+                    let at_markers = rects.iter().flat_map(|w| reaches.iter().filter_map(|r| r.pixels_in(w)));
+                    (merge_touching(at_markers.collect()), coloured)
+                } else if whole {
+                    (rects.clone(), coloured)
+                } else {
+                    // Every pixel of its windows is drawn, and what its
+                    // markers colour outside them is not tracked.
+                    (rects.clone(), vec![full])
+                };
+                let instances = self.culled(scene, spec, &intr, rects, &drawn, Some(touching));
+                Some(ViewPass {
+                    whole,
+                    drawn,
+                    markers_only,
+                    instances: Some(instances),
+                    coloured,
+                })
+            })
+            .collect()
+    }
+
+    /// The instances of a camera view with `intr` that may touch each
+    /// rectangle of `drawn`, and the markers that may touch a window
+    /// (given: `markers`, by their reach; else, through a lens, by the
+    /// footprint of the box around the ball).
+    fn culled(
+        &self,
+        scene: &Scene,
+        spec: &ViewSpec,
+        intr: &crate::vision::camera::Intrinsics,
+        windows: &[Rect],
+        drawn: &[Rect],
+        markers: Option<Vec<bool>>,
+    ) -> ViewInstances {
         let bounds_of = |kind: Mesh| {
             self.meshes
                 .iter()
@@ -379,62 +552,44 @@ impl Renderer {
                 .expect("every unit mesh is uploaded")
                 .bounds
         };
-        let (cube_box, cylinder_box) = (bounds_of(Mesh::Cube), bounds_of(Mesh::CylinderCoarse));
-        views
-            .iter()
-            .zip(windows)
-            .map(|(spec, rects)| {
-                let intr = spec.pinhole?;
-                if rects.is_empty() {
-                    return None;
-                }
-                let bounds = |instances: &[Instance], b: [[f64; 3]; 2]| -> Vec<Footprint> {
-                    instances
-                        .iter()
-                        .map(|i| footprint::footprint(&spec.view, &intr, spec.lens.as_ref(), i, b, rects))
-                        .collect()
-                };
-                let (cubes, cylinders) = (bounds(&scene.cubes, cube_box), bounds(&scene.cylinders, cylinder_box));
-                // A marker draws within its impostor's square; through a
-                // lens, within the lens image of the box around its ball.
-                let markers: Vec<bool> = match spec.lens {
-                    None => scene
-                        .spheres
-                        .iter()
-                        .map(|m| {
-                            let (centre, radius) = marker_in_camera(&spec.view, m);
-                            let reach = marker_reach(&centre, radius, &intr);
-                            rects.iter().any(|r| reach.touches(r))
-                        })
-                        .collect(),
-                    Some(_) => bounds(&scene.spheres, [[-1.0; 3], [1.0; 3]])
-                        .iter()
-                        .map(|m| rects.iter().any(|r| m.touches(r)))
-                        .collect(),
-                };
-                Some(ViewInstances {
-                    windows: rects
-                        .iter()
-                        .map(|rect| WindowInstances {
-                            cubes: footprint::touching(&cubes, rect),
-                            cylinders: footprint::touching(&cylinders, rect),
-                        })
-                        .collect(),
-                    markers,
+        let bounds = |instances: &[Instance], b: [[f64; 3]; 2], rects: &[Rect]| -> Vec<Footprint> {
+            instances
+                .iter()
+                .map(|i| footprint::footprint(&spec.view, intr, spec.lens.as_ref(), i, b, rects))
+                .collect()
+        };
+        let markers = markers.unwrap_or_else(|| {
+            bounds(&scene.spheres, [[-1.0; 3], [1.0; 3]], windows)
+                .iter()
+                .map(|m| windows.iter().any(|r| m.touches(r)))
+                .collect()
+        });
+        let cubes = bounds(&scene.cubes, bounds_of(Mesh::Cube), drawn);
+        let cylinders = bounds(&scene.cylinders, bounds_of(Mesh::CylinderCoarse), drawn);
+        ViewInstances {
+            rects: drawn
+                .iter()
+                .map(|rect| RectInstances {
+                    cubes: footprint::touching(&cubes, rect),
+                    cylinders: footprint::touching(&cylinders, rect),
                 })
-            })
-            .collect()
+                .collect(),
+            markers,
+        }
     }
 
-    /// One pass per view rendered: per window, the meshes, then (pinhole
-    /// views) the marker impostors, scissored to the window.
+    /// One pass per view rendered. A view rendered whole is cleared and
+    /// drawn. A view rendered as windows gets its background rectangles,
+    /// then per rectangle it draws, scissored to it, the meshes, then once
+    /// (pinhole views) the marker impostors.
     fn encode_passes(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         views: &[ViewSpec],
-        windows: &[Vec<Rect>],
         ranges: &InstanceRanges,
+        passes: &[Option<ViewPass>],
         culled: &[Option<ViewDraws>],
+        backgrounds: &[Option<Range<u32>>],
     ) {
         let bg = scene::BACKGROUND;
         let targets = &self.targets;
@@ -445,17 +600,14 @@ impl Renderer {
             } else {
                 None
             };
-            if windows[k].is_empty() {
+            let Some(view_pass) = &passes[k] else {
                 continue;
-            }
+            };
             let (view, resolve_target) = match &targets.msaa_colour {
                 Some(ms) => (ms, Some(&targets.resolved_views[k])),
                 None => (&targets.resolved_views[k], None),
             };
-            // A view rendered whole is cleared; a view rendered as windows
-            // gets its background drawn in each (what lies outside them is
-            // never read).
-            let clear = windows[k] == [Rect::full(self.width, self.height)];
+            let whole = view_pass.whole;
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("view"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -463,7 +615,7 @@ impl Renderer {
                     depth_slice: None,
                     resolve_target,
                     ops: wgpu::Operations {
-                        load: if clear {
+                        load: if whole {
                             wgpu::LoadOp::Clear(wgpu::Color {
                                 r: bg[0],
                                 g: bg[1],
@@ -482,7 +634,7 @@ impl Renderer {
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &targets.depth,
                     depth_ops: Some(wgpu::Operations {
-                        load: if clear {
+                        load: if whole {
                             wgpu::LoadOp::Clear(1.0)
                         } else {
                             wgpu::LoadOp::Load
@@ -496,24 +648,14 @@ impl Renderer {
                 multiview_mask: None,
             });
             pass.set_bind_group(0, &self.uniforms.bind_group, &[(k as u64 * UNIFORM_STRIDE) as u32]);
+            if let Some(range) = backgrounds[k].clone().filter(|r| !r.is_empty()) {
+                pass.set_pipeline(&self.pipelines.background);
+                pass.set_vertex_buffer(0, self.backgrounds.slice(..));
+                pass.draw(0..6, range);
+            }
+            let drawn = &view_pass.drawn;
             pass.set_vertex_buffer(1, self.instances.slice(..));
             let overview = spec.pinhole.is_none();
-            // Stage by stage over the windows (disjoint, so their order
-            // does not matter), each window's own order kept: its
-            // background, its meshes, its markers over them. One pipeline
-            // change per stage, not per window: each, like each change of
-            // scissor between draws, costs llvmpipe a validation and a copy
-            // of its whole fragment state (33 kB).
-            let scissor = |pass: &mut wgpu::RenderPass<'_>, rect: &Rect| {
-                pass.set_scissor_rect(rect.x, rect.y, rect.width, rect.height)
-            };
-            if !clear {
-                pass.set_pipeline(&self.pipelines.clear);
-                for rect in &windows[k] {
-                    scissor(&mut pass, rect);
-                    pass.draw(0..3, 0..1);
-                }
-            }
             let (mesh_pipeline, marker_pipeline, meshes) = match spec.lens {
                 Some(_) => (
                     &self.pipelines.mesh_lens,
@@ -522,19 +664,27 @@ impl Renderer {
                 ),
                 None => (&self.pipelines.mesh, &self.pipelines.marker, &self.meshes),
             };
-            pass.set_pipeline(mesh_pipeline);
-            for (w, rect) in windows[k].iter().enumerate() {
-                scissor(&mut pass, rect);
+            // Stage by stage, one pipeline each (background, meshes,
+            // markers): every change of pipeline, like every change of
+            // scissor between draws, costs llvmpipe a validation and a copy
+            // of its whole fragment state (33 kB).
+            if !drawn.is_empty() {
+                pass.set_pipeline(mesh_pipeline);
+            }
+            for (r, rect) in drawn.iter().enumerate() {
+                if !whole {
+                    pass.set_scissor_rect(rect.x, rect.y, rect.width, rect.height);
+                }
                 for mesh in meshes {
-                    let drawn = match &culled[k] {
+                    let groups = match &culled[k] {
                         Some(draws) => match mesh.kind {
-                            Mesh::Cube => [Some(&draws.windows[w].cubes), None],
-                            Mesh::CylinderCoarse => [Some(&draws.windows[w].cylinders), None],
+                            Mesh::Cube => [Some(&draws.rects[r].cubes), None],
+                            Mesh::CylinderCoarse => [Some(&draws.rects[r].cylinders), None],
                             Mesh::Cylinder | Mesh::Sphere => [None, None],
                         },
                         None => ranges.drawn_with(mesh.kind, overview),
                     };
-                    for range in drawn.into_iter().flatten() {
+                    for range in groups.into_iter().flatten() {
                         if !range.is_empty() {
                             pass.set_vertex_buffer(0, mesh.vertices.slice(..));
                             pass.draw(0..mesh.count, range.clone());
@@ -545,13 +695,14 @@ impl Renderer {
             if let Some(range) = markers {
                 // Once per view, unscissored: a window's pixels get the
                 // markers that may touch it, back to front, as they would
-                // drawn window by window; what they draw elsewhere is never
-                // read (a marker's impostor covers little more than its
-                // image, which its windows hold).
+                // drawn rectangle by rectangle; what they draw elsewhere
+                // is never read, and is tracked as stale.
                 let range = culled[k].as_ref().map_or(range, |draws| &draws.markers);
                 if !range.is_empty() {
                     pass.set_pipeline(marker_pipeline);
-                    pass.set_scissor_rect(0, 0, self.width, self.height);
+                    if !whole {
+                        pass.set_scissor_rect(0, 0, self.width, self.height);
+                    }
                     pass.draw(0..6, range.clone());
                 }
             }
@@ -601,15 +752,35 @@ fn marker_in_camera(view: &Matrix4<f64>, marker: &Instance) -> (nalgebra::Vector
     (centre, radius)
 }
 
-/// The instances that may touch a view rendered as windows.
+/// What one view's pass draws.
+struct ViewPass {
+    /// Rendered whole: cleared, not given a background.
+    whole: bool,
+    /// Where the scene is drawn as in the whole view, each rectangle
+    /// scissored: the whole view, its windows, or, where only the markers'
+    /// pixels matter, the pixels its markers may cover in them.
+    drawn: Vec<Rect>,
+    /// Drawn to [`WindowFidelity::Markers`]: the rest of its windows is
+    /// left grey.
+    markers_only: bool,
+    /// The instances that may touch `drawn` (`None`: every instance, the
+    /// overview).
+    instances: Option<ViewInstances>,
+    /// Where the pass may leave a colour that is not grey (boxes of
+    /// pixels): the reaches of the markers it draws, or the whole view.
+    coloured: Vec<Rect>,
+}
+
+/// The scene's instances that may touch what a view draws.
 struct ViewInstances {
-    windows: Vec<WindowInstances>,
+    /// Per rectangle drawn.
+    rects: Vec<RectInstances>,
     /// Whether each marker (index in `Scene::spheres`) may touch a window.
     markers: Vec<bool>,
 }
 
-/// The scene's cubes and cylinders that may touch one window.
-struct WindowInstances {
+/// The scene's cubes and cylinders that may touch one rectangle.
+struct RectInstances {
     cubes: Vec<usize>,
     cylinders: Vec<usize>,
 }
@@ -617,13 +788,13 @@ struct WindowInstances {
 /// Where a view's own copies of those instances lie in the instance
 /// buffer.
 struct ViewDraws {
-    windows: Vec<WindowDraws>,
+    rects: Vec<RectDraws>,
     /// Its markers, in the view's back-to-front order.
     markers: Range<u32>,
 }
 
-/// The same for one window.
-struct WindowDraws {
+/// The same for one rectangle.
+struct RectDraws {
     cubes: Range<u32>,
     cylinders: Range<u32>,
 }

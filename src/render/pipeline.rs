@@ -3,7 +3,7 @@
 //! uniforms, the render targets and the staging buffer. The per-frame work
 //! is in `render/mod.rs`.
 
-use super::gpu_types::{Instance, Vertex, ViewUniform, scene_shader};
+use super::gpu_types::{BackgroundRect, Instance, Vertex, ViewUniform, scene_shader};
 use super::scene::{Mesh, mesh_vertices};
 use super::{COLOUR_FORMAT, DEPTH_FORMAT, GpuContext};
 use crate::error::{Error, Result};
@@ -61,6 +61,14 @@ const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 2] = [
     },
 ];
 
+/// Attributes of [`BackgroundRect`] (buffer 0 of the background pipeline,
+/// one per instance).
+const BACKGROUND_ATTRIBUTES: [wgpu::VertexAttribute; 1] = [wgpu::VertexAttribute {
+    format: wgpu::VertexFormat::Float32x4,
+    offset: std::mem::offset_of!(BackgroundRect, ndc) as u64,
+    shader_location: 0,
+}];
+
 /// Instance attributes of [`Instance`]: the model matrix's four columns and
 /// the colour (`InstanceIn` in scene.wgsl, locations 2 to 6).
 const INSTANCE_ATTRIBUTES: [wgpu::VertexAttribute; 5] = [
@@ -91,9 +99,9 @@ pub(super) struct ScenePipelines {
     pub mesh: wgpu::RenderPipeline,
     /// Marker impostors with analytic coverage, blended over what is drawn.
     pub marker: wgpu::RenderPipeline,
-    /// The background and far depth over a window (instead of a clear of
-    /// the whole view).
-    pub clear: wgpu::RenderPipeline,
+    /// The background and far depth over rectangles of a view rendered as
+    /// windows (instead of a clear of the whole view).
+    pub background: wgpu::RenderPipeline,
     /// `mesh` and `marker` for views through a lens (scene.wgsl's `_lens`
     /// entry points; the pinhole ones are left as they are).
     pub mesh_lens: wgpu::RenderPipeline,
@@ -235,12 +243,17 @@ impl ScenePipelines {
             None,
             wgpu::CompareFunction::Less,
         );
-        // Writes depth 1 wherever it is drawn, as a clear does.
-        let clear = pipeline(
+        // Writes its rectangles' colour and depth whatever was there, as a
+        // clear does.
+        let background = pipeline(
             "window background",
-            "vs_clear",
-            "fs_clear",
-            &[],
+            "vs_background",
+            "fs_background",
+            &[Some(wgpu::VertexBufferLayout {
+                array_stride: std::mem::size_of::<BackgroundRect>() as u64,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &BACKGROUND_ATTRIBUTES,
+            })],
             None,
             None,
             wgpu::CompareFunction::Always,
@@ -250,7 +263,7 @@ impl ScenePipelines {
             marker,
             mesh_lens,
             marker_lens,
-            clear,
+            background,
             bind_layout,
         }
     }
@@ -299,11 +312,13 @@ pub(super) fn upload_meshes(ctx: &GpuContext, lens: bool) -> Vec<MeshBuffer> {
         .collect()
 }
 
-/// The per-frame instances; grown when a scene needs more room.
-pub(super) fn instance_buffer(device: &wgpu::Device, capacity: usize) -> wgpu::Buffer {
+/// A per-frame vertex buffer with room for `capacity` values of `T` (the
+/// instances, the background rectangles), written once per frame and
+/// grown when a frame needs more room.
+pub(super) fn vertex_buffer<T>(device: &wgpu::Device, label: &str, capacity: usize) -> wgpu::Buffer {
     device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("instances"),
-        size: (capacity * std::mem::size_of::<Instance>()) as u64,
+        label: Some(label),
+        size: (capacity * std::mem::size_of::<T>()) as u64,
         usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     })
@@ -345,7 +360,9 @@ pub(super) struct Targets {
     /// Multisampled colour target, reused by every pass of a frame (each
     /// pass resolves it into that view's own texture); `None` at 1×.
     pub msaa_colour: Option<wgpu::TextureView>,
-    /// Depth target, reused by every pass (cleared at each).
+    /// Depth target, reused by every pass (cleared by a view rendered
+    /// whole, set to far by the background where a view rendered as
+    /// windows draws the scene).
     pub depth: wgpu::TextureView,
     /// The resolved image of each view: the source of the readback copy
     /// and what the GPU extraction reads.

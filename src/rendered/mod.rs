@@ -21,7 +21,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::error::Result;
 use crate::render::moments::{GpuMoments, MomentBlobs, blob_from_moments, blobs_from_moments, moments_in_box};
 use crate::render::scene::marker_palette;
-use crate::render::{GpuContext, Renderer, stereo_frame};
+use crate::render::{GpuContext, Renderer, WindowFidelity, stereo_frame};
 use crate::scenario::{Extraction, RenderOptions, Scenario, VelocitySource};
 use crate::sim::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker, RoiCounts};
 use crate::vision::camera::Intrinsics;
@@ -38,6 +38,19 @@ pub use roi::{marker_windows, still_windows};
 mod roi;
 
 /// Name and backend of the adapter, for summary.json and the log.
+/// How much of its windows the loop renders exactly: where the pixels are
+/// measured as rendered (no image noise, no motion blur), only what the
+/// markers cover matters to the extractor; noise makes every pixel's value
+/// count (a grey pixel's noise depends on its level under shot noise, and
+/// clips differently), and blur's sub-frames move the markers.
+pub fn window_fidelity(scenario: &Scenario) -> WindowFidelity {
+    if scenario.noise().touches_pixels() {
+        WindowFidelity::EveryPixel
+    } else {
+        WindowFidelity::Markers
+    }
+}
+
 pub fn adapter_info(ctx: &GpuContext) -> AdapterInfo {
     AdapterInfo {
         name: ctx.info.name.clone(),
@@ -226,7 +239,8 @@ impl Rendered {
     /// Draws `windows` of every view of `world`.
     fn draw(&mut self, scenario: &Scenario, world: &WorldSnapshot, windows: &[Vec<Rect>]) -> Result<()> {
         let (scene, specs) = stereo_frame(scenario, world);
-        self.renderer.draw_windows(&self.ctx, &scene, &specs, windows)
+        self.renderer
+            .draw_windows(&self.ctx, &scene, &specs, windows, window_fidelity(scenario))
     }
 
     /// Submits the readout of a drawn frame: the copy of its windows, or

@@ -11,7 +11,10 @@
 //! window, or a pixel of its colour on a window's inner edge (it may go on
 //! outside). The measurement is then exactly the whole view's (the
 //! extractor works in the whole image's coordinates and order, and a
-//! scissor leaves the pixels inside it unchanged).
+//! scissor leaves the pixels inside it unchanged; with the pixels measured
+//! as rendered through a pinhole, only what the markers may cover is drawn
+//! as in the whole view, the rest of the windows left grey:
+//! [`crate::render::WindowFidelity::Markers`]).
 //!
 //! A view measured whole that no output keeps, with the pixels measured
 //! as rendered through a pinhole, is itself rendered as windows: around

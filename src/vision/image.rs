@@ -85,6 +85,11 @@ impl Rect {
         b[0] >= self.x && b[1] >= self.y && b[2] < self.right() && b[3] < self.bottom()
     }
 
+    /// Whether `other` lies inside.
+    pub fn contains(&self, other: &Rect) -> bool {
+        other.x >= self.x && other.y >= self.y && other.right() <= self.right() && other.bottom() <= self.bottom()
+    }
+
     /// Whether the two overlap or share an edge (a component could run
     /// from one into the other).
     pub fn touches(&self, other: &Rect) -> bool {

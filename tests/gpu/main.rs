@@ -35,6 +35,15 @@ fn truth(sc: &Scenario, world: &WorldSnapshot) -> Vec<ViewTruth> {
 
 /// A renderer of every view of `sc` as the loop measures them (its
 /// `measure_msaa`) and a CPU extractor of its palette.
+/// `paper` with leader L1 swinging out of the views and back, its marker
+/// moving tens of pixels between frames.
+fn swinging_leader() -> Scenario {
+    Scenario::paper()
+        .with_set("leader.L1.amplitude", "[0.25, 0.0]")
+        .and_then(|s| s.with_set("leader.L1.omega", "[1.5, 1.5]"))
+        .unwrap()
+}
+
 fn measuring(
     ctx: &stereoservo::render::GpuContext,
     sc: &Scenario,

@@ -295,3 +295,96 @@ fn a_marker_changes_no_pixel_outside_its_reach() {
     assert!(within >= 60 && past_edge >= 10 && hidden >= 5, "the cases were met");
     assert!(widest > 100.0, "a marker close to the camera was drawn");
 }
+
+/// Windows drawn to each fidelity hold the whole view's pixels: all of
+/// them (`EveryPixel`), or all but grey ones, which may be another grey
+/// (`Markers`: an arm outside every marker's reach is left out), over runs
+/// of frames drawn as windows one after the other, so that what each
+/// frame leaves outside its windows (markers drawn whole, windows the
+/// next frame does not have) meets the next frame's windows; at 1 sample
+/// per pixel (a target per view) and 4 (one target for all views).
+#[test]
+fn windows_hold_the_whole_views_pixels_to_their_fidelity() {
+    use rand::Rng;
+    use stereoservo::render::{WindowFidelity, stereo_frame};
+    use stereoservo::rendered::marker_windows;
+    use stereoservo::vision::image::{Rect, ViewWindows, merge_touching};
+    let Some(ctx) = common::gpu() else { return };
+    let sc = crate::swinging_leader();
+    let intr = *sc.intrinsics();
+    let views = 2 * sc.followers().len();
+    let grey = |p: &[u8]| p[0] == p[1] && p[1] == p[2];
+    let mut rng = ChaCha8Rng::seed_from_u64(15);
+    for msaa in [1, 4] {
+        let options = RenderOptions {
+            msaa,
+            ..RenderOptions::default()
+        };
+        for fidelity in [WindowFidelity::EveryPixel, WindowFidelity::Markers] {
+            let mut whole = Renderer::new(&ctx, intr.width, intr.height, views, &options).unwrap();
+            let mut windowed = Renderer::new(&ctx, intr.width, intr.height, views, &options).unwrap();
+            let (mut coloured, mut greyed) = (0u64, 0u64);
+            for k in 0..8 {
+                let world = stereoservo::sim::world_at(&sc, 0.2 + 0.13 * k as f64).unwrap();
+                let (scene, specs) = stereo_frame(&sc, &world);
+                let reference = whole.render(&ctx, &scene, &specs).unwrap().to_vec();
+                // Around every marker, grown by up to 40 px (a tracked
+                // window's margin), and one window anywhere.
+                let windows: Vec<Vec<Rect>> = (0..views)
+                    .map(|v| {
+                        let mut rects = marker_windows(&sc, &world, v).unwrap_or_default();
+                        for r in &mut rects {
+                            let grow = rng.random_range(0..40);
+                            let (x, y) = (r.x.saturating_sub(grow), r.y.saturating_sub(grow));
+                            *r = Rect {
+                                x,
+                                y,
+                                width: (r.right() + grow).min(intr.width) - x,
+                                height: (r.bottom() + grow).min(intr.height) - y,
+                            };
+                        }
+                        let (x, y) = (rng.random_range(0..560), rng.random_range(0..560));
+                        rects.push(Rect {
+                            x,
+                            y,
+                            width: rng.random_range(8..80),
+                            height: rng.random_range(8..80),
+                        });
+                        merge_touching(rects)
+                    })
+                    .collect();
+                windowed.draw_windows(&ctx, &scene, &specs, &windows, fidelity).unwrap();
+                windowed.start_readback(&ctx, views);
+                let got: Vec<ViewWindows> = windowed
+                    .finish_window_readback(&ctx, |rendered| rendered.iter().map(ViewWindows::of).collect())
+                    .unwrap();
+                for (v, (view, reference)) in got.iter().zip(&reference).enumerate() {
+                    for (rect, data) in &view.windows {
+                        for (i, p) in data.chunks_exact(4).enumerate() {
+                            let (u, y) = (rect.x + i as u32 % rect.width, rect.y + i as u32 / rect.width);
+                            let want = reference.pixel(u, y);
+                            if p == want {
+                                coloured += !grey(p) as u64;
+                                continue;
+                            }
+                            assert!(
+                                fidelity == WindowFidelity::Markers && grey(p) && grey(&want),
+                                "msaa {msaa}, {fidelity:?}, frame {k}, view {v}: pixel ({u}, {y}) is {p:?}, the whole view's {want:?}"
+                            );
+                            greyed += 1;
+                        }
+                    }
+                }
+            }
+            println!(
+                "msaa {msaa}, {fidelity:?}: {coloured} coloured pixels as in the whole views, {greyed} grey ones of another grey"
+            );
+            assert!(coloured > 2000, "the windows held markers");
+            assert_eq!(
+                greyed > 0,
+                fidelity == WindowFidelity::Markers,
+                "arms are left out only to Markers"
+            );
+        }
+    }
+}

@@ -271,14 +271,11 @@ fn a_marker_that_jumps_out_of_its_window_is_found_by_the_fallback_the_same_frame
 #[test]
 fn a_full_view_rendered_at_its_markers_gives_the_whole_views_blobs() {
     use stereoservo::Scenario;
-    use stereoservo::render::stereo_frame;
+    use stereoservo::render::{WindowFidelity, stereo_frame};
     use stereoservo::rendered::marker_windows;
     use stereoservo::vision::image::ViewWindows;
     let Some(ctx) = common::gpu() else { return };
-    let swinging = Scenario::paper()
-        .with_set("leader.L1.amplitude", "[0.25, 0.0]")
-        .and_then(|s| s.with_set("leader.L1.omega", "[1.5, 1.5]"))
-        .unwrap();
+    let swinging = crate::swinging_leader();
     let cases = [
         (Scenario::paper(), 16),
         (Scenario::from_builtin("large").unwrap(), 3),
@@ -301,7 +298,11 @@ fn a_full_view_rendered_at_its_markers_gives_the_whole_views_blobs() {
             let windows: Vec<_> = (0..views)
                 .map(|v| marker_windows(&sc, &world, v).expect("every marker's reach is bounded"))
                 .collect();
-            renderer.draw_windows(&ctx, &scene, &specs, &windows).unwrap();
+            // As the loop draws them: the arms outside the markers' reach
+            // left out.
+            renderer
+                .draw_windows(&ctx, &scene, &specs, &windows, WindowFidelity::Markers)
+                .unwrap();
             renderer.start_readback(&ctx, views);
             let owned: Vec<ViewWindows> = renderer
                 .finish_window_readback(&ctx, |rendered| rendered.iter().map(ViewWindows::of).collect())
