@@ -406,6 +406,11 @@ impl Extractor {
         let (c_sum, det) = (c_sum as f64, det as f64);
         let alpha_of = |u: u32, v: u32| {
             let p = img.rgb(u, v);
+            // A grey pixel's α is exactly 0 (every product and sum below
+            // is an integer well within f64), and most of a window is grey.
+            if p[0] == p[1] && p[1] == p[2] {
+                return 0.0;
+            }
             let (p_c, p_sum) = (
                 p[0] as f64 * c[0] + p[1] as f64 * c[1] + p[2] as f64 * c[2],
                 p[0] as f64 + p[1] as f64 + p[2] as f64,
@@ -413,23 +418,30 @@ impl Extractor {
             (3.0 * p_c - c_sum * p_sum) / det
         };
         let win = refine_window(bbox, w, h);
-        // Noise level of α from the ring outside the labelled box.
-        let mut ring: Vec<f64> = Vec::new();
+        // Noise level of α from the ring outside the labelled box: the
+        // median of |α| there, where the zeros (grey pixels) come first.
+        let (mut zeros, mut ring) = (0usize, Vec::new());
         for v in win[1]..=win[3] {
             for u in win[0]..=win[2] {
                 let inside = u >= bbox[0] && u <= bbox[2] && v >= bbox[1] && v <= bbox[3];
                 let i = (v * w + u) as usize;
                 if !inside && self.labels[i] == 0 {
-                    ring.push(alpha_of(u, v).abs());
+                    let a = alpha_of(u, v).abs();
+                    if a == 0.0 {
+                        zeros += 1;
+                    } else {
+                        ring.push(a);
+                    }
                 }
             }
         }
-        let sigma = if ring.is_empty() {
+        let mid = (zeros + ring.len()) / 2;
+        let sigma = if mid < zeros || ring.is_empty() {
             0.0
         } else {
-            let mid = ring.len() / 2;
-            ring.select_nth_unstable_by(mid, f64::total_cmp);
-            1.4826 * ring[mid]
+            let at = mid - zeros;
+            ring.select_nth_unstable_by(at, f64::total_cmp);
+            1.4826 * ring[at]
         };
         let snap = (3.5 * sigma).clamp(MIN_SNAP, 0.4);
         let (mut sa, mut su, mut sv) = (0.0, 0.0, 0.0);
