@@ -59,10 +59,7 @@ pub(super) fn footprint(
     });
     // Wholly behind the near plane: clipped away, it touches nothing.
     if corners.iter().all(|x| x[2] <= intr.near) {
-        return Footprint {
-            bbox: [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY],
-            hull: None,
-        };
+        return Footprint::nothing();
     }
     // Through a lens, points far outside the image have no image the lens
     // polynomial keeps in order: a box reaching near the camera is drawn
@@ -127,7 +124,53 @@ pub(super) fn footprint(
     }
 }
 
+/// Whether `instance` (its model matrix applied to `mesh_bounds`) surely
+/// covers no pixel of `rect` in a pinhole view, by the ball around its box:
+/// a test a few times cheaper than [`footprint`], which most instances of
+/// a view rendered as windows fail (they lie far from every window). The
+/// ball holds every corner of the box; where it lies wholly in front of
+/// the plane [`footprint`] clips at, the image of every point in it lies in
+/// the box of u = cx + f x / z over x and z within the ball's extent (x / z
+/// is monotonic in each over that rectangle, z > 0), which holds the
+/// footprint; it is grown by 2 px, the footprint's pixel and one more.
+pub(super) fn surely_apart(
+    view: &Matrix4<f64>,
+    intr: &Intrinsics,
+    instance: &Instance,
+    mesh_bounds: [[f64; 3]; 2],
+    rect: &Rect,
+) -> bool {
+    let centre = instance.to_world(std::array::from_fn(|k| 0.5 * (mesh_bounds[0][k] + mesh_bounds[1][k])));
+    let radius: f64 = (0..3)
+        .map(|k| {
+            let column = Vector3::from_fn(|r, _| instance.model[k][r] as f64);
+            column.norm() * 0.5 * (mesh_bounds[1][k] - mesh_bounds[0][k])
+        })
+        .sum();
+    let c = (view * centre.push(1.0)).xyz();
+    let near = c[2] - radius;
+    if near < 0.99 * intr.near || !near.is_finite() {
+        return false;
+    }
+    let far = c[2] + radius;
+    let span = |x: f64, focal: f64, principal: f64| {
+        let lo = ((x - radius) / near).min((x - radius) / far);
+        let hi = ((x + radius) / near).max((x + radius) / far);
+        [principal + focal * lo - 2.0, principal + focal * hi + 2.0]
+    };
+    let ([u0, u1], [v0, v1]) = (span(c[0], intr.focal_px, intr.cx), span(c[1], intr.focal_px, intr.cy));
+    !box_meets(&[u0, v0, u1, v1], centres_span(rect))
+}
+
 impl Footprint {
+    /// A footprint that touches no pixel.
+    pub fn nothing() -> Self {
+        Footprint {
+            bbox: [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY],
+            hull: None,
+        }
+    }
+
     /// Whether the instance may cover a pixel of `rect`.
     pub fn touches(&self, rect: &Rect) -> bool {
         let span = centres_span(rect);
@@ -309,6 +352,17 @@ mod tests {
         Instance::new(&linear, &t, [0.5; 3], false)
     }
 
+    /// A window anywhere in the image, 8 to `largest` px on a side.
+    fn random_window(rng: &mut impl Rng, intr: &Intrinsics, largest: u32) -> Rect {
+        let (w, h) = (rng.random_range(8..largest), rng.random_range(8..largest));
+        Rect {
+            x: rng.random_range(0..intr.width - w),
+            y: rng.random_range(0..intr.height - h),
+            width: w,
+            height: h,
+        }
+    }
+
     /// No pixel a point of the box in front of the near plane lands on is
     /// left out: for random links and windows, every sampled point of the
     /// drawn part whose pixel lies in a window has the window touched. And
@@ -322,17 +376,7 @@ mod tests {
         let (mut culled, mut box_only) = (0, 0);
         for _ in 0..3000 {
             let instance = random_link(&mut rng);
-            let windows: Vec<Rect> = (0..4)
-                .map(|_| {
-                    let (w, h) = (rng.random_range(8..80), rng.random_range(8..80));
-                    Rect {
-                        x: rng.random_range(0..intr.width - w),
-                        y: rng.random_range(0..intr.height - h),
-                        width: w,
-                        height: h,
-                    }
-                })
-                .collect();
+            let windows: Vec<Rect> = (0..4).map(|_| random_window(&mut rng, &intr, 80)).collect();
             let f = footprint(&Matrix4::identity(), &intr, None, &instance, bounds, &windows);
             let mut reached = vec![false; windows.len()];
             for _ in 0..4000 {
@@ -369,6 +413,35 @@ mod tests {
         assert!(
             culled * 2 > box_only,
             "the polygon left out {culled} of the {box_only} windows the box met and no point reached"
+        );
+    }
+
+    /// The ball's test never leaves out what the footprint keeps, and
+    /// leaves out a good share of what the footprint does (these links
+    /// often reach near the camera, where the ball bounds nothing).
+    #[test]
+    fn an_instance_surely_apart_from_a_window_has_a_footprint_apart_from_it() {
+        let intr = Intrinsics::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        let bounds = [[0.0, -0.5, -0.5], [1.0, 0.5, 0.5]];
+        let (mut apart, mut missed) = (0, 0);
+        for _ in 0..20000 {
+            let instance = random_link(&mut rng);
+            let window = random_window(&mut rng, &intr, 200);
+            let f = footprint(&Matrix4::identity(), &intr, None, &instance, bounds, &[window]);
+            if surely_apart(&Matrix4::identity(), &intr, &instance, bounds, &window) {
+                assert!(
+                    !f.touches(&window),
+                    "{instance:?} touches {window:?}, called apart: {f:?}"
+                );
+                apart += 1;
+            } else if !f.touches(&window) {
+                missed += 1;
+            }
+        }
+        assert!(
+            apart * 3 > missed,
+            "{apart} instances found apart, {missed} apart by their footprint only"
         );
     }
 }

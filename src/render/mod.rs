@@ -552,10 +552,18 @@ impl Renderer {
                 .expect("every unit mesh is uploaded")
                 .bounds
         };
+        // What is drawn lies in this box; an instance whose ball is apart
+        // from it needs no footprint (in a pinhole view).
+        let around = drawn.iter().copied().reduce(|a, b| a.union(&b));
         let bounds = |instances: &[Instance], b: [[f64; 3]; 2], rects: &[Rect]| -> Vec<Footprint> {
             instances
                 .iter()
-                .map(|i| footprint::footprint(&spec.view, intr, spec.lens.as_ref(), i, b, rects))
+                .map(|i| match around {
+                    Some(r) if spec.lens.is_none() && footprint::surely_apart(&spec.view, intr, i, b, &r) => {
+                        Footprint::nothing()
+                    }
+                    _ => footprint::footprint(&spec.view, intr, spec.lens.as_ref(), i, b, rects),
+                })
                 .collect()
         };
         let markers = markers.unwrap_or_else(|| {
