@@ -10,7 +10,7 @@ use nalgebra::{Matrix4, Vector2, Vector3, Vector4};
 use super::gpu_types::Instance;
 use crate::model::hull::convex_hull;
 use crate::vision::camera::Intrinsics;
-use crate::vision::image::Rect;
+use crate::vision::image::{Rect, pixels_centred_in};
 use crate::vision::lens::Distortion;
 
 /// The pixels an instance may cover in one view, in the image coordinates
@@ -130,9 +130,8 @@ pub(super) fn footprint(
 /// a view rendered as windows fail (they lie far from every window). The
 /// ball holds every corner of the box; where it lies wholly in front of
 /// the plane [`footprint`] clips at, the image of every point in it lies in
-/// the box of u = cx + f x / z over x and z within the ball's extent (x / z
-/// is monotonic in each over that rectangle, z > 0), which holds the
-/// footprint; it is grown by 2 px, the footprint's pixel and one more.
+/// the box of the images of the corners of the cube around it, which holds
+/// the footprint; it is grown by 2 px, the footprint's pixel and one more.
 pub(super) fn surely_apart(
     view: &Matrix4<f64>,
     intr: &Intrinsics,
@@ -152,14 +151,15 @@ pub(super) fn surely_apart(
     if near < 0.99 * intr.near || !near.is_finite() {
         return false;
     }
-    let far = c[2] + radius;
-    let span = |x: f64, focal: f64, principal: f64| {
-        let lo = ((x - radius) / near).min((x - radius) / far);
-        let hi = ((x + radius) / near).max((x + radius) / far);
-        [principal + focal * lo - 2.0, principal + focal * hi + 2.0]
-    };
-    let ([u0, u1], [v0, v1]) = (span(c[0], intr.focal_px, intr.cx), span(c[1], intr.focal_px, intr.cy));
-    !box_meets(&[u0, v0, u1, v1], centres_span(rect))
+    // x / z and y / z are monotonic in each coordinate over the cube around
+    // the ball (z > 0 there): their extremes are at its corners.
+    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    for corner in 0..8 {
+        let offset = Vector3::from_fn(|k, _| if corner >> k & 1 == 1 { radius } else { -radius });
+        let [u, v] = intr.project(&(c + offset));
+        b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
+    }
+    !box_meets(&[b[0] - 2.0, b[1] - 2.0, b[2] + 2.0, b[3] + 2.0], centres_span(rect))
 }
 
 impl Footprint {
@@ -248,19 +248,11 @@ impl MarkerReach {
     /// The pixels of `rect` the marker may cover, boxed (all of `rect`
     /// where the reach is unbounded); `None` where it covers none.
     pub fn pixels_in(&self, rect: &Rect) -> Option<Rect> {
-        let b = match self {
-            MarkerReach::Hidden => return None,
-            MarkerReach::Unbounded => return Some(*rect),
-            MarkerReach::Within(b) => b,
-        };
-        if !self.touches(rect) {
-            return None;
+        match self {
+            MarkerReach::Hidden => None,
+            MarkerReach::Unbounded => Some(*rect),
+            MarkerReach::Within(b) => pixels_centred_in(*b, 0.0, rect).map(Rect::of_box),
         }
-        let span = centres_span(rect);
-        // Within the span, so the casts hold.
-        let lo = [b[0].ceil().max(span[0]) as u32, b[1].ceil().max(span[1]) as u32];
-        let hi = [b[2].floor().min(span[2]) as u32, b[3].floor().min(span[3]) as u32];
-        (lo[0] <= hi[0] && lo[1] <= hi[1]).then(|| Rect::of_box([lo[0], lo[1], hi[0], hi[1]]))
     }
 }
 

@@ -58,6 +58,10 @@ pub struct ViewSpec {
     pub lens: Option<Distortion>,
 }
 
+/// Labels of the per-frame vertex buffers.
+const INSTANCES: &str = "instances";
+const BACKGROUNDS: &str = "window backgrounds";
+
 /// Which pixels of a view rendered as windows must be those of the whole
 /// view ([`Renderer::draw_windows`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -114,11 +118,9 @@ pub struct Renderer {
     lens_meshes: Vec<MeshBuffer>,
     /// Per-frame instances; grown when a scene needs more room.
     instances: wgpu::Buffer,
-    instance_capacity: usize,
     /// Per-frame background rectangles of the views rendered as windows;
     /// grown when a frame needs more room.
     backgrounds: wgpu::Buffer,
-    background_capacity: usize,
     /// Per colour target (each view's own at one sample per pixel, else
     /// the one multisampled target), where it may hold a colour that is
     /// not grey: the reach of every marker drawn into it since it was last
@@ -145,18 +147,18 @@ impl Renderer {
         pipeline::check_support(ctx, width, height, views, options.msaa)?;
         let device = &ctx.device;
         let pipelines = ScenePipelines::new(device, options.msaa);
-        let instance_capacity = 256;
-        let background_capacity = 64;
         let renderer = Self {
             width,
             height,
             views,
             meshes: pipeline::upload_meshes(ctx, false),
             lens_meshes: pipeline::upload_meshes(ctx, true),
-            instances: pipeline::vertex_buffer::<Instance>(device, "instances", instance_capacity),
-            instance_capacity,
-            backgrounds: pipeline::vertex_buffer::<BackgroundRect>(device, "window backgrounds", background_capacity),
-            background_capacity,
+            instances: pipeline::vertex_buffer(device, INSTANCES, 256 * std::mem::size_of::<Instance>() as u64),
+            backgrounds: pipeline::vertex_buffer(
+                device,
+                BACKGROUNDS,
+                64 * std::mem::size_of::<BackgroundRect>() as u64,
+            ),
             // New targets are zeroed: black, grey.
             stale: vec![Vec::new(); if options.msaa > 1 { 1 } else { views }],
             uniforms: ViewUniforms::new(device, &pipelines.bind_layout, views),
@@ -330,10 +332,6 @@ impl Renderer {
             .chain(&sorted)
             .chain(&culled_groups);
         let total = groups.clone().map(Vec::len).sum::<usize>();
-        if total > self.instance_capacity {
-            self.instance_capacity = total.next_power_of_two();
-            self.instances = pipeline::vertex_buffer::<Instance>(&ctx.device, "instances", self.instance_capacity);
-        }
         // One write: each write is a staging copy of its own.
         let mut all: Vec<Instance> = Vec::with_capacity(total);
         let mut ranges = groups.map(|g| {
@@ -370,9 +368,7 @@ impl Renderer {
                 })
             })
             .collect();
-        if !all.is_empty() {
-            ctx.queue.write_buffer(&self.instances, 0, bytemuck::cast_slice(&all));
-        }
+        pipeline::write_vertices(ctx, &mut self.instances, INSTANCES, &all);
         (instance_ranges, culled)
     }
 
@@ -398,7 +394,9 @@ impl Renderer {
                 (1.0 - 2.0 * r.bottom() as f64 / h) as f32,
             ],
         };
-        let shared = self.stale.len() == 1;
+        // At more than one sample per pixel every pass draws into the one
+        // multisampled target.
+        let shared = self.targets.msaa_colour.is_some();
         let mut all: Vec<BackgroundRect> = Vec::new();
         let ranges = passes
             .iter()
@@ -422,14 +420,7 @@ impl Renderer {
                 range
             })
             .collect();
-        if all.len() > self.background_capacity {
-            self.background_capacity = all.len().next_power_of_two();
-            self.backgrounds =
-                pipeline::vertex_buffer::<BackgroundRect>(&ctx.device, "window backgrounds", self.background_capacity);
-        }
-        if !all.is_empty() {
-            ctx.queue.write_buffer(&self.backgrounds, 0, bytemuck::cast_slice(&all));
-        }
+        pipeline::write_vertices(ctx, &mut self.backgrounds, BACKGROUNDS, &all);
         ranges
     }
 

@@ -312,13 +312,29 @@ pub(super) fn upload_meshes(ctx: &GpuContext, lens: bool) -> Vec<MeshBuffer> {
         .collect()
 }
 
-/// A per-frame vertex buffer with room for `capacity` values of `T` (the
-/// instances, the background rectangles), written once per frame and
-/// grown when a frame needs more room.
-pub(super) fn vertex_buffer<T>(device: &wgpu::Device, label: &str, capacity: usize) -> wgpu::Buffer {
+/// Writes `data` into the per-frame vertex buffer `buffer` (the
+/// instances, the background rectangles) in one write, first growing it
+/// to the next power of two of what is needed where it is too small.
+pub(super) fn write_vertices<T: bytemuck::Pod>(
+    ctx: &GpuContext,
+    buffer: &mut wgpu::Buffer,
+    label: &'static str,
+    data: &[T],
+) {
+    let bytes: &[u8] = bytemuck::cast_slice(data);
+    if bytes.len() as u64 > buffer.size() {
+        *buffer = vertex_buffer(&ctx.device, label, bytes.len().next_power_of_two() as u64);
+    }
+    if !bytes.is_empty() {
+        ctx.queue.write_buffer(buffer, 0, bytes);
+    }
+}
+
+/// A per-frame vertex buffer of `size` bytes.
+pub(super) fn vertex_buffer(device: &wgpu::Device, label: &'static str, size: u64) -> wgpu::Buffer {
     device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
-        size: (capacity * std::mem::size_of::<T>()) as u64,
+        size,
         usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     })

@@ -37,12 +37,12 @@ pub use roi::{marker_windows, still_windows};
 
 mod roi;
 
-/// Name and backend of the adapter, for summary.json and the log.
 /// How much of its windows the loop renders exactly: where the pixels are
 /// measured as rendered (no image noise, no motion blur), only what the
 /// markers cover matters to the extractor; noise makes every pixel's value
 /// count (a grey pixel's noise depends on its level under shot noise, and
-/// clips differently), and blur's sub-frames move the markers.
+/// clips differently), and blur's sub-frames move the markers. The
+/// tracker renders full views as marker windows by the same rule.
 pub fn window_fidelity(scenario: &Scenario) -> WindowFidelity {
     if scenario.noise().touches_pixels() {
         WindowFidelity::EveryPixel
@@ -51,6 +51,7 @@ pub fn window_fidelity(scenario: &Scenario) -> WindowFidelity {
     }
 }
 
+/// Name and backend of the adapter, for summary.json and the log.
 pub fn adapter_info(ctx: &GpuContext) -> AdapterInfo {
     AdapterInfo {
         name: ctx.info.name.clone(),

@@ -61,12 +61,12 @@ use nalgebra::Vector3;
 
 use crate::model::kinematics::elbow;
 use crate::render::moments::MIN_FILL;
-use crate::render::{MarkerReach, marker_reach};
+use crate::render::{MarkerReach, WindowFidelity, marker_reach};
 use crate::scenario::Scenario;
 use crate::sim::RoiCounts;
 use crate::vision::camera::sphere_image;
 use crate::vision::extract::{Blob, Extracted};
-use crate::vision::image::{Rect, merge_touching};
+use crate::vision::image::{Rect, merge_touching, pixels_centred_in};
 use crate::vision::lens::{Distortion, distorted_box, undistort_pixel};
 use crate::world::{PeakSpeeds, WorldSnapshot};
 
@@ -233,9 +233,12 @@ impl RoiTracker {
                     (w, Coverage::Tracked)
                 }
                 None => {
-                    // Where the pixels are measured as rendered (no image
-                    // noise, no motion blur), through a pinhole.
-                    let markers = (self.enabled && !whole && self.lens.is_none() && !scenario.noise().touches_pixels())
+                    // Where only the markers' pixels are measured, through
+                    // a pinhole (marker_reach bounds no lens image).
+                    let markers = (self.enabled
+                        && !whole
+                        && self.lens.is_none()
+                        && super::window_fidelity(scenario) == WindowFidelity::Markers)
                         .then(|| marker_windows(scenario, world, view))
                         .flatten();
                     if self.enabled {
@@ -389,7 +392,8 @@ impl RoiTracker {
                 }
                 None => [u - reach[0], v - reach[1], u + reach[0], v + reach[1]],
             };
-            let Some(b) = pixel_box([lo_u, lo_v, hi_u, hi_v], REFINE_PAD, self.width, self.height) else {
+            let full = Rect::full(self.width, self.height);
+            let Some(b) = pixels_centred_in([lo_u, lo_v, hi_u, hi_v], REFINE_PAD, &full) else {
                 continue;
             };
             if windows.iter().any(|r| r.contains_box(b)) {
@@ -484,25 +488,11 @@ pub fn marker_windows(scenario: &Scenario, world: &WorldSnapshot, view: usize) -
             MarkerReach::Unbounded => return None,
             MarkerReach::Within(b) => b,
         };
-        if let Some(b) = pixel_box(b, REFINE_PAD + 1.0, intr.width, intr.height) {
+        if let Some(b) = pixels_centred_in(b, REFINE_PAD + 1.0, &Rect::full(intr.width, intr.height)) {
             rects.push(Rect::of_box(b));
         }
     }
     Some(merge_touching(rects))
-}
-
-/// The pixels (inclusive box) whose centres, at integer coordinates, lie in
-/// the box `b` (u_min, v_min, u_max, v_max), grown by `grow` px and clipped
-/// to the image; `None` where none of them is in it.
-fn pixel_box(b: [f64; 4], grow: f64, width: u32, height: u32) -> Option<[u32; 4]> {
-    let (w, h) = (width as f64, height as f64);
-    let lo = [b[0].ceil() - grow, b[1].ceil() - grow];
-    let hi = [b[2].floor() + grow, b[3].floor() + grow];
-    if hi[0] < 0.0 || hi[1] < 0.0 || lo[0] > w - 1.0 || lo[1] > h - 1.0 {
-        return None;
-    }
-    let clip = |x: f64, n: f64| x.clamp(0.0, n - 1.0) as u32;
-    Some([clip(lo[0], w), clip(lo[1], h), clip(hi[0], w), clip(hi[1], h)])
 }
 
 /// The windows tracking settles on around markers that stand still (each

@@ -140,6 +140,23 @@ pub fn merge_touching(mut rects: Vec<Rect>) -> Vec<Rect> {
     rects
 }
 
+/// The pixels of `within` whose centres (pixel (i, j) is centred on
+/// (i, j), as [`super::camera::Intrinsics::project`] has it) lie in the box
+/// `b` (u_min, v_min, u_max, v_max) grown by `grow` px, as an inclusive
+/// box; `None` where there are none.
+pub fn pixels_centred_in(b: [f64; 4], grow: f64, within: &Rect) -> Option<[u32; 4]> {
+    let lo = [
+        (b[0].ceil() - grow).max(within.x as f64),
+        (b[1].ceil() - grow).max(within.y as f64),
+    ];
+    let hi = [
+        (b[2].floor() + grow).min((within.right() - 1) as f64),
+        (b[3].floor() + grow).min((within.bottom() - 1) as f64),
+    ];
+    // Within `within`, so the casts hold.
+    (lo[0] <= hi[0] && lo[1] <= hi[1]).then(|| [lo[0] as u32, lo[1] as u32, hi[0] as u32, hi[1] as u32])
+}
+
 /// The pixels of one rectangle of a view, wherever they lie: RGBA8 rows
 /// `stride` bytes apart (a GPU readback pads its rows).
 #[derive(Debug, Clone, Copy)]
