@@ -7,6 +7,7 @@ use nalgebra::{Vector2, Vector3};
 
 use crate::model::kinematics::{self, ArmGeometry, CameraPose};
 use crate::model::leaders::LeaderTrajectory;
+use crate::model::stereo::{features_of_point, target_point};
 use crate::scenario::Scenario;
 
 /// One robot as the world has it at a camera frame (true state).
@@ -140,5 +141,34 @@ impl WorldSnapshot {
     /// Every marker centre, robots in order.
     pub fn markers(&self) -> Vec<Vector3<f64>> {
         self.robots.iter().map(|r| r.marker).collect()
+    }
+
+    /// Robot `robot`'s marker centre in follower `i`'s left camera frame, m.
+    pub fn marker_in_camera(&self, i: usize, robot: usize) -> Vector3<f64> {
+        self.cameras[i].to_camera(&self.robots[robot].marker)
+    }
+
+    /// The features (x1, y, σ) an exact pinhole rig with the true f and B
+    /// gives of follower `i`'s own marker in its own cameras, px: the
+    /// set-point with no measurement in it.
+    pub fn true_desired_features(&self, scenario: &Scenario, i: usize) -> Vector3<f64> {
+        features_of_point(&scenario.stereo(), &self.marker_in_camera(i, i))
+    }
+
+    /// Follower `i`'s image error e = m_d − m as exact cameras would have
+    /// it, px: m_d the features of its own marker
+    /// ([`WorldSnapshot::true_desired_features`]), m those of its target
+    /// point (6) at every graph neighbour's true marker centre, through its
+    /// true left camera and rig. Zero exactly when the tip is where the
+    /// neighbours' weighted mean puts it, whatever was measured.
+    pub fn true_image_error(&self, scenario: &Scenario, i: usize) -> Vector3<f64> {
+        let target = target_point(
+            scenario
+                .graph()
+                .neighbours(i)
+                .map(|(j, w)| (w, self.marker_in_camera(i, j))),
+        )
+        .expect("validation gives every follower a neighbour with a positive weight");
+        self.true_desired_features(scenario, i) - features_of_point(&scenario.stereo(), &target)
     }
 }

@@ -191,16 +191,29 @@ pub(super) fn run(args: RunArgs) -> Result<()> {
 }
 
 fn print_report(report: &sim::RunReport, out: &Path) {
+    let [t0, t1] = report.metrics_window_s;
     println!(
-        "{:<6} {:>14} {:>12} {:>12} {:>10} {:>6} {:>9} {:>11} {:>9}",
-        "robot", "containment mm", "hull entry s", "final |e| px", "σ px", "lost", "settle s", "min dist mm", "peak τ"
+        "{:<6} {:>12} {:>16} {:>12} {:>12} {:>10} {:>6} {:>9} {:>11} {:>9}",
+        "robot",
+        "final mm",
+        format!("RMS {t0:.0}-{t1:.0} s mm"),
+        "hull entry s",
+        "final |e| px",
+        "σ px",
+        "lost",
+        "settle s",
+        "min dist mm",
+        "peak τ"
     );
     let time = |t: Option<f64>| t.map_or("never".into(), |t| format!("{t:.3}"));
     for f in &report.followers {
         println!(
-            "{:<6} {:>14.4} {:>12} {:>12.4} {:>10.3} {:>6} {:>9} {:>11} {:>9.2}",
+            "{:<6} {:>12.4} {:>16} {:>12} {:>12.4} {:>10.3} {:>6} {:>9} {:>11} {:>9.2}",
             f.id,
             f.final_containment_error_m * 1e3,
+            f.steady
+                .containment_rms_m
+                .map_or("-".into(), |rms| format!("{:.4}", rms * 1e3)),
             time(f.hull_entry_time_s),
             f.final_image_error_px,
             f.final_sigma_px,
@@ -210,6 +223,13 @@ fn print_report(report: &sim::RunReport, out: &Path) {
                 .as_ref()
                 .map_or("-".into(), |m| format!("{:.1} {}", m.distance_m * 1e3, m.robot)),
             f.peak_torque_nm,
+        );
+    }
+    if report.followers.iter().any(|f| f.steady.containment_rms_m.is_none()) {
+        println!(
+            "no steady-state figures: the run ends at {:.3} s, where the metrics window [{t0}, ·] s starts ([metrics] \
+             window; `--duration` longer, or `--set metrics.window=[T0]`)",
+            report.ended_at_s
         );
     }
     if report.path_crossings > 0 {

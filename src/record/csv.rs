@@ -2,8 +2,10 @@
 //!
 //! Columns: `t`, then for each follower `F_q1, F_q2` (rad), `F_dq1, F_dq2`
 //! (rad/s), `F_tau1, F_tau2` (N·m), `F_x, F_y` (tip, m), `F_e_x1, F_e_y,
-//! F_e_sigma` (e = m_d − m, px), `F_sigma` (σ of the target point, px),
-//! `F_containment_error` (m) and the diagnostics of the follower's law
+//! F_e_sigma` (e = m_d − m as measured, px), `F_sigma` (σ of the target
+//! point, px), `F_containment_error` (m), `F_true_e_x1, F_true_e_y,
+//! F_true_e_sigma` (e from the true markers through the true cameras, px)
+//! and the diagnostics of the follower's law
 //! (`smc_integral`: `F_integral_s1, F_integral_s2`, rad), then for each
 //! leader `L_x, L_y` (tip, m).
 
@@ -77,6 +79,9 @@ pub fn columns(scenario: &Scenario) -> Vec<String> {
             "e_sigma",
             "sigma",
             "containment_error",
+            "true_e_x1",
+            "true_e_y",
+            "true_e_sigma",
         ] {
             header.push(format!("{}_{col}", f.id));
         }
@@ -94,7 +99,7 @@ pub fn columns(scenario: &Scenario) -> Vec<String> {
 /// One row of timeseries.csv, in [`columns`]' order (NaN where the CSV
 /// has an empty cell).
 pub fn row(s: &Sample) -> Vec<f64> {
-    let mut row = Vec::with_capacity(1 + 16 * s.followers.len() + 2 * s.leader_tips.len());
+    let mut row = Vec::with_capacity(1 + 19 * s.followers.len() + 2 * s.leader_tips.len());
     row.push(s.t);
     for f in s.followers {
         row.extend([
@@ -111,6 +116,9 @@ pub fn row(s: &Sample) -> Vec<f64> {
             f.e[2],
             f.m[2],
             f.containment_error,
+            f.true_e[0],
+            f.true_e[1],
+            f.true_e[2],
         ]);
         row.extend(f.diagnostics.iter().copied());
     }

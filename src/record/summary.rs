@@ -17,6 +17,13 @@ pub fn summary_json(scenario: &Scenario, report: &RunReport, failure: Option<&Er
             .map(f)
             .try_fold(f64::NEG_INFINITY, |acc, v| v.map(|v| acc.max(v)))
     };
+    let min_of = |f: &dyn Fn(&crate::sim::FollowerReport) -> Option<f64>| {
+        report
+            .followers
+            .iter()
+            .map(f)
+            .try_fold(f64::INFINITY, |acc, v| v.map(|v| acc.min(v)))
+    };
     let count = |kind: EventKind| report.events.iter().filter(|e| e.kind == kind).count();
     let status = match failure {
         None => "complete",
@@ -32,10 +39,16 @@ pub fn summary_json(scenario: &Scenario, report: &RunReport, failure: Option<&Er
         "seed": scenario.seed(),
         "duration_s": scenario.duration(),
         "desired": scenario.desired(),
+        "feedback": scenario.feedback(),
         "velocity": scenario.velocity(),
         "adapter": report.adapter,
         "roi": report.roi,
         "followers": report.followers,
+        "metrics_window_s": report.metrics_window_s,
+        "max_steady_containment_rms_m": max_of(&|f| f.steady.containment_rms_m),
+        "max_steady_containment_p95_m": max_of(&|f| f.steady.containment_p95_m),
+        "max_steady_containment_max_m": max_of(&|f| f.steady.containment_max_m),
+        "min_steady_time_in_hull": min_of(&|f| f.steady.time_in_hull),
         "max_final_containment_error_m": max_of(&|f| Some(f.final_containment_error_m)),
         "max_hull_entry_time_s": max_of(&|f| f.hull_entry_time_s),
         "max_image_settling_time_s": max_of(&|f| f.image_settling_time_s),
@@ -53,6 +66,7 @@ pub fn summary_json(scenario: &Scenario, report: &RunReport, failure: Option<&Er
             "no_target": count(EventKind::NoTarget),
             "target_regained": count(EventKind::TargetRegained),
             "damping_on": count(EventKind::DampingOn),
+            "damping_off": count(EventKind::DampingOff),
             "frame_dropped": count(EventKind::FrameDropped),
             "weight_bound": count(EventKind::WeightBound),
             "torque_saturated": count(EventKind::TorqueSaturated),

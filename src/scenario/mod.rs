@@ -28,7 +28,9 @@ use crate::model::stereo::StereoParams;
 use crate::vision::camera::{Intrinsics, RigCalibration};
 use crate::vision::lens::Distortion;
 
-pub use options::{BetweenFrames, Desired, Extraction, NoiseParams, RenderOptions, VelocitySource};
+pub use options::{
+    BetweenFrames, Desired, Extraction, Feedback, MetricsWindow, NoiseParams, RenderOptions, VelocitySource,
+};
 pub use overrides::{Override, plain_value};
 
 /// The built-in scenarios, by name.
@@ -104,11 +106,13 @@ pub struct Scenario {
     controller: ControllerParams,
     between_frames: BetweenFrames,
     desired: Desired,
+    feedback: Feedback,
     velocity: VelocitySource,
     lost_hold_s: f64,
     velocity_window_s: f64,
     noise: NoiseParams,
     render: RenderOptions,
+    metrics_window: MetricsWindow,
     /// Followers are robots 0..m, leaders m..n (the paper's numbering).
     followers: Vec<Follower>,
     leaders: Vec<Leader>,
@@ -319,6 +323,11 @@ impl Scenario {
         self.desired
     }
 
+    /// Where the target features m in e = m_d − m come from.
+    pub fn feedback(&self) -> Feedback {
+        self.feedback
+    }
+
     /// Where the target velocity V_o comes from.
     pub fn velocity(&self) -> VelocitySource {
         self.velocity
@@ -341,6 +350,13 @@ impl Scenario {
 
     pub fn render(&self) -> &RenderOptions {
         &self.render
+    }
+
+    /// The window [t0, t1] (s) the steady-state statistics are taken over
+    /// (`[metrics] window`; default the second half of the run), t1 at most
+    /// the duration.
+    pub fn metrics_window(&self) -> [f64; 2] {
+        self.metrics_window.resolve(self.duration)
     }
 
     /// Robots 0..m, in the paper's numbering.

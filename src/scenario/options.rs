@@ -2,7 +2,9 @@
 //! (each field listed once: its doc, its default, its check): `[noise]`
 //! ([`NoiseParams`]), `[render]` ([`RenderOptions`]), and the loop's
 //! choices for the controller: between frames ([`BetweenFrames`]), the
-//! set-point ([`Desired`]), the target velocity ([`VelocitySource`]).
+//! set-point ([`Desired`]), the feedback ([`Feedback`]), the target
+//! velocity ([`VelocitySource`]); and the statistics' window
+//! ([`MetricsWindow`]).
 
 use serde::Deserialize;
 
@@ -206,7 +208,7 @@ pub enum Extraction {
 }
 
 /// Where the desired features m_d come from (`[controller] desired`).
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Desired {
     /// The own marker as the follower's own cameras measure it, so that
@@ -216,7 +218,64 @@ pub enum Desired {
     Taught,
     /// Computed from the rig's dimensions with the controller's f̂, B̂.
     Model,
+    /// The exact image of the own marker through the follower's true
+    /// cameras (pinhole, true f and B) at every frame: the set-point with
+    /// no measurement in it, for ablations of where the noise enters.
+    True,
 }
+
+/// Where the target features m in e = m_d − m come from (`[controller]
+/// feedback`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Feedback {
+    /// The target point (6)–(7) of the measured neighbours. Default.
+    #[default]
+    Measured,
+    /// The target point of the same neighbours at their true positions
+    /// when the frame was taken, through the true cameras (what an exact
+    /// sensor would report; sight, holds, drops and latency as measured):
+    /// the feedback with no measurement noise in it, for ablations.
+    True,
+}
+
+/// The choices whose value may be the word `true`: `--set
+/// controller.feedback=true` reads a bare `true` as TOML's boolean, which
+/// is taken as the string "true" (and `false` is refused naming the
+/// accepted values).
+macro_rules! deserialize_with_true {
+    ($ty:ident, { $($name:literal => $variant:ident),+ $(,)? }) => {
+        impl<'de> Deserialize<'de> for $ty {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                struct Visitor;
+                const NAMES: &[&str] = &[$($name),+];
+                impl serde::de::Visitor<'_> for Visitor {
+                    type Value = $ty;
+                    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                        write!(f, "one of {}", NAMES.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", "))
+                    }
+                    fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<$ty, E> {
+                        match v {
+                            $($name => Ok($ty::$variant),)+
+                            _ => Err(E::unknown_variant(v, NAMES)),
+                        }
+                    }
+                    fn visit_bool<E: serde::de::Error>(self, v: bool) -> Result<$ty, E> {
+                        if v {
+                            self.visit_str("true")
+                        } else {
+                            Err(E::invalid_value(serde::de::Unexpected::Bool(v), &self))
+                        }
+                    }
+                }
+                d.deserialize_any(Visitor)
+            }
+        }
+    };
+}
+
+deserialize_with_true!(Desired, { "taught" => Taught, "model" => Model, "true" => True });
+deserialize_with_true!(Feedback, { "measured" => Measured, "true" => True });
 
 /// Where the target velocity V_o of (11) comes from (`[controller]
 /// velocity`).
@@ -241,4 +300,54 @@ pub enum BetweenFrames {
     Hold,
     /// Integrate ṁ = J q̇ + J_o V_o from the last frame (10).
     Predict,
+}
+
+/// The window the steady-state statistics are taken over (`[metrics]
+/// window`, s), as the file gives it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum MetricsWindow {
+    /// The second half of the run. Default.
+    #[default]
+    SecondHalf,
+    /// `[t0]`: from t0 to the end of the run.
+    From(f64),
+    /// `[t0, t1]`.
+    Between(f64, f64),
+}
+
+impl MetricsWindow {
+    /// `[metrics] window`'s value, checked: one or two finite times,
+    /// 0 ≤ t0 < t1.
+    pub(super) fn from_values(values: &[f64]) -> Result<Self, String> {
+        use super::validate::{finite, non_negative};
+        finite("metrics.window", values)?;
+        match *values {
+            [t0] => {
+                non_negative("metrics.window", t0)?;
+                Ok(Self::From(t0))
+            }
+            [t0, t1] => {
+                non_negative("metrics.window", t0)?;
+                if t1 <= t0 {
+                    return Err(format!(
+                        "`metrics.window` = [{t0}, {t1}] must end after it starts (t1 > t0)"
+                    ));
+                }
+                Ok(Self::Between(t0, t1))
+            }
+            _ => Err(format!(
+                "`metrics.window` must be [t0, t1] or [t0] (s, to the end of the run), got {} values",
+                values.len()
+            )),
+        }
+    }
+
+    /// [t0, t1] for a run of `duration` s (t1 at most the duration).
+    pub fn resolve(&self, duration: f64) -> [f64; 2] {
+        match *self {
+            Self::SecondHalf => [0.5 * duration, duration],
+            Self::From(t0) => [t0, duration],
+            Self::Between(t0, t1) => [t0, t1.min(duration)],
+        }
+    }
 }

@@ -8,7 +8,7 @@ use serde::Deserialize;
 use toml::Spanned;
 
 use super::MarkerParams;
-use super::options::{BetweenFrames, Desired, NoiseParams, RenderOptions, VelocitySource};
+use super::options::{BetweenFrames, Desired, Feedback, NoiseParams, RenderOptions, VelocitySource};
 use crate::model::control::{ControllerParams, Law};
 use crate::model::dynamics::PlantParams;
 use crate::model::kinematics::{ArmGeometry, StereoMount};
@@ -28,6 +28,7 @@ pub(super) struct RawScenario {
     pub(super) controller: RawController,
     pub(super) noise: NoiseParams,
     pub(super) render: RenderOptions,
+    pub(super) metrics: RawMetrics,
     pub(super) leader: Vec<RawLeader>,
     pub(super) follower: Vec<RawFollower>,
     pub(super) edge: Vec<RawEdge>,
@@ -47,6 +48,7 @@ impl Default for RawScenario {
             controller: RawController::default(),
             noise: NoiseParams::default(),
             render: RenderOptions::default(),
+            metrics: RawMetrics::default(),
             leader: Vec::new(),
             follower: Vec::new(),
             edge: Vec::new(),
@@ -226,6 +228,7 @@ pub(super) struct RawController {
     pub(super) accel_filter_s: Option<f64>,
     pub(super) between_frames: BetweenFrames,
     pub(super) desired: Desired,
+    pub(super) feedback: Feedback,
     pub(super) velocity: VelocitySource,
     pub(super) lost_hold_s: f64,
     pub(super) velocity_window_s: f64,
@@ -257,11 +260,21 @@ impl Default for RawController {
             accel_filter_s: None,
             between_frames: BetweenFrames::Hold,
             desired: Desired::Taught,
+            feedback: Feedback::Measured,
             velocity: VelocitySource::Estimated,
             lost_hold_s: 0.5,
             velocity_window_s: 0.5,
         }
     }
+}
+
+/// `[metrics]`: what the run's statistics are taken over.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(super) struct RawMetrics {
+    /// `[t0, t1]` or `[t0]` (to the end), s; `None`: the second half of
+    /// the run.
+    pub(super) window: Option<Vec<f64>>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]

@@ -6,7 +6,7 @@
 use nalgebra::Vector2;
 use toml::Spanned;
 
-use super::options::Extraction;
+use super::options::{Extraction, MetricsWindow};
 use super::raw::{
     RawArm, RawCamera, RawController, RawElbow, RawMarker, RawPlant, RawRbfCentres, RawRbfInput, RawScenario,
 };
@@ -172,6 +172,7 @@ pub(super) struct Controller {
     pub params: ControllerParams,
     pub between_frames: super::BetweenFrames,
     pub desired: super::Desired,
+    pub feedback: super::Feedback,
     pub velocity: super::VelocitySource,
     pub lost_hold_s: f64,
     pub velocity_window_s: f64,
@@ -279,6 +280,7 @@ impl Controller {
             params,
             between_frames: k.between_frames,
             desired: k.desired,
+            feedback: k.feedback,
             velocity: k.velocity,
             lost_hold_s: k.lost_hold_s,
             velocity_window_s: k.velocity_window_s,
@@ -342,6 +344,10 @@ impl Validator<'_> {
             None => camera.lens,
         };
         self.table(raw.render.check(MAX_IMAGE_SIDE))?;
+        let metrics_window = match &raw.metrics.window {
+            Some(values) => self.table(MetricsWindow::from_values(values))?,
+            None => MetricsWindow::SecondHalf,
+        };
         let ids = self.ids(&raw)?;
         let followers = self.followers(&raw, &arm)?;
         self.check_law_keys(&raw.controller, &followers)?;
@@ -364,11 +370,13 @@ impl Validator<'_> {
             controller: controller.params,
             between_frames: controller.between_frames,
             desired: controller.desired,
+            feedback: controller.feedback,
             velocity: controller.velocity,
             lost_hold_s: controller.lost_hold_s,
             velocity_window_s: controller.velocity_window_s,
             noise: raw.noise,
             render: raw.render,
+            metrics_window,
             followers,
             leaders,
             graph,

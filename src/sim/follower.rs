@@ -9,6 +9,7 @@ use super::metrics::{Crossings, Separation};
 use super::report::{ClosestApproach, FollowerReport, FollowerSample, PathCrossing};
 use super::setpoint::{self, SetPoint};
 use super::stats::FollowerStats;
+use super::steady::SteadyStats;
 use super::tracker::Tracker;
 use crate::control::{self, Controller, Reference};
 use crate::model::control::Law;
@@ -41,6 +42,8 @@ pub(super) struct FollowerRun {
     /// Whether J⁺ was damped at the latest step (for the on/off events).
     pub was_damped: bool,
     pub stats: FollowerStats,
+    /// Over the scenario's window, at camera frames.
+    pub steady: SteadyStats,
 }
 
 impl FollowerRun {
@@ -60,12 +63,20 @@ impl FollowerRun {
             applied: None,
             was_damped: false,
             stats: FollowerStats::default(),
+            steady: SteadyStats::new(sc.metrics_window()),
         }
     }
 
     /// This follower's row of the time series; `target` is its
-    /// containment target −(L1⁻¹L2 ⊗ I) x_L now.
-    pub fn sample(&self, sc: &Scenario, spec: &Follower, target: &Vector2<f64>) -> FollowerSample {
+    /// containment target −(L1⁻¹L2 ⊗ I) x_L now, `true_e` its true image
+    /// error.
+    pub fn sample(
+        &self,
+        sc: &Scenario,
+        spec: &Follower,
+        target: &Vector2<f64>,
+        true_e: Vector3<f64>,
+    ) -> FollowerSample {
         let m_d = self.set_point.m_d();
         let tip = kinematics::tip(sc.arm(), &spec.base, &self.q);
         let applied = self.applied.as_ref();
@@ -82,6 +93,7 @@ impl FollowerRun {
             s: applied.and_then(|c| c.servo).map_or(Vector2::zeros(), |c| c.s),
             v_o: seen.map_or(Vector3::repeat(f64::NAN), |t| t.velocity),
             containment_error: (tip - target).norm(),
+            true_e,
             rbf_weight_norm: self.controller.weight_norm(),
             diagnostics: self.controller.diagnostics(),
         }
@@ -116,6 +128,7 @@ impl FollowerRun {
             final_image_error_px: final_e,
             max_image_error_px: self.stats.max_image_error_px(final_e),
             rms_image_error_last_half_px: self.stats.rms_image_error_last_half_px(),
+            steady: self.steady.result(t_end),
             final_sigma_px: final_sigma,
             lost_measurements: self.tracker.lost,
             dropped_frames: self.tracker.dropped_frames,
@@ -125,7 +138,7 @@ impl FollowerRun {
             final_rbf_weight_norm: self.controller.weight_norm(),
             losses: self.tracker.losses(sc, t_end),
             blind: self.tracker.blind(t_end),
-            image_settling_time_s: self.stats.image_settling_time_s(sc.dt()),
+            image_settling_time_s: self.steady.settling_time_s(),
             control_effort: self.stats.control_effort(),
             peak_torque_nm: self.stats.peak_torque_nm(),
             torque_variation_nm: self.stats.torque_variation_nm(),

@@ -16,7 +16,8 @@
 //!    actuators' limits (each follower's state, law and report in
 //!    [`follower`]);
 //! 4. `bookkeeping` — containment, hull and Theorem 1 statistics
-//!    ([`stats`]);
+//!    ([`stats`]; at camera frames the steady-state ones over the
+//!    scenario's window from the ground truth, [`steady`]);
 //! 5. `integrate` — one RK4 step of every true plant.
 
 mod analytic;
@@ -26,6 +27,7 @@ mod metrics;
 mod report;
 mod setpoint;
 mod stats;
+mod steady;
 mod tracker;
 mod velocity;
 
@@ -33,14 +35,15 @@ pub use analytic::Analytic;
 pub use measurement::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker};
 pub use report::{
     ClosestApproach, Ended, Event, EventKind, FollowerReport, FollowerSample, Interval, L2GainCheck, LossInterval,
-    PairApproach, PathCrossing, RoiCounts, RunReport, Sample, SampleSink, Timing,
+    PairApproach, PathCrossing, RoiCounts, RunReport, Sample, SampleSink, SteadyState, Timing,
 };
+pub use steady::{SETTLED_PX, percentile};
 pub use velocity::VelocityEstimator;
 
 use std::collections::VecDeque;
 use std::time::Instant;
 
-use nalgebra::Vector2;
+use nalgebra::{Vector2, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -50,11 +53,12 @@ use crate::model::dynamics::{NominalDynamics, Plant, actuate};
 use crate::model::hull::{convex_hull, hull_contains};
 use crate::model::kinematics;
 use crate::model::stereo::{image_jacobian, object_jacobian, robot_jacobian};
-use crate::scenario::{BetweenFrames, Scenario};
+use crate::scenario::{BetweenFrames, Desired, Feedback, Scenario};
 use crate::world::{PeakSpeeds, WorldSnapshot};
 use follower::{Applied, FollowerRun};
 use metrics::{Crossings, Separation};
 use stats::{Gains, StepRecord};
+use steady::FrameRecord;
 
 /// The world at time `t` of an analytic run of `scenario` (the state the
 /// `render` command and the golden images show). A `t` between control
@@ -95,7 +99,12 @@ pub struct Simulation<'s> {
     /// (the leaders' follows from their trajectories).
     peak_speeds: Vec<PeakSpeeds>,
     last_frame_t: f64,
-    pending: VecDeque<MeasurementSet>,
+    /// Frames collected and not yet delivered (latency), each with what
+    /// exact sensors would have measured in it where the scenario feeds
+    /// the controllers the truth.
+    pending: VecDeque<(MeasurementSet, Option<FrameTruth>)>,
+    /// Every follower's true image error at the latest camera frame, px.
+    true_e: Vec<Vector3<f64>>,
     drop_rng: ChaCha8Rng,
     events: Vec<Event>,
     /// Events already handed to the sink.
@@ -137,6 +146,7 @@ impl<'s> Simulation<'s> {
             peak_speeds: vec![PeakSpeeds::default(); scenario.followers().len()],
             last_frame_t: 0.0,
             pending: VecDeque::new(),
+            true_e: vec![Vector3::zeros(); scenario.followers().len()],
             drop_rng,
             events: Vec::new(),
             forwarded: 0,
@@ -316,6 +326,9 @@ impl<'s> Simulation<'s> {
             self.collect_frame(measurement, sink)?;
         }
         let world = self.snapshot(t);
+        for (i, e) in self.true_e.iter_mut().enumerate() {
+            *e = world.true_image_error(sc, i);
+        }
         measurement.submit(sc, world)?;
         while measurement.in_flight() > keep {
             self.collect_frame(measurement, sink)?;
@@ -323,7 +336,7 @@ impl<'s> Simulation<'s> {
         if self.pending.len() + measurement.in_flight() <= latency {
             return Ok(());
         }
-        let set = self
+        let (set, truth) = self
             .pending
             .pop_front()
             .expect("the frame taken L frames ago is collected");
@@ -339,8 +352,20 @@ impl<'s> Simulation<'s> {
                 });
                 continue;
             }
-            f.tracker
-                .update(sc, i, t, set.t, &set.followers[i], &set.cameras[i], &mut self.events);
+            let seen_truth = truth.as_ref().map(|tr| tr.neighbours[i].as_slice());
+            f.tracker.update(
+                sc,
+                i,
+                t,
+                set.t,
+                &set.followers[i],
+                seen_truth,
+                &set.cameras[i],
+                &mut self.events,
+            );
+            if let Some(tr) = &truth {
+                f.set_point.set_true(tr.own[i]);
+            }
             let detail = match f.set_point.update(set.own[i].as_ref()) {
                 setpoint::Taught::No => None,
                 setpoint::Taught::First => Some(format!(
@@ -373,7 +398,10 @@ impl<'s> Simulation<'s> {
             .expect("collect_frame with a frame in flight");
         sink.camera_frame(self.camera_frames, &world, &set, measurement.images())?;
         self.camera_frames += 1;
-        self.pending.push_back(set);
+        let sc = self.scenario;
+        let truth =
+            (sc.feedback() == Feedback::True || sc.desired() == Desired::True).then(|| FrameTruth::of(sc, &world));
+        self.pending.push_back((set, truth));
         Ok(())
     }
 
@@ -580,8 +608,9 @@ impl<'s> Simulation<'s> {
         Ok(())
     }
 
-    /// At a camera frame: every robot's tip into the closest-approach and
-    /// path-crossing metrics.
+    /// At a camera frame: every follower's steady-state statistics, and
+    /// every robot's tip into the closest-approach and path-crossing
+    /// metrics.
     fn frame_metrics(&mut self, t: f64) {
         let sc = self.scenario;
         let followers: Vec<Vector2<f64>> = sc
@@ -590,9 +619,27 @@ impl<'s> Simulation<'s> {
             .zip(&self.followers)
             .map(|(spec, f)| kinematics::tip(sc.arm(), &spec.base, &f.q))
             .collect();
+        let leader_tips = self.leader_tips(t);
+        let hull = convex_hull(&leader_tips);
+        let targets = sc.graph().containment_targets(&leader_tips);
+        for (((f, tip), target), true_e) in self
+            .followers
+            .iter_mut()
+            .zip(&followers)
+            .zip(&targets)
+            .zip(&self.true_e)
+        {
+            f.steady.record(&FrameRecord {
+                t,
+                containment_error: (tip - target).norm(),
+                inside_hull: hull_contains(&hull, tip),
+                true_image_error: true_e.norm(),
+                measured_image_error: f.tracker.target().map(|target| (f.set_point.m_d() - target.m).norm()),
+            });
+        }
         self.crossings.frame(t, &followers);
         let mut tips = followers;
-        tips.extend(self.leader_tips(t));
+        tips.extend(leader_tips);
         self.separation.frame(t, &tips, sc.followers().len());
     }
 
@@ -605,7 +652,8 @@ impl<'s> Simulation<'s> {
             .iter()
             .zip(&self.followers)
             .zip(&targets)
-            .map(|((spec, f), target)| f.sample(sc, spec, target))
+            .zip(&self.true_e)
+            .map(|(((spec, f), target), true_e)| f.sample(sc, spec, target, *true_e))
             .collect();
         sink.sample(&Sample {
             t,
@@ -641,6 +689,10 @@ impl<'s> Simulation<'s> {
             roi: measurement.roi(),
             measure: measurement.name(),
             ended_at_s: t_end,
+            metrics_window_s: self
+                .followers
+                .first()
+                .map_or(sc.metrics_window(), |f| f.steady.window_reached(t_end)),
             final_world,
             min_marker_distance: self.separation.overall().map(|a| PairApproach {
                 robots: a.robots.map(|r| sc.robot_id(r).to_string()),
@@ -648,6 +700,33 @@ impl<'s> Simulation<'s> {
                 t_s: a.t,
             }),
             path_crossings: self.crossings.found().len(),
+        }
+    }
+}
+
+/// What exact sensors would have measured in a camera frame, for the
+/// controllers that are fed the truth (`[controller] feedback = "true"`,
+/// `desired = "true"`): per follower, each graph neighbour's marker centre
+/// in its left camera frame (the graph's order), and the exact features of
+/// its own marker.
+struct FrameTruth {
+    neighbours: Vec<Vec<Vector3<f64>>>,
+    own: Vec<Vector3<f64>>,
+}
+
+impl FrameTruth {
+    fn of(sc: &Scenario, world: &WorldSnapshot) -> Self {
+        let m = sc.followers().len();
+        Self {
+            neighbours: (0..m)
+                .map(|i| {
+                    sc.graph()
+                        .neighbours(i)
+                        .map(|(j, _)| world.marker_in_camera(i, j))
+                        .collect()
+                })
+                .collect(),
+            own: (0..m).map(|i| world.true_desired_features(sc, i)).collect(),
         }
     }
 }

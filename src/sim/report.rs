@@ -4,6 +4,7 @@
 use nalgebra::{Vector2, Vector3};
 
 use super::measurement::{AdapterInfo, MeasurementSet};
+pub use super::steady::SteadyState;
 use crate::error::Result;
 use crate::vision::image::Image;
 use crate::world::WorldSnapshot;
@@ -71,8 +72,13 @@ pub struct FollowerReport {
     pub final_image_error_px: f64,
     /// max ‖e‖ over the run, px.
     pub max_image_error_px: f64,
-    /// RMS of ‖e‖ over the second half of the run, px.
+    /// RMS of ‖e‖ (measured) over the second half of the run's control
+    /// steps, px.
     pub rms_image_error_last_half_px: f64,
+    /// The true containment error, time in the hull and image errors over
+    /// the scenario's window (`[metrics] window`).
+    #[serde(flatten)]
+    pub steady: SteadyState,
     /// σ of the target point at the final frame, px.
     pub final_sigma_px: f64,
     /// Neighbour observations missing at camera frames (not in view,
@@ -97,8 +103,9 @@ pub struct FollowerReport {
     /// Every time the follower had no target point at all (every neighbour
     /// lost or dropped) and held its joint position.
     pub blind: Vec<Interval>,
-    /// Time after which ‖e‖ stays below 1 px to the end; `None` if it is
-    /// not below 1 px at the end.
+    /// Time after which the true image error ‖e‖ (the camera frames')
+    /// stays below 1 px to the end; `None` if it is not below 1 px at the
+    /// end.
     pub image_settling_time_s: Option<f64>,
     /// ∫ ‖τ‖² dt, N²·m²·s.
     pub control_effort: f64,
@@ -181,7 +188,14 @@ pub struct Ended {
 }
 
 /// Both sides of the L2-gain inequality of Theorem 1, and the Lyapunov
-/// balance behind it.
+/// balance behind it, with whether that balance holds in the run.
+///
+/// The inequality follows from the balance (22), V(T) − V(0) = ∫V̇ dt,
+/// which holds for the loop the proof assumes: a measurement at every
+/// instant, q̈_r the derivative of q̇_r, an exact V_o. A sampled, noisy or
+/// delayed measurement, a filtered q̈_r or an estimated V_o break it (the
+/// surface s jumps at frames, which ∫V̇ does not see); then lhs ≤ rhs is
+/// not the theorem's bound for that run, whatever the two numbers are.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct L2GainCheck {
     /// ∫ 2K_v ‖s‖² dt.
@@ -192,8 +206,46 @@ pub struct L2GainCheck {
     pub lyapunov_change: f64,
     /// ∫ V̇ dt with V̇ = −(K_v + 1/(2γ²)) ‖s‖² − sᵀ ω, as (22) gives it with
     /// W* = 0 (the Ŵ terms cancel under (17)); equal to `lyapunov_change`
-    /// up to discretisation.
+    /// up to discretisation where the balance holds.
     pub lyapunov_rate_integral: f64,
+    /// δ = `lyapunov_change` − `lyapunov_rate_integral`.
+    pub balance_residual: f64,
+    /// |δ| ≤ [`L2GainCheck::BALANCE_TOLERANCE`] · lhs: the balance holds,
+    /// and lhs ≤ rhs + 2|δ| is Theorem 1's bound for this run.
+    pub balance_holds: bool,
+    /// What the two sides mean in this run, in words.
+    pub statement: &'static str,
+}
+
+impl L2GainCheck {
+    /// The largest |δ| / lhs for which the balance counts as holding: in
+    /// the ideal case (`paper` analytic with a frame every control step,
+    /// the raw q̈_r and the exact V_o) |δ| is a discretisation error of up
+    /// to 6 % of lhs at dt = 1 ms, halving with dt (test
+    /// `theorem_1_l2_gain_bound_holds_in_the_ideal_case`).
+    pub const BALANCE_TOLERANCE: f64 = 0.1;
+
+    /// The check from its integrals.
+    pub fn new(lhs: f64, rhs: f64, lyapunov_change: f64, lyapunov_rate_integral: f64) -> Self {
+        let balance_residual = lyapunov_change - lyapunov_rate_integral;
+        let balance_holds = balance_residual.abs() <= Self::BALANCE_TOLERANCE * lhs;
+        Self {
+            lhs,
+            rhs,
+            lyapunov_change,
+            lyapunov_rate_integral,
+            balance_residual,
+            balance_holds,
+            statement: if balance_holds {
+                "the Lyapunov balance (22) holds to within 10 % of lhs: lhs <= rhs + 2|balance_residual| is \
+                 Theorem 1's bound for this run"
+            } else {
+                "the Lyapunov balance (22) does not hold (|balance_residual| > 10 % of lhs): this loop is not the one \
+                 Theorem 1 assumes (sampled, noisy or late measurements, a filtered qddot_r or an estimated V_o), so \
+                 lhs and rhs are not its bound"
+            },
+        }
+    }
 }
 
 /// Wall-clock figures.
@@ -285,6 +337,9 @@ pub struct RunReport {
     pub measure: &'static str,
     /// Simulated time the run reached (the duration, unless it failed).
     pub ended_at_s: f64,
+    /// The window the steady-state figures are over, as far as the run
+    /// reached: [t0, min(t1, ended_at_s)], s.
+    pub metrics_window_s: [f64; 2],
     /// The closest any two markers came during the run.
     pub min_marker_distance: Option<PairApproach>,
     /// Pairs of followers whose paths crossed.
@@ -320,6 +375,9 @@ pub struct FollowerSample {
     pub v_o: Vector3<f64>,
     /// ‖tip − containment target‖, m.
     pub containment_error: f64,
+    /// e = m_d − m from the true markers through the true cameras, px
+    /// ([`crate::world::WorldSnapshot::true_image_error`]).
+    pub true_e: Vector3<f64>,
     pub rbf_weight_norm: f64,
     /// The law's diagnostics ([`crate::control::Controller::diagnostic_names`]).
     pub diagnostics: Vec<f64>,

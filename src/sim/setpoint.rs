@@ -5,6 +5,10 @@
 //! is a set-point error (with f̂ = 1.05 f the followers ended 37–58 mm
 //! from their targets while the image error looked converged).
 //!
+//! `true`: m_d is the exact image of the own marker through the true
+//! cameras at every frame ([`crate::world::WorldSnapshot::true_desired_features`]),
+//! the set-point with no measurement in it (for ablations).
+//!
 //! `taught` (the default): m_d is the follower's own marker as its own
 //! cameras measure it, which is exactly where the target point must
 //! appear for the tip to be on it. Triangulating, averaging and
@@ -118,6 +122,14 @@ impl SetPoint {
     /// Frames in a teaching.
     pub fn frames(&self) -> usize {
         self.frames
+    }
+
+    /// A frame's exact features of the own marker: m_d with `desired =
+    /// "true"` (nothing for the other modes).
+    pub fn set_true(&mut self, exact: Vector3<f64>) {
+        if self.mode == Desired::True {
+            self.m_d = exact;
+        }
     }
 
     /// A frame's measurement of the own marker, if it was measured.

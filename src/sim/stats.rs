@@ -1,15 +1,11 @@
-//! One follower's statistics over a run: image error and its settling,
-//! hull membership, the damping and weight-bound counts, the effort, peak
+//! One follower's statistics over a run, per control step: the measured
+//! image error, hull membership, the damping and weight-bound counts, the effort, peak
 //! and variation of the torque, and the two sides of Theorem 1's L2-gain
 //! inequality with the Lyapunov balance behind it.
 
 use nalgebra::Vector2;
 
 use super::report::L2GainCheck;
-
-/// ‖e‖ below which the image error counts as settled, px (the paper's
-/// "within 10 seconds" claim is about this).
-pub const SETTLED_PX: f64 = 1.0;
 
 /// What one control step contributes to the statistics.
 #[derive(Debug, Clone, Copy)]
@@ -65,10 +61,6 @@ pub(super) struct FollowerStats {
     v_dot_integral: f64,
     /// ‖Ŵ‖² before this step's adaptation.
     w_norm2_before: f64,
-    /// Last control step at which ‖e‖ ≥ [`SETTLED_PX`] or no target was
-    /// known, and whether the latest step was settled.
-    last_unsettled_step: Option<usize>,
-    settled_now: bool,
     /// ∫ ‖τ‖² dt, max |τ_j|, Σ |Δτ_j|, and the last τ.
     effort: f64,
     peak_torque: f64,
@@ -88,10 +80,6 @@ impl FollowerStats {
         }
         if r.damped {
             self.damped_steps += 1;
-        }
-        self.settled_now = r.image_error.is_some_and(|e| e < SETTLED_PX);
-        if !self.settled_now {
-            self.last_unsettled_step = Some(step);
         }
         self.effort += r.tau.norm_squared() * g.dt;
         self.peak_torque = self.peak_torque.max(r.tau.abs().max());
@@ -131,13 +119,6 @@ impl FollowerStats {
             .then(|| self.last_outside_step.map_or(0.0, |k| (k + 1) as f64 * dt))
     }
 
-    /// The time after which ‖e‖ stays below [`SETTLED_PX`] to the end
-    /// (`None` if it is not below at the end).
-    pub fn image_settling_time_s(&self, dt: f64) -> Option<f64> {
-        self.settled_now
-            .then(|| self.last_unsettled_step.map_or(0.0, |k| (k + 1) as f64 * dt))
-    }
-
     /// ∫ ‖τ‖² dt over the run, N²·m²·s.
     pub fn control_effort(&self) -> f64 {
         self.effort
@@ -169,12 +150,12 @@ impl FollowerStats {
     }
 
     pub fn l2_gain(&self) -> L2GainCheck {
-        L2GainCheck {
-            lhs: self.l2_lhs,
-            rhs: self.l2_omega + self.l2_s0.unwrap_or(0.0),
-            lyapunov_change: self.v_last - self.v_first.unwrap_or(0.0),
-            lyapunov_rate_integral: self.v_dot_integral,
-        }
+        L2GainCheck::new(
+            self.l2_lhs,
+            self.l2_omega + self.l2_s0.unwrap_or(0.0),
+            self.v_last - self.v_first.unwrap_or(0.0),
+            self.v_dot_integral,
+        )
     }
 }
 
@@ -246,20 +227,6 @@ mod tests {
         // A constant s and ω: V̇ is constant, integrated over 999 steps.
         let v_dot = -(50.0 + 0.5 / 0.04) * 0.05 - (0.1 - 0.4);
         assert!((l2.lyapunov_rate_integral - v_dot * 0.999).abs() < 1e-9);
-    }
-
-    #[test]
-    fn settling_is_the_step_after_the_last_one_at_or_above_one_pixel() {
-        let mut st = FollowerStats::default();
-        for (k, e) in [None, Some(30.0), Some(0.9), Some(1.0), Some(0.5), Some(0.2)]
-            .into_iter()
-            .enumerate()
-        {
-            st.record(k, &step(e, false, true), &G);
-        }
-        assert_eq!(st.image_settling_time_s(G.dt), Some(4.0 * G.dt));
-        st.record(6, &step(None, false, true), &G);
-        assert_eq!(st.image_settling_time_s(G.dt), None, "no target at the end");
     }
 
     #[test]

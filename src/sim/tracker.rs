@@ -12,7 +12,7 @@ use crate::control::NeighbourView;
 use crate::model::graph::Graph;
 use crate::model::kinematics::CameraPose;
 use crate::model::stereo::{self, StereoObservation, features_of_point, triangulate};
-use crate::scenario::Scenario;
+use crate::scenario::{Feedback, Scenario};
 use crate::vision::truth::LossCause;
 
 /// A neighbour as the follower tracks it.
@@ -23,6 +23,9 @@ struct Track {
     /// Last observation and the neighbour's velocity (in the camera frame
     /// of that observation) with it.
     last: Option<(StereoObservation, Vector3<f64>)>,
+    /// Its true marker centre in the camera frame of the last observation,
+    /// where the loop hands the truth over (`feedback = "true"`).
+    true_point: Option<Vector3<f64>>,
     /// Velocity from measurements, for measurements that bring none.
     velocity: VelocityEstimator,
     /// Whether the neighbour is currently unseen (and since when).
@@ -71,6 +74,7 @@ impl Tracker {
                     robot,
                     weight,
                     last: None,
+                    true_point: None,
                     velocity: VelocityEstimator::default(),
                     lost_since: None,
                     lost_cause: String::new(),
@@ -124,8 +128,10 @@ impl Tracker {
 
     /// One frame's measurements of follower `i` (`seen`, in the graph's
     /// order; taken at `taken` from the left camera at `pose`), applied at
-    /// time `t`: the tracks, then the target point. What happened goes to
-    /// `events`.
+    /// time `t`: the tracks, then the target point. `truth`, where given,
+    /// is each neighbour's true marker centre in that camera frame (the
+    /// target point is then made of those, `feedback = "true"`). What
+    /// happened goes to `events`.
     #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
@@ -134,11 +140,12 @@ impl Tracker {
         t: f64,
         taken: f64,
         seen: &[NeighbourMeasurement],
+        truth: Option<&[Vector3<f64>]>,
         pose: &CameraPose,
         events: &mut Vec<Event>,
     ) {
         let id = &sc.followers()[i].id;
-        self.update_tracks(sc, id, t, taken, seen, pose, events);
+        self.update_tracks(sc, id, t, taken, seen, truth, pose, events);
         self.update_target(sc, id, t, events);
         self.refresh_views();
     }
@@ -153,6 +160,7 @@ impl Tracker {
         t: f64,
         taken: f64,
         seen: &[NeighbourMeasurement],
+        truth: Option<&[Vector3<f64>]>,
         pose: &CameraPose,
         events: &mut Vec<Event>,
     ) {
@@ -164,7 +172,7 @@ impl Tracker {
             kind,
             detail,
         };
-        for (track, nm) in self.tracks.iter_mut().zip(seen) {
+        for (k, (track, nm)) in self.tracks.iter_mut().zip(seen).enumerate() {
             debug_assert_eq!(track.robot, nm.robot);
             let name = sc.robot_id(track.robot);
             match nm.observation {
@@ -189,6 +197,7 @@ impl Tracker {
                     }
                     track.dropped = false;
                     track.last = Some((obs, velocity));
+                    track.true_point = truth.map(|points| points[k]);
                 }
                 Err(why) => {
                     self.lost += 1;
@@ -228,22 +237,33 @@ impl Tracker {
     }
 
     /// (6)–(7): the target point from the current tracks, triangulated with
-    /// the controller's f̂ and B̂.
+    /// the controller's f̂ and B̂; with `feedback = "true"`, the same
+    /// neighbours' true points through the true rig.
     fn update_target(&mut self, sc: &Scenario, id: &str, t: f64, events: &mut Vec<Event>) {
         let stereo = sc.controller_stereo();
         let usable = || {
             self.tracks
                 .iter()
                 .filter(|tr| !tr.dropped)
-                .filter_map(|tr| tr.last.map(|(obs, v)| (tr.weight, obs, v)))
+                .filter_map(|tr| tr.last.map(|(obs, v)| (tr, obs, v)))
         };
-        let point = stereo::target_point(usable().map(|(w, obs, _)| (w, triangulate(&stereo, &obs.features()))));
-        let velocity = stereo::target_point(usable().map(|(w, _, v)| (w, v)));
-        self.target = match (point, velocity) {
-            (Some(c), Some(v)) => Some(Target {
-                m: features_of_point(&stereo, &c),
-                velocity: v,
-            }),
+        let m = match sc.feedback() {
+            Feedback::Measured => {
+                stereo::target_point(usable().map(|(tr, obs, _)| (tr.weight, triangulate(&stereo, &obs.features()))))
+                    .map(|c| features_of_point(&stereo, &c))
+            }
+            Feedback::True => stereo::target_point(usable().map(|(tr, _, _)| {
+                (
+                    tr.weight,
+                    tr.true_point
+                        .expect("the loop hands the truth over with feedback = \"true\""),
+                )
+            }))
+            .map(|c| features_of_point(&sc.stereo(), &c)),
+        };
+        let velocity = stereo::target_point(usable().map(|(tr, _, v)| (tr.weight, v)));
+        self.target = match (m, velocity) {
+            (Some(m), Some(velocity)) => Some(Target { m, velocity }),
             _ => None,
         };
         match (self.target.is_some(), self.blind_since) {
@@ -333,13 +353,30 @@ mod tests {
         (seen, pose)
     }
 
+    impl Tracker {
+        /// `update` with no truth handed over.
+        #[allow(clippy::too_many_arguments)]
+        fn update_seen(
+            &mut self,
+            sc: &Scenario,
+            i: usize,
+            t: f64,
+            taken: f64,
+            seen: &[NeighbourMeasurement],
+            pose: &CameraPose,
+            events: &mut Vec<Event>,
+        ) {
+            self.update(sc, i, t, taken, seen, None, pose, events);
+        }
+    }
+
     #[test]
     fn the_target_point_is_the_weighted_average_of_the_triangulated_neighbours() {
         let sc = Scenario::paper();
         let mut tracker = Tracker::new(sc.graph(), 1);
         let (seen, pose) = frame(&sc, None);
         let mut events = Vec::new();
-        tracker.update(&sc, 1, 0.0, 0.0, &seen, &pose, &mut events);
+        tracker.update_seen(&sc, 1, 0.0, 0.0, &seen, &pose, &mut events);
         let stereo = sc.stereo();
         let points: Vec<Vector3<f64>> = seen
             .iter()
@@ -358,14 +395,14 @@ mod tests {
         let (seen, pose) = frame(&sc, None);
         let (without_f1, _) = frame(&sc, Some(0));
         let mut events = Vec::new();
-        tracker.update(&sc, 1, 0.0, 0.0, &seen, &pose, &mut events);
+        tracker.update_seen(&sc, 1, 0.0, 0.0, &seen, &pose, &mut events);
         let hold = sc.lost_hold_s();
         let mut t = 0.0;
         while t <= hold + 0.05 {
             t += 0.01;
-            tracker.update(&sc, 1, t, t, &without_f1, &pose, &mut events);
+            tracker.update_seen(&sc, 1, t, t, &without_f1, &pose, &mut events);
         }
-        tracker.update(&sc, 1, t + 0.01, t + 0.01, &seen, &pose, &mut events);
+        tracker.update_seen(&sc, 1, t + 0.01, t + 0.01, &seen, &pose, &mut events);
         let kinds: Vec<EventKind> = events.iter().map(|e| e.kind).collect();
         assert_eq!(
             kinds,
@@ -402,11 +439,11 @@ mod tests {
             })
             .collect();
         let mut events = Vec::new();
-        tracker.update(&sc, 1, 0.0, 0.0, &nothing, &pose, &mut events);
+        tracker.update_seen(&sc, 1, 0.0, 0.0, &nothing, &pose, &mut events);
         assert!(tracker.target().is_none());
         assert_eq!(tracker.blind(1.0).len(), 1);
         assert_eq!(tracker.blind(1.0)[0].to_s, None);
-        tracker.update(&sc, 1, 0.5, 0.5, &seen, &pose, &mut events);
+        tracker.update_seen(&sc, 1, 0.5, 0.5, &seen, &pose, &mut events);
         assert!(tracker.target().is_some());
         let blind = tracker.blind(1.0);
         assert_eq!(
