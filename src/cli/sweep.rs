@@ -74,6 +74,18 @@ enum SweepAction {
     },
 }
 
+/// `NAME.csv`, `NAME_summary.csv` and `NAME.png` in `out`.
+fn write_outputs(out: &std::path::Path, name: &str, keys: &[String], rows: &[sw::SweepRow]) -> Result<()> {
+    let csv = sw::to_csv(keys, rows);
+    write_atomic(&out.join(format!("{name}.csv")), |w| w.write_all(csv.as_bytes()))?;
+    let summary = sw::summary_csv(keys, &sw::summarise(rows));
+    write_atomic(&out.join(format!("{name}_summary.csv")), |w| {
+        w.write_all(summary.as_bytes())
+    })?;
+    sw::plot(&out.join(format!("{name}.png")), keys, rows)?;
+    Ok(())
+}
+
 fn merge(inputs: &[PathBuf], out: &std::path::Path, force: bool) -> Result<()> {
     let files = inputs
         .iter()
@@ -83,10 +95,12 @@ fn merge(inputs: &[PathBuf], out: &std::path::Path, force: bool) -> Result<()> {
         })
         .collect::<stereoservo::Result<Vec<_>>>()?;
     let (keys, rows) = sw::merge(&files)?;
-    prepare_output_dir(out, &|n| n == "sweep.csv" || n == "sweep.png", force)?;
-    let csv = sw::to_csv(&keys, &rows);
-    write_atomic(&out.join("sweep.csv"), |w| w.write_all(csv.as_bytes()))?;
-    sw::plot(&out.join("sweep.png"), &keys, &rows)?;
+    prepare_output_dir(
+        out,
+        &|n| n == "sweep.csv" || n == "sweep_summary.csv" || n == "sweep.png",
+        force,
+    )?;
+    write_outputs(out, "sweep", &keys, &rows)?;
     println!(
         "{} rows from {} files → {}",
         rows.len(),
@@ -165,8 +179,12 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
         Some((i, n)) => format!("sweep_shard_{i}_of_{n}"),
         None => "sweep".into(),
     };
-    let (csv_name, png_name) = (format!("{name}.csv"), format!("{name}.png"));
-    prepare_output_dir(&args.out, &|n| n == csv_name || n == png_name, args.force)?;
+    let mine = [
+        format!("{name}.csv"),
+        format!("{name}_summary.csv"),
+        format!("{name}.png"),
+    ];
+    prepare_output_dir(&args.out, &|n| mine.iter().any(|m| m == n), args.force)?;
     let quiet = args.quiet;
     let total = spec.grid(scenario.seed()).len();
     let bar = (!quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
@@ -186,10 +204,10 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
     };
     let rows = sw::run_sweep(&scenario, &spec, &|done, total, row| {
         let line = format!(
-            "[{done}/{total}] {} seed {}: max containment {:.3} mm, {:.1} s wall{}",
+            "[{done}/{total}] {} seed {}: steady containment RMS {:.3} mm (worst follower), {:.1} s wall{}",
             point(row),
             row.seed,
-            row.metrics.max_final_containment_error_m * 1e3,
+            row.metrics.max_steady_containment_rms_m * 1e3,
             row.wall_s,
             if row.status == "ok" {
                 String::new()
@@ -210,11 +228,14 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let csv = sw::to_csv(&keys, &rows);
-    write_atomic(&args.out.join(&csv_name), |w| w.write_all(csv.as_bytes()))?;
-    sw::plot(&args.out.join(&png_name), &keys, &rows)?;
+    write_outputs(&args.out, &name, &keys, &rows)?;
     if !quiet {
-        println!("{} runs → {}", rows.len(), args.out.join(&csv_name).display());
+        println!(
+            "{} runs → {} (per point: {})",
+            rows.len(),
+            args.out.join(&mine[0]).display(),
+            mine[1]
+        );
     }
     Ok(())
 }

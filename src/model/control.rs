@@ -401,16 +401,17 @@ impl FollowerController {
         let r = self.reference.step(q, qdot, m_d, target, dt);
         let (qdot_r, qddot_r, s) = (r.qdot_r, r.qddot_r, r.s);
         let p = &self.params;
-        let (rbf_output, psi) = match model_error {
-            Some(omega) => (omega(&qdot_r, &qddot_r), None),
+        // Ŵᵀ Ψ enters τ with the weights as they are; (17) then adapts them
+        // with this step's s, which τ does not change.
+        let (rbf_output, weights_bounded) = match model_error {
+            Some(omega) => (omega(&qdot_r, &qddot_r), false),
             None if p.use_rbf => {
                 let psi = self.network.basis(&self.rbf_input(q, qdot, &qdot_r, &qddot_r));
-                (self.network.output(&psi), Some(psi))
+                self.network.output_and_adapt(&psi, &s, dt)
             }
-            None => (Vector2::zeros(), None),
+            None => (Vector2::zeros(), false),
         };
         let tau = torque(model, q, qdot, &qdot_r, &qddot_r, &rbf_output, &s, p.kv, p.gamma);
-        let weights_bounded = psi.is_some_and(|psi| self.network.adapt(&psi, &s, dt));
         ControlTerms {
             tau,
             reference: r,

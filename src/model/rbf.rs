@@ -97,6 +97,9 @@ pub struct RbfNetwork {
     centres: DMatrix<f64>,
     /// Ŵ, nodes × 2; starts at zero.
     weights: DMatrix<f64>,
+    /// ‖Ŵ‖², kept with the weights (the projection and the logs ask for
+    /// it every step).
+    norm2: f64,
 }
 
 impl RbfNetwork {
@@ -117,6 +120,7 @@ impl RbfNetwork {
             params,
             centres,
             weights,
+            norm2: 0.0,
         }
     }
 
@@ -125,23 +129,26 @@ impl RbfNetwork {
     }
 
     /// (15): Ψ_k = exp(−‖l − c_k‖² / (2 b²)).
+    ///
+    /// On a grid the Gaussian of a node is the product of one factor per
+    /// coordinate, exp(−(l_d − c_{k_d})² / (2 b²)), and a coordinate has
+    /// only `nodes` distinct factors: a · dim exponentials and one product
+    /// per node ([`grid_basis`]) instead of an exponential of a
+    /// dim-term sum per node (7⁴ = 2401 nodes: about 30 times fewer
+    /// operations; equal to the direct sum to rounding, tested).
     pub fn basis(&self, input: &DVector<f64>) -> DVector<f64> {
         assert_eq!(input.len(), self.params.inputs, "an input of the network's size");
-        let two_b2 = 2.0 * self.params.width * self.params.width;
-        DVector::from_fn(self.centres.nrows(), |k, _| {
-            let d2: f64 = input
-                .iter()
-                .zip(self.centres.row(k).iter())
-                .map(|(x, c)| (x - c) * (x - c))
-                .sum();
-            (-d2 / two_b2).exp()
-        })
+        match self.params.centres {
+            RbfCentres::Diagonal => direct_basis(&self.centres, self.params.width, input),
+            RbfCentres::Grid => grid_basis(&self.params, input),
+        }
     }
 
     /// (16): the estimate Ŵᵀ Ψ of the unknown ω.
     pub fn output(&self, psi: &DVector<f64>) -> Vector2<f64> {
-        let o = self.weights.transpose() * psi;
-        Vector2::new(o[0], o[1])
+        let (w0, w1) = self.weights.as_slice().split_at(self.weights.nrows());
+        let (o0, o1) = dot_columns(w0, w1, psi.as_slice());
+        Vector2::new(o0, o1)
     }
 
     /// (17): Ŵ̇ = −η Ψ sᵀ (the paper writes the transpose, with Ŵ stored
@@ -149,33 +156,153 @@ impl RbfNetwork {
     /// ‖Ŵ‖ ≤ W_max of [`RbfParams`], integrated with forward Euler over one
     /// control period. Returns whether the projection acted.
     pub fn adapt(&mut self, psi: &DVector<f64>, s: &Vector2<f64>, dt: f64) -> bool {
+        let output = self.output(psi);
+        self.adapt_from(psi, &output, s, dt)
+    }
+
+    /// (16), then (17): the estimate Ŵᵀ Ψ with the weights as they are,
+    /// and whether the adaptation after it was projected. One pass over
+    /// the weights fewer than [`RbfNetwork::output`] and
+    /// [`RbfNetwork::adapt`] apart, the same result.
+    pub fn output_and_adapt(&mut self, psi: &DVector<f64>, s: &Vector2<f64>, dt: f64) -> (Vector2<f64>, bool) {
+        let output = self.output(psi);
+        (output, self.adapt_from(psi, &output, s, dt))
+    }
+
+    /// (17) given Ŵᵀ Ψ (`output`) of the weights as they are.
+    fn adapt_from(&mut self, psi: &DVector<f64>, output: &Vector2<f64>, s: &Vector2<f64>, dt: f64) -> bool {
         let p = &self.params;
-        let mut w_dot = DMatrix::from_fn(self.weights.nrows(), 2, |k, g| {
-            -p.eta * (psi[k] * s[g] + p.sigma * self.weights[(k, g)])
-        });
-        let bound = p.weight_bound;
-        let norm2 = self.weights.norm_squared();
-        let outward = self.weights.dot(&w_dot);
-        let mut projected = false;
-        if norm2 >= bound * bound && outward > 0.0 {
-            w_dot -= &self.weights * (outward / norm2);
-            projected = true;
+        let (eta, sigma, bound) = (p.eta, p.sigma, p.weight_bound);
+        let n = self.weights.nrows();
+        let psi = psi.as_slice();
+        let (w0, w1) = self.weights.as_mut_slice().split_at_mut(n);
+        // Ŵ̇ = −η (Ψ sᵀ + σ Ŵ) is never stored: its inner product with Ŵ
+        // follows from ⟨Ŵ_g, Ψ⟩ = (Ŵᵀ Ψ)_g and ‖Ŵ‖² (kept from the last
+        // step).
+        let norm2 = self.norm2;
+        let ws = s.dot(output);
+        let outward = -eta * (ws + sigma * norm2);
+        // On the ball's surface the outward radial part of Ŵ̇ is removed:
+        // Ŵ̇ − Ŵ ⟨Ŵ, Ŵ̇⟩/‖Ŵ‖².
+        let projected = norm2 >= bound * bound && outward > 0.0;
+        let radial = if projected { outward / norm2 } else { 0.0 };
+        // Ŵ + dt (Ŵ̇ − radial Ŵ) = c Ŵ − dt η Ψ sᵀ.
+        let c = 1.0 - dt * (eta * sigma + radial);
+        let (g0, g1) = (dt * eta * s[0], dt * eta * s[1]);
+        let mut lanes = [0.0; LANES];
+        let step = |a: &mut f64, b: &mut f64, x: f64| {
+            *a = c * *a - g0 * x;
+            *b = c * *b - g1 * x;
+            *a * *a + *b * *b
+        };
+        let tail = n - n % LANES;
+        let chunks = w0[..tail]
+            .chunks_exact_mut(LANES)
+            .zip(w1[..tail].chunks_exact_mut(LANES))
+            .zip(psi[..tail].chunks_exact(LANES));
+        for ((ca, cb), cx) in chunks {
+            for l in 0..LANES {
+                lanes[l] += step(&mut ca[l], &mut cb[l], cx[l]);
+            }
         }
-        self.weights += w_dot * dt;
+        for k in tail..n {
+            lanes[0] += step(&mut w0[k], &mut w1[k], psi[k]);
+        }
+        let new_norm2 = lanes.iter().sum::<f64>();
+        self.norm2 = new_norm2;
         // Forward Euler along the tangent still steps off the sphere by
         // O(dt²); put the weights back on it.
-        let norm = self.weights.norm();
-        if norm > bound {
-            self.weights *= bound / norm;
-            projected = true;
+        if new_norm2 > bound * bound {
+            self.weights *= bound / new_norm2.sqrt();
+            self.norm2 = self.weights.norm_squared();
+            return true;
         }
         projected
     }
 
     /// Frobenius norm ‖Ŵ‖ (logged to watch for drift).
     pub fn weight_norm(&self) -> f64 {
-        self.weights.norm()
+        self.norm2.sqrt()
     }
+}
+
+/// Partial sums a reduction keeps apart, so that its additions do not wait
+/// on each other (a 2401-term sum in one accumulator is bound by the
+/// latency of an addition, four times over).
+const LANES: usize = 4;
+
+/// (⟨a, x⟩, ⟨b, x⟩) over equal-length slices.
+fn dot_columns(a: &[f64], b: &[f64], x: &[f64]) -> (f64, f64) {
+    let (mut sa, mut sb) = ([0.0; LANES], [0.0; LANES]);
+    let chunks = a
+        .chunks_exact(LANES)
+        .zip(b.chunks_exact(LANES))
+        .zip(x.chunks_exact(LANES));
+    for ((ca, cb), cx) in chunks {
+        for l in 0..LANES {
+            sa[l] += ca[l] * cx[l];
+            sb[l] += cb[l] * cx[l];
+        }
+    }
+    let tail = a.len() - a.len() % LANES;
+    for k in tail..a.len() {
+        sa[0] += a[k] * x[k];
+        sb[0] += b[k] * x[k];
+    }
+    (sa.iter().sum(), sb.iter().sum())
+}
+
+/// (15) node by node: exp(−‖l − c_k‖² / (2 b²)) for each row c_k of
+/// `centres`.
+fn direct_basis(centres: &DMatrix<f64>, width: f64, input: &DVector<f64>) -> DVector<f64> {
+    let two_b2 = 2.0 * width * width;
+    DVector::from_fn(centres.nrows(), |k, _| {
+        let d2: f64 = input
+            .iter()
+            .zip(centres.row(k).iter())
+            .map(|(x, c)| (x - c) * (x - c))
+            .sum();
+        (-d2 / two_b2).exp()
+    })
+}
+
+/// A factor below this is taken as zero: every node whose Gaussian it
+/// enters is below it too (the other factors are at most 1), so those
+/// nodes are skipped whole. Far below the rounding of an output of order 1.
+const NEGLIGIBLE: f64 = 1e-16;
+
+/// (15) on a grid as a product of per-coordinate factors: node n has level
+/// digit d of n in base a along coordinate d ([`RbfNetwork::new`]), so
+/// Ψ_n = Π_d F[d][digit_d(n)] with F[d][k] = exp(−(l_d − c_k)² / (2 b²)).
+/// Built from the last coordinate to the first, each pass multiplies the
+/// nodes so far by the next coordinate's factors; a slab whose factor is
+/// negligible stays zero.
+fn grid_basis(params: &RbfParams, input: &DVector<f64>) -> DVector<f64> {
+    let a = params.nodes;
+    let two_b2 = 2.0 * params.width * params.width;
+    let levels: Vec<f64> = (0..a).map(|k| params.centre(k)).collect();
+    let total = params.node_count().expect("a validated node count");
+    let mut psi = DVector::zeros(total);
+    psi[0] = 1.0;
+    let mut filled = 1;
+    let mut factors = vec![0.0; a];
+    for d in (0..input.len()).rev() {
+        let x = input[d];
+        for (f, c) in factors.iter_mut().zip(&levels) {
+            let e = (-(x - c) * (x - c) / two_b2).exp();
+            *f = if e < NEGLIGIBLE { 0.0 } else { e };
+        }
+        // Node m of the coordinates done so far becomes nodes m a + k,
+        // from the last so that no prefix is overwritten before it is read.
+        for m in (0..filled).rev() {
+            let prefix = psi[m];
+            for (k, f) in factors.iter().enumerate() {
+                psi[m * a + k] = prefix * f;
+            }
+        }
+        filled *= a;
+    }
+    psi
 }
 
 #[cfg(test)]
@@ -204,6 +331,77 @@ mod tests {
             .node_count(),
             None
         );
+    }
+
+    #[test]
+    fn the_separable_grid_equals_the_direct_sum_of_every_node() {
+        let params = RbfParams {
+            centres: RbfCentres::Grid,
+            ..RbfParams::default()
+        };
+        let net = RbfNetwork::new(params.clone());
+        let mut rng_state = 0x2545_f491_4f6c_dd1du64;
+        let mut uniform = || {
+            rng_state ^= rng_state << 13;
+            rng_state ^= rng_state >> 7;
+            rng_state ^= rng_state << 17;
+            (rng_state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut worst: f64 = 0.0;
+        for trial in 0..200 {
+            // Inside the span, far outside it (where factors vanish), and
+            // at a centre exactly.
+            let scale = if trial % 4 == 3 { 20.0 } else { 3.0 };
+            let input = DVector::from_fn(4, |d, _| {
+                if trial == 0 {
+                    params.centre(d + 1)
+                } else {
+                    scale * (2.0 * uniform() - 1.0)
+                }
+            });
+            let direct = direct_basis(&net.centres, params.width, &input);
+            let separable = net.basis(&input);
+            assert_eq!(separable.len(), 2401);
+            worst = worst.max((direct - separable).amax());
+        }
+        assert!(worst <= 1e-12, "|Ψ_separable − Ψ_direct| up to {worst:e}");
+        // A grid over 3 coordinates of 5 levels, another layout of digits.
+        let odd = RbfParams {
+            nodes: 5,
+            inputs: 3,
+            centres: RbfCentres::Grid,
+            width: 0.7,
+            ..RbfParams::default()
+        };
+        let net = RbfNetwork::new(odd.clone());
+        let input = DVector::from_vec(vec![0.3, -1.1, 0.8]);
+        let d = (direct_basis(&net.centres, odd.width, &input) - net.basis(&input)).amax();
+        assert!(d <= 1e-12, "{d:e}");
+    }
+
+    #[test]
+    fn adaptation_is_17_inside_the_ball_and_stays_on_it_at_the_bound() {
+        let params = RbfParams {
+            nodes: 3,
+            weight_bound: 1.0,
+            ..RbfParams::default()
+        };
+        let mut net = RbfNetwork::new(params.clone());
+        let psi = DVector::from_vec(vec![0.5, 0.25, 0.125]);
+        let s = Vector2::new(0.01, -0.02);
+        assert!(!net.adapt(&psi, &s, 0.001));
+        // One Euler step of Ŵ̇ = −η Ψ sᵀ from zero.
+        let expected = DMatrix::from_fn(3, 2, |k, g| -params.eta * psi[k] * s[g] * 0.001);
+        assert!((net.weights() - &expected).amax() < 1e-18);
+        assert!((net.output(&psi) - expected.transpose() * &psi).norm() < 1e-18);
+        // Pushed outward for long enough, the weights reach the ball and
+        // stay on its surface.
+        let mut bounded = false;
+        for _ in 0..100_000 {
+            bounded |= net.adapt(&psi, &s, 0.001);
+        }
+        assert!(bounded);
+        assert!((net.weight_norm() - 1.0).abs() < 1e-12, "{}", net.weight_norm());
     }
 
     #[test]

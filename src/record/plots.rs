@@ -21,12 +21,14 @@ fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::io(path, std::io::Error::other(e.to_string()))
 }
 
-/// A statistic of runs at one point of the x axis.
+/// A statistic of runs at one point of the x axis: a centre (the mean,
+/// say) with an interval about it (its confidence interval), and every
+/// run's value.
 pub struct Spread {
     pub level: f64,
-    pub median: f64,
-    pub min: f64,
-    pub max: f64,
+    pub centre: f64,
+    pub low: f64,
+    pub high: f64,
     /// Every run's value, drawn as points.
     pub values: Vec<f64>,
 }
@@ -65,10 +67,11 @@ const TAB10: [RGBColor; 10] = [
     RGBColor(23, 190, 207),
 ];
 
-/// Side-by-side panels of medians (lines), min–max (bars) and runs (dots)
-/// against x, one colour per series; written as PNG to `path`. With
-/// `ticks`, x is categorical: spread `level` k is drawn at k and labelled
-/// `ticks[k]`.
+/// Side-by-side panels of centres (marks, joined by lines along a numeric
+/// x), intervals (bars) and runs (dots) against x, one colour per series;
+/// written as PNG to `path`. With `ticks`, x is categorical: spread
+/// `level` k is drawn at k and labelled `ticks[k]`, and the centres are
+/// not joined (categories have no order a line between them would mean).
 pub fn spread_figure(path: &Path, x_label: &str, ticks: Option<&[String]>, panels: &[Panel]) -> Result<()> {
     register_fonts();
     super::draw_atomic(path, |tmp| {
@@ -85,7 +88,7 @@ pub fn spread_figure(path: &Path, x_label: &str, ticks: Option<&[String]>, panel
             // With no finite value at all (no run settled, say) the axis
             // still spans something readable.
             let top = spreads()
-                .flat_map(|s| s.values.iter().cloned().chain([s.max]))
+                .flat_map(|s| s.values.iter().cloned().chain([s.high]))
                 .filter(|v| v.is_finite())
                 .fold(0.0, f64::max);
             // Headroom above the data for the legend.
@@ -130,12 +133,14 @@ pub fn spread_figure(path: &Path, x_label: &str, ticks: Option<&[String]>, panel
                 let shift = (k as f64 - (n as f64 - 1.0) / 2.0) * 0.15 * pad;
                 for s in &series.spreads {
                     let x = s.level + shift;
-                    if s.min.is_finite() && s.max.is_finite() {
+                    if s.low.is_finite() && s.high.is_finite() {
+                        let cap = 0.04 * pad;
                         chart
-                            .draw_series(std::iter::once(PathElement::new(
-                                vec![(x, s.min), (x, s.max)],
-                                colour.stroke_width(2),
-                            )))
+                            .draw_series([
+                                PathElement::new(vec![(x, s.low), (x, s.high)], colour.stroke_width(2)),
+                                PathElement::new(vec![(x - cap, s.low), (x + cap, s.low)], colour.stroke_width(2)),
+                                PathElement::new(vec![(x - cap, s.high), (x + cap, s.high)], colour.stroke_width(2)),
+                            ])
                             .map_err(|e| plot_error(path, e))?;
                     }
                     chart
@@ -147,23 +152,28 @@ pub fn spread_figure(path: &Path, x_label: &str, ticks: Option<&[String]>, panel
                         )
                         .map_err(|e| plot_error(path, e))?;
                 }
-                // The median line breaks where a level has no finite
-                // median (no run settled, say) rather than bridging it; a
-                // lone point gets a dot. An empty line keeps the legend
-                // entry of a series with no finite median at all.
-                let mut segments: Vec<&[Spread]> = series
-                    .spreads
-                    .split(|s| !s.median.is_finite())
-                    .filter(|run| !run.is_empty())
-                    .collect();
+                // Along a numeric x the centres' line breaks where a level
+                // has no finite centre (no run settled, say) rather than
+                // bridging it; categories are never joined. Every centre
+                // gets a mark. An empty line keeps the legend entry of a
+                // series with no finite centre at all.
+                let mut segments: Vec<&[Spread]> = if ticks.is_some() {
+                    series.spreads.chunks(1).filter(|s| s[0].centre.is_finite()).collect()
+                } else {
+                    series
+                        .spreads
+                        .split(|s| !s.centre.is_finite())
+                        .filter(|run| !run.is_empty())
+                        .collect()
+                };
                 if segments.is_empty() {
                     segments.push(&[]);
                 }
                 for (k, run) in segments.iter().enumerate() {
                     let drawn = chart
                         .draw_series(
-                            LineSeries::new(run.iter().map(|s| (s.level + shift, s.median)), colour.stroke_width(3))
-                                .point_size(if run.len() == 1 { 4 } else { 0 }),
+                            LineSeries::new(run.iter().map(|s| (s.level + shift, s.centre)), colour.stroke_width(3))
+                                .point_size(5),
                         )
                         .map_err(|e| plot_error(path, e))?;
                     if k == 0 {

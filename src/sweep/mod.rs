@@ -1,10 +1,12 @@
 //! Sweeps: one closed-loop run per point of a grid — the product of axes,
 //! each a scenario key and the values it takes, times seeds — in parallel
 //! over the cores, one CSV row each ([`table`]); shards for cluster job
-//! arrays and a merge that joins their CSVs; a figure of the worst
-//! containment error and the settling time ([`plot`]).
+//! arrays and a merge that joins their CSVs; each point's statistics over
+//! its seeds with Student-t intervals ([`stats`], sweep_summary.csv); a
+//! figure of them ([`plot`]).
 
 mod plot;
+mod stats;
 mod table;
 
 use std::sync::{Arc, Mutex};
@@ -16,6 +18,7 @@ use crate::scenario::{Override, Scenario, plain_value};
 use crate::sim::{self, Analytic, Discard, Measurement, RunReport};
 
 pub use plot::plot;
+pub use stats::{MetricStats, PointSummary, summarise, summary_columns, summary_csv, t_975};
 pub use table::{merge, read_csv, to_csv};
 
 /// One axis of a sweep: a dotted scenario key and the values it takes, as
@@ -71,70 +74,124 @@ fn split_values(list: &str) -> Vec<String> {
     out
 }
 
-/// What is measured of one run: the columns of sweep.csv after the axes,
-/// the seed and the status.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct RunMetrics {
-    /// Over followers, m (NaN when the run failed).
-    pub max_final_containment_error_m: f64,
+/// Declares [`RunMetrics`] and [`METRICS`] from one list, so that a
+/// metric's field, column name and kind are written once.
+macro_rules! run_metrics {
+    ($( $(#[doc = $doc:literal])* $field:ident: $kind:ident, )*) => {
+        /// What is measured of one run: the columns of sweep.csv after the
+        /// axes, the seed and the status (NaN where a run has no value: it
+        /// failed, or a follower never settled, say).
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub struct RunMetrics {
+            $( $(#[doc = $doc])* pub $field: f64, )*
+        }
+
+        impl Default for RunMetrics {
+            /// NaN everywhere: a run that did not finish.
+            fn default() -> Self {
+                Self { $( $field: f64::NAN, )* }
+            }
+        }
+
+        /// Every metric column of sweep.csv, in order.
+        pub const METRICS: &[Metric] = &[
+            $( Metric { name: stringify!($field), kind: MetricKind::$kind, get: |m| m.$field, set: |m, v| m.$field = v }, )*
+        ];
+    };
+}
+
+/// Whether a metric is a count (written as an integer) or a measure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MetricKind {
+    Measure,
+    Count,
+}
+
+/// One metric column: its name in sweep.csv and how to read and set it.
+#[derive(Clone, Copy)]
+pub struct Metric {
+    pub name: &'static str,
+    pub kind: MetricKind,
+    pub get: fn(&RunMetrics) -> f64,
+    pub set: fn(&mut RunMetrics, f64),
+}
+
+impl std::fmt::Debug for Metric {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Metric({})", self.name)
+    }
+}
+
+run_metrics! {
+    /// The worst follower's RMS of the true containment error over the
+    /// scenario's window (`[metrics] window`), m.
+    max_steady_containment_rms_m: Measure,
+    /// The worst follower's 95th percentile of it, m.
+    max_steady_containment_p95_m: Measure,
+    /// The worst follower's largest value of it, m.
+    max_steady_containment_max_m: Measure,
+    /// The least fraction of the window any follower spent in the hull.
+    min_steady_time_in_hull: Measure,
+    /// RMS over followers of their RMS true image error over the window, px.
+    rms_steady_image_error_px: Measure,
+    /// RMS over followers of their RMS measured image error over the
+    /// window, px.
+    rms_steady_measured_image_error_px: Measure,
+    /// Over followers, at the end of the run, m.
+    max_final_containment_error_m: Measure,
     /// Over followers, s; NaN if a follower ends outside the hull.
-    pub max_hull_entry_time_s: f64,
-    /// RMS over followers of the RMS image error of the run's second half, px.
-    pub rms_image_error_px: f64,
-    pub lost_measurements: usize,
-    /// Over followers, s; NaN if a follower's ‖e‖ is not below 1 px at the end.
-    pub max_image_settling_time_s: f64,
+    max_hull_entry_time_s: Measure,
+    /// RMS over followers of the RMS measured image error of the run's
+    /// second half (its control steps), px.
+    rms_image_error_px: Measure,
+    lost_measurements: Count,
+    /// Over followers, s; NaN if a follower's true ‖e‖ is not below 1 px
+    /// at the end.
+    max_image_settling_time_s: Measure,
     /// The closest any two markers came, m.
-    pub min_marker_distance_m: f64,
-    pub path_crossings: usize,
+    min_marker_distance_m: Measure,
+    path_crossings: Count,
     /// Σ over followers of ∫ ‖τ‖² dt, N²·m²·s.
-    pub control_effort: f64,
+    control_effort: Measure,
     /// Over followers and joints, N·m.
-    pub max_peak_torque_nm: f64,
+    max_peak_torque_nm: Measure,
     /// Σ over followers of the torque's total variation, N·m.
-    pub torque_variation_nm: f64,
+    torque_variation_nm: Measure,
     /// Σ over followers of the control steps the actuators' limits cut.
-    pub saturated_steps: usize,
+    saturated_steps: Count,
 }
 
 impl RunMetrics {
     pub fn of(report: &RunReport) -> Self {
         let f = &report.followers;
         // The worst follower's, NaN where any follower has none.
-        let worst = |value: &dyn Fn(&sim::FollowerReport) -> Option<f64>| {
-            f.iter().map(|x| value(x).unwrap_or(f64::NAN)).fold(0.0, |a: f64, b| {
-                if a.is_nan() || b.is_nan() { f64::NAN } else { a.max(b) }
+        let worst = |value: &dyn Fn(&sim::FollowerReport) -> Option<f64>, pick: fn(f64, f64) -> f64, start: f64| {
+            f.iter().map(|x| value(x).unwrap_or(f64::NAN)).fold(start, |a: f64, b| {
+                if a.is_nan() || b.is_nan() { f64::NAN } else { pick(a, b) }
             })
         };
+        let rms_over_followers = |value: &dyn Fn(&sim::FollowerReport) -> Option<f64>| {
+            (f.iter().map(|x| value(x).unwrap_or(f64::NAN).powi(2)).sum::<f64>() / f.len() as f64).sqrt()
+        };
+        let steady = |x: &sim::FollowerReport| x.steady;
         RunMetrics {
+            max_steady_containment_rms_m: worst(&|x| steady(x).containment_rms_m, f64::max, 0.0),
+            max_steady_containment_p95_m: worst(&|x| steady(x).containment_p95_m, f64::max, 0.0),
+            max_steady_containment_max_m: worst(&|x| steady(x).containment_max_m, f64::max, 0.0),
+            min_steady_time_in_hull: worst(&|x| steady(x).time_in_hull, f64::min, 1.0),
+            rms_steady_image_error_px: rms_over_followers(&|x| steady(x).image_error_rms_px),
+            rms_steady_measured_image_error_px: rms_over_followers(&|x| steady(x).measured_image_error_rms_px),
             max_final_containment_error_m: f.iter().map(|x| x.final_containment_error_m).fold(0.0, f64::max),
-            max_hull_entry_time_s: worst(&|x| x.hull_entry_time_s),
-            rms_image_error_px: (f.iter().map(|x| x.rms_image_error_last_half_px.powi(2)).sum::<f64>()
-                / f.len() as f64)
-                .sqrt(),
-            lost_measurements: f.iter().map(|x| x.lost_measurements).sum(),
-            max_image_settling_time_s: worst(&|x| x.image_settling_time_s),
+            max_hull_entry_time_s: worst(&|x| x.hull_entry_time_s, f64::max, 0.0),
+            rms_image_error_px: rms_over_followers(&|x| Some(x.rms_image_error_last_half_px)),
+            lost_measurements: f.iter().map(|x| x.lost_measurements).sum::<usize>() as f64,
+            max_image_settling_time_s: worst(&|x| x.image_settling_time_s, f64::max, 0.0),
             min_marker_distance_m: report.min_marker_distance.as_ref().map_or(f64::NAN, |m| m.distance_m),
-            path_crossings: report.path_crossings,
+            path_crossings: report.path_crossings as f64,
             control_effort: f.iter().map(|x| x.control_effort).sum(),
             max_peak_torque_nm: f.iter().map(|x| x.peak_torque_nm).fold(0.0, f64::max),
             torque_variation_nm: f.iter().map(|x| x.torque_variation_nm).sum(),
-            saturated_steps: f.iter().map(|x| x.saturated_steps).sum(),
-        }
-    }
-
-    /// NaN everywhere: a run that did not finish.
-    fn failed() -> Self {
-        RunMetrics {
-            max_final_containment_error_m: f64::NAN,
-            max_hull_entry_time_s: f64::NAN,
-            rms_image_error_px: f64::NAN,
-            max_image_settling_time_s: f64::NAN,
-            min_marker_distance_m: f64::NAN,
-            control_effort: f64::NAN,
-            max_peak_torque_nm: f64::NAN,
-            torque_variation_nm: f64::NAN,
-            ..RunMetrics::default()
+            saturated_steps: f.iter().map(|x| x.saturated_steps).sum::<usize>() as f64,
         }
     }
 }
@@ -255,7 +312,7 @@ fn one_run(sc: &Scenario, spec: &SweepSpec, point: &GridPoint) -> SweepRow {
     })();
     let (status, metrics) = match result {
         Ok(r) => ("ok".to_string(), RunMetrics::of(&r)),
-        Err(e) => (e.to_string(), RunMetrics::failed()),
+        Err(e) => (e.to_string(), RunMetrics::default()),
     };
     SweepRow {
         values: point.values.iter().map(|v| plain_value(v)).collect(),

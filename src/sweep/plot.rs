@@ -1,20 +1,16 @@
-//! sweep.png: the worst follower's final containment error and the
-//! image-error settling time against the first axis, one line per value
-//! of the second (medians; bars: min–max over seeds; dots: every run).
+//! sweep.png: each point's mean over its seeds with its 95 % Student-t
+//! interval (bars; dots: every run; a third axis's values pooled) of the worst follower's steady-state
+//! containment error and of the true image error, against the first axis,
+//! one series per value of the second. A numeric first axis is drawn to
+//! scale with the means joined; any other (a law, a centre layout) as
+//! categories, points with their bars, not joined.
 
 use std::path::Path;
 
-use super::SweepRow;
+use super::stats::MetricStats;
+use super::{METRICS, SweepRow};
 use crate::error::Result;
 use crate::record::plots::{Panel, Series, Spread, spread_figure};
-
-fn median(sorted: &[f64]) -> f64 {
-    match sorted.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => sorted[n / 2],
-        n => 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]),
-    }
-}
 
 /// Distinct values in order of first appearance.
 fn distinct<'a>(values: impl Iterator<Item = &'a String>) -> Vec<String> {
@@ -31,10 +27,14 @@ fn distinct<'a>(values: impl Iterator<Item = &'a String>) -> Vec<String> {
 pub fn plot(path: &Path, keys: &[String], rows: &[SweepRow]) -> Result<()> {
     let first = distinct(rows.iter().filter_map(|r| r.values.first()));
     let second = distinct(rows.iter().filter_map(|r| r.values.get(1)));
-    // A numeric first axis is drawn to scale; any other, as categories.
     let numeric: Option<Vec<f64>> = first.iter().map(|v| v.parse::<f64>().ok()).collect();
     let level = |k: usize| numeric.as_ref().map_or(k as f64, |x| x[k]);
-    let series = |value: &dyn Fn(&SweepRow) -> f64| -> Vec<Series> {
+    let series = |metric: &str, scale: f64| -> Vec<Series> {
+        let get = METRICS
+            .iter()
+            .find(|m| m.name == metric)
+            .expect("a metric of sweep.csv")
+            .get;
         let lines: Vec<Option<&String>> = if second.is_empty() {
             vec![None]
         } else {
@@ -46,35 +46,39 @@ pub fn plot(path: &Path, keys: &[String], rows: &[SweepRow]) -> Result<()> {
                 let spreads = first
                     .iter()
                     .enumerate()
-                    .map(|(k, x)| {
-                        let mut values: Vec<f64> = rows
+                    .filter_map(|(k, x)| {
+                        // The runs at this x and line: a point's seeds (with
+                        // a third axis, its values pooled).
+                        let values: Vec<f64> = rows
                             .iter()
                             .filter(|r| r.values.first() == Some(x) && r.values.get(1) == line)
-                            .map(value)
+                            .map(|r| get(&r.metrics) * scale)
                             .collect();
-                        values.sort_by(f64::total_cmp);
-                        let finite: Vec<f64> = values.iter().cloned().filter(|v| v.is_finite()).collect();
-                        Spread {
-                            level: level(k),
-                            median: median(&finite),
-                            min: finite.first().copied().unwrap_or(f64::NAN),
-                            max: finite.last().copied().unwrap_or(f64::NAN),
-                            values,
+                        if values.is_empty() {
+                            return None;
                         }
+                        let stats = MetricStats::of(&values);
+                        Some(Spread {
+                            level: level(k),
+                            centre: stats.mean,
+                            low: stats.ci95[0],
+                            high: stats.ci95[1],
+                            values,
+                        })
                     })
                     .collect();
                 Series {
                     label: match line {
                         Some(v) => format!("{} = {v}", keys[1]),
-                        None => "median (bars: min–max over seeds)".into(),
+                        None => "mean (bars: 95 % interval over seeds)".into(),
                     },
                     spreads,
                 }
             })
             .collect()
     };
-    let containment = series(&|r| r.metrics.max_final_containment_error_m * 1e3);
-    let settling = series(&|r| r.metrics.max_image_settling_time_s);
+    let containment = series("max_steady_containment_rms_m", 1e3);
+    let image = series("rms_steady_image_error_px", 1.0);
     let x_label = keys.first().map_or("run", String::as_str);
     spread_figure(
         path,
@@ -82,14 +86,14 @@ pub fn plot(path: &Path, keys: &[String], rows: &[SweepRow]) -> Result<()> {
         numeric.is_none().then_some(first.as_slice()),
         &[
             Panel {
-                title: "final containment error (worst follower)",
+                title: "steady containment error (worst follower, RMS)",
                 y_label: "error (mm)",
                 series: &containment,
             },
             Panel {
-                title: "image-error settling time (last follower)",
-                y_label: "time (s)",
-                series: &settling,
+                title: "true image error (RMS over followers)",
+                y_label: "error (px)",
+                series: &image,
             },
         ],
     )

@@ -1,29 +1,17 @@
 //! sweep.csv: a column per varied key (named by the key), `seed`,
-//! `status`, the metrics of [`RunMetrics`], `wall_s`; cells holding a
-//! comma or a quote are quoted as RFC 4180 says. Read back for `sweep
-//! merge`, which joins shards.
+//! `status`, the metrics of [`METRICS`], `wall_s`; cells holding a comma or
+//! a quote are quoted as RFC 4180 says. Read back for `sweep merge`, which
+//! joins shards, by column name: a file written before a metric existed
+//! reads with that metric empty.
 
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::{RunMetrics, SweepRow};
+use super::{METRICS, MetricKind, RunMetrics, SweepRow};
 use crate::error::{Error, Result};
 
-/// The metric columns, in order.
-pub const METRIC_COLUMNS: [&str; 12] = [
-    "max_final_containment_error_m",
-    "max_hull_entry_time_s",
-    "rms_image_error_px",
-    "lost_measurements",
-    "max_image_settling_time_s",
-    "min_marker_distance_m",
-    "path_crossings",
-    "control_effort",
-    "max_peak_torque_nm",
-    "torque_variation_nm",
-    "saturated_steps",
-    "wall_s",
-];
+/// The column after the metrics: the run's wall time, s.
+pub const WALL_COLUMN: &str = "wall_s";
 
 fn quoted(cell: &str) -> String {
     if cell.contains([',', '"', '\n']) {
@@ -51,30 +39,25 @@ fn cells(line: &str) -> Vec<String> {
     out
 }
 
-fn num(v: f64) -> String {
+/// Shortest representation that round-trips; NaN (no value) as an empty
+/// cell.
+pub(super) fn num(v: f64) -> String {
     if v.is_finite() { format!("{v}") } else { String::new() }
 }
 
 impl SweepRow {
     fn csv(&self) -> String {
-        let m = &self.metrics;
         let mut cells: Vec<String> = self.values.iter().map(|v| quoted(v)).collect();
         cells.push(self.seed.to_string());
         cells.push(quoted(&self.status.replace('\n', " ")));
-        cells.extend([
-            num(m.max_final_containment_error_m),
-            num(m.max_hull_entry_time_s),
-            num(m.rms_image_error_px),
-            m.lost_measurements.to_string(),
-            num(m.max_image_settling_time_s),
-            num(m.min_marker_distance_m),
-            m.path_crossings.to_string(),
-            num(m.control_effort),
-            num(m.max_peak_torque_nm),
-            num(m.torque_variation_nm),
-            m.saturated_steps.to_string(),
-            num(self.wall_s),
-        ]);
+        for metric in METRICS {
+            let v = (metric.get)(&self.metrics);
+            cells.push(match metric.kind {
+                MetricKind::Count if v.is_finite() => format!("{}", v as u64),
+                _ => num(v),
+            });
+        }
+        cells.push(num(self.wall_s));
         cells.join(",")
     }
 }
@@ -84,7 +67,8 @@ pub fn header(keys: &[String]) -> String {
     let mut cells: Vec<String> = keys.iter().map(|k| quoted(k)).collect();
     cells.push("seed".into());
     cells.push("status".into());
-    cells.extend(METRIC_COLUMNS.iter().map(|c| c.to_string()));
+    cells.extend(METRICS.iter().map(|m| m.name.to_string()));
+    cells.push(WALL_COLUMN.into());
     cells.join(",")
 }
 
@@ -108,16 +92,31 @@ pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<SweepRow>)> {
     };
     let mut lines = text.lines();
     let head = cells(lines.next().unwrap_or(""));
-    let axes = head.iter().position(|c| c == "seed").unwrap_or(head.len());
-    let expected: Vec<&str> = ["seed", "status"].into_iter().chain(METRIC_COLUMNS).collect();
-    if head.len() != axes + expected.len() || head[axes..] != expected[..] {
-        return Err(bad(
+    let not_a_sweep = |why: String| {
+        bad(
             1,
             format!(
-                "not a sweep.csv: the header must be the varied keys, then `{}`",
-                expected.join(",")
+                "not a sweep.csv ({why}): the header must be the varied keys, then `seed,status`, then metric columns \
+                 ({}) and `{WALL_COLUMN}`",
+                METRICS.iter().map(|m| m.name).collect::<Vec<_>>().join(", ")
             ),
-        ));
+        )
+    };
+    let axes = head
+        .iter()
+        .position(|c| c == "seed")
+        .ok_or_else(|| not_a_sweep("no `seed` column".into()))?;
+    if head.get(axes + 1).map(String::as_str) != Some("status") {
+        return Err(not_a_sweep("`status` must follow `seed`".into()));
+    }
+    // Each column after `status`: a metric (by index), or the wall time.
+    let mut columns: Vec<Option<usize>> = Vec::new();
+    for name in &head[axes + 2..] {
+        match METRICS.iter().position(|m| m.name == name) {
+            Some(k) => columns.push(Some(k)),
+            None if name == WALL_COLUMN => columns.push(None),
+            None => return Err(not_a_sweep(format!("unknown column `{name}`"))),
+        }
     }
     let keys = head[..axes].to_vec();
     let rows = lines
@@ -137,26 +136,21 @@ pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<SweepRow>)> {
                     s.parse().map_err(|_| bad_cell(s))
                 }
             };
-            let count = |s: &str| -> Result<usize> { s.parse().map_err(|_| bad_cell(s)) };
-            let m = &c[axes + 2..];
+            let mut metrics = RunMetrics::default();
+            let mut wall_s = f64::NAN;
+            for (cell, column) in c[axes + 2..].iter().zip(&columns) {
+                let v = number(cell)?;
+                match column {
+                    Some(k) => (METRICS[*k].set)(&mut metrics, v),
+                    None => wall_s = v,
+                }
+            }
             Ok(SweepRow {
                 values: c[..axes].to_vec(),
                 seed: c[axes].parse().map_err(|_| bad_cell(&c[axes]))?,
                 status: c[axes + 1].clone(),
-                metrics: RunMetrics {
-                    max_final_containment_error_m: number(&m[0])?,
-                    max_hull_entry_time_s: number(&m[1])?,
-                    rms_image_error_px: number(&m[2])?,
-                    lost_measurements: count(&m[3])?,
-                    max_image_settling_time_s: number(&m[4])?,
-                    min_marker_distance_m: number(&m[5])?,
-                    path_crossings: count(&m[6])?,
-                    control_effort: number(&m[7])?,
-                    max_peak_torque_nm: number(&m[8])?,
-                    torque_variation_nm: number(&m[9])?,
-                    saturated_steps: count(&m[10])?,
-                },
-                wall_s: number(&m[11])?,
+                metrics,
+                wall_s,
             })
         })
         .collect::<Result<Vec<_>>>()?;
@@ -228,9 +222,9 @@ mod tests {
             status: "F1 at t = 1 s: τ, not finite".into(),
             metrics: RunMetrics {
                 max_final_containment_error_m: 0.001,
-                max_hull_entry_time_s: f64::NAN,
-                lost_measurements: 7,
-                path_crossings: 2,
+                max_steady_containment_rms_m: 0.002,
+                lost_measurements: 7.0,
+                path_crossings: 2.0,
                 ..RunMetrics::default()
             },
             wall_s: 1.5,
@@ -244,8 +238,33 @@ mod tests {
         let back = &rows[0];
         assert_eq!((&back.values, back.seed, &back.status), (&row.values, 3, &row.status));
         assert!(back.metrics.max_hull_entry_time_s.is_nan());
-        assert_eq!(back.metrics.lost_measurements, 7);
+        assert_eq!(back.metrics, row.metrics);
+        assert_eq!(back.wall_s, 1.5);
         std::fs::write(&path, "noise_kind,noise,seed\n").unwrap();
         assert!(read_csv(&path).unwrap_err().to_string().contains("not a sweep.csv"));
+        std::fs::write(&path, "noise,seed,status,bogus\n").unwrap();
+        assert!(
+            read_csv(&path)
+                .unwrap_err()
+                .to_string()
+                .contains("unknown column `bogus`")
+        );
+    }
+
+    #[test]
+    fn a_sweep_csv_from_before_a_metric_existed_reads_with_that_metric_empty() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sweep.csv");
+        std::fs::write(
+            &path,
+            "noise.centroid_sigma_px,seed,status,max_final_containment_error_m,lost_measurements,wall_s\n1,0,ok,0.002,3,4.5\n",
+        )
+        .unwrap();
+        let (keys, rows) = read_csv(&path).unwrap();
+        assert_eq!(keys, ["noise.centroid_sigma_px"]);
+        assert_eq!(rows[0].metrics.max_final_containment_error_m, 0.002);
+        assert_eq!(rows[0].metrics.lost_measurements, 3.0);
+        assert!(rows[0].metrics.max_steady_containment_rms_m.is_nan());
+        assert_eq!(rows[0].wall_s, 4.5);
     }
 }
