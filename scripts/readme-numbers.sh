@@ -1,118 +1,125 @@
 #!/usr/bin/env bash
 # Re-measures the figures README.md quotes, section by section, into
-# $OUT (default /tmp/readme-numbers). Each section prints what the README
-# table or sentence holds; compare and update by hand.
+# $OUT (default /tmp/readme-numbers), and prints each table as the README
+# holds it (scripts/summary-table.py over the sweep's sweep_summary.csv).
 #
 #   scripts/readme-numbers.sh [SECTION ...]
-#   sections: main noise analytic rbf calibration torque large jitter latency
-#             (default: all; `latency` and `jitter` take ~8 and ~5 minutes
-#             on 2 cores, the rest about 4 together)
+#   sections: main rbf paths calibration jitter latency lens laws large
+#             (default: all; on 2 cores about 5 minutes for the analytic
+#             ones together, and for the rendered ones: main 2, calibration
+#             4, jitter 5, latency 9, lens 2, laws 18, large 3 minutes)
+#
+# Every study runs 62 s and is judged over [20, 62] s, the window paper.toml
+# declares ([metrics] window = [20.0]): a whole period of both leaders (20.9
+# and 41.9 s) after the transient. Noise-free runs are deterministic, so
+# they take one seed; noisy ones three (ten for the noise paths).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --quiet
 bin=target/release/stereoservo
 out=${OUT:-/tmp/readme-numbers}
 mkdir -p "$out"
-summ() { python3 scripts/summarise.py "$@"; }
+table() { python3 scripts/summary-table.py "$@"; }
+sweep() { # DIR ARGS... : a fresh 62 s sweep into $out/DIR
+    local dir=$out/$1; shift
+    rm -rf "$dir"
+    "$bin" sweep --quiet --duration 62 --jobs 2 --out "$dir" "$@"
+}
 run() { # DIR ARGS... : a fresh run into $out/DIR
     local dir=$out/$1; shift
     rm -rf "$dir"
-    "$bin" run --quiet --out "$dir" "$@"
+    "$bin" run --quiet --no-mcap --out "$dir" "$@"
 }
-sweep_table() { # DIR : the sweep's rows, worst containment in mm
+steady() { # DIR : the run's steady figures per follower
     python3 - "$1" <<'PY'
-import csv, sys
-rows = list(csv.DictReader(open(sys.argv[1] + "/sweep.csv")))
-keys = [k for k in rows[0] if k not in ("seed",) and k.split(".")[0] in ("noise", "controller", "plant", "camera", "duration", "seed")]
-for r in rows:
-    head = " ".join(f"{k}={r[k]}" for k in list(r)[: list(r).index("seed")])
-    mm = float(r["max_final_containment_error_m"] or "nan") * 1e3
-    print(f"{head} seed={r['seed']} {r['status']}: worst {mm:.2f} mm, last hull entry {r['max_hull_entry_time_s']} s, "
-          f"rms e {float(r['rms_image_error_px']):.2f} px, settle {r['max_image_settling_time_s'] or '-'} s, "
-          f"peak tau {float(r['max_peak_torque_nm']):.0f}, wall {float(r['wall_s']):.1f} s")
+import json, sys
+s = json.load(open(sys.argv[1] + "/summary.json"))
+mm = lambda v: "-" if v is None else f"{v * 1e3:.3f}"
+print(f"window {s['metrics_window_s']} s, wall {s['timing']['wall_s']:.1f} s ({s['timing']['realtime_factor']:.2f}x)")
+for f in s["followers"]:
+    print(f"  {f['id']}: final {mm(f['final_containment_error_m'])} mm, steady RMS {mm(f['steady_containment_rms_m'])} "
+          f"p95 {mm(f['steady_containment_p95_m'])} max {mm(f['steady_containment_max_m'])} mm, in hull "
+          f"{f['steady_time_in_hull']}, true |e| {f['steady_image_error_rms_px']} px, settle {f['image_settling_time_s']} s, "
+          f"hull entry {f['hull_entry_time_s']} s, peak tau {f['peak_torque_nm']:.0f}")
 PY
 }
 
-main() { # the first table and "Numbers": `cargo run --release`
-    run main --no-mcap
-    summ "paper rendered 20 s" "$out/main"
+main() { # the first table (`cargo run --release`), and the same run over 62 s
+    run main
+    steady "$out/main"
+    run main62 --duration 62
+    steady "$out/main62"
 }
-noise() {
-    run noise1 --no-mcap --noise-px 1 --duration 10
-    run pixel8 --no-mcap --pixel-sigma 8 --duration 10
-    summ "rendered --noise-px 1, 10 s" "$out/noise1" "rendered --pixel-sigma 8, 10 s" "$out/pixel8"
+rbf() { # centre layouts, analytic; one job at a time, for the wall times
+    rm -rf "$out/rbf0" "$out/rbf1"
+    "$bin" sweep --quiet --duration 62 --jobs 1 --out "$out/rbf0" --measure analytic --seeds 1 \
+        --vary controller.rbf_centres=diagonal,grid --vary controller.rbf_nodes=3,4,5,7
+    table "$out/rbf0" max_steady_containment_rms_m max_steady_containment_max_m max_peak_torque_nm torque_variation_nm wall_s
+    "$bin" sweep --quiet --duration 62 --jobs 1 --out "$out/rbf1" --measure analytic --seeds 5 --noise-px 1 \
+        --vary controller.rbf_centres=diagonal,grid --vary controller.rbf_nodes=3,4,5,7
+    table "$out/rbf1" max_steady_containment_rms_m max_steady_containment_max_m max_peak_torque_nm torque_variation_nm
+    sweep rbf-bounds --measure analytic --seeds 1 --vary controller.law=paper,oracle --vary controller.rbf=true,false
+    table "$out/rbf-bounds" max_steady_containment_rms_m max_steady_containment_max_m
 }
-vs_sweep() { # MEASURE: 1 px of jitter, 20 s, 3 seeds
-    rm -rf "$out/vs-$1"
-    "$bin" sweep --quiet --out "$out/vs-$1" --measure "$1" --noise-px 1 --seeds 3 --duration 20 --jobs 2
-    echo "$1 at 1 px, 20 s:"
-    sweep_table "$out/vs-$1"
-}
-analytic() {
-    run analytic --no-mcap --measure analytic
-    run analytic-norbf --no-mcap --measure analytic --no-rbf
-    summ "analytic" "$out/analytic" "analytic --no-rbf" "$out/analytic-norbf"
-    vs_sweep analytic
-    vs_sweep rendered
-}
-rbf() {
-    for c in diagonal grid; do
-        run rbf-$c --no-mcap --measure analytic --set controller.rbf_centres=$c
-        run rbf-$c-off --no-mcap --measure analytic --set controller.rbf_centres=$c --no-rbf
-        summ "$c on" "$out/rbf-$c" "$c off" "$out/rbf-$c-off"
-    done
+paths() { # the noise paths taken apart, analytic, 1 px, 10 seeds
+    sweep paths --measure analytic --seeds 10 --noise-px 1 --vary controller.desired=taught,true \
+        --vary controller.feedback=measured,true --vary controller.velocity=estimated,exact
+    table "$out/paths" max_steady_containment_rms_m max_steady_containment_max_m rms_steady_image_error_px \
+        rms_steady_measured_image_error_px
 }
 calibration() {
-    for v in focal_scale=0.95 focal_scale=1.05 baseline_scale=0.9 baseline_scale=1.1; do
-        for d in taught model; do
-            run cal-$v-$d --no-mcap --measure analytic --set noise.$v --set controller.desired=$d
-            summ "analytic $v $d" "$out/cal-$v-$d"
-        done
-    done
-    rm -rf "$out/cal-rendered"
-    "$bin" sweep --quiet --out "$out/cal-rendered" --vary noise.focal_scale=0.95,1.05 --seeds 1 --duration 10 --jobs 2
-    sweep_table "$out/cal-rendered"
-    rm -rf "$out/cal-rendered-b"
-    "$bin" sweep --quiet --out "$out/cal-rendered-b" --vary noise.baseline_scale=0.9,1.1 --seeds 1 --duration 10 --jobs 2
-    sweep_table "$out/cal-rendered-b"
+    sweep cal-f --measure analytic --seeds 1 --vary noise.focal_scale=1,0.95,1.05 --vary controller.desired=taught,model
+    table "$out/cal-f"
+    sweep cal-b --measure analytic --seeds 1 --vary noise.baseline_scale=0.9,1.1 --vary controller.desired=taught,model
+    table "$out/cal-b"
+    sweep cal-rendered-f --seeds 1 --vary noise.focal_scale=1,0.95,1.05
+    table "$out/cal-rendered-f"
+    sweep cal-rendered-b --seeds 1 --vary noise.baseline_scale=0.9,1.1
+    table "$out/cal-rendered-b"
 }
-torque() { # accel_filter_s: raw (0) against the default, 0 / 1 px, dt 1 / 0.5 ms
-    for dt in 0.001 0.0005; do
-        for px in 0 1; do
-            for f in 0 default; do
-                local set=(--set dt=$dt)
-                [ "$f" = 0 ] && set+=(--set controller.accel_filter_s=0)
-                run tau-$dt-$px-$f --no-mcap --measure analytic --noise-px $px "${set[@]}"
-                echo -n "dt $dt, $px px, accel_filter_s $f: "
-                python3 scripts/tau-std.py "$out/tau-$dt-$px-$f"
-                summ "  " "$out/tau-$dt-$px-$f" | sed -n 1p
-            done
-        done
+jitter() { # centroid jitter through pixels
+    sweep jitter0 --seeds 1 --noise-px 0
+    sweep jitter --seeds 3 --noise-px 0.5,1,2,4
+    table "$out/jitter0" max_steady_containment_rms_m max_steady_containment_max_m rms_steady_image_error_px max_peak_torque_nm
+    table "$out/jitter" max_steady_containment_rms_m max_steady_containment_max_m rms_steady_image_error_px max_peak_torque_nm
+}
+latency() { # latency x jitter through pixels
+    sweep latency0 --seeds 1 --vary noise.latency_frames=0,2,5 --vary noise.centroid_sigma_px=0
+    sweep latency --seeds 3 --vary noise.latency_frames=0,2,5 --vary noise.centroid_sigma_px=1,2
+    table "$out/latency0"
+    table "$out/latency"
+    echo "figure: $out/latency/sweep.png"
+}
+lens() {
+    sweep lens --scenario wide_lens --seeds 1 --vary 'noise.assumed_distortion=[-0.28,0.09,0.0008,-0.0005,0.0],[0,0,0,0,0]'
+    table "$out/lens"
+    sweep lens-analytic --scenario wide_lens --measure analytic --seeds 1 \
+        --vary 'noise.assumed_distortion=[-0.28,0.09,0.0008,-0.0005,0.0],[0,0,0,0,0]' --vary noise.principal_point_error=[0,0],[5,0]
+    table "$out/lens-analytic"
+    sweep lens-none --scenario wide_lens --measure analytic --seeds 1 --vary camera.distortion=[0,0,0,0,0]
+    table "$out/lens-none"
+}
+laws() {
+    local laws=paper,smc_integral,computed_torque,pd_gravity,kinematic,oracle
+    sweep laws-analytic --measure analytic --seeds 1 --vary controller.law=$laws --vary controller.velocity=estimated,exact
+    table "$out/laws-analytic" max_steady_containment_rms_m max_steady_containment_max_m max_peak_torque_nm control_effort
+    sweep laws0 --seeds 1 --vary controller.law=$laws --vary noise.centroid_sigma_px=0
+    sweep laws --seeds 3 --vary controller.law=$laws --vary noise.centroid_sigma_px=1,2
+    for d in laws0 laws; do
+        table "$out/$d" max_steady_containment_rms_m max_steady_containment_max_m min_steady_time_in_hull \
+            control_effort max_peak_torque_nm
     done
-    run tau-limit --no-mcap --measure analytic --set plant.torque_limit=40
-    summ "torque_limit 40" "$out/tau-limit"
-    python3 -c "import json; s=json.load(open('$out/tau-limit/summary.json')); print('saturated_steps', s['saturated_steps'], [f['saturated_steps'] for f in s['followers']])"
+    echo "figure: $out/laws/sweep.png"
 }
 large() {
-    run large-analytic --no-mcap --measure analytic --scenario large
-    summ "large analytic" "$out/large-analytic" | sed -n 1,3p
-    run large-rendered --no-mcap --scenario large
-    summ "large rendered" "$out/large-rendered" | sed -n 1,3p
-}
-jitter() {
-    rm -rf "$out/jitter"
-    "$bin" sweep --quiet --out "$out/jitter" --noise-px 0,0.5,1,2,4 --seeds 3 --duration 10 --jobs 2
-    sweep_table "$out/jitter"
-}
-latency() {
-    rm -rf "$out/latency"
-    "$bin" sweep --quiet --out "$out/latency" --vary noise.latency_frames=0,2,5 --vary noise.centroid_sigma_px=0,1,2 --seeds 3 --duration 10 --jobs 2
-    sweep_table "$out/latency"
-    echo "figure: $out/latency/sweep.png"
+    run large-analytic --measure analytic --scenario large --duration 62
+    steady "$out/large-analytic"
+    run large-rendered --scenario large --duration 62
+    steady "$out/large-rendered"
 }
 
 sections=("$@")
-[ ${#sections[@]} -eq 0 ] && sections=(main noise analytic rbf calibration torque large jitter latency)
+[ ${#sections[@]} -eq 0 ] && sections=(main rbf paths calibration jitter latency lens laws large)
 for s in "${sections[@]}"; do
     echo "== $s"
     "$s"

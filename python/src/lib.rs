@@ -465,7 +465,8 @@ fn render<'py>(py: Python<'py>, scenario: &PyScenario, t: f64) -> PyResult<(Name
 
 /// Runs `scenario` over the product of `vary`'s axes (key → values, in
 /// order, the first outermost) × `seeds` seeds on `jobs` threads, as
-/// `stereoservo sweep` does. Returns sweep.csv's text.
+/// `stereoservo sweep` does. Returns the texts of sweep.csv and
+/// sweep_summary.csv.
 #[pyfunction]
 #[pyo3(signature = (scenario, vary, seeds = 3, jobs = None, measure = "rendered"))]
 fn sweep(
@@ -475,7 +476,7 @@ fn sweep(
     seeds: u64,
     jobs: Option<usize>,
     measure: &str,
-) -> PyResult<String> {
+) -> PyResult<(String, String)> {
     let rendered = measure_kind(measure)? == MeasureKind::Rendered;
     if seeds == 0 {
         return Err(PyValueError::new_err("seeds must be at least 1"));
@@ -507,7 +508,8 @@ fn sweep(
     let keys: Vec<String> = spec.axes.iter().map(|a| a.key.clone()).collect();
     let sc = &scenario.inner;
     let rows = py.detach(|| run_sweep(sc, &spec, &|_, _, _| {})).map_err(to_py)?;
-    Ok(stereoservo::sweep::to_csv(&keys, &rows))
+    let summary = stereoservo::sweep::summary_csv(&keys, &stereoservo::sweep::summarise(&rows));
+    Ok((stereoservo::sweep::to_csv(&keys, &rows), summary))
 }
 
 /// What an episode's follower sees at one control step (the environment's

@@ -24,7 +24,17 @@ import numpy as np
 from ._stereoservo import Observation, Scenario, __version__
 from . import _stereoservo as _core
 
-__all__ = ["Observation", "Scenario", "RunResult", "RenderResult", "run", "render", "sweep", "__version__"]
+__all__ = [
+    "Observation",
+    "Scenario",
+    "RunResult",
+    "RenderResult",
+    "SweepResult",
+    "run",
+    "render",
+    "sweep",
+    "__version__",
+]
 
 
 @dataclass
@@ -125,6 +135,35 @@ def render(scenario: Union[Scenario, str] = "paper", t: float = 0.0) -> RenderRe
     return RenderResult(images=dict(images), features=json.loads(features))
 
 
+class SweepResult(list):
+    """What a sweep gives back: the list of its runs, one dict per row of
+    sweep.csv (each varied key, ``seed``, ``status`` and the metrics), and
+    ``summary``: one dict per grid point, the rows of sweep_summary.csv
+    (each varied key, ``n``, and for every metric ``M`` ``M_mean``,
+    ``M_std``, ``M_ci95_low``, ``M_ci95_high``: Student t over the seeds;
+    NaN where a run of the point has no value)."""
+
+    def __init__(self, rows: List[Dict[str, Any]], summary: List[Dict[str, Any]]):
+        super().__init__(rows)
+        #: One dict per grid point.
+        self.summary = summary
+
+    @property
+    def rows(self) -> List[Dict[str, Any]]:
+        """The runs, as a plain list."""
+        return list(self)
+
+
+def _table(text: str, text_columns=("status",)) -> List[Dict[str, Any]]:
+    """A CSV's rows as dicts, cells as Python values (but ``text_columns``)."""
+    rows = list(csv.reader(io.StringIO(text)))
+    header = rows[0]
+    return [
+        {name: (cell if name in text_columns else _cell(cell)) for name, cell in zip(header, row)}
+        for row in rows[1:]
+    ]
+
+
 def _cell(text: str):
     """A sweep.csv cell as a Python value: int, float (empty: NaN) or str."""
     if text == "":
@@ -144,19 +183,15 @@ def sweep(
     jobs: Optional[int] = None,
     measure: str = "rendered",
     duration: Optional[float] = None,
-) -> List[Dict[str, Any]]:
+) -> SweepResult:
     """The scenario over the product of ``vary``'s axes (key → values, the
     first outermost) × ``seeds`` seeds, ``jobs`` runs at a time (default:
-    the number of cores), as ``stereoservo sweep`` does: one dict per run
-    with the columns of sweep.csv (each varied key, ``seed``, ``status``
-    and the metrics)."""
+    the number of cores), as ``stereoservo sweep`` does: a
+    :class:`SweepResult`, the list of runs (one dict per row of sweep.csv:
+    each varied key, ``seed``, ``status`` and the metrics) with the
+    statistics of each grid point over its seeds in ``.summary``."""
     sc = _scenario(scenario)
     if duration is not None:
         sc = sc.with_set({"duration": float(duration)})
-    text = _core.sweep(sc, list(vary.items()), seeds=seeds, jobs=jobs, measure=measure)
-    rows = list(csv.reader(io.StringIO(text)))
-    header = rows[0]
-    return [
-        {name: (cell if name == "status" else _cell(cell)) for name, cell in zip(header, row)}
-        for row in rows[1:]
-    ]
+    rows, summary = _core.sweep(sc, list(vary.items()), seeds=seeds, jobs=jobs, measure=measure)
+    return SweepResult(_table(rows), _table(summary, text_columns=()))

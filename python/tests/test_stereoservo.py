@@ -127,6 +127,7 @@ def test_sweep_gives_the_rows_of_the_command_line(cli, tmp_path):
                 assert cell == ""
             else:
                 assert float(value) == float(cell), key
+    assert rows.rows == list(rows)
     with pytest.raises(ValueError, match="at least 1"):
         ss.sweep("paper", vary={"duration": [1.0]}, seeds=0)
     with pytest.raises(ValueError, match="act on rendered images"):
@@ -208,3 +209,34 @@ def test_containment_env_passes_gymnasiums_checker_and_is_deterministic():
     env.close()
     with pytest.raises(ValueError, match="no follower `F9`"):
         stereoservo.gym.ContainmentEnv(follower="F9")
+
+
+def test_sweep_summary_is_the_command_lines_and_its_interval_is_student_t(cli, tmp_path):
+    run_cli(
+        cli, "sweep", "--measure", "analytic", "--duration", "2", "--set", "metrics.window=[1.0]",
+        "--noise-px", "1", "--seeds", "3", "--quiet", "--out", str(tmp_path),
+    )
+    with open(tmp_path / "sweep_summary.csv") as f:
+        expected = list(csv.DictReader(f))
+    sc = ss.Scenario.load("paper").with_set({"metrics.window": [1.0]})
+    result = ss.sweep(sc, vary={"noise.centroid_sigma_px": [1]}, seeds=3, measure="analytic", duration=2.0)
+    assert len(result.summary) == len(expected) == 1
+    got, want = result.summary[0], expected[0]
+    assert list(got) == list(want)
+    assert got["n"] == 3
+    for key, cell in want.items():
+        if key.startswith("wall_s"):
+            continue
+        value = got[key]
+        if isinstance(value, float) and math.isnan(value):
+            assert cell == "", key
+        else:
+            assert float(value) == float(cell), key
+    # The interval of the mean over three seeds: t(0.975, 2) = 4.3027.
+    rms = [r["max_steady_containment_rms_m"] for r in result]
+    mean = sum(rms) / 3
+    std = math.sqrt(sum((x - mean) ** 2 for x in rms) / 2)
+    half = 4.302652729911275 * std / math.sqrt(3)
+    assert got["max_steady_containment_rms_m_mean"] == pytest.approx(mean, rel=1e-12)
+    assert got["max_steady_containment_rms_m_ci95_low"] == pytest.approx(mean - half, rel=1e-9)
+    assert got["max_steady_containment_rms_m_ci95_high"] == pytest.approx(mean + half, rel=1e-9)

@@ -6,26 +6,29 @@ use nalgebra::{DMatrix, DVector, Vector2};
 /// Where the node centres lie.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum RbfCentres {
-    /// On the diagonal: node k's centre is c_k·1, every coordinate equal.
-    /// So Ψ depends on l only through ‖l‖² and 1ᵀl (‖l − c·1‖² = ‖l‖² −
-    /// 2c 1ᵀl + c²·dim): the network tells inputs apart only by their
-    /// length and their sum. Default (the paper's choice).
-    #[default]
+    /// On the diagonal: node k's centre is c_k·1, every coordinate equal
+    /// (the paper's choice). So Ψ depends on l only through ‖l‖² and 1ᵀl
+    /// (‖l − c·1‖² = ‖l‖² − 2c 1ᵀl + c²·dim): the network tells inputs
+    /// apart only by their length and their sum.
     Diagonal,
     /// A lattice: every combination of the levels c_0 … c_{a−1} over the
     /// input's coordinates, a^dim nodes, which can represent any smooth
-    /// function of l over the span.
+    /// function of l over the span. Default: on `paper` (analytic, 62 s,
+    /// judged over [20, 62] s) 4 levels leave a worst-follower RMS
+    /// containment error of 0.13 mm against the diagonal's 3.0 mm with 7
+    /// nodes, at the diagonal's peak torque (README, *The RBF network*).
+    #[default]
     Grid,
 }
 
-/// Shape of the network. Default: 7 nodes, centres evenly spread over
-/// [−1.5, 1.5] in every input coordinate (c_k = (−1.5 + 0.5k)·1), width 2.
+/// Shape of the network. Default: a grid of 4 levels per coordinate
+/// evenly spread over [−1.5, 1.5] (c_k = −1.5 + k), 4⁴ = 256 nodes, width 2.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RbfParams {
     /// a: the number of levels c_k — of hidden nodes on the diagonal, per
-    /// coordinate on a grid. Default 7.
+    /// coordinate on a grid. Default 4.
     pub nodes: usize,
-    /// Where the centres lie. Default on the diagonal.
+    /// Where the centres lie. Default a grid.
     pub centres: RbfCentres,
     /// Coordinates of the input l. Default 4 (q − q(0), q̇).
     pub inputs: usize,
@@ -43,7 +46,7 @@ pub struct RbfParams {
     /// only a non-positive term to V̇ of (20)–(22) whenever the ideal
     /// weights W* lie in the ball (Ioannou & Sun, *Robust Adaptive
     /// Control*, §8.5.2), so Theorem 1 still holds. Default 100: the
-    /// `paper` runs end with ‖Ŵ‖ < 1, far inside.
+    /// `paper` runs end with ‖Ŵ‖ < 5 (62 s), far inside.
     pub weight_bound: f64,
     /// σ of the σ-modification Ŵ̇ = −η (Ψ sᵀ + σ Ŵ) (Ioannou & Kokotović
     /// 1983), 1/s per unit η: a leak that pulls the weights towards zero
@@ -55,8 +58,8 @@ pub struct RbfParams {
 impl Default for RbfParams {
     fn default() -> Self {
         Self {
-            nodes: 7,
-            centres: RbfCentres::Diagonal,
+            nodes: 4,
+            centres: RbfCentres::Grid,
             inputs: 4,
             width: 2.0,
             centre_span: [-1.5, 1.5],
@@ -337,6 +340,7 @@ mod tests {
     fn the_separable_grid_equals_the_direct_sum_of_every_node() {
         let params = RbfParams {
             centres: RbfCentres::Grid,
+            nodes: 7,
             ..RbfParams::default()
         };
         let net = RbfNetwork::new(params.clone());
@@ -383,6 +387,7 @@ mod tests {
     fn adaptation_is_17_inside_the_ball_and_stays_on_it_at_the_bound() {
         let params = RbfParams {
             nodes: 3,
+            centres: RbfCentres::Diagonal,
             weight_bound: 1.0,
             ..RbfParams::default()
         };
@@ -410,10 +415,15 @@ mod tests {
         // and sum, different inputs.
         let a = DVector::from_vec(vec![0.5, -0.5, 0.3, 0.1]);
         let b = DVector::from_vec(vec![-0.5, 0.5, 0.1, 0.3]);
-        let diagonal = RbfNetwork::new(RbfParams::default());
+        let diagonal = RbfNetwork::new(RbfParams {
+            centres: RbfCentres::Diagonal,
+            nodes: 7,
+            ..RbfParams::default()
+        });
         assert!((diagonal.basis(&a) - diagonal.basis(&b)).norm() < 1e-15);
         let grid = RbfNetwork::new(RbfParams {
             centres: RbfCentres::Grid,
+            nodes: 7,
             ..RbfParams::default()
         });
         assert_eq!(grid.basis(&a).len(), 2401);

@@ -10,20 +10,18 @@ use crate::sim::{EventKind, RunReport};
 /// anything: `status` is then "failed" or "interrupted" (never
 /// "complete") and `error` says why.
 pub fn summary_json(scenario: &Scenario, report: &RunReport, failure: Option<&Error>) -> Value {
-    let max_of = |f: &dyn Fn(&crate::sim::FollowerReport) -> Option<f64>| {
-        report
-            .followers
-            .iter()
-            .map(f)
-            .try_fold(f64::NEG_INFINITY, |acc, v| v.map(|v| acc.max(v)))
-    };
-    let min_of = |f: &dyn Fn(&crate::sim::FollowerReport) -> Option<f64>| {
-        report
-            .followers
-            .iter()
-            .map(f)
-            .try_fold(f64::INFINITY, |acc, v| v.map(|v| acc.min(v)))
-    };
+    // Over followers; `None` where any follower has no value.
+    let over_followers =
+        |f: &dyn Fn(&crate::sim::FollowerReport) -> Option<f64>, start: f64, pick: fn(f64, f64) -> f64| {
+            report
+                .followers
+                .iter()
+                .map(f)
+                .try_fold(start, |acc, v| v.map(|v| pick(acc, v)))
+        };
+    let max_of =
+        |f: &dyn Fn(&crate::sim::FollowerReport) -> Option<f64>| over_followers(f, f64::NEG_INFINITY, f64::max);
+    let min_of = |f: &dyn Fn(&crate::sim::FollowerReport) -> Option<f64>| over_followers(f, f64::INFINITY, f64::min);
     let count = |kind: EventKind| report.events.iter().filter(|e| e.kind == kind).count();
     let status = match failure {
         None => "complete",

@@ -467,6 +467,28 @@ mod tests {
     }
 
     #[test]
+    fn the_word_true_names_the_truth_as_a_string_or_a_bare_literal() {
+        let paper = Scenario::paper();
+        for value in ["\"true\"", "true"] {
+            let sc = paper.with_set("controller.feedback", value).unwrap();
+            assert_eq!(sc.feedback(), Feedback::True);
+            let sc = paper.with_set("controller.desired", value).unwrap();
+            assert_eq!(sc.desired(), Desired::True);
+        }
+        assert_eq!(paper.feedback(), Feedback::Measured);
+        let err = paper.with_set("controller.feedback", "false").unwrap_err().to_string();
+        assert!(err.contains("one of `measured`, `true`"), "{err}");
+        let err = paper
+            .with_set("controller.desired", "\"exact\"")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("unknown variant `exact`") && err.contains("`taught`, `model`, `true`"),
+            "{err}"
+        );
+    }
+
+    #[test]
     fn overrides_that_are_only_valid_together_are_checked_together() {
         let paper = Scenario::paper();
         let both = paper

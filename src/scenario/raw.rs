@@ -252,7 +252,7 @@ impl Default for RawController {
             rbf_width: c.rbf.width,
             rbf_centre_span: c.rbf.centre_span,
             rbf_inputs: vec![RawRbfInput::Q, RawRbfInput::Qdot],
-            rbf_centres: RawRbfCentres::Diagonal,
+            rbf_centres: RawRbfCentres::Grid,
             rbf_weight_bound: c.rbf.weight_bound,
             rbf_sigma: c.rbf.sigma,
             damping_threshold: c.damping.threshold,

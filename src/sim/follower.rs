@@ -100,7 +100,8 @@ impl FollowerRun {
     }
 
     /// Follower `i`'s results at the end of the run, `t_end`, with the
-    /// run-wide metrics that concern it.
+    /// run-wide metrics that concern it; `departures` is how the run
+    /// differs from Theorem 1's loop.
     #[allow(clippy::too_many_arguments)]
     pub fn report(
         &self,
@@ -110,6 +111,7 @@ impl FollowerRun {
         t_end: f64,
         separation: &Separation,
         crossings: &Crossings,
+        departures: &[&'static str],
     ) -> FollowerReport {
         let spec = &sc.followers()[i];
         let m_d = self.set_point.m_d();
@@ -134,7 +136,16 @@ impl FollowerRun {
             dropped_frames: self.tracker.dropped_frames,
             damped_steps: self.stats.damped_steps,
             rbf_bounded_steps: self.stats.bounded_steps,
-            l2_gain: (self.controller.law() == Law::Paper.name()).then(|| self.stats.l2_gain()),
+            l2_gain: (self.controller.law() == Law::Paper.name()).then(|| {
+                let mut departures = departures.to_vec();
+                if self.tracker.lost > 0 {
+                    departures.push("neighbours lost from sight");
+                }
+                if self.stats.saturated_steps > 0 {
+                    departures.push("torque saturated");
+                }
+                self.stats.l2_gain(departures)
+            }),
             final_rbf_weight_norm: self.controller.weight_norm(),
             losses: self.tracker.losses(sc, t_end),
             blind: self.tracker.blind(t_end),

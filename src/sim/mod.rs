@@ -668,12 +668,13 @@ impl<'s> Simulation<'s> {
         let final_world = self.snapshot(t_end);
         let leader_tips = self.leader_tips(t_end);
         let targets = sc.graph().containment_targets(&leader_tips);
+        let departures = stats::theorem_1_departures(sc, measurement.name());
         let followers = self
             .followers
             .iter()
             .zip(&targets)
             .enumerate()
-            .map(|(i, (f, target))| f.report(sc, i, target, t_end, &self.separation, &self.crossings))
+            .map(|(i, (f, target))| f.report(sc, i, target, t_end, &self.separation, &self.crossings, &departures))
             .collect();
         RunReport {
             followers,

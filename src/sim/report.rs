@@ -187,16 +187,20 @@ pub struct Ended {
     pub failure: Option<crate::Error>,
 }
 
-/// Both sides of the L2-gain inequality of Theorem 1, and the Lyapunov
-/// balance behind it, with whether that balance holds in the run.
+/// Both sides of the L2-gain inequality of Theorem 1, the Lyapunov balance
+/// behind it, and whether the run is the loop the theorem is about.
 ///
 /// The inequality follows from the balance (22), V(T) − V(0) = ∫V̇ dt,
-/// which holds for the loop the proof assumes: a measurement at every
-/// instant, q̈_r the derivative of q̇_r, an exact V_o. A sampled, noisy or
-/// delayed measurement, a filtered q̈_r or an estimated V_o break it (the
-/// surface s jumps at frames, which ∫V̇ does not see); then lhs ≤ rhs is
-/// not the theorem's bound for that run, whatever the two numbers are.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+/// for the loop the proof assumes: an exact measurement at every instant,
+/// q̈_r the derivative of q̇_r, the exact V_o, the torque as commanded. A
+/// run that is that loop up to its time step (`ideal_case`) has a balance
+/// residual that is a discretisation error (it halves with dt; test
+/// `theorem_1_l2_gain_bound_holds_in_the_ideal_case`), and lhs ≤ rhs +
+/// 2|δ| is Theorem 1's bound for it. In any other run (`departures` says
+/// how it differs: sampled, noisy or late measurements make s jump at
+/// frames, which ∫V̇ does not see) the two numbers are not the theorem's
+/// bound, whatever they are.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct L2GainCheck {
     /// ∫ 2K_v ‖s‖² dt.
     pub lhs: f64,
@@ -205,44 +209,43 @@ pub struct L2GainCheck {
     /// V(T) − V(0) for V = ½ sᵀ M s + ‖Ŵ‖²/(2η) of (20) with W* = 0.
     pub lyapunov_change: f64,
     /// ∫ V̇ dt with V̇ = −(K_v + 1/(2γ²)) ‖s‖² − sᵀ ω, as (22) gives it with
-    /// W* = 0 (the Ŵ terms cancel under (17)); equal to `lyapunov_change`
-    /// up to discretisation where the balance holds.
+    /// W* = 0 (the Ŵ terms cancel under (17)).
     pub lyapunov_rate_integral: f64,
     /// δ = `lyapunov_change` − `lyapunov_rate_integral`.
     pub balance_residual: f64,
-    /// |δ| ≤ [`L2GainCheck::BALANCE_TOLERANCE`] · lhs: the balance holds,
-    /// and lhs ≤ rhs + 2|δ| is Theorem 1's bound for this run.
-    pub balance_holds: bool,
-    /// What the two sides mean in this run, in words.
+    /// Whether the run is the loop Theorem 1 assumes, up to its time step.
+    pub ideal_case: bool,
+    /// How it is not (empty in the ideal case).
+    pub departures: Vec<&'static str>,
+    /// What the numbers mean in this run, in words.
     pub statement: &'static str,
 }
 
 impl L2GainCheck {
-    /// The largest |δ| / lhs for which the balance counts as holding: in
-    /// the ideal case (`paper` analytic with a frame every control step,
-    /// the raw q̈_r and the exact V_o) |δ| is a discretisation error of up
-    /// to 6 % of lhs at dt = 1 ms, halving with dt (test
-    /// `theorem_1_l2_gain_bound_holds_in_the_ideal_case`).
-    pub const BALANCE_TOLERANCE: f64 = 0.1;
-
-    /// The check from its integrals.
-    pub fn new(lhs: f64, rhs: f64, lyapunov_change: f64, lyapunov_rate_integral: f64) -> Self {
-        let balance_residual = lyapunov_change - lyapunov_rate_integral;
-        let balance_holds = balance_residual.abs() <= Self::BALANCE_TOLERANCE * lhs;
+    /// The check from its integrals and the run's departures from the
+    /// theorem's loop.
+    pub fn new(
+        lhs: f64,
+        rhs: f64,
+        lyapunov_change: f64,
+        lyapunov_rate_integral: f64,
+        departures: Vec<&'static str>,
+    ) -> Self {
+        let ideal_case = departures.is_empty();
         Self {
             lhs,
             rhs,
             lyapunov_change,
             lyapunov_rate_integral,
-            balance_residual,
-            balance_holds,
-            statement: if balance_holds {
-                "the Lyapunov balance (22) holds to within 10 % of lhs: lhs <= rhs + 2|balance_residual| is \
-                 Theorem 1's bound for this run"
+            balance_residual: lyapunov_change - lyapunov_rate_integral,
+            ideal_case,
+            departures,
+            statement: if ideal_case {
+                "the run is the loop Theorem 1 assumes up to its time step: balance_residual is a discretisation \
+                 error, and lhs <= rhs + 2|balance_residual| is the theorem's bound"
             } else {
-                "the Lyapunov balance (22) does not hold (|balance_residual| > 10 % of lhs): this loop is not the one \
-                 Theorem 1 assumes (sampled, noisy or late measurements, a filtered qddot_r or an estimated V_o), so \
-                 lhs and rhs are not its bound"
+                "the run is not the loop Theorem 1 assumes (see departures): the Lyapunov balance (22) need not \
+                 hold, and lhs and rhs are not the theorem's bound"
             },
         }
     }

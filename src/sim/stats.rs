@@ -149,14 +149,45 @@ impl FollowerStats {
         }
     }
 
-    pub fn l2_gain(&self) -> L2GainCheck {
+    /// Theorem 1's check of a run that departs from the theorem's loop in
+    /// `departures` (none: the ideal case).
+    pub fn l2_gain(&self, departures: Vec<&'static str>) -> L2GainCheck {
         L2GainCheck::new(
             self.l2_lhs,
             self.l2_omega + self.l2_s0.unwrap_or(0.0),
             self.v_last - self.v_first.unwrap_or(0.0),
             self.v_dot_integral,
+            departures,
         )
     }
+}
+
+/// How a run of `sc` measured by `measure` differs from the loop Theorem 1
+/// assumes (empty: it is that loop up to its time step). Followers that
+/// lost a neighbour or saturated add their own at the end of the run.
+pub(super) fn theorem_1_departures(sc: &crate::scenario::Scenario, measure: &str) -> Vec<&'static str> {
+    use crate::scenario::VelocitySource;
+    let noise = sc.noise();
+    let c = sc.controller();
+    [
+        (measure != "analytic", "measured through pixels (extraction errors)"),
+        (
+            (sc.camera_rate_hz() * sc.dt() - 1.0).abs() > 1e-9,
+            "sampled measurements (a camera frame every few control steps: s jumps at frames)",
+        ),
+        (noise.centroid_sigma_px > 0.0, "centroid noise"),
+        (noise.latency_frames > 0, "latency"),
+        (noise.drop_prob > 0.0, "dropped frames"),
+        (sc.velocity() != VelocitySource::Exact, "V_o estimated, not exact"),
+        (c.accel_filter_s > 0.0, "qddot_r filtered (accel_filter_s > 0)"),
+        (
+            sc.plant().torque_limit.is_some() || sc.plant().torque_rate_limit.is_some(),
+            "actuator limits",
+        ),
+    ]
+    .into_iter()
+    .filter_map(|(departs, what)| departs.then_some(what))
+    .collect()
 }
 
 #[cfg(test)]
@@ -221,7 +252,7 @@ mod tests {
         for k in 0..1000 {
             st.record(k, &r, &G);
         }
-        let l2 = st.l2_gain();
+        let l2 = st.l2_gain(Vec::new());
         assert!((l2.lhs - 2.0 * 50.0 * 0.05 * 1.0).abs() < 1e-9, "{}", l2.lhs);
         assert!((l2.rhs - (0.04 * 5.0 * 1.0 + 0.3)).abs() < 1e-9, "{}", l2.rhs);
         // A constant s and ω: V̇ is constant, integrated over 999 steps.

@@ -353,30 +353,13 @@ mod tests {
         (seen, pose)
     }
 
-    impl Tracker {
-        /// `update` with no truth handed over.
-        #[allow(clippy::too_many_arguments)]
-        fn update_seen(
-            &mut self,
-            sc: &Scenario,
-            i: usize,
-            t: f64,
-            taken: f64,
-            seen: &[NeighbourMeasurement],
-            pose: &CameraPose,
-            events: &mut Vec<Event>,
-        ) {
-            self.update(sc, i, t, taken, seen, None, pose, events);
-        }
-    }
-
     #[test]
     fn the_target_point_is_the_weighted_average_of_the_triangulated_neighbours() {
         let sc = Scenario::paper();
         let mut tracker = Tracker::new(sc.graph(), 1);
         let (seen, pose) = frame(&sc, None);
         let mut events = Vec::new();
-        tracker.update_seen(&sc, 1, 0.0, 0.0, &seen, &pose, &mut events);
+        tracker.update(&sc, 1, 0.0, 0.0, &seen, None, &pose, &mut events);
         let stereo = sc.stereo();
         let points: Vec<Vector3<f64>> = seen
             .iter()
@@ -395,14 +378,14 @@ mod tests {
         let (seen, pose) = frame(&sc, None);
         let (without_f1, _) = frame(&sc, Some(0));
         let mut events = Vec::new();
-        tracker.update_seen(&sc, 1, 0.0, 0.0, &seen, &pose, &mut events);
+        tracker.update(&sc, 1, 0.0, 0.0, &seen, None, &pose, &mut events);
         let hold = sc.lost_hold_s();
         let mut t = 0.0;
         while t <= hold + 0.05 {
             t += 0.01;
-            tracker.update_seen(&sc, 1, t, t, &without_f1, &pose, &mut events);
+            tracker.update(&sc, 1, t, t, &without_f1, None, &pose, &mut events);
         }
-        tracker.update_seen(&sc, 1, t + 0.01, t + 0.01, &seen, &pose, &mut events);
+        tracker.update(&sc, 1, t + 0.01, t + 0.01, &seen, None, &pose, &mut events);
         let kinds: Vec<EventKind> = events.iter().map(|e| e.kind).collect();
         assert_eq!(
             kinds,
@@ -439,11 +422,11 @@ mod tests {
             })
             .collect();
         let mut events = Vec::new();
-        tracker.update_seen(&sc, 1, 0.0, 0.0, &nothing, &pose, &mut events);
+        tracker.update(&sc, 1, 0.0, 0.0, &nothing, None, &pose, &mut events);
         assert!(tracker.target().is_none());
         assert_eq!(tracker.blind(1.0).len(), 1);
         assert_eq!(tracker.blind(1.0)[0].to_s, None);
-        tracker.update_seen(&sc, 1, 0.5, 0.5, &seen, &pose, &mut events);
+        tracker.update(&sc, 1, 0.5, 0.5, &seen, None, &pose, &mut events);
         assert!(tracker.target().is_some());
         let blind = tracker.blind(1.0);
         assert_eq!(

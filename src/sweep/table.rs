@@ -238,7 +238,10 @@ mod tests {
         let back = &rows[0];
         assert_eq!((&back.values, back.seed, &back.status), (&row.values, 3, &row.status));
         assert!(back.metrics.max_hull_entry_time_s.is_nan());
-        assert_eq!(back.metrics, row.metrics);
+        for m in super::METRICS {
+            let (a, b) = ((m.get)(&back.metrics), (m.get)(&row.metrics));
+            assert!(a == b || (a.is_nan() && b.is_nan()), "{}: {a} vs {b}", m.name);
+        }
         assert_eq!(back.wall_s, 1.5);
         std::fs::write(&path, "noise_kind,noise,seed\n").unwrap();
         assert!(read_csv(&path).unwrap_err().to_string().contains("not a sweep.csv"));

@@ -235,3 +235,80 @@ fn bad_sweep_requests_exit_2() {
         );
     }
 }
+
+/// A CSV as a header and rows of cells (no quoted cells in these files).
+fn table(path: &std::path::Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text
+        .lines()
+        .map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>());
+    (lines.next().unwrap(), lines.collect())
+}
+
+#[test]
+fn the_summarys_interval_is_the_student_t_interval_of_the_points_seeds() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ci");
+    let o = stereoservo(&[
+        "sweep",
+        "--measure",
+        "analytic",
+        "--noise-px",
+        "0.5,2",
+        "--seeds",
+        "3",
+        "--duration",
+        "3",
+        "--set",
+        "metrics.window=[1.0]",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (head, rows) = table(&out.join("sweep.csv"));
+    let (shead, points) = table(&out.join("sweep_summary.csv"));
+    assert_eq!(shead[..2], ["noise.centroid_sigma_px", "n"]);
+    assert_eq!(points.len(), 2);
+    let col = |h: &[String], name: &str| h.iter().position(|c| c == name).unwrap_or_else(|| panic!("no {name}"));
+    for metric in [
+        "max_steady_containment_rms_m",
+        "rms_steady_image_error_px",
+        "control_effort",
+    ] {
+        for p in &points {
+            let x: Vec<f64> = rows
+                .iter()
+                .filter(|r| r[0] == p[0])
+                .map(|r| r[col(&head, metric)].parse().unwrap())
+                .collect();
+            assert_eq!(x.len(), 3);
+            assert_eq!(p[1], "3");
+            let mean = x.iter().sum::<f64>() / 3.0;
+            let std = (x.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / 2.0).sqrt();
+            // t(0.975, 2 degrees of freedom).
+            let half = 4.302652729911275 * std / 3f64.sqrt();
+            let cell = |stat: &str| -> f64 { p[col(&shead, &format!("{metric}_{stat}"))].parse().unwrap() };
+            assert!(std > 0.0, "{metric}: the seeds differ under jitter");
+            for (stat, want) in [
+                ("mean", mean),
+                ("std", std),
+                ("ci95_low", mean - half),
+                ("ci95_high", mean + half),
+            ] {
+                let got = cell(stat);
+                // statrs's t quantile is good to about 1e-11.
+                assert!(
+                    (got - want).abs() <= 1e-9 * want.abs(),
+                    "{metric}_{stat} at {}: {got} vs {want}",
+                    p[0]
+                );
+            }
+        }
+    }
+    // Every metric column of sweep.csv has its four statistics.
+    let metrics = &head[col(&head, "status") + 1..];
+    assert_eq!(shead.len(), 2 + 4 * metrics.len());
+    // The figure is the means with their intervals.
+    assert!(out.join("sweep.png").exists());
+}

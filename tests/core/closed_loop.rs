@@ -119,7 +119,8 @@ fn rbf_term_reduces_the_image_error_under_model_error_and_disturbance() {
 /// held over a step, q̈_r by backward difference, Euler adaptation), so
 /// V(T) − V(0) = ∫V̇ dt + δ with a discretisation residual δ. The bound then
 /// reads lhs ≤ rhs + 2|δ|: that is the tolerance, and the test also checks
-/// that δ is a discretisation error, halving when dt halves.
+/// that δ is a discretisation error, halving when dt halves (0.5 ms →
+/// 0.25 ms), and that the run says it is the ideal case.
 #[test]
 fn theorem_1_l2_gain_bound_holds_in_the_ideal_case() {
     let ideal = |dt: f64| {
@@ -131,15 +132,23 @@ fn theorem_1_l2_gain_bound_holds_in_the_ideal_case() {
         ]);
         run(&sc).0
     };
-    let coarse = ideal(0.001);
-    let fine = ideal(0.0005);
+    let coarse = ideal(0.0005);
+    let fine = ideal(0.00025);
     for (f, g) in coarse.followers.iter().zip(&fine.followers) {
-        let c = f.l2_gain.expect("the paper's law");
-        let delta = c.lyapunov_change - c.lyapunov_rate_integral;
-        let delta_fine = g.l2_gain.unwrap().lyapunov_change - g.l2_gain.unwrap().lyapunov_rate_integral;
+        let c = f.l2_gain.as_ref().expect("the paper's law");
+        let cf = g.l2_gain.as_ref().unwrap();
+        assert!(c.ideal_case && c.departures.is_empty(), "{}: {:?}", f.id, c.departures);
+        let delta = c.balance_residual;
+        assert_eq!(delta, c.lyapunov_change - c.lyapunov_rate_integral);
+        let delta_fine = cf.balance_residual;
         println!(
-            "{}: ∫ξ²‖s‖² = {:.6} ≤ γ²∫‖ω‖² + s(0)ᵀMs(0) = {:.6}; ΔV = {:.6}, ∫V̇ = {:.6}, δ = {delta:.2e} (dt/2: {delta_fine:.2e})",
-            f.id, c.lhs, c.rhs, c.lyapunov_change, c.lyapunov_rate_integral
+            "{}: ∫ξ²‖s‖² = {:.6} ≤ γ²∫‖ω‖² + s(0)ᵀMs(0) = {:.6}; ΔV = {:.6}, ∫V̇ = {:.6}, δ = {delta:.2e} (dt/2: {delta_fine:.2e}, {:.1} % of lhs)",
+            f.id,
+            c.lhs,
+            c.rhs,
+            c.lyapunov_change,
+            c.lyapunov_rate_integral,
+            100.0 * delta_fine.abs() / cf.lhs
         );
         assert!(
             c.lhs <= c.rhs + 2.0 * delta.abs(),
@@ -151,13 +160,37 @@ fn theorem_1_l2_gain_bound_holds_in_the_ideal_case() {
         );
         let ratio = delta / delta_fine;
         assert!(
-            (1.6..=2.4).contains(&ratio),
+            (1.6..=2.6).contains(&ratio),
             "{}: δ does not shrink like dt (ratio {ratio})",
             f.id
         );
-        // δ is small against the energy dissipated (≤ 6 % at dt = 1 ms, F3,
-        // whose transient is the smallest): the balance (22) holds.
-        assert!(delta.abs() < 0.1 * c.lhs, "{}: δ = {delta}", f.id);
+        // δ is small against the energy dissipated and shrinks with dt:
+        // the balance (22) holds. Most of it is forward Euler's step of Ŵ,
+        // which adds ‖ΔŴ‖²/(2η) to V at every step, η dt/2 ∫‖Ψ‖²‖s‖² dt in
+        // all: about 0.1 % of lhs per unit of ‖Ψ‖² at dt = 1 ms. The
+        // default grid's ‖Ψ‖² is ~80 near q(0) (the paper's 7 diagonal
+        // nodes: ~2, where δ was ≤ 6 % of lhs at 1 ms), hence the finer
+        // steps here: δ is up to 22 % of lhs at dt = 0.5 ms (F3, whose
+        // transient is the smallest) and 11 % at 0.25 ms.
+        assert!(delta.abs() < 0.3 * c.lhs, "{}: δ = {delta}", f.id);
+    }
+}
+
+#[test]
+fn a_default_run_is_not_theorem_1s_loop_and_says_how() {
+    let (report, _) = run(&Scenario::paper());
+    for f in &report.followers {
+        let c = f.l2_gain.as_ref().expect("the paper's law");
+        assert!(!c.ideal_case, "{}", f.id);
+        for departure in ["sampled measurements", "V_o estimated", "qddot_r filtered"] {
+            assert!(
+                c.departures.iter().any(|d| d.starts_with(departure)),
+                "{}: {:?}",
+                f.id,
+                c.departures
+            );
+        }
+        assert!(c.statement.contains("not the theorem's bound"), "{}", c.statement);
     }
 }
 

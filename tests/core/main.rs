@@ -16,3 +16,4 @@ mod noise_models;
 mod scenario;
 mod scenario_fuzz;
 mod servo_law;
+mod steady_state;

@@ -7,7 +7,7 @@ use stereoservo::model::control::{ControllerParams, FollowerController, TargetFe
 use stereoservo::model::dynamics::NominalDynamics;
 use stereoservo::model::hull::{convex_hull, hull_contains, signed_distance_to_hull};
 use stereoservo::model::kinematics::{camera_twist_jacobian, left_camera_pose, tip};
-use stereoservo::model::rbf::{RbfNetwork, RbfParams};
+use stereoservo::model::rbf::{RbfCentres, RbfNetwork, RbfParams};
 use stereoservo::model::stereo::{
     Damping, damped_pseudo_inverse, features_of_point, image_jacobian, object_jacobian, robot_jacobian,
 };
@@ -89,8 +89,14 @@ fn pseudo_inverse_is_exact_when_well_conditioned_and_damped_near_singularity() {
 #[test]
 fn rbf_adaptation_learns_a_constant_unknown_term() {
     // M ṡ = −k s + Ŵᵀ Ψ − ω with a constant ω: the law (17) drives Ŵᵀ Ψ → ω
-    // and s → 0 (unit M, fixed input).
-    let mut net = RbfNetwork::new(RbfParams::default());
+    // and s → 0 (unit M, fixed input). The paper's 7 diagonal nodes: with
+    // the default grid's 256, η ‖Ψ‖² makes this undamped toy loop (k = 5,
+    // unit M) too stiff for forward Euler at 1 ms.
+    let mut net = RbfNetwork::new(RbfParams {
+        nodes: 7,
+        centres: RbfCentres::Diagonal,
+        ..RbfParams::default()
+    });
     let input = DVector::from_vec(vec![0.1, -0.2, 0.0, 0.0]);
     let psi = net.basis(&input);
     assert_eq!(psi.len(), 7);
@@ -165,7 +171,7 @@ fn rbf_projection_leaves_inward_updates_alone_and_sigma_modification_leaks() {
     let before = net.weights().clone();
     let s = Vector2::new(-1.0, 0.0);
     assert!(!net.adapt(&psi, &s, 1e-3));
-    let expected = &before - DMatrix::from_fn(7, 2, |k, g| params.eta * 1e-3 * psi[k] * s[g]);
+    let expected = &before - DMatrix::from_fn(psi.len(), 2, |k, g| params.eta * 1e-3 * psi[k] * s[g]);
     assert!((net.weights() - expected).norm() < 1e-12);
 
     // σ-modification with s = 0: Ŵ̇ = −η σ Ŵ, an exponential decay.
@@ -192,6 +198,9 @@ fn rbf_projection_leaves_inward_updates_alone_and_sigma_modification_leaks() {
 fn rbf_centres_span_the_configured_range() {
     let p = RbfParams::default();
     let centres: Vec<f64> = (0..p.nodes).map(|k| p.centre(k)).collect();
+    assert_eq!(centres, vec![-1.5, -0.5, 0.5, 1.5]);
+    let seven = RbfParams { nodes: 7, ..p };
+    let centres: Vec<f64> = (0..7).map(|k| seven.centre(k)).collect();
     assert_eq!(centres, vec![-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5]);
 }
 

@@ -85,11 +85,37 @@ fn zero_and_negative_sizes_are_refused_with_their_key() {
         ("radius = 0.008", "radius = -0.008", "`marker.radius`"),
         ("dt = 0.001", "dt = -0.001", "`dt`"),
         ("duration = 20.0", "duration = 0.0", "`duration`"),
-        ("rbf_nodes = 7", "rbf_nodes = 0", "`controller.rbf_nodes`"),
+        ("rbf_nodes = 4", "rbf_nodes = 0", "`controller.rbf_nodes`"),
         ("rate_hz = 100.0", "rate_hz = 0.0", "`camera.rate_hz`"),
     ] {
         refused(&replaced(PAPER, from, to), &[needle]);
     }
+}
+
+#[test]
+fn a_metrics_window_that_is_not_an_interval_of_time_is_refused_with_its_key() {
+    for (to, needle) in [
+        (
+            "window = [20.0, 10.0]",
+            "`metrics.window` = [20, 10] must end after it starts",
+        ),
+        (
+            "window = [1.0, 2.0, 3.0]",
+            "`metrics.window` must be [t0, t1] or [t0] (s, to the end of the run), got 3",
+        ),
+        ("window = []", "got 0 values"),
+        ("window = [-1.0]", "`metrics.window` must be ≥ 0"),
+        ("window = [nan]", "`metrics.window` must be a finite number"),
+        ("window = \"late\"", "invalid type"),
+    ] {
+        refused(&replaced(PAPER, "window = [20.0]", to), &[needle]);
+    }
+    // A window the run does not reach is valid: its figures are empty.
+    let sc = Scenario::from_toml(PAPER, "paper.toml").expect("valid");
+    assert_eq!(sc.metrics_window(), [20.0, 20.0]);
+    assert_eq!(sc.with_set("duration", "62.0").unwrap().metrics_window(), [20.0, 62.0]);
+    let half = Scenario::from_toml(&replaced(PAPER, "window = [20.0]", ""), "x.toml").expect("valid");
+    assert_eq!(half.metrics_window(), [10.0, 20.0], "the second half by default");
 }
 
 #[test]

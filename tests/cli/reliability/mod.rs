@@ -62,5 +62,15 @@ fn narrow_view(height: u32) -> Scenario {
         &format!("height = {height}"),
     );
     let sc = Scenario::from_toml(&text, "narrow.toml").unwrap();
-    common::with(&sc, &[("duration", "10.0")])
+    // The losses these tests need were found with the paper's diagonal
+    // network, whose lag lets L2 leave F2's view; the grid tracks the
+    // swinging leaders closely enough to keep it in.
+    common::with(
+        &sc,
+        &[
+            ("duration", "10.0"),
+            ("controller.rbf_centres", "\"diagonal\""),
+            ("controller.rbf_nodes", "7"),
+        ],
+    )
 }
