@@ -6,8 +6,9 @@
 #   scripts/readme-numbers.sh [SECTION ...]
 #   sections: main rbf paths calibration jitter latency lens laws large
 #             (default: all; on 2 cores about 5 minutes for the analytic
-#             ones together, and for the rendered ones: main 2, calibration
-#             4, jitter 5, latency 9, lens 2, laws 18, large 3 minutes)
+#             ones together, and for the rendered ones: main 2, paths 30,
+#             calibration 4, jitter 5, latency 9, lens 2, laws 18, large 3
+#             minutes)
 #
 # Every study runs 62 s and is judged over [20, 62] s, the window paper.toml
 # declares ([metrics] window = [20.0]): a whole period of both leaders (20.9
@@ -61,11 +62,13 @@ rbf() { # centre layouts, analytic; one job at a time, for the wall times
     sweep rbf-bounds --measure analytic --seeds 1 --vary controller.law=paper,oracle --vary controller.rbf=true,false
     table "$out/rbf-bounds" max_steady_containment_rms_m max_steady_containment_max_m
 }
-paths() { # the noise paths taken apart, analytic, 1 px, 10 seeds
-    sweep paths --measure analytic --seeds 10 --noise-px 1 --vary controller.desired=taught,true \
-        --vary controller.feedback=measured,true --vary controller.velocity=estimated,exact
-    table "$out/paths" max_steady_containment_rms_m max_steady_containment_max_m rms_steady_image_error_px \
-        rms_steady_measured_image_error_px
+paths() { # the noise paths taken apart, 1 px, 10 seeds, analytic and rendered
+    for measure in analytic rendered; do
+        sweep paths-$measure --measure $measure --seeds 10 --noise-px 1 --vary controller.desired=taught,true \
+            --vary controller.feedback=measured,true --vary controller.velocity=estimated,exact
+        table "$out/paths-$measure" max_steady_containment_rms_m max_steady_containment_max_m \
+            rms_steady_image_error_px rms_steady_measured_image_error_px
+    done
 }
 calibration() {
     sweep cal-f --measure analytic --seeds 1 --vary noise.focal_scale=1,0.95,1.05 --vary controller.desired=taught,model

@@ -18,11 +18,15 @@ DEFAULT = ["max_steady_containment_rms_m", "max_steady_containment_max_m", "rms_
 
 
 def unit(metric):
+    """The factor a metric is shown with, and the unit it is then in."""
     if metric.endswith("_m"):
         return 1e3, "mm"
     if "time_in_hull" in metric:
         return 100.0, "%"
-    return 1.0, metric.rsplit("_", 1)[-1]
+    for suffix, name in (("_nm", "N·m"), ("_px", "px"), ("_s", "s"), ("control_effort", "N²·m²·s")):
+        if metric.endswith(suffix):
+            return 1.0, name
+    return 1.0, "count"
 
 
 def number(cell):

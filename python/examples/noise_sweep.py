@@ -30,14 +30,15 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--duration", type=float, default=10.0)
+    # 62 s: `paper` judges its steady state from 20 s on ([metrics] window),
+    # a whole period of both leaders.
+    parser.add_argument("--duration", type=float, default=62.0)
     args = parser.parse_args()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = [pool.submit(one_level, level, args.seeds, args.duration) for level in LEVELS]
-        rows = [row for f in futures for row in f.result()]
-    print(f"{'σ px':>6} {'seed':>5} {'max containment mm':>19} {'status':>8}")
-    for r in rows:
-        print(
-            f"{r['noise.centroid_sigma_px']:>6} {r['seed']:>5} "
-            f"{1e3 * r['max_final_containment_error_m']:>19.3f} {r['status']:>8}"
-        )
+        results = [f.result() for f in futures]
+    print(f"{'σ px':>6} {'seeds':>5}  worst follower's steady RMS containment error, mm (95 % interval)")
+    for result in results:
+        p = result.summary[0]
+        mm = lambda key: 1e3 * p[f"max_steady_containment_rms_m_{key}"]
+        print(f"{p['noise.centroid_sigma_px']:>6} {p['n']:>5}  {mm('mean'):.3f} ({mm('ci95_low'):.3f}–{mm('ci95_high'):.3f})")
