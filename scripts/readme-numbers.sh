@@ -45,11 +45,19 @@ for f in s["followers"]:
 PY
 }
 
-main() { # the first table (`cargo run --release`), and the same run over 62 s
+main() { # the first table (`cargo run --release`), the same run over 62 s, with noise
     run main
     steady "$out/main"
     run main62 --duration 62
     steady "$out/main62"
+    run noise1 --duration 62 --noise-px 1
+    steady "$out/noise1"
+    run pixel8 --duration 62 --pixel-sigma 8
+    steady "$out/pixel8"
+    # Ten simulated minutes, judged after the first: the steady state does
+    # not drift.
+    run long --measure analytic --duration 600 --set 'metrics.window=[60.0]'
+    steady "$out/long"
 }
 rbf() { # centre layouts, analytic; one job at a time, for the wall times
     rm -rf "$out/rbf0" "$out/rbf1"
@@ -106,6 +114,10 @@ laws() {
     local laws=paper,smc_integral,computed_torque,pd_gravity,kinematic,oracle
     sweep laws-analytic --measure analytic --seeds 1 --vary controller.law=$laws --vary controller.velocity=estimated,exact
     table "$out/laws-analytic" max_steady_containment_rms_m max_steady_containment_max_m max_peak_torque_nm control_effort
+    local static=(--set 'leader.L1.amplitude=[0.0,0.0]' --set 'leader.L2.amplitude=[0.0,0.0]'
+        --set 'leader.L3.amplitude=[0.0,0.0]' --set 'plant.disturbance_amplitude=[0.0,0.0]')
+    sweep laws-static --measure analytic --seeds 1 --vary controller.law=$laws "${static[@]}"
+    table "$out/laws-static" max_steady_containment_rms_m max_steady_containment_max_m
     sweep laws0 --seeds 1 --vary controller.law=$laws --vary noise.centroid_sigma_px=0
     sweep laws --seeds 3 --vary controller.law=$laws --vary noise.centroid_sigma_px=1,2
     for d in laws0 laws; do
