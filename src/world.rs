@@ -160,7 +160,9 @@ impl WorldSnapshot {
     /// ([`WorldSnapshot::true_desired_features`]), m those of its target
     /// point (6) at every graph neighbour's true marker centre, through its
     /// true left camera and rig. Zero exactly when the tip is where the
-    /// neighbours' weighted mean puts it, whatever was measured.
+    /// neighbours' weighted mean puts it, whatever was measured. NaN where
+    /// the target point is not in front of the cameras (closer along the
+    /// optical axis than `camera.near`, or behind): it has no image.
     pub fn true_image_error(&self, scenario: &Scenario, i: usize) -> Vector3<f64> {
         let target = target_point(
             scenario
@@ -169,6 +171,9 @@ impl WorldSnapshot {
                 .map(|(j, w)| (w, self.marker_in_camera(i, j))),
         )
         .expect("validation gives every follower a neighbour with a positive weight");
+        if target[2] <= scenario.intrinsics().near {
+            return Vector3::repeat(f64::NAN);
+        }
         self.true_desired_features(scenario, i) - features_of_point(&scenario.stereo(), &target)
     }
 }

@@ -196,7 +196,11 @@ fn print_report(report: &sim::RunReport, out: &Path) {
         "{:<6} {:>12} {:>16} {:>12} {:>12} {:>10} {:>6} {:>9} {:>11} {:>9}",
         "robot",
         "final mm",
-        format!("RMS {t0:.0}-{t1:.0} s mm"),
+        if t1 > t0 {
+            format!("RMS {t0:.0}-{t1:.0} s mm")
+        } else {
+            "steady RMS mm".into()
+        },
         "hull entry s",
         "final |e| px",
         "σ px",

@@ -25,7 +25,9 @@ pub(super) struct FrameRecord {
     pub containment_error: f64,
     /// Whether the tip is inside the leaders' hull.
     pub inside_hull: bool,
-    /// ‖e‖ from the true markers through the true cameras, px.
+    /// ‖e‖ from the true markers through the true cameras, px (NaN where
+    /// the target point has no image: then the window's RMS has none, and
+    /// the frame is not settled).
     pub true_image_error: f64,
     /// ‖e‖ as the follower had it, px, when it had a target point.
     pub measured_image_error: Option<f64>,
@@ -146,7 +148,7 @@ impl SteadyStats {
             containment_p95_m: percentile(&sorted, 95.0),
             containment_max_m: sorted.last().copied(),
             time_in_hull: Some(self.inside as f64 / n as f64),
-            image_error_rms_px: Some(rms(self.sum_true_e2, n)),
+            image_error_rms_px: Some(rms(self.sum_true_e2, n)).filter(|e| e.is_finite()),
             measured_image_error_rms_px: (self.measured_frames > 0)
                 .then(|| rms(self.sum_measured_e2, self.measured_frames)),
         }
@@ -222,6 +224,14 @@ mod tests {
         end.record(&frame(4.0, 1.0, true, 0.0, None));
         assert_eq!(end.result(4.0), SteadyState::default());
         assert_eq!(SteadyStats::new([20.0, 62.0]).result(20.0), SteadyState::default());
+        // A frame whose target point has no image: no true image error
+        // over the window, the rest as it was.
+        let mut behind = SteadyStats::new([0.0, 1.0]);
+        behind.record(&frame(0.0, 1.0, true, 0.5, None));
+        behind.record(&frame(1.0, 1.0, true, f64::NAN, None));
+        let r = behind.result(1.0);
+        assert_eq!((r.image_error_rms_px, r.containment_rms_m), (None, Some(1.0)));
+        assert_eq!(behind.settling_time_s(), None);
     }
 
     #[test]
