@@ -3,7 +3,8 @@
 # the binary of BASE_REV and with the working tree's, and compares every
 # output byte for byte (summary.json without its wall-clock timing and
 # memory figures and the region-of-interest counts new in issue 15,
-# sweep.csv without its wall_s column).
+# sweep.csv without its wall_s column, sweep_summary.csv without the wall
+# time's statistics).
 #
 #   scripts/same-outputs.sh BASE_REV            # e.g. 0e4ba42
 #   BASE_BIN=/path/to/old/stereoservo scripts/same-outputs.sh   # skip the base build
@@ -103,6 +104,11 @@ import csv, sys
 rows = list(csv.reader(open(sys.argv[1])))
 k = rows[0].index("wall_s")
 for r in rows: print(",".join(c for i, c in enumerate(r) if i != k))' "$1" ;;
+    *sweep_summary.csv) python3 -c '
+import csv, sys
+rows = list(csv.reader(open(sys.argv[1])))
+keep = [i for i, c in enumerate(rows[0]) if not c.startswith("wall_s_")]
+for r in rows: print(",".join(r[i] for i in keep))' "$1" ;;
     *) cat "$1" ;;
   esac
 }

@@ -24,6 +24,7 @@
 pub mod bench;
 pub mod control;
 pub mod error;
+pub mod estimate;
 pub mod job;
 pub mod model;
 pub mod record;

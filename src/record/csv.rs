@@ -6,8 +6,11 @@
 //! point, px), `F_containment_error` (m), `F_true_e_x1, F_true_e_y,
 //! F_true_e_sigma` (e from the true markers through the true cameras, px)
 //! and the diagnostics of the follower's law
-//! (`smc_integral`: `F_integral_s1, F_integral_s2`, rad), then for each
-//! leader `L_x, L_y` (tip, m).
+//! (`smc_integral`: `F_integral_s1, F_integral_s2`, rad); where the
+//! scenario names an estimator, for each of the follower's neighbours N
+//! `F_est_N_x, _y, _z, _vx, _vy, _vz` (its estimate, world, m and m/s)
+//! and `F_true_N_x, … _vz` (its truth); then for each leader `L_x, L_y`
+//! (tip, m).
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -89,6 +92,20 @@ pub fn columns(scenario: &Scenario) -> Vec<String> {
             header.push(format!("{}_{name}", f.id));
         }
     }
+    if scenario.logs_estimates() {
+        // After every follower's columns, so that a run that logs no
+        // estimates has the columns it always had, in their places.
+        for (i, f) in scenario.followers().iter().enumerate() {
+            for (j, _) in scenario.graph().neighbours(i) {
+                let n = scenario.robot_id(j);
+                for kind in ["est", "true"] {
+                    for c in ["x", "y", "z", "vx", "vy", "vz"] {
+                        header.push(format!("{}_{kind}_{n}_{c}", f.id));
+                    }
+                }
+            }
+        }
+    }
     for l in scenario.leaders() {
         header.push(format!("{}_x", l.id));
         header.push(format!("{}_y", l.id));
@@ -121,6 +138,12 @@ pub fn row(s: &Sample) -> Vec<f64> {
             f.true_e[2],
         ]);
         row.extend(f.diagnostics.iter().copied());
+    }
+    for f in s.followers {
+        for e in &f.estimates {
+            row.extend(e.position.iter().chain(e.velocity.iter()).copied());
+            row.extend(e.true_position.iter().chain(e.true_velocity.iter()).copied());
+        }
     }
     for p in s.leader_tips {
         row.extend([p[0], p[1]]);

@@ -6,7 +6,9 @@
 //! (foxglove.RawImage, rgb8, every Nth camera frame), `/F/left/calibration`,
 //! `/F/right/calibration` (foxglove.CameraCalibration: K, and P of the
 //! rectified pair, the right camera's with Tx = −f B), `/F/state`
-//! ([`FollowerState`]), `/F/features` ([`NeighbourFeatures`]), `/F/law`
+//! ([`FollowerState`]), `/F/features` ([`NeighbourFeatures`]),
+//! `/F/estimate/N` ([`NeighbourEstimate`], where the scenario names an
+//! estimator), `/F/law`
 //! ([`LawDiagnostics`], for a law with diagnostics); and `/tf`
 //! (foxglove.FrameTransforms: world → R_base → R_link1 → R_link2 for every
 //! robot R, R_link2 → F_left → F_right for the followers), `/scene`
@@ -85,6 +87,26 @@ pub struct NeighbourFeatures {
     pub true_y: Vec<f64>,
 }
 
+/// `/F/estimate/N`: the follower's estimate of neighbour N at a camera
+/// frame beside its truth, world frame (where the scenario names an
+/// estimator; NaN where there is no estimate).
+#[derive(Debug, Clone, Default, foxglove::Encode)]
+pub struct NeighbourEstimate {
+    /// Simulated time, s.
+    pub t: f64,
+    pub estimator: String,
+    /// Estimated position, m, and velocity, m/s.
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    /// The 6 × 6 covariance of (position, velocity), row by row (empty for
+    /// an estimator that keeps none).
+    pub covariance: Vec<f64>,
+    pub true_position: Vec<f64>,
+    pub true_velocity: Vec<f64>,
+    /// eᵀ P⁻¹ e (NaN without a covariance).
+    pub nees: f64,
+}
+
 struct FollowerChannels {
     left: Channel<RawImage>,
     right: Channel<RawImage>,
@@ -95,6 +117,10 @@ struct FollowerChannels {
     /// `/F/law`, for a law with diagnostics: the channel, the law's name
     /// and the diagnostics' names.
     law: Option<(Channel<LawDiagnostics>, &'static str, &'static [&'static str])>,
+    /// `/F/estimate/N` per neighbour, where the scenario names an
+    /// estimator, with the estimator's name.
+    estimates: Vec<Channel<NeighbourEstimate>>,
+    estimator: &'static str,
 }
 
 /// Streams a run into `run.mcap.partial`; [`McapRecorder::finish`] closes
@@ -188,7 +214,8 @@ impl McapRecorder {
         let followers = scenario
             .followers()
             .iter()
-            .map(|f| FollowerChannels {
+            .enumerate()
+            .map(|(i, f)| FollowerChannels {
                 left: channel(format!("/{}/left/image", f.id)).build(),
                 right: channel(format!("/{}/right/image", f.id)).build(),
                 left_calibration: channel(format!("/{}/left/calibration", f.id)).build(),
@@ -202,6 +229,16 @@ impl McapRecorder {
                         f.law.diagnostic_names(),
                     )
                 }),
+                estimates: if scenario.logs_estimates() {
+                    scenario
+                        .graph()
+                        .neighbours(i)
+                        .map(|(j, _)| channel(format!("/{}/estimate/{}", f.id, scenario.robot_id(j))).build())
+                        .collect()
+                } else {
+                    Vec::new()
+                },
+                estimator: f.estimator.name(),
             })
             .collect();
         Ok(Self {
@@ -286,6 +323,19 @@ impl McapRecorder {
                     law: law.to_string(),
                     names: names.iter().map(|n| n.to_string()).collect(),
                     values: f.diagnostics.clone(),
+                };
+                channel.log_with_meta(&msg, at(sample.t));
+            }
+            for (channel, e) in ch.estimates.iter().zip(&f.estimates) {
+                let msg = NeighbourEstimate {
+                    t: sample.t,
+                    estimator: ch.estimator.to_string(),
+                    position: e.position.as_slice().to_vec(),
+                    velocity: e.velocity.as_slice().to_vec(),
+                    covariance: e.covariance.map_or(Vec::new(), |p| p.transpose().as_slice().to_vec()),
+                    true_position: e.true_position.as_slice().to_vec(),
+                    true_velocity: e.true_velocity.as_slice().to_vec(),
+                    nees: crate::sim::nees(e),
                 };
                 channel.log_with_meta(&msg, at(sample.t));
             }

@@ -22,7 +22,7 @@ use crate::error::Result;
 use crate::render::moments::{GpuMoments, MomentBlobs, blob_from_moments, blobs_from_moments, moments_in_box};
 use crate::render::scene::marker_palette;
 use crate::render::{GpuContext, Renderer, WindowFidelity, stereo_frame};
-use crate::scenario::{Extraction, RenderOptions, Scenario, VelocitySource};
+use crate::scenario::{Extraction, RenderOptions, Scenario};
 use crate::sim::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker, RoiCounts};
 use crate::vision::camera::Intrinsics;
 use crate::vision::extract::{Blob, Extracted, Extractor, ExtractorParams, refine_window};
@@ -515,7 +515,6 @@ impl Rendered {
         let stereo = scenario.controller_stereo();
         let r = scenario.marker().radius;
         let baseline = scenario.mount().baseline;
-        let exact_velocity = scenario.velocity() == VelocitySource::Exact;
         let followers = (0..scenario.followers().len())
             .map(|i| {
                 let find = |view: usize, j: usize| self.blobs[view].iter().find(|b| b.robot == j);
@@ -538,8 +537,6 @@ impl Rendered {
                         NeighbourMeasurement {
                             robot: j,
                             observation,
-                            velocity_cam: exact_velocity
-                                .then(|| world.cameras[i].rotate_to_camera(&world.robots[j].marker_velocity)),
                             ground_truth,
                         }
                     })

@@ -19,6 +19,7 @@ use std::path::Path;
 use nalgebra::{Vector2, Vector3};
 
 use crate::error::{Error, Result};
+use crate::estimate::{EstimatorKind, EstimatorParams};
 use crate::model::control::{ControllerParams, Law};
 use crate::model::dynamics::PlantParams;
 use crate::model::graph::Graph;
@@ -83,6 +84,9 @@ pub struct Follower {
     pub q0: Vector2<f64>,
     /// The control law it runs (`[[follower]] law`, else `[controller] law`).
     pub law: Law,
+    /// How it estimates its neighbours (`[[follower]] estimator`, else
+    /// `[controller] estimator`).
+    pub estimator: EstimatorKind,
 }
 
 /// A scenario that has passed every check.
@@ -109,7 +113,10 @@ pub struct Scenario {
     feedback: Feedback,
     velocity: VelocitySource,
     lost_hold_s: f64,
-    velocity_window_s: f64,
+    estimator: EstimatorParams,
+    /// Whether the file names an estimator (`[controller] estimator` or a
+    /// follower's): the runs then log the estimates and their truth.
+    estimator_named: bool,
     noise: NoiseParams,
     render: RenderOptions,
     metrics_window: MetricsWindow,
@@ -338,10 +345,20 @@ impl Scenario {
         self.lost_hold_s
     }
 
-    /// Window of the least-squares velocity estimate of a neighbour from
-    /// its measured positions (rendered measurement), s.
+    /// Window of the `window` estimator's least-squares quadratic, s.
     pub fn velocity_window_s(&self) -> f64 {
-        self.velocity_window_s
+        self.estimator.window_s
+    }
+
+    /// The built-in estimators' settings.
+    pub fn estimator_params(&self) -> &EstimatorParams {
+        &self.estimator
+    }
+
+    /// Whether the scenario names an estimator: its runs then log each
+    /// neighbour's estimate beside its truth.
+    pub fn logs_estimates(&self) -> bool {
+        self.estimator_named
     }
 
     pub fn noise(&self) -> &NoiseParams {

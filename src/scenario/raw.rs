@@ -9,6 +9,7 @@ use toml::Spanned;
 
 use super::MarkerParams;
 use super::options::{BetweenFrames, Desired, Feedback, NoiseParams, RenderOptions, VelocitySource};
+use crate::estimate::{EstimatorKind, KalmanParams, Motion};
 use crate::model::control::{ControllerParams, Law};
 use crate::model::dynamics::PlantParams;
 use crate::model::kinematics::{ArmGeometry, StereoMount};
@@ -29,6 +30,7 @@ pub(super) struct RawScenario {
     pub(super) noise: NoiseParams,
     pub(super) render: RenderOptions,
     pub(super) metrics: RawMetrics,
+    pub(super) estimator: RawEstimatorTable,
     pub(super) leader: Vec<RawLeader>,
     pub(super) follower: Vec<RawFollower>,
     pub(super) edge: Vec<RawEdge>,
@@ -49,6 +51,7 @@ impl Default for RawScenario {
             noise: NoiseParams::default(),
             render: RenderOptions::default(),
             metrics: RawMetrics::default(),
+            estimator: RawEstimatorTable::default(),
             leader: Vec::new(),
             follower: Vec::new(),
             edge: Vec::new(),
@@ -191,6 +194,70 @@ impl From<RawLaw> for Law {
     }
 }
 
+/// `[controller] estimator` and `[[follower]] estimator`.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub(super) enum RawEstimator {
+    Window,
+    Kalman,
+    Exact,
+}
+
+impl From<RawEstimator> for EstimatorKind {
+    fn from(e: RawEstimator) -> EstimatorKind {
+        match e {
+            RawEstimator::Window => EstimatorKind::Window,
+            RawEstimator::Kalman => EstimatorKind::Kalman,
+            RawEstimator::Exact => EstimatorKind::Exact,
+        }
+    }
+}
+
+/// `[estimator]`: the `kalman` estimator's settings.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(super) struct RawEstimatorTable {
+    /// `None`: `[noise] centroid_sigma_px`.
+    pub(super) pixel_sigma_px: Option<f64>,
+    pub(super) accel_sigma: f64,
+    pub(super) gate_probability: f64,
+    pub(super) max_position_sigma_m: f64,
+    pub(super) motion: RawMotion,
+}
+
+/// `[estimator] motion`.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub(super) enum RawMotion {
+    ConstantVelocity,
+    ConstantAcceleration,
+}
+
+impl From<RawMotion> for Motion {
+    fn from(m: RawMotion) -> Motion {
+        match m {
+            RawMotion::ConstantVelocity => Motion::ConstantVelocity,
+            RawMotion::ConstantAcceleration => Motion::ConstantAcceleration,
+        }
+    }
+}
+
+impl Default for RawEstimatorTable {
+    fn default() -> Self {
+        let k = KalmanParams::default();
+        Self {
+            pixel_sigma_px: None,
+            accel_sigma: k.accel_sigma,
+            gate_probability: k.gate_probability,
+            max_position_sigma_m: k.max_position_sigma_m,
+            motion: match k.motion {
+                Motion::ConstantVelocity => RawMotion::ConstantVelocity,
+                Motion::ConstantAcceleration => RawMotion::ConstantAcceleration,
+            },
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub(super) enum RawRbfInput {
@@ -230,6 +297,8 @@ pub(super) struct RawController {
     pub(super) desired: Desired,
     pub(super) feedback: Feedback,
     pub(super) velocity: VelocitySource,
+    /// `None`: `window`, or `exact` with `velocity = "exact"`.
+    pub(super) estimator: Option<RawEstimator>,
     pub(super) lost_hold_s: f64,
     pub(super) velocity_window_s: f64,
 }
@@ -262,6 +331,7 @@ impl Default for RawController {
             desired: Desired::Taught,
             feedback: Feedback::Measured,
             velocity: VelocitySource::Estimated,
+            estimator: None,
             lost_hold_s: 0.5,
             velocity_window_s: 0.5,
         }
@@ -319,6 +389,9 @@ pub(super) struct RawFollower {
     /// `None`: `[controller] law`.
     #[serde(default)]
     pub(super) law: Option<RawLaw>,
+    /// `None`: `[controller] estimator`.
+    #[serde(default)]
+    pub(super) estimator: Option<RawEstimator>,
 }
 
 #[derive(Debug, Deserialize)]

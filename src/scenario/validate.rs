@@ -8,10 +8,12 @@ use toml::Spanned;
 
 use super::options::{Extraction, MetricsWindow};
 use super::raw::{
-    RawArm, RawCamera, RawController, RawElbow, RawMarker, RawPlant, RawRbfCentres, RawRbfInput, RawScenario,
+    RawArm, RawCamera, RawController, RawElbow, RawEstimatorTable, RawMarker, RawPlant, RawRbfCentres, RawRbfInput,
+    RawScenario,
 };
 use super::{Follower, Leader, MarkerParams, Scenario};
 use crate::error::{Error, Result};
+use crate::estimate::{EstimatorKind, EstimatorParams, KalmanParams, MIN_PIXEL_SIGMA_PX};
 use crate::model::control::{BaselineGains, ControllerParams, Law, RbfInput};
 use crate::model::dynamics::PlantParams;
 use crate::model::graph::{Edge, Graph, GraphError};
@@ -176,6 +178,10 @@ pub(super) struct Controller {
     pub velocity: super::VelocitySource,
     pub lost_hold_s: f64,
     pub velocity_window_s: f64,
+    /// The estimator `[controller] estimator` names (or `exact`, where
+    /// `velocity = "exact"`), and whether it was named at all.
+    pub estimator: EstimatorKind,
+    pub estimator_named: bool,
 }
 
 /// The law-specific keys of `[controller]`, the law each belongs to, and
@@ -276,8 +282,21 @@ impl Controller {
             accel_filter_s,
             baseline,
         };
+        let estimator = match (k.velocity, k.estimator.map(EstimatorKind::from)) {
+            (super::VelocitySource::Exact, Some(e)) if e != EstimatorKind::Exact => {
+                return Err(format!(
+                    "`controller.velocity = \"exact\"` is `controller.estimator = \"exact\"`, but \
+                     `controller.estimator` is \"{}\": give one of the two",
+                    e.name()
+                ));
+            }
+            (super::VelocitySource::Exact, _) => EstimatorKind::Exact,
+            (_, e) => e.unwrap_or_default(),
+        };
         Ok(Controller {
             params,
+            estimator,
+            estimator_named: k.estimator.is_some(),
             between_frames: k.between_frames,
             desired: k.desired,
             feedback: k.feedback,
@@ -286,6 +305,30 @@ impl Controller {
             velocity_window_s: k.velocity_window_s,
         })
     }
+}
+
+/// The `[estimator]` table, the believed pixel noise defaulting to `[noise]
+/// centroid_sigma_px` (px) and floored at the extractor's own error.
+fn kalman_params(t: &RawEstimatorTable, centroid_sigma_px: f64) -> Result<KalmanParams, String> {
+    if let Some(s) = t.pixel_sigma_px {
+        non_negative("estimator.pixel_sigma_px", s)?;
+    }
+    positive("estimator.accel_sigma", t.accel_sigma)?;
+    positive("estimator.max_position_sigma_m", t.max_position_sigma_m)?;
+    finite("estimator.gate_probability", &[t.gate_probability])?;
+    if !(t.gate_probability > 0.0 && t.gate_probability < 1.0) {
+        return Err(format!(
+            "`estimator.gate_probability` must be in (0, 1), got {}",
+            t.gate_probability
+        ));
+    }
+    Ok(KalmanParams {
+        pixel_sigma_px: t.pixel_sigma_px.unwrap_or(centroid_sigma_px).max(MIN_PIXEL_SIGMA_PX),
+        accel_sigma: t.accel_sigma,
+        gate_probability: t.gate_probability,
+        max_position_sigma_m: t.max_position_sigma_m,
+        motion: t.motion.into(),
+    })
 }
 
 /// Validation of one scenario source: `src` (for line numbers) named
@@ -344,12 +387,27 @@ impl Validator<'_> {
             None => camera.lens,
         };
         self.table(raw.render.check(MAX_IMAGE_SIDE))?;
+        let kalman = self.table(kalman_params(&raw.estimator, raw.noise.centroid_sigma_px))?;
         let metrics_window = match &raw.metrics.window {
             Some(values) => self.table(MetricsWindow::from_values(values))?,
             None => MetricsWindow::SecondHalf,
         };
         let ids = self.ids(&raw)?;
-        let followers = self.followers(&raw, &arm)?;
+        let followers = self.followers(&raw, &arm, controller.estimator)?;
+        if raw.controller.velocity == super::VelocitySource::Exact
+            && let Some(f) = followers.iter().find(|f| f.estimator != EstimatorKind::Exact)
+        {
+            return Err(self.err(
+                None,
+                format!(
+                    "follower {}: `estimator = \"{}\"` with `controller.velocity = \"exact\"`, which gives every \
+                     follower the `exact` estimator",
+                    f.id,
+                    f.estimator.name()
+                ),
+            ));
+        }
+        let estimator_named = controller.estimator_named || raw.follower.iter().any(|f| f.estimator.is_some());
         self.check_law_keys(&raw.controller, &followers)?;
         let leaders = self.leaders(&raw, &arm)?;
         self.check_starts_apart(&ids, &arm, &followers, &leaders, marker.radius)?;
@@ -373,7 +431,11 @@ impl Validator<'_> {
             feedback: controller.feedback,
             velocity: controller.velocity,
             lost_hold_s: controller.lost_hold_s,
-            velocity_window_s: controller.velocity_window_s,
+            estimator: EstimatorParams {
+                window_s: controller.velocity_window_s,
+                kalman,
+            },
+            estimator_named,
             noise: raw.noise,
             render: raw.render,
             metrics_window,
@@ -438,7 +500,7 @@ impl Validator<'_> {
     }
 
     /// `[[follower]]`: the base is derived as tip0 − FK(q0) (docs/design.md §3).
-    fn followers(&self, raw: &RawScenario, arm: &ArmGeometry) -> Result<Vec<Follower>> {
+    fn followers(&self, raw: &RawScenario, arm: &ArmGeometry, estimator: EstimatorKind) -> Result<Vec<Follower>> {
         raw.follower
             .iter()
             .map(|f| {
@@ -452,6 +514,7 @@ impl Validator<'_> {
                     base,
                     q0,
                     law: f.law.unwrap_or(raw.controller.law).into(),
+                    estimator: f.estimator.map_or(estimator, EstimatorKind::from),
                 })
             })
             .collect()

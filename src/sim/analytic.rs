@@ -4,9 +4,7 @@
 //! lens or a calibration error in it (`Scenario::uses_lens_model`) the
 //! centre's image goes through the true lens and back through the
 //! believed one and principal point, as an exact centroid would. The own
-//! marker is projected exactly (the set-point a follower is taught). The
-//! neighbours' true velocity comes along for `[controller] velocity =
-//! "exact"`.
+//! marker is projected exactly (the set-point a follower is taught).
 
 use std::collections::VecDeque;
 
@@ -15,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::measurement::{Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker};
 use crate::error::Result;
-use crate::scenario::{Scenario, VelocitySource};
+use crate::scenario::Scenario;
 use crate::vision::camera::{project_stereo, project_stereo_through_lens};
 use crate::vision::noise::jitter_observation;
 use crate::world::WorldSnapshot;
@@ -64,7 +62,6 @@ impl Measurement for Analytic {
             None => project_stereo(scenario.intrinsics(), &stereo, cam, p),
         };
         let sigma = scenario.noise().centroid_sigma_px;
-        let exact_velocity = scenario.velocity() == VelocitySource::Exact;
         let followers = (0..scenario.followers().len())
             .map(|i| {
                 let cam = &world.cameras[i];
@@ -76,7 +73,6 @@ impl Measurement for Analytic {
                         NeighbourMeasurement {
                             robot: j,
                             observation: project(cam, &r.marker).map(|o| jitter_observation(&o, sigma, &mut self.rng)),
-                            velocity_cam: exact_velocity.then(|| cam.rotate_to_camera(&r.marker_velocity)),
                             ground_truth: None,
                         }
                     })

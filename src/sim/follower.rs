@@ -5,7 +5,9 @@
 
 use nalgebra::{Vector2, Vector3};
 
+use super::estimation::EstimationStats;
 use super::metrics::{Crossings, Separation};
+use super::report::EstimateSample;
 use super::report::{ClosestApproach, FollowerReport, FollowerSample, PathCrossing};
 use super::setpoint::{self, SetPoint};
 use super::stats::FollowerStats;
@@ -44,6 +46,11 @@ pub(super) struct FollowerRun {
     pub stats: FollowerStats,
     /// Over the scenario's window, at camera frames.
     pub steady: SteadyStats,
+    /// The estimates against the truth, at camera frames (where the
+    /// scenario names an estimator).
+    pub estimation: EstimationStats,
+    /// The estimates of the latest camera frame beside their truth.
+    pub estimates: Vec<EstimateSample>,
 }
 
 impl FollowerRun {
@@ -54,7 +61,9 @@ impl FollowerRun {
             q: q0,
             qdot: Vector2::zeros(),
             controller: control::build(sc.followers()[i].law, sc.controller(), q0),
-            tracker: Tracker::new(sc.graph(), i),
+            tracker: Tracker::new(sc.graph(), i, &mut |_| {
+                crate::estimate::build(sc.followers()[i].estimator, sc.estimator_params())
+            }),
             set_point: SetPoint::new(
                 sc.desired(),
                 sc.desired_features(&sc.controller_stereo()),
@@ -64,6 +73,8 @@ impl FollowerRun {
             was_damped: false,
             stats: FollowerStats::default(),
             steady: SteadyStats::new(sc.metrics_window()),
+            estimation: EstimationStats::default(),
+            estimates: Vec::new(),
         }
     }
 
@@ -96,6 +107,7 @@ impl FollowerRun {
             true_e,
             rbf_weight_norm: self.controller.weight_norm(),
             diagnostics: self.controller.diagnostics(),
+            estimates: self.estimates.clone(),
         }
     }
 
@@ -157,6 +169,9 @@ impl FollowerRun {
             desired_features_px: m_d.into(),
             set_point_teachings: self.set_point.teachings,
             own_marker_hidden_frames: self.set_point.hidden_frames,
+            estimation: sc
+                .logs_estimates()
+                .then(|| self.estimation.result(self.tracker.estimator_name().unwrap_or("none"))),
             min_distance: separation.of_follower(i).map(|a| ClosestApproach {
                 robot: sc.robot_id(a.robots[1]).to_string(),
                 distance_m: a.distance,

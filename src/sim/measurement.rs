@@ -3,8 +3,6 @@
 //! implementations are [`super::Analytic`] (exact projection) and the
 //! rendered measurement of `crate::rendered` (pixels).
 
-use nalgebra::Vector3;
-
 use crate::error::Result;
 use crate::model::kinematics::CameraPose;
 use crate::model::stereo::StereoObservation;
@@ -21,11 +19,6 @@ pub struct NeighbourMeasurement {
     pub robot: usize,
     /// (x1, x2, y), or why the neighbour was not seen.
     pub observation: Result<StereoObservation, NotSeen>,
-    /// The neighbour's true velocity in the follower's left camera frame,
-    /// m/s (V_o^C of (5) for that neighbour), with `[controller] velocity =
-    /// "exact"` (an oracle); `None`, the default, lets the loop estimate it
-    /// from the measured positions, in analytic and rendered runs alike.
-    pub velocity_cam: Option<Vector3<f64>>,
     /// For a failed observation: what the ground truth says happened (a
     /// rendered measurement checks every loss against the true scene).
     pub ground_truth: Option<LossCause>,

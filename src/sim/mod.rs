@@ -21,6 +21,7 @@
 //! 5. `integrate` — one RK4 step of every true plant.
 
 mod analytic;
+mod estimation;
 mod follower;
 mod measurement;
 mod metrics;
@@ -29,16 +30,17 @@ mod setpoint;
 mod stats;
 mod steady;
 mod tracker;
-mod velocity;
+mod truth;
 
 pub use analytic::Analytic;
+pub use estimation::nees;
 pub use measurement::{AdapterInfo, Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker};
 pub use report::{
-    ClosestApproach, Ended, Event, EventKind, FollowerReport, FollowerSample, Interval, L2GainCheck, LossInterval,
-    PairApproach, PathCrossing, RoiCounts, RunReport, Sample, SampleSink, SteadyState, Timing,
+    ClosestApproach, Ended, EstimateSample, EstimationReport, Event, EventKind, FollowerReport, FollowerSample,
+    Interval, L2GainCheck, LossInterval, PairApproach, PathCrossing, RoiCounts, RunReport, Sample, SampleSink,
+    SteadyState, Timing,
 };
 pub use steady::{SETTLED_PX, percentile};
-pub use velocity::VelocityEstimator;
 
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -59,6 +61,7 @@ use follower::{Applied, FollowerRun};
 use metrics::{Crossings, Separation};
 use stats::{Gains, StepRecord};
 use steady::FrameRecord;
+use truth::FrameTruth;
 
 /// The world at time `t` of an analytic run of `scenario` (the state the
 /// `render` command and the golden images show). A `t` between control
@@ -105,6 +108,10 @@ pub struct Simulation<'s> {
     pending: VecDeque<(MeasurementSet, Option<FrameTruth>)>,
     /// Every follower's true image error at the latest camera frame, px.
     true_e: Vec<Vector3<f64>>,
+    /// Per follower, each neighbour's true position and velocity in the
+    /// world at the latest camera frame (where the scenario names an
+    /// estimator, whose estimates are logged against them).
+    true_neighbours: Vec<Vec<(Vector3<f64>, Vector3<f64>)>>,
     drop_rng: ChaCha8Rng,
     events: Vec<Event>,
     /// Events already handed to the sink.
@@ -147,6 +154,7 @@ impl<'s> Simulation<'s> {
             last_frame_t: 0.0,
             pending: VecDeque::new(),
             true_e: vec![Vector3::zeros(); scenario.followers().len()],
+            true_neighbours: Vec::new(),
             drop_rng,
             events: Vec::new(),
             forwarded: 0,
@@ -329,6 +337,16 @@ impl<'s> Simulation<'s> {
         for (i, e) in self.true_e.iter_mut().enumerate() {
             *e = world.true_image_error(sc, i);
         }
+        if sc.logs_estimates() {
+            self.true_neighbours = (0..sc.followers().len())
+                .map(|i| {
+                    sc.graph()
+                        .neighbours(i)
+                        .map(|(j, _)| (world.robots[j].marker, world.robots[j].marker_velocity))
+                        .collect()
+                })
+                .collect();
+        }
         measurement.submit(sc, world)?;
         while measurement.in_flight() > keep {
             self.collect_frame(measurement, sink)?;
@@ -353,6 +371,7 @@ impl<'s> Simulation<'s> {
                 continue;
             }
             let seen_truth = truth.as_ref().map(|tr| tr.neighbours[i].as_slice());
+            let pose_now = kinematics::left_camera_pose(sc.arm(), sc.mount(), &sc.followers()[i].base, &f.q);
             f.tracker.update(
                 sc,
                 i,
@@ -361,6 +380,7 @@ impl<'s> Simulation<'s> {
                 &set.followers[i],
                 seen_truth,
                 &set.cameras[i],
+                &pose_now,
                 &mut self.events,
             );
             if let Some(tr) = &truth {
@@ -399,8 +419,10 @@ impl<'s> Simulation<'s> {
         sink.camera_frame(self.camera_frames, &world, &set, measurement.images())?;
         self.camera_frames += 1;
         let sc = self.scenario;
-        let truth =
-            (sc.feedback() == Feedback::True || sc.desired() == Desired::True).then(|| FrameTruth::of(sc, &world));
+        let wanted = sc.feedback() == Feedback::True
+            || sc.desired() == Desired::True
+            || self.followers.iter().any(|f| f.tracker.needs_truth());
+        let truth = wanted.then(|| FrameTruth::of(sc, &world));
         self.pending.push_back((set, truth));
         Ok(())
     }
@@ -619,6 +641,25 @@ impl<'s> Simulation<'s> {
             .zip(&self.followers)
             .map(|(spec, f)| kinematics::tip(sc.arm(), &spec.base, &f.q))
             .collect();
+        if sc.logs_estimates() {
+            for (f, truth) in self.followers.iter_mut().zip(&self.true_neighbours) {
+                let nan = Vector3::repeat(f64::NAN);
+                f.estimates = f
+                    .tracker
+                    .estimates()
+                    .zip(truth)
+                    .map(|((neighbour, e), (p, v))| EstimateSample {
+                        neighbour,
+                        position: e.map_or(nan, |e| e.position_world),
+                        velocity: e.map_or(nan, |e| e.velocity_world),
+                        covariance: e.and_then(|e| e.covariance),
+                        true_position: *p,
+                        true_velocity: *v,
+                    })
+                    .collect();
+                f.estimation.record(&f.estimates);
+            }
+        }
         let leader_tips = self.leader_tips(t);
         let hull = convex_hull(&leader_tips);
         let targets = sc.graph().containment_targets(&leader_tips);
@@ -701,33 +742,6 @@ impl<'s> Simulation<'s> {
                 t_s: a.t,
             }),
             path_crossings: self.crossings.found().len(),
-        }
-    }
-}
-
-/// What exact sensors would have measured in a camera frame, for the
-/// controllers that are fed the truth (`[controller] feedback = "true"`,
-/// `desired = "true"`): per follower, each graph neighbour's marker centre
-/// in its left camera frame (the graph's order), and the exact features of
-/// its own marker.
-struct FrameTruth {
-    neighbours: Vec<Vec<Vector3<f64>>>,
-    own: Vec<Vector3<f64>>,
-}
-
-impl FrameTruth {
-    fn of(sc: &Scenario, world: &WorldSnapshot) -> Self {
-        let m = sc.followers().len();
-        Self {
-            neighbours: (0..m)
-                .map(|i| {
-                    sc.graph()
-                        .neighbours(i)
-                        .map(|(j, _)| world.marker_in_camera(i, j))
-                        .collect()
-                })
-                .collect(),
-            own: (0..m).map(|i| world.true_desired_features(sc, i)).collect(),
         }
     }
 }

@@ -1,7 +1,7 @@
 //! What a run reports: events, per-follower results, timing, and the
 //! time-series samples handed to a [`SampleSink`].
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{Matrix6, Vector2, Vector3};
 
 use super::measurement::{AdapterInfo, MeasurementSet};
 pub use super::steady::SteadyState;
@@ -122,11 +122,43 @@ pub struct FollowerReport {
     /// Frames whose own-marker measurement was not taught from: the own
     /// marker showed less area than when taught (something in front of it).
     pub own_marker_hidden_frames: usize,
+    /// How well it estimated its neighbours (where the scenario names an
+    /// estimator).
+    #[serde(flatten)]
+    pub estimation: Option<EstimationReport>,
     /// The closest this follower's marker came to any other robot's.
     pub min_distance: Option<ClosestApproach>,
     /// For each other follower whose path this follower's crossed (in the
     /// plane, at any times), the first such point.
     pub path_crossings: Vec<PathCrossing>,
+}
+
+/// A follower's estimates of its neighbours against their truth, over
+/// every camera frame at which it had an estimate (summary.json's
+/// `estimator`, `velocity_error_rms_mps`, `nees_in_bounds`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct EstimationReport {
+    /// The estimator's name.
+    pub estimator: String,
+    /// RMS of ‖v̂ − v‖ over neighbours and frames, m/s.
+    pub velocity_error_rms_mps: Option<f64>,
+    /// The fraction of (neighbour, frame) estimates whose NEES, eᵀ P⁻¹ e for
+    /// e = (p̂ − p, v̂ − v), lies inside its two-sided 95 % χ²₆ bounds
+    /// (null for an estimator that keeps no covariance).
+    pub nees_in_bounds: Option<f64>,
+}
+
+/// One neighbour's estimate at a camera frame beside its truth, world
+/// frame (NaN where there is no estimate).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimateSample {
+    /// The neighbour's robot index.
+    pub neighbour: usize,
+    pub position: Vector3<f64>,
+    pub velocity: Vector3<f64>,
+    pub covariance: Option<Matrix6<f64>>,
+    pub true_position: Vector3<f64>,
+    pub true_velocity: Vector3<f64>,
 }
 
 /// A follower's closest approach to another robot.
@@ -384,6 +416,9 @@ pub struct FollowerSample {
     pub rbf_weight_norm: f64,
     /// The law's diagnostics ([`crate::control::Controller::diagnostic_names`]).
     pub diagnostics: Vec<f64>,
+    /// Each neighbour's estimate beside its truth, in the graph's order
+    /// (only where the scenario names an estimator; else empty).
+    pub estimates: Vec<EstimateSample>,
 }
 
 /// Receives the time series as the run goes.

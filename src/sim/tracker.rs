@@ -1,33 +1,34 @@
 //! What one follower knows of its neighbours: a track per graph
-//! neighbour (its last observation, its velocity, whether it is lost),
-//! the target point (6)–(7) the tracks give, and the record of every loss
-//! and of every stretch without any target at all.
+//! neighbour (its estimator, its last observation, whether it is lost),
+//! the target point (6)–(7) the estimates give, and the record of every
+//! loss and of every stretch without any target at all.
 
 use nalgebra::Vector3;
 
 use super::measurement::NeighbourMeasurement;
 use super::report::{Event, EventKind, Interval, LossInterval};
-use super::velocity::VelocityEstimator;
+use super::truth::TrueNeighbour;
 use crate::control::NeighbourView;
+use crate::estimate::{Estimate, Estimator, Fix, Truth};
 use crate::model::graph::Graph;
 use crate::model::kinematics::CameraPose;
-use crate::model::stereo::{self, StereoObservation, features_of_point, triangulate};
+use crate::model::stereo::{self, StereoObservation, features_of_point};
 use crate::scenario::{Feedback, Scenario};
 use crate::vision::truth::LossCause;
 
 /// A neighbour as the follower tracks it.
-#[derive(Debug, Clone)]
 struct Track {
     robot: usize,
     weight: f64,
-    /// Last observation and the neighbour's velocity (in the camera frame
-    /// of that observation) with it.
-    last: Option<(StereoObservation, Vector3<f64>)>,
+    /// Its latest observation, held while it is lost (what a law sees).
+    last: Option<StereoObservation>,
+    /// What the follower makes of it.
+    estimator: Box<dyn Estimator>,
+    /// The estimate at the latest frame.
+    estimate: Option<Estimate>,
     /// Its true marker centre in the camera frame of the last observation,
     /// where the loop hands the truth over (`feedback = "true"`).
     true_point: Option<Vector3<f64>>,
-    /// Velocity from measurements, for measurements that bring none.
-    velocity: VelocityEstimator,
     /// Whether the neighbour is currently unseen (and since when).
     lost_since: Option<f64>,
     /// Why it was lost, as the event said.
@@ -45,7 +46,6 @@ pub(super) struct Target {
 }
 
 /// One follower's tracks, target point and sight record.
-#[derive(Debug, Clone)]
 pub(super) struct Tracker {
     tracks: Vec<Track>,
     target: Option<Target>,
@@ -65,8 +65,10 @@ pub(super) struct Tracker {
 }
 
 impl Tracker {
-    /// A track for each of follower `i`'s neighbours in `graph`, none seen.
-    pub fn new(graph: &Graph, i: usize) -> Self {
+    /// A track for each of follower `i`'s neighbours in `graph`, none seen,
+    /// each estimated by an estimator of `estimator`'s making (given the
+    /// neighbour's robot index).
+    pub fn new(graph: &Graph, i: usize, estimator: &mut dyn FnMut(usize) -> Box<dyn Estimator>) -> Self {
         let mut tracker = Self {
             tracks: graph
                 .neighbours(i)
@@ -74,8 +76,9 @@ impl Tracker {
                     robot,
                     weight,
                     last: None,
+                    estimator: estimator(robot),
+                    estimate: None,
                     true_point: None,
-                    velocity: VelocityEstimator::default(),
                     lost_since: None,
                     lost_cause: String::new(),
                     dropped: false,
@@ -93,6 +96,22 @@ impl Tracker {
         tracker
     }
 
+    /// Whether the tracks' estimators are handed the truth.
+    pub fn needs_truth(&self) -> bool {
+        self.tracks.iter().any(|t| t.estimator.needs_truth())
+    }
+
+    /// The estimators' names (the first track's: one kind per follower
+    /// unless a caller mixed them).
+    pub fn estimator_name(&self) -> Option<&str> {
+        self.tracks.first().map(|t| t.estimator.name())
+    }
+
+    /// Each neighbour's robot index and its estimate at the latest frame.
+    pub fn estimates(&self) -> impl Iterator<Item = (usize, Option<&Estimate>)> {
+        self.tracks.iter().map(|t| (t.robot, t.estimate.as_ref()))
+    }
+
     /// The views from the tracks, in the buffer they were in (a frame
     /// allocates nothing).
     fn refresh_views(&mut self) {
@@ -100,7 +119,7 @@ impl Tracker {
         self.views.extend(self.tracks.iter().map(|t| NeighbourView {
             robot: t.robot,
             weight: t.weight,
-            observation: t.last.map(|(obs, _)| obs),
+            observation: t.last,
             lost: t.lost_since.is_some(),
         }));
     }
@@ -128,10 +147,11 @@ impl Tracker {
 
     /// One frame's measurements of follower `i` (`seen`, in the graph's
     /// order; taken at `taken` from the left camera at `pose`), applied at
-    /// time `t`: the tracks, then the target point. `truth`, where given,
-    /// is each neighbour's true marker centre in that camera frame (the
-    /// target point is then made of those, `feedback = "true"`). What
-    /// happened goes to `events`.
+    /// time `t`, when the left camera is at `pose_now`: the tracks, their
+    /// estimates now, then the target point. `truth`, where given, is each
+    /// neighbour's true state when the frame was taken (for `feedback =
+    /// "true"` and the estimators that are handed it). What happened goes
+    /// to `events`.
     #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
@@ -140,12 +160,16 @@ impl Tracker {
         t: f64,
         taken: f64,
         seen: &[NeighbourMeasurement],
-        truth: Option<&[Vector3<f64>]>,
+        truth: Option<&[TrueNeighbour]>,
         pose: &CameraPose,
+        pose_now: &CameraPose,
         events: &mut Vec<Event>,
     ) {
         let id = &sc.followers()[i].id;
         self.update_tracks(sc, id, t, taken, seen, truth, pose, events);
+        for track in &mut self.tracks {
+            track.estimate = track.estimator.estimate(t, pose_now);
+        }
         self.update_target(sc, id, t, events);
         self.refresh_views();
     }
@@ -160,12 +184,12 @@ impl Tracker {
         t: f64,
         taken: f64,
         seen: &[NeighbourMeasurement],
-        truth: Option<&[Vector3<f64>]>,
+        truth: Option<&[TrueNeighbour]>,
         pose: &CameraPose,
         events: &mut Vec<Event>,
     ) {
         let stereo = sc.controller_stereo();
-        let window = sc.velocity_window_s();
+        let pixel_sigma = sc.estimator_params().kalman.pixel_sigma_px;
         let event = |kind, detail| Event {
             t,
             follower: id.to_string(),
@@ -175,16 +199,15 @@ impl Tracker {
         for (k, (track, nm)) in self.tracks.iter_mut().zip(seen).enumerate() {
             debug_assert_eq!(track.robot, nm.robot);
             let name = sc.robot_id(track.robot);
+            let true_state = truth.map(|tr| tr[k]);
             match nm.observation {
                 Ok(obs) => {
-                    let velocity = match nm.velocity_cam {
-                        Some(v) => v,
-                        None => {
-                            let c = triangulate(&stereo, &obs.features());
-                            let p_world = pose.cam_from_world.transpose() * c + pose.origin;
-                            pose.rotate_to_camera(&track.velocity.update(taken, p_world, window))
-                        }
-                    };
+                    let fix = Fix::new(taken, obs, &stereo, pose, pixel_sigma);
+                    let handed = true_state.filter(|_| track.estimator.needs_truth()).map(|tr| Truth {
+                        position: tr.position,
+                        velocity: tr.velocity,
+                    });
+                    track.estimator.measured(&fix, handed.as_ref());
                     if let Some(since) = track.lost_since.take() {
                         self.losses.push(LossInterval {
                             neighbour: name.to_string(),
@@ -196,24 +219,14 @@ impl Tracker {
                         events.push(event(EventKind::NeighbourRecovered, format!("{name} seen again")));
                     }
                     track.dropped = false;
-                    track.last = Some((obs, velocity));
-                    track.true_point = truth.map(|points| points[k]);
+                    track.last = Some(obs);
+                    track.true_point = true_state.map(|tr| tr.point);
                 }
                 Err(why) => {
                     self.lost += 1;
-                    // The held position stands still, so its velocity is
-                    // zero: a stale velocity fed forward (12) while the
-                    // position is frozen pushes the follower away from the
-                    // target for the whole hold (rendered `large`, where L5
-                    // hides F14 from F13 and F15 for up to 1.5 s at a time; with
-                    // a 0.2 s window 529 mm at 20 s with the stale velocity, 17 mm
-                    // without).
-                    if let Some((obs, _)) = track.last {
-                        track.last = Some((obs, Vector3::zeros()));
-                    }
+                    track.estimator.missed(taken);
                     if track.lost_since.is_none() {
                         track.lost_since = Some(taken);
-                        track.velocity.reset();
                         track.lost_cause = match nm.ground_truth {
                             Some(LossCause::Occluded { by }) => {
                                 format!("{why} (ground truth: occluded by {})", sc.robot_id(by))
@@ -224,7 +237,13 @@ impl Tracker {
                         events.push(event(EventKind::NeighbourLost, format!("{name} {}", track.lost_cause)));
                     }
                     let since = track.lost_since.expect("set above");
-                    if !track.dropped && taken - since > sc.lost_hold_s() {
+                    // The estimator says when its estimate is too uncertain
+                    // to steer by; one that does not, after `lost_hold_s`.
+                    let expired = track
+                        .estimator
+                        .expired(since, taken)
+                        .unwrap_or(taken - since > sc.lost_hold_s());
+                    if !track.dropped && expired {
                         track.dropped = true;
                         events.push(event(
                             EventKind::NeighbourDropped,
@@ -236,8 +255,8 @@ impl Tracker {
         }
     }
 
-    /// (6)–(7): the target point from the current tracks, triangulated with
-    /// the controller's f̂ and B̂; with `feedback = "true"`, the same
+    /// (6)–(7): the target point from the current estimates (triangulated
+    /// with the controller's f̂ and B̂); with `feedback = "true"`, the same
     /// neighbours' true points through the true rig.
     fn update_target(&mut self, sc: &Scenario, id: &str, t: f64, events: &mut Vec<Event>) {
         let stereo = sc.controller_stereo();
@@ -245,14 +264,12 @@ impl Tracker {
             self.tracks
                 .iter()
                 .filter(|tr| !tr.dropped)
-                .filter_map(|tr| tr.last.map(|(obs, v)| (tr, obs, v)))
+                .filter_map(|tr| tr.estimate.as_ref().map(|e| (tr, e)))
         };
         let m = match sc.feedback() {
-            Feedback::Measured => {
-                stereo::target_point(usable().map(|(tr, obs, _)| (tr.weight, triangulate(&stereo, &obs.features()))))
-                    .map(|c| features_of_point(&stereo, &c))
-            }
-            Feedback::True => stereo::target_point(usable().map(|(tr, _, _)| {
+            Feedback::Measured => stereo::target_point(usable().map(|(tr, e)| (tr.weight, e.point)))
+                .map(|c| features_of_point(&stereo, &c)),
+            Feedback::True => stereo::target_point(usable().map(|(tr, _)| {
                 (
                     tr.weight,
                     tr.true_point
@@ -261,7 +278,7 @@ impl Tracker {
             }))
             .map(|c| features_of_point(&sc.stereo(), &c)),
         };
-        let velocity = stereo::target_point(usable().map(|(tr, _, v)| (tr.weight, v)));
+        let velocity = stereo::target_point(usable().map(|(tr, e)| (tr.weight, e.velocity)));
         self.target = match (m, velocity) {
             (Some(m), Some(velocity)) => Some(Target { m, velocity }),
             _ => None,
@@ -329,6 +346,7 @@ impl Tracker {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::stereo::triangulate;
     use crate::vision::camera::{NotSeen, project_stereo};
 
     /// The paper at t = 0, and F2's (follower 1's) measurements of its
@@ -346,7 +364,6 @@ mod tests {
                 } else {
                     project_stereo(sc.intrinsics(), &sc.stereo(), &pose, &world.robots[j].marker)
                 },
-                velocity_cam: Some(Vector3::zeros()),
                 ground_truth: (Some(j) == missing).then_some(LossCause::Occluded { by: 3 }),
             })
             .collect();
@@ -356,10 +373,12 @@ mod tests {
     #[test]
     fn the_target_point_is_the_weighted_average_of_the_triangulated_neighbours() {
         let sc = Scenario::paper();
-        let mut tracker = Tracker::new(sc.graph(), 1);
+        let mut tracker = Tracker::new(sc.graph(), 1, &mut |_| {
+            crate::estimate::build(crate::estimate::EstimatorKind::Window, sc.estimator_params())
+        });
         let (seen, pose) = frame(&sc, None);
         let mut events = Vec::new();
-        tracker.update(&sc, 1, 0.0, 0.0, &seen, None, &pose, &mut events);
+        tracker.update(&sc, 1, 0.0, 0.0, &seen, None, &pose, &pose, &mut events);
         let stereo = sc.stereo();
         let points: Vec<Vector3<f64>> = seen
             .iter()
@@ -374,18 +393,20 @@ mod tests {
     #[test]
     fn a_lost_neighbour_is_held_then_dropped_then_taken_back_with_its_interval() {
         let sc = Scenario::paper();
-        let mut tracker = Tracker::new(sc.graph(), 1);
+        let mut tracker = Tracker::new(sc.graph(), 1, &mut |_| {
+            crate::estimate::build(crate::estimate::EstimatorKind::Window, sc.estimator_params())
+        });
         let (seen, pose) = frame(&sc, None);
         let (without_f1, _) = frame(&sc, Some(0));
         let mut events = Vec::new();
-        tracker.update(&sc, 1, 0.0, 0.0, &seen, None, &pose, &mut events);
+        tracker.update(&sc, 1, 0.0, 0.0, &seen, None, &pose, &pose, &mut events);
         let hold = sc.lost_hold_s();
         let mut t = 0.0;
         while t <= hold + 0.05 {
             t += 0.01;
-            tracker.update(&sc, 1, t, t, &without_f1, None, &pose, &mut events);
+            tracker.update(&sc, 1, t, t, &without_f1, None, &pose, &pose, &mut events);
         }
-        tracker.update(&sc, 1, t + 0.01, t + 0.01, &seen, None, &pose, &mut events);
+        tracker.update(&sc, 1, t + 0.01, t + 0.01, &seen, None, &pose, &pose, &mut events);
         let kinds: Vec<EventKind> = events.iter().map(|e| e.kind).collect();
         assert_eq!(
             kinds,
@@ -412,7 +433,9 @@ mod tests {
     #[test]
     fn a_follower_that_sees_no_one_is_blind_until_it_sees_again() {
         let sc = Scenario::paper();
-        let mut tracker = Tracker::new(sc.graph(), 1);
+        let mut tracker = Tracker::new(sc.graph(), 1, &mut |_| {
+            crate::estimate::build(crate::estimate::EstimatorKind::Window, sc.estimator_params())
+        });
         let (seen, pose) = frame(&sc, None);
         let nothing: Vec<NeighbourMeasurement> = seen
             .iter()
@@ -422,11 +445,11 @@ mod tests {
             })
             .collect();
         let mut events = Vec::new();
-        tracker.update(&sc, 1, 0.0, 0.0, &nothing, None, &pose, &mut events);
+        tracker.update(&sc, 1, 0.0, 0.0, &nothing, None, &pose, &pose, &mut events);
         assert!(tracker.target().is_none());
         assert_eq!(tracker.blind(1.0).len(), 1);
         assert_eq!(tracker.blind(1.0)[0].to_s, None);
-        tracker.update(&sc, 1, 0.5, 0.5, &seen, None, &pose, &mut events);
+        tracker.update(&sc, 1, 0.5, 0.5, &seen, None, &pose, &pose, &mut events);
         assert!(tracker.target().is_some());
         let blind = tracker.blind(1.0);
         assert_eq!(
@@ -440,7 +463,9 @@ mod tests {
     #[test]
     fn a_dropped_frame_counts_every_neighbour_as_unmeasured() {
         let sc = Scenario::paper();
-        let mut tracker = Tracker::new(sc.graph(), 1);
+        let mut tracker = Tracker::new(sc.graph(), 1, &mut |_| {
+            crate::estimate::build(crate::estimate::EstimatorKind::Window, sc.estimator_params())
+        });
         tracker.frame_dropped();
         assert_eq!((tracker.dropped_frames, tracker.lost), (1, 3));
     }

@@ -1,9 +1,70 @@
-//! A neighbour's velocity from its measured positions (`[controller]
-//! velocity = "estimated"`, both measurement modes).
+//! `window`: a neighbour's velocity from its measured positions, the slope
+//! of a least-squares quadratic over the last `velocity_window_s` seconds
+//! (the default estimator, in analytic and rendered runs alike). The
+//! point it reports is the latest measurement as taken, held while the
+//! neighbour is lost, with velocity zero: a held position stands still.
 
 use std::collections::VecDeque;
 
 use nalgebra::{Matrix3, Vector3};
+
+use super::{Estimate, Estimator, Fix, Truth};
+use crate::model::kinematics::CameraPose;
+
+/// The `window` estimator of one neighbour.
+#[derive(Debug, Clone)]
+pub struct Window {
+    window_s: f64,
+    velocity: VelocityEstimator,
+    /// The latest measurement's estimate (velocity zero while lost).
+    held: Option<Estimate>,
+}
+
+impl Window {
+    /// A quadratic over `window_s` seconds.
+    pub fn new(window_s: f64) -> Self {
+        Self {
+            window_s,
+            velocity: VelocityEstimator::default(),
+            held: None,
+        }
+    }
+}
+
+impl Estimator for Window {
+    fn name(&self) -> &str {
+        "window"
+    }
+
+    fn measured(&mut self, fix: &Fix, _truth: Option<&Truth>) {
+        let v = self.velocity.update(fix.t, fix.position, self.window_s);
+        self.held = Some(Estimate {
+            point: fix.point,
+            velocity: fix.pose.rotate_to_camera(&v),
+            position_world: fix.position,
+            velocity_world: v,
+            covariance: None,
+        });
+    }
+
+    fn missed(&mut self, _t: f64) {
+        // The held position stands still, so its velocity is zero: a stale
+        // velocity fed forward (12) while the position is frozen pushes the
+        // follower away from the target for the whole hold (rendered
+        // `large`, where L5 hides F14 from F13 and F15 for up to 1.5 s at a
+        // time; with a 0.2 s window 529 mm at 20 s with the stale
+        // velocity, 17 mm without). The history before a loss is stale.
+        self.velocity.reset();
+        if let Some(held) = &mut self.held {
+            held.velocity = Vector3::zeros();
+            held.velocity_world = Vector3::zeros();
+        }
+    }
+
+    fn estimate(&mut self, _t: f64, _pose: &CameraPose) -> Option<Estimate> {
+        self.held
+    }
+}
 
 /// A neighbour's world velocity from its reconstructed positions: a
 /// least-squares quadratic p(τ) = a + bτ + cτ² over the last `window`

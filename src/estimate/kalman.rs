@@ -1,0 +1,394 @@
+//! `kalman`: a constant-velocity Kalman filter of a neighbour's marker in
+//! the world frame (Bar-Shalom, Li & Kirubarajan, *Estimation with
+//! Applications to Tracking and Navigation*, 2001, §6.3.2: the
+//! continuous white-noise acceleration model).
+//!
+//! State x = (p, v), p the marker centre and v its velocity, m and m/s.
+//! Between times, ẍ is white noise of spectral density σ_a²
+//! (`[estimator] accel_sigma`): over τ, F = [[I, τI], [0, I]] and
+//! Q = σ_a² [[τ³/3 I, τ²/2 I], [τ²/2 I, τ I]]. A measurement is the
+//! triangulated point with the stereo geometry's own covariance
+//! ([`super::position_covariance`]: depth weighted as the disparity says),
+//! fused at the time its frame was taken, so a late one (latency) corrects
+//! the past and is predicted forward to now. A measurement whose
+//! Mahalanobis distance d² = yᵀ S⁻¹ y exceeds the χ²₃ quantile of
+//! `gate_probability` is rejected as an outlier (a blob cut by an
+//! occluder), unless the last two were too (then the neighbour has
+//! manoeuvred). The process noise is scaled up while the innovations are
+//! larger than the model says (their average normalised square over its
+//! expectation, 3): a constant-velocity model with the small σ_a that
+//! filters a steady neighbour's noise would otherwise lag a follower
+//! through its first seconds. Unseen, the neighbour is predicted on with growing
+//! covariance, and dropped from the target point only once the predicted
+//! position's largest standard deviation passes `max_position_sigma_m`;
+//! seen again, it is corrected, not restarted, so nothing steps.
+
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
+use statrs::distribution::{ChiSquared, ContinuousCDF};
+
+use super::{Estimate, Estimator, Fix, Truth};
+use crate::model::kinematics::CameraPose;
+
+/// The motion model's order: what the filter takes to be constant between
+/// measurements, but for white noise in the next derivative.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Motion {
+    /// Velocity (white acceleration): lags a neighbour that accelerates.
+    ConstantVelocity,
+    /// Acceleration (white jerk). Default: the neighbours of a containment
+    /// task accelerate smoothly (sinusoidal leaders, followers tracking
+    /// them), and a velocity that lags feeds a steady error forward (12).
+    #[default]
+    ConstantAcceleration,
+}
+
+impl Motion {
+    /// Derivatives in the state per axis (2: p, v; 3: p, v, a).
+    fn order(self) -> usize {
+        match self {
+            Self::ConstantVelocity => 2,
+            Self::ConstantAcceleration => 3,
+        }
+    }
+}
+
+/// The filter's settings (`[estimator]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KalmanParams {
+    /// The centroid noise σ the follower believes, px: `[estimator]
+    /// pixel_sigma_px`, by default `[noise] centroid_sigma_px`, and at least
+    /// [`MIN_PIXEL_SIGMA_PX`].
+    pub pixel_sigma_px: f64,
+    /// The process noise, m/s²: the standard deviation that the model's
+    /// last derivative (velocity's rate for constant velocity,
+    /// acceleration's for constant acceleration) wanders by over one
+    /// second. Default 0.01.
+    pub accel_sigma: f64,
+    /// The probability a measurement of the modelled noise passes the gate.
+    /// Default 0.999.
+    pub gate_probability: f64,
+    /// The predicted position's standard deviation past which an unseen
+    /// neighbour is dropped from the target point, m. Default 0.05.
+    pub max_position_sigma_m: f64,
+    /// Default constant acceleration.
+    pub motion: Motion,
+}
+
+impl Default for KalmanParams {
+    fn default() -> Self {
+        Self {
+            pixel_sigma_px: MIN_PIXEL_SIGMA_PX,
+            accel_sigma: 0.01,
+            gate_probability: 0.999,
+            max_position_sigma_m: 0.05,
+            motion: Motion::default(),
+        }
+    }
+}
+
+/// The least centroid noise a filter assumes, px: the extractor's own
+/// error with no jitter is ~0.01 px (README, *Numbers*), and a filter that
+/// believed its measurements exact would follow every rounding.
+pub const MIN_PIXEL_SIGMA_PX: f64 = 0.05;
+
+/// The velocity's standard deviation before the second measurement, m/s:
+/// faster than any marker of the built-in scenarios moves once the first
+/// second's transient is over (the leaders at most 9 mm/s). The
+/// acceleration's starts at this per second.
+pub const INITIAL_VELOCITY_SIGMA: f64 = 0.1;
+
+/// How fast the innovations' average follows the latest one (its memory
+/// is about 1/α measurements).
+const NIS_ALPHA: f64 = 0.2;
+/// The most the process noise's variance is scaled up by during a
+/// manoeuvre.
+const MAX_NOISE_SCALE: f64 = 100.0;
+/// Consecutive measurements the gate may reject; the next is taken: a
+/// neighbour that keeps turning up elsewhere has manoeuvred, not glitched.
+const MAX_REJECTIONS: usize = 2;
+
+/// The `kalman` estimator of one neighbour.
+#[derive(Debug, Clone)]
+pub struct Kalman {
+    params: KalmanParams,
+    /// d² above which a measurement is rejected.
+    gate: f64,
+    /// The state after the latest measurement fused (per axis x, y, z:
+    /// position, velocity[, acceleration], axis-major), its covariance and
+    /// that measurement's time.
+    state: Option<(f64, DVector<f64>, DMatrix<f64>)>,
+    /// The innovations' normalised squares (NIS, yᵀ S⁻¹ y), averaged: 3
+    /// (their expectation) while the model fits.
+    nis: f64,
+    /// Measurements the gate rejected, in all and in a row.
+    pub rejected: usize,
+    in_a_row: usize,
+}
+
+impl Kalman {
+    pub fn new(params: KalmanParams) -> Self {
+        let gate = ChiSquared::new(3.0)
+            .expect("three degrees of freedom")
+            .inverse_cdf(params.gate_probability);
+        Self {
+            params,
+            gate,
+            state: None,
+            nis: 3.0,
+            rejected: 0,
+            in_a_row: 0,
+        }
+    }
+
+    /// The process noise's intensity now: `accel_sigma`, scaled up while
+    /// the innovations are larger than the model says (a manoeuvre: a
+    /// follower's start, a leader's turn) by their average NIS over its
+    /// expectation, 3 (Bar-Shalom, Li & Kirubarajan 2001, §11.2.2,
+    /// continuous noise level adjustment).
+    fn noise_sigma(&self) -> f64 {
+        self.params.accel_sigma * (self.nis / 3.0).clamp(1.0, MAX_NOISE_SCALE).sqrt()
+    }
+
+    /// The state and covariance at `t` (≥ the state's time), predicted.
+    fn predicted(&self, t: f64) -> Option<(DVector<f64>, DMatrix<f64>)> {
+        let (t0, x, p) = self.state.as_ref()?;
+        let (f, q) = transition(self.params.motion.order(), t - t0, self.noise_sigma());
+        Some((&f * x, &f * p * f.transpose() + q))
+    }
+
+    /// H: the position out of the state.
+    fn h(&self) -> DMatrix<f64> {
+        let k = self.params.motion.order();
+        DMatrix::from_fn(3, 3 * k, |r, c| if c == r * k { 1.0 } else { 0.0 })
+    }
+
+    /// (position, velocity) and their 6 × 6 covariance from a state.
+    fn position_velocity(&self, x: &DVector<f64>, p: &DMatrix<f64>) -> (Vector3<f64>, Vector3<f64>, Matrix6<f64>) {
+        let k = self.params.motion.order();
+        // Index of derivative d of axis a.
+        let at = |i: usize| (i % 3) * k + i / 3;
+        let position = Vector3::from_fn(|a, _| x[at(a)]);
+        let velocity = Vector3::from_fn(|a, _| x[at(3 + a)]);
+        let cov = Matrix6::from_fn(|r, c| p[(at(r), at(c))]);
+        (position, velocity, cov)
+    }
+}
+
+/// F and Q of the polynomial model of `order` derivatives per axis over τ
+/// seconds (τ ≥ 0), with white noise of intensity σ² in the next
+/// derivative (Bar-Shalom et al. 2001, §6.2.2 and §6.2.3): F[i][j] =
+/// τ^(j−i)/(j−i)!, Q[i][j] = σ² τ^(2k−1−i−j) / ((2k−1−i−j) (k−1−i)! (k−1−j)!).
+fn transition(order: usize, tau: f64, sigma: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let tau = tau.max(0.0);
+    let fact = |n: usize| (1..=n).product::<usize>() as f64;
+    let k = order;
+    let block_f = DMatrix::from_fn(k, k, |i, j| {
+        if j >= i {
+            tau.powi((j - i) as i32) / fact(j - i)
+        } else {
+            0.0
+        }
+    });
+    let q = sigma * sigma;
+    let block_q = DMatrix::from_fn(k, k, |i, j| {
+        let n = 2 * k - 1 - i - j;
+        q * tau.powi(n as i32) / (n as f64 * fact(k - 1 - i) * fact(k - 1 - j))
+    });
+    let mut f = DMatrix::zeros(3 * k, 3 * k);
+    let mut big_q = DMatrix::zeros(3 * k, 3 * k);
+    for a in 0..3 {
+        f.view_mut((a * k, a * k), (k, k)).copy_from(&block_f);
+        big_q.view_mut((a * k, a * k), (k, k)).copy_from(&block_q);
+    }
+    (f, big_q)
+}
+
+/// The largest eigenvalue of a symmetric 3 × 3 matrix.
+fn largest_eigenvalue(m: &Matrix3<f64>) -> f64 {
+    m.symmetric_eigenvalues().max()
+}
+
+impl Estimator for Kalman {
+    fn name(&self) -> &str {
+        "kalman"
+    }
+
+    fn measured(&mut self, fix: &Fix, _truth: Option<&Truth>) {
+        let k = self.params.motion.order();
+        let r = DMatrix::from_fn(3, 3, |i, j| fix.covariance[(i, j)]);
+        let h = self.h();
+        let Some((x, p)) = self.predicted(fix.t) else {
+            let mut x = DVector::zeros(3 * k);
+            let mut p = DMatrix::zeros(3 * k, 3 * k);
+            for a in 0..3 {
+                x[a * k] = fix.position[a];
+                for b in 0..3 {
+                    p[(a * k, b * k)] = fix.covariance[(a, b)];
+                }
+                for d in 1..k {
+                    p[(a * k + d, a * k + d)] = INITIAL_VELOCITY_SIGMA.powi(2);
+                }
+            }
+            self.state = Some((fix.t, x, p));
+            return;
+        };
+        let z = DVector::from_column_slice(fix.position.as_slice());
+        let y = z - &h * &x;
+        let s = &h * &p * h.transpose() + &r;
+        let Some(s_inv) = s.try_inverse() else {
+            self.rejected += 1;
+            return;
+        };
+        let nis = (y.transpose() * &s_inv * &y)[0];
+        // Every innovation, gated or not, tells whether the model fits.
+        self.nis += NIS_ALPHA * (nis - self.nis);
+        if nis > self.gate && self.in_a_row < MAX_REJECTIONS {
+            // The prediction stands; its time stays the last fused one.
+            self.rejected += 1;
+            self.in_a_row += 1;
+            return;
+        }
+        self.in_a_row = 0;
+        let gain = &p * h.transpose() * s_inv;
+        let i_kh = DMatrix::identity(3 * k, 3 * k) - &gain * &h;
+        // Joseph's form keeps P symmetric and positive definite.
+        let p = &i_kh * &p * i_kh.transpose() + &gain * r * gain.transpose();
+        self.state = Some((fix.t, x + gain * y, p));
+    }
+
+    fn missed(&mut self, _t: f64) {}
+
+    fn estimate(&mut self, t: f64, pose: &CameraPose) -> Option<Estimate> {
+        let (x, p) = self.predicted(t)?;
+        let (position, velocity, covariance) = self.position_velocity(&x, &p);
+        Some(Estimate {
+            point: pose.to_camera(&position),
+            velocity: pose.rotate_to_camera(&velocity),
+            position_world: position,
+            velocity_world: velocity,
+            covariance: Some(covariance),
+        })
+    }
+
+    fn expired(&self, _since: f64, t: f64) -> Option<bool> {
+        let (x, p) = self.predicted(t)?;
+        let (_, _, cov) = self.position_velocity(&x, &p);
+        let position = cov.fixed_view::<3, 3>(0, 0).into_owned();
+        Some(largest_eigenvalue(&position).sqrt() > self.params.max_position_sigma_m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::stereo::{StereoParams, observe_point};
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    const STEREO: StereoParams = StereoParams {
+        focal_px: 400.0,
+        baseline: 0.06,
+    };
+
+    fn pose() -> CameraPose {
+        // Looking along world −x from (0.8, 0.3, 0.12): the camera's z axis
+        // is world −x, its x axis world +z (as on the arms).
+        CameraPose {
+            origin: Vector3::new(0.8, 0.3, 0.12),
+            cam_from_world: Matrix3::new(0.0, 0.0, 1.0, 0.0, -1.0, 0.0, -1.0, 0.0, 0.0),
+        }
+    }
+
+    /// A neighbour at p0 + v t seen every 10 ms with `sigma` px of jitter.
+    fn fixes(seconds: f64, sigma: f64, seed: u64) -> Vec<(Fix, Truth)> {
+        let (p0, v) = (Vector3::new(0.4, 0.28, 0.03), Vector3::new(0.006, -0.008, 0.0));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let n = Normal::new(0.0, sigma).unwrap();
+        let pose = pose();
+        (0..(seconds * 100.0) as usize)
+            .map(|k| {
+                let t = k as f64 * 0.01;
+                let p = p0 + v * t;
+                let o = observe_point(&STEREO, &pose.to_camera(&p));
+                let jittered = crate::model::stereo::StereoObservation {
+                    x1: o.x1 + n.sample(&mut rng),
+                    x2: o.x2 + n.sample(&mut rng),
+                    y: o.y + n.sample(&mut rng) / std::f64::consts::SQRT_2,
+                };
+                (
+                    Fix::new(t, jittered, &STEREO, &pose, sigma),
+                    Truth {
+                        position: p,
+                        velocity: v,
+                    },
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_still_filter_follows_a_constant_velocity_within_its_covariance() {
+        let mut kf = Kalman::new(KalmanParams {
+            pixel_sigma_px: 1.0,
+            ..KalmanParams::default()
+        });
+        let (mut inside, mut n) = (0, 0);
+        let mut last_err = 0.0;
+        for (fix, truth) in fixes(20.0, 1.0, 1) {
+            kf.measured(&fix, None);
+            let est = kf.estimate(fix.t, &fix.pose).unwrap();
+            if fix.t < 5.0 {
+                continue;
+            }
+            let e = nalgebra::Vector6::new(
+                est.position_world[0] - truth.position[0],
+                est.position_world[1] - truth.position[1],
+                est.position_world[2] - truth.position[2],
+                est.velocity_world[0] - truth.velocity[0],
+                est.velocity_world[1] - truth.velocity[1],
+                est.velocity_world[2] - truth.velocity[2],
+            );
+            let nees = (e.transpose() * est.covariance.unwrap().try_inverse().unwrap() * e)[0];
+            inside += usize::from((1.237..=14.449).contains(&nees));
+            n += 1;
+            last_err = (est.velocity_world - truth.velocity).norm();
+        }
+        assert!(
+            inside as f64 / n as f64 > 0.9,
+            "NEES inside its 95 % bounds {inside}/{n}"
+        );
+        assert!(last_err < 0.005, "{last_err}");
+        assert!(kf.rejected <= 5, "{} rejected of 2000", kf.rejected);
+    }
+
+    #[test]
+    fn an_unseen_neighbour_is_predicted_with_growing_covariance_until_it_expires() {
+        let mut kf = Kalman::new(KalmanParams {
+            pixel_sigma_px: 1.0,
+            ..KalmanParams::default()
+        });
+        let all = fixes(10.0, 1.0, 2);
+        for (fix, _) in &all[..500] {
+            kf.measured(fix, None);
+        }
+        let (t5, pose) = (all[499].0.t, all[499].0.pose);
+        let sigma_at = |kf: &mut Kalman, t: f64| {
+            let p = kf.estimate(t, &pose).unwrap().covariance.unwrap();
+            largest_eigenvalue(&p.fixed_view::<3, 3>(0, 0).into_owned()).sqrt()
+        };
+        let (s1, s2) = (sigma_at(&mut kf, t5 + 0.5), sigma_at(&mut kf, t5 + 2.0));
+        assert!(s2 > s1, "{s1} {s2}");
+        assert_eq!(kf.expired(t5, t5 + 0.5), Some(false));
+        let far = (1..)
+            .map(|k| t5 + k as f64)
+            .find(|&t| kf.expired(t5, t) == Some(true))
+            .unwrap();
+        assert!(sigma_at(&mut kf, far) > 0.05);
+        // A wild measurement is gated out.
+        let mut wild = all[500].0;
+        wild.position += Vector3::new(0.0, 0.2, 0.0);
+        let before = kf.rejected;
+        kf.measured(&wild, None);
+        assert_eq!(kf.rejected, before + 1);
+    }
+}
