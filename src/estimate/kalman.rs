@@ -1,7 +1,9 @@
-//! `kalman`: a constant-velocity Kalman filter of a neighbour's marker in
-//! the world frame (Bar-Shalom, Li & Kirubarajan, *Estimation with
-//! Applications to Tracking and Navigation*, 2001, §6.3.2: the
-//! continuous white-noise acceleration model).
+//! `kalman`: a Kalman filter of a neighbour's marker in the world frame
+//! with a polynomial motion model (Bar-Shalom, Li & Kirubarajan,
+//! *Estimation with Applications to Tracking and Navigation*, 2001, §6.2:
+//! by default constant velocity, the continuous white-noise acceleration
+//! model; `[estimator] motion = "constant_acceleration"` adds the
+//! acceleration, driven by white jerk).
 //!
 //! State x = (p, v), p the marker centre and v its velocity, m and m/s.
 //! Between times, ẍ is white noise of spectral density σ_a²
@@ -33,12 +35,14 @@ use crate::model::kinematics::CameraPose;
 /// measurements, but for white noise in the next derivative.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Motion {
-    /// Velocity (white acceleration): lags a neighbour that accelerates.
-    ConstantVelocity,
-    /// Acceleration (white jerk). Default: the neighbours of a containment
-    /// task accelerate smoothly (sinusoidal leaders, followers tracking
-    /// them), and a velocity that lags feeds a steady error forward (12).
+    /// Velocity (white acceleration). Default: stable in every case
+    /// measured (README, *Estimators*).
     #[default]
+    ConstantVelocity,
+    /// Acceleration (white jerk): follows smooth accelerations without lag
+    /// (`paper` noise-free, 62 s: 0.105 mm against 0.122 mm), but its
+    /// extrapolation over a latency, of followers that react to each
+    /// other, diverges (`paper` with `latency_frames` = 2 or 5 at σ_a = 0.1).
     ConstantAcceleration,
 }
 
@@ -62,7 +66,7 @@ pub struct KalmanParams {
     /// The process noise, m/s²: the standard deviation that the model's
     /// last derivative (velocity's rate for constant velocity,
     /// acceleration's for constant acceleration) wanders by over one
-    /// second. Default 0.01.
+    /// second. Default 0.1.
     pub accel_sigma: f64,
     /// The probability a measurement of the modelled noise passes the gate.
     /// Default 0.999.
@@ -78,7 +82,7 @@ impl Default for KalmanParams {
     fn default() -> Self {
         Self {
             pixel_sigma_px: MIN_PIXEL_SIGMA_PX,
-            accel_sigma: 0.01,
+            accel_sigma: 0.1,
             gate_probability: 0.999,
             max_position_sigma_m: 0.05,
             motion: Motion::default(),
@@ -99,7 +103,12 @@ pub const INITIAL_VELOCITY_SIGMA: f64 = 0.1;
 
 /// How fast the innovations' average follows the latest one (its memory
 /// is about 1/α measurements).
-const NIS_ALPHA: f64 = 0.2;
+const NIS_ALPHA: f64 = 0.1;
+/// The average NIS above which the model is taken not to fit: twice its
+/// expectation (3), which an average over ~10 innovations of a fitting
+/// model exceeds with probability ~0.1 %; below it the process noise is
+/// the nominal one, so a steady neighbour's filter stays consistent.
+const MANOEUVRE_NIS: f64 = 6.0;
 /// The most the process noise's variance is scaled up by during a
 /// manoeuvre.
 const MAX_NOISE_SCALE: f64 = 100.0;
@@ -142,11 +151,11 @@ impl Kalman {
 
     /// The process noise's intensity now: `accel_sigma`, scaled up while
     /// the innovations are larger than the model says (a manoeuvre: a
-    /// follower's start, a leader's turn) by their average NIS over its
-    /// expectation, 3 (Bar-Shalom, Li & Kirubarajan 2001, §11.2.2,
+    /// follower's start, a leader's turn) by their average NIS over
+    /// [`MANOEUVRE_NIS`] (Bar-Shalom, Li & Kirubarajan 2001, §11.2.2,
     /// continuous noise level adjustment).
     fn noise_sigma(&self) -> f64 {
-        self.params.accel_sigma * (self.nis / 3.0).clamp(1.0, MAX_NOISE_SCALE).sqrt()
+        self.params.accel_sigma * (self.nis / MANOEUVRE_NIS).clamp(1.0, MAX_NOISE_SCALE).sqrt()
     }
 
     /// The state and covariance at `t` (≥ the state's time), predicted.

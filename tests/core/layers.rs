@@ -13,38 +13,45 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("model", &[]),
     ("vision", &["model"]),
     ("control", &["model"]),
-    ("scenario", &["error", "model", "vision"]),
+    ("estimate", &["model"]),
+    ("scenario", &["error", "model", "vision", "estimate"]),
     ("world", &["error", "model", "vision", "scenario"]),
-    ("sim", &["error", "model", "vision", "scenario", "world", "control"]),
+    (
+        "sim",
+        &["error", "model", "vision", "scenario", "world", "control", "estimate"],
+    ),
     ("render", &["error", "model", "vision", "scenario", "world"]),
     (
         "rendered",
         &[
-            "error", "model", "control", "vision", "scenario", "world", "sim", "render",
+            "error", "model", "control", "estimate", "vision", "scenario", "world", "sim", "render",
         ],
     ),
     (
         "record",
         &[
-            "error", "model", "control", "vision", "scenario", "world", "sim", "render", "rendered",
+            "error", "model", "control", "estimate", "vision", "scenario", "world", "sim", "render", "rendered",
         ],
     ),
     (
         "sweep",
         &[
-            "error", "model", "control", "vision", "scenario", "world", "sim", "render", "rendered", "record",
+            "error", "model", "control", "estimate", "vision", "scenario", "world", "sim", "render", "rendered",
+            "record",
         ],
     ),
     (
         "job",
         &[
-            "error", "model", "control", "vision", "scenario", "world", "sim", "render", "rendered", "record",
+            "error", "model", "control", "estimate", "vision", "scenario", "world", "sim", "render", "rendered",
+            "record",
         ],
     ),
     (
         "bench",
         &[
-            "error", "model", "control", "vision", "scenario", "world", "sim", "render", "rendered", "record",
+            "error", "model", "control", "estimate", "vision", "scenario", "world", "sim", "render", "rendered",
+            "record",
         ],
     ),
 ];

@@ -7,6 +7,7 @@ mod common;
 
 mod closed_loop;
 mod dynamics;
+mod estimators;
 mod graph;
 mod jacobians;
 mod laws;
