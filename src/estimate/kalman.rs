@@ -337,8 +337,10 @@ mod tests {
 
     #[test]
     fn a_still_filter_follows_a_constant_velocity_within_its_covariance() {
+        // Process noise as low as the neighbour's steady motion warrants.
         let mut kf = Kalman::new(KalmanParams {
             pixel_sigma_px: 1.0,
+            accel_sigma: 5e-4,
             ..KalmanParams::default()
         });
         let (mut inside, mut n) = (0, 0);
