@@ -195,6 +195,25 @@ impl<'s> Simulation<'s> {
         Ok(self)
     }
 
+    /// Runs follower `index` (in the scenario's order) with estimators of
+    /// `make`'s making, one per graph neighbour (given the neighbour's
+    /// robot index), in place of the scenario's: an estimator of one's own
+    /// through the library (`examples/custom_estimator.rs`).
+    pub fn with_estimators(
+        mut self,
+        index: usize,
+        make: &mut dyn FnMut(usize) -> Box<dyn crate::estimate::Estimator>,
+    ) -> Result<Self> {
+        let m = self.followers.len();
+        let graph = self.scenario.graph();
+        let follower = self
+            .followers
+            .get_mut(index)
+            .ok_or_else(|| Error::Unsupported(format!("with_estimators: follower {index} of {m} (they are 0..{m})")))?;
+        follower.tracker = tracker::Tracker::new(graph, index, make);
+        Ok(self)
+    }
+
     /// Test hook: makes follower 1's torque NaN from simulated time `t` on
     /// (to check that a failing run still finishes its outputs).
     pub fn with_nan_torque_at(mut self, t: Option<f64>) -> Self {

@@ -294,3 +294,19 @@ fn velocity_exact_is_the_exact_estimator_and_contradicting_it_is_refused() {
         "{err}"
     );
 }
+
+#[path = "../../examples/custom_estimator.rs"]
+mod custom_estimator;
+
+/// The example of an estimator of one's own builds, runs and contains
+/// (62 s at 1 px: the README quotes it).
+#[test]
+fn the_custom_estimator_example_runs_and_contains() {
+    let report = custom_estimator::run(62.0, 1.0).expect("the example runs");
+    for f in &report.followers {
+        let rms = f.steady.containment_rms_m.unwrap();
+        println!("{}: {:.3} mm RMS over [20, 62] s", f.id, rms * 1e3);
+        assert!(rms < 5e-3, "{}: {rms} m", f.id);
+        assert_eq!(f.steady.time_in_hull, Some(1.0));
+    }
+}
