@@ -9,6 +9,7 @@ use std::sync::Arc;
 
 use crate::control::Controller;
 use crate::error::{Error, Result};
+use crate::estimate::Estimator;
 use crate::record::csv::{Timeseries, TimeseriesCsv};
 use crate::record::frames::FrameWriter;
 use crate::record::live::LiveServer;
@@ -134,21 +135,29 @@ fn run_owns(name: &str) -> bool {
 /// earlier run owns) writes nothing; one in the loop comes back in
 /// [`RunOutcome::failure`] with every output finished.
 pub fn run_job(job: &RunJob, interrupted: fn() -> bool) -> Result<RunOutcome> {
-    run_job_with(job, Vec::new(), interrupted)
+    run_job_with(job, Plugins::default(), interrupted)
 }
 
-/// [`run_job`] with some followers (by index, in the scenario's order) on
-/// laws of the caller's own instead of the scenario's (Python's
-/// controllers).
-pub fn run_job_with(
-    job: &RunJob,
-    laws: Vec<(usize, Box<dyn Controller>)>,
-    interrupted: fn() -> bool,
-) -> Result<RunOutcome> {
+/// Makes a follower's estimator of one neighbour (given its robot index).
+pub type EstimatorFactory = Box<dyn FnMut(usize) -> Box<dyn Estimator> + Send>;
+
+/// Laws and estimators of the caller's own for some followers (by index,
+/// in the scenario's order), in place of the scenario's (Python's).
+#[derive(Default)]
+pub struct Plugins {
+    pub laws: Vec<(usize, Box<dyn Controller>)>,
+    pub estimators: Vec<(usize, EstimatorFactory)>,
+}
+
+/// [`run_job`] with the followers' [`Plugins`].
+pub fn run_job_with(job: &RunJob, plugins: Plugins, interrupted: fn() -> bool) -> Result<RunOutcome> {
     job.check()?;
     let mut simulation = sim::Simulation::new(&job.scenario).with_nan_torque_at(job.inject_nan_at);
-    for (index, law) in laws {
+    for (index, law) in plugins.laws {
         simulation = simulation.with_controller(index, law)?;
+    }
+    for (index, mut make) in plugins.estimators {
+        simulation = simulation.with_estimators(index, &mut make)?;
     }
     let scenario = &job.scenario;
     let wants_frames = job.out.is_some() && (job.frames || job.video);

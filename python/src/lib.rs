@@ -11,7 +11,7 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
-use stereoservo::job::{MeasureKind, RunJob, run_job_with};
+use stereoservo::job::{MeasureKind, Plugins, RunJob, run_job_with};
 use stereoservo::scenario::Override;
 use stereoservo::sweep::{Axis, SweepSpec, run_sweep};
 
@@ -333,30 +333,7 @@ fn python_laws(
     controller: &Bound<'_, PyAny>,
     failure: &std::sync::Arc<std::sync::Mutex<Option<PyErr>>>,
 ) -> PyResult<Vec<(usize, Box<dyn stereoservo::control::Controller>)>> {
-    let ids: Vec<String> = scenario.followers().iter().map(|f| f.id.clone()).collect();
-    let chosen: Vec<(usize, Py<PyAny>)> = if let Ok(dict) = controller.cast::<PyDict>() {
-        dict.iter()
-            .map(|(k, v)| {
-                let id: String = k.extract()?;
-                let index = ids.iter().position(|f| *f == id).ok_or_else(|| {
-                    PyValueError::new_err(format!(
-                        "controller: no follower `{id}` (followers: {})",
-                        ids.join(", ")
-                    ))
-                })?;
-                if !v.is_callable() {
-                    return Err(PyValueError::new_err(format!("controller[{id:?}] is not callable")));
-                }
-                Ok((index, v.unbind()))
-            })
-            .collect::<PyResult<_>>()?
-    } else if controller.is_callable() {
-        (0..ids.len()).map(|k| (k, controller.clone().unbind())).collect()
-    } else {
-        return Err(PyValueError::new_err(
-            "controller must be a callable or a dict follower id → callable",
-        ));
-    };
+    let chosen = per_follower(scenario, controller, "controller")?;
     let p = scenario.controller();
     Ok(chosen
         .into_iter()
@@ -374,11 +351,214 @@ fn python_laws(
         .collect())
 }
 
+/// What a Python estimator is handed at every camera frame for one
+/// neighbour: the time now, and the frame's measurement if the neighbour
+/// was measured in it.
+#[pyclass(name = "EstimatorInput", frozen, get_all)]
+struct PyEstimatorInput {
+    follower: String,
+    neighbour: String,
+    /// Simulated time now, s: the estimate is asked for then.
+    t: f64,
+    /// Whether this frame measured the neighbour (else the fields below
+    /// are `None`).
+    measured: bool,
+    /// When the frame was taken, s (earlier than `t` with latency).
+    capture_t: Option<f64>,
+    /// The marker centre triangulated, in the world frame, m (3,).
+    position: Py<PyAny>,
+    /// Its covariance, m² (3, 3).
+    covariance: Py<PyAny>,
+    /// The stereo features (x1, x2, y), px (3,).
+    observation: Py<PyAny>,
+}
+
+#[pymethods]
+impl PyEstimatorInput {
+    fn __repr__(&self) -> String {
+        format!(
+            "EstimatorInput({} of {} at t = {:.4} s, {})",
+            self.neighbour,
+            self.follower,
+            self.t,
+            if self.measured { "measured" } else { "not measured" }
+        )
+    }
+}
+
+/// A follower's estimator of one neighbour written in Python: the
+/// callable gets an `EstimatorInput` every camera frame and returns the
+/// neighbour's (position, velocity) in the world now (two sequences of 3
+/// floats, m and m/s), or None for no estimate.
+struct PyEstimator {
+    callable: Py<PyAny>,
+    follower: String,
+    neighbour: String,
+    /// This frame's measurement, if any.
+    fresh: Option<stereoservo::estimate::Fix>,
+    /// The first failure, raised once the run is over.
+    failure: std::sync::Arc<std::sync::Mutex<Option<PyErr>>>,
+}
+
+impl PyEstimator {
+    fn call(&self, t: f64) -> PyResult<Option<(nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)>> {
+        Python::attach(|py| {
+            let v3 = |v: &[f64]| v.to_vec().into_pyarray(py).into_any().unbind();
+            let f = self.fresh.as_ref();
+            let input = PyEstimatorInput {
+                follower: self.follower.clone(),
+                neighbour: self.neighbour.clone(),
+                t,
+                measured: f.is_some(),
+                capture_t: f.map(|f| f.t),
+                position: f.map_or_else(|| py.None(), |f| v3(f.position.as_slice())),
+                covariance: match f {
+                    Some(f) => {
+                        let rows: Vec<f64> = (0..3).flat_map(|r| (0..3).map(move |c| f.covariance[(r, c)])).collect();
+                        rows.into_pyarray(py).reshape([3, 3])?.into_any().unbind()
+                    }
+                    None => py.None(),
+                },
+                observation: f.map_or_else(
+                    || py.None(),
+                    |f| v3(&[f.observation.x1, f.observation.x2, f.observation.y]),
+                ),
+            };
+            let at = format!("{}'s estimator of {} at t = {t:.4} s", self.follower, self.neighbour);
+            let returned = self.callable.call1(py, (Py::new(py, input)?,)).map_err(|e| {
+                let wrapped = PyRuntimeError::new_err(format!("{at}: the estimator raised {e}"));
+                wrapped.set_cause(py, Some(e));
+                wrapped
+            })?;
+            if returned.is_none(py) {
+                return Ok(None);
+            }
+            let wrong = || {
+                PyValueError::new_err(format!(
+                    "{at}: the estimator returned {}: expected (position, velocity), two sequences of 3 finite floats \
+                     (world frame, m and m/s), or None",
+                    returned.bind(py).repr().map_or("?".into(), |r| r.to_string())
+                ))
+            };
+            let (p, v): (Vec<f64>, Vec<f64>) = returned.extract(py).map_err(|_| wrong())?;
+            if p.len() != 3 || v.len() != 3 || p.iter().chain(&v).any(|x| !x.is_finite()) {
+                return Err(wrong());
+            }
+            Ok(Some((nalgebra::Vector3::from_vec(p), nalgebra::Vector3::from_vec(v))))
+        })
+    }
+}
+
+impl stereoservo::estimate::Estimator for PyEstimator {
+    fn name(&self) -> &str {
+        "python"
+    }
+
+    fn measured(&mut self, fix: &stereoservo::estimate::Fix, _truth: Option<&stereoservo::estimate::Truth>) {
+        self.fresh = Some(*fix);
+    }
+
+    fn missed(&mut self, _t: f64) {
+        self.fresh = None;
+    }
+
+    fn estimate(
+        &mut self,
+        t: f64,
+        pose: &stereoservo::model::kinematics::CameraPose,
+    ) -> Option<stereoservo::estimate::Estimate> {
+        let failed = self.failure.lock().map_or(true, |f| f.is_some());
+        let result = if failed { Ok(None) } else { self.call(t) };
+        self.fresh = None;
+        let (position, velocity) = match result {
+            Ok(Some(pv)) => pv,
+            Ok(None) if !failed => return None,
+            Ok(None) => (nalgebra::Vector3::repeat(f64::NAN), nalgebra::Vector3::repeat(f64::NAN)),
+            Err(e) => {
+                if let Ok(mut slot) = self.failure.lock() {
+                    slot.get_or_insert(e);
+                }
+                // A NaN target stops the run (the law's torque goes
+                // non-finite); the Python error is raised after it.
+                (nalgebra::Vector3::repeat(f64::NAN), nalgebra::Vector3::repeat(f64::NAN))
+            }
+        };
+        Some(stereoservo::estimate::Estimate {
+            point: pose.to_camera(&position),
+            velocity: pose.rotate_to_camera(&velocity),
+            position_world: position,
+            velocity_world: velocity,
+            covariance: None,
+        })
+    }
+}
+
+/// The followers' Python estimators: `estimator` is one callable for every
+/// follower or a dict follower id → callable (each called for every
+/// neighbour of that follower).
+fn python_estimators(
+    scenario: &stereoservo::Scenario,
+    estimator: &Bound<'_, PyAny>,
+    failure: &std::sync::Arc<std::sync::Mutex<Option<PyErr>>>,
+) -> PyResult<Vec<(usize, stereoservo::job::EstimatorFactory)>> {
+    let chosen = per_follower(scenario, estimator, "estimator")?;
+    Ok(chosen
+        .into_iter()
+        .map(|(index, callable)| {
+            let follower = scenario.followers()[index].id.clone();
+            let ids: Vec<String> = (0..scenario.robot_count())
+                .map(|r| scenario.robot_id(r).to_string())
+                .collect();
+            let failure = failure.clone();
+            let make: stereoservo::job::EstimatorFactory = Box::new(move |neighbour: usize| {
+                Box::new(PyEstimator {
+                    callable: Python::attach(|py| callable.clone_ref(py)),
+                    follower: follower.clone(),
+                    neighbour: ids[neighbour].clone(),
+                    fresh: None,
+                    failure: failure.clone(),
+                }) as Box<dyn stereoservo::estimate::Estimator>
+            });
+            (index, make)
+        })
+        .collect())
+}
+
+/// `what` (a callable, or a dict follower id → callable) as (follower
+/// index, callable) pairs.
+fn per_follower(
+    scenario: &stereoservo::Scenario,
+    what: &Bound<'_, PyAny>,
+    name: &str,
+) -> PyResult<Vec<(usize, Py<PyAny>)>> {
+    let ids: Vec<String> = scenario.followers().iter().map(|f| f.id.clone()).collect();
+    if let Ok(dict) = what.cast::<PyDict>() {
+        dict.iter()
+            .map(|(k, v)| {
+                let id: String = k.extract()?;
+                let index = ids.iter().position(|f| *f == id).ok_or_else(|| {
+                    PyValueError::new_err(format!("{name}: no follower `{id}` (followers: {})", ids.join(", ")))
+                })?;
+                if !v.is_callable() {
+                    return Err(PyValueError::new_err(format!("{name}[{id:?}] is not callable")));
+                }
+                Ok((index, v.unbind()))
+            })
+            .collect()
+    } else if what.is_callable() {
+        Ok((0..ids.len()).map(|k| (k, what.clone().unbind())).collect())
+    } else {
+        Err(PyValueError::new_err(format!(
+            "{name} must be a callable or a dict follower id → callable"
+        )))
+    }
+}
+
 /// Runs a scenario closed-loop. Returns (summary.json's text, the
 /// timeseries columns, the rows as a 2-D float64 array). `out`: the
 /// directory to write the usual outputs to, or `None` for none.
 #[pyfunction]
-#[pyo3(signature = (scenario, measure = "rendered", out = None, force = false, mcap = true, image_every = 10, controller = None, live = None, realtime = false))]
+#[pyo3(signature = (scenario, measure = "rendered", out = None, force = false, mcap = true, image_every = 10, controller = None, live = None, realtime = false, estimator = None))]
 #[allow(clippy::too_many_arguments)]
 fn run<'py>(
     py: Python<'py>,
@@ -391,6 +571,7 @@ fn run<'py>(
     controller: Option<Bound<'py, PyAny>>,
     live: Option<u16>,
     realtime: bool,
+    estimator: Option<Bound<'py, PyAny>>,
 ) -> PyResult<(String, Vec<String>, Bound<'py, PyAny>)> {
     let measure = measure_kind(measure)?;
     let job = RunJob {
@@ -403,12 +584,19 @@ fn run<'py>(
         ..RunJob::new(scenario.inner.clone(), measure)
     };
     let failure = std::sync::Arc::new(std::sync::Mutex::new(None));
-    let laws = match &controller {
-        Some(c) => python_laws(&scenario.inner, c, &failure)?,
-        None => Vec::new(),
+    let plugins = Plugins {
+        laws: match &controller {
+            Some(c) => python_laws(&scenario.inner, c, &failure)?,
+            None => Vec::new(),
+        },
+        estimators: match &estimator {
+            Some(e) => python_estimators(&scenario.inner, e, &failure)?,
+            None => Vec::new(),
+        },
     };
-    let outcome = py.detach(|| run_job_with(&job, laws, || false)).map_err(to_py)?;
-    // A Python law's own failure first: the run's (a NaN torque) follows from it.
+    let outcome = py.detach(|| run_job_with(&job, plugins, || false)).map_err(to_py)?;
+    // A Python law's or estimator's own failure first: the run's (a NaN
+    // torque) follows from it.
     if let Some(e) = failure.lock().ok().and_then(|mut f| f.take()) {
         return Err(e);
     }
@@ -606,7 +794,11 @@ impl PyEpisode {
                 states: state_tx,
                 actions: action_rx,
             });
-            run_job_with(&job, vec![(index, law)], || false)
+            let plugins = Plugins {
+                laws: vec![(index, law)],
+                ..Plugins::default()
+            };
+            run_job_with(&job, plugins, || false)
         });
         let mut episode = Self {
             actions: Some(actions),
@@ -696,6 +888,7 @@ impl Drop for PyEpisode {
 fn _stereoservo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScenario>()?;
     m.add_class::<PyObservation>()?;
+    m.add_class::<PyEstimatorInput>()?;
     m.add_class::<PyEpisode>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;

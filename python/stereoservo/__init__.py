@@ -21,10 +21,11 @@ from typing import Any, Dict, List, Optional, Union
 
 import numpy as np
 
-from ._stereoservo import Observation, Scenario, __version__
+from ._stereoservo import EstimatorInput, Observation, Scenario, __version__
 from . import _stereoservo as _core
 
 __all__ = [
+    "EstimatorInput",
     "Observation",
     "Scenario",
     "RunResult",
@@ -81,6 +82,7 @@ def run(
     controller=None,
     live: Optional[int] = None,
     realtime: bool = False,
+    estimator=None,
 ) -> RunResult:
     """Runs ``scenario`` closed-loop, as ``stereoservo run`` does.
 
@@ -98,6 +100,18 @@ def run(
     floats (N·m). An exception in it stops the run and is raised again
     (``RuntimeError`` naming the follower and time, the original as its
     cause); a wrong shape or a NaN is a ``ValueError`` with the same details.
+
+    ``estimator``: a callable, or a dict follower id → callable, that
+    estimates every neighbour of the follower(s) in place of the scenario's
+    estimator. It is called at every camera frame for each neighbour with
+    an :class:`EstimatorInput` (``follower, neighbour, t`` — now —,
+    ``measured``, and where measured ``capture_t``, ``position`` (world, m),
+    ``covariance`` (3 × 3, m²) and ``observation`` (x1, x2, y, px)) and
+    returns the neighbour's ``(position, velocity)`` in the world at ``t``
+    (two sequences of 3 floats, m and m/s) or ``None`` (no estimate yet).
+    An exception in it stops the run and is raised again (``RuntimeError``
+    naming follower, neighbour and time); a wrong shape or a NaN is a
+    ``ValueError`` with the same details.
 
     ``live=8765`` serves every channel of run.mcap over the Foxglove
     WebSocket protocol while the run goes (Foxglove → Open connection →
@@ -122,6 +136,7 @@ def run(
         controller=controller,
         live=live,
         realtime=realtime,
+        estimator=estimator,
     )
     summary = json.loads(summary)
     timeseries = {name: np.ascontiguousarray(table[:, k]) for k, name in enumerate(columns)}

@@ -240,3 +240,62 @@ def test_sweep_summary_is_the_command_lines_and_its_interval_is_student_t(cli, t
     assert got["max_steady_containment_rms_m_mean"] == pytest.approx(mean, rel=1e-12)
     assert got["max_steady_containment_rms_m_ci95_low"] == pytest.approx(mean - half, rel=1e-9)
     assert got["max_steady_containment_rms_m_ci95_high"] == pytest.approx(mean + half, rel=1e-9)
+
+
+def _static_paper(duration=20.0):
+    sc = ss.Scenario.load("paper")
+    sets = {"duration": duration}
+    for leader in ("L1", "L2", "L3"):
+        sets[f"leader.{leader}.amplitude"] = [0.0, 0.0]
+    return sc.with_set(sets)
+
+
+def test_a_python_estimator_drives_the_followers_where_lemma_1_puts_its_offset():
+    calls = []
+
+    def measured(offset):
+        def estimate(inp):
+            calls.append(inp.measured)
+            if not inp.measured:
+                return None
+            assert inp.covariance.shape == (3, 3) and inp.capture_t <= inp.t
+            p = np.array(inp.position) + np.array([offset, 0.0, 0.0])
+            return p, [0.0, 0.0, 0.0]
+
+        return estimate
+
+    sc = _static_paper()
+    base = ss.run(sc, measure="analytic", estimator=measured(0.0))
+    # 1 cm: the offsets add up along the path to 2.6–4.2 cm, where every
+    # neighbour stays in view (5 cm would take the followers 13–21 cm
+    # away, past their neighbours' fields of view).
+    calls.clear()
+    shifted = ss.run(sc, measure="analytic", estimator=measured(0.01))
+    assert calls and all(calls), (sum(calls), len(calls))
+    # Every neighbour 1 cm further along x: each follower's equilibrium
+    # satisfies deg_i x_i − Σ_j a_ij x_j = deg_i δ (leaders fixed), i.e.
+    # L1 Δx_F = D 1 δ for the followers' Laplacian block L1.
+    laplacian = np.array([[2, -1, 0, 0], [-1, 3, -1, 0], [0, -1, 2, -1], [0, 0, -1, 2]], dtype=float)
+    degree = np.array([2.0, 3.0, 2.0, 2.0])
+    predicted = np.linalg.solve(laplacian, degree * 0.01)
+    for k, f in enumerate(("F1", "F2", "F3", "F4")):
+        dx = shifted.timeseries[f"{f}_x"][-1] - base.timeseries[f"{f}_x"][-1]
+        dy = shifted.timeseries[f"{f}_y"][-1] - base.timeseries[f"{f}_y"][-1]
+        assert abs(dx - predicted[k]) < 1e-4, (f, dx, predicted[k])
+        assert abs(dy) < 1e-4, (f, dy)
+
+
+def test_a_python_estimator_that_returns_a_wrong_shape_or_nan_is_a_value_error_naming_it():
+    sc = ss.Scenario.load("paper").with_set({"duration": 0.5})
+    with pytest.raises(ValueError, match=r"F1's estimator of F2 at t = 0\.0000 s: the estimator returned"):
+        ss.run(sc, measure="analytic", estimator=lambda inp: ([0.0, 0.0], [0.0, 0.0, 0.0]))
+    with pytest.raises(ValueError, match="expected \\(position, velocity\\)"):
+        ss.run(sc, measure="analytic", estimator={"F2": lambda inp: ([0.0, 0.0, float("nan")], [0.0, 0.0, 0.0])})
+
+    def raising(inp):
+        raise KeyError("boom")
+
+    with pytest.raises(RuntimeError, match="the estimator raised"):
+        ss.run(sc, measure="analytic", estimator=raising)
+    with pytest.raises(ValueError, match="no follower `F9`"):
+        ss.run(sc, measure="analytic", estimator={"F9": raising})
