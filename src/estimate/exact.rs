@@ -3,8 +3,6 @@
 //! the same), with the measured point as taken, held while the neighbour
 //! is lost (velocity zero, as `window`'s).
 
-use nalgebra::Vector3;
-
 use super::{Estimate, Estimator, Fix, Truth};
 use crate::model::kinematics::CameraPose;
 
@@ -25,19 +23,12 @@ impl Estimator for Exact {
 
     fn measured(&mut self, fix: &Fix, truth: Option<&Truth>) {
         let v = truth.expect("the loop hands `exact` the truth").velocity;
-        self.held = Some(Estimate {
-            point: fix.point,
-            velocity: fix.pose.rotate_to_camera(&v),
-            position_world: fix.position,
-            velocity_world: v,
-            covariance: None,
-        });
+        self.held = Some(Estimate::held(fix, v));
     }
 
     fn missed(&mut self, _t: f64) {
         if let Some(held) = &mut self.held {
-            held.velocity = Vector3::zeros();
-            held.velocity_world = Vector3::zeros();
+            held.standing_still();
         }
     }
 

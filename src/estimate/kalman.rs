@@ -351,15 +351,7 @@ mod tests {
             if fix.t < 5.0 {
                 continue;
             }
-            let e = nalgebra::Vector6::new(
-                est.position_world[0] - truth.position[0],
-                est.position_world[1] - truth.position[1],
-                est.position_world[2] - truth.position[2],
-                est.velocity_world[0] - truth.velocity[0],
-                est.velocity_world[1] - truth.velocity[1],
-                est.velocity_world[2] - truth.velocity[2],
-            );
-            let nees = (e.transpose() * est.covariance.unwrap().try_inverse().unwrap() * e)[0];
+            let nees = est.nees(&truth.position, &truth.velocity);
             inside += usize::from((1.237..=14.449).contains(&nees));
             n += 1;
             last_err = (est.velocity_world - truth.velocity).norm();

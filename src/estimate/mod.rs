@@ -138,6 +138,56 @@ pub struct Estimate {
     pub covariance: Option<Matrix6<f64>>,
 }
 
+impl Estimate {
+    /// A measurement as taken, moving at `velocity` (world): what the
+    /// estimators that hold a measurement report (`window`, `exact`).
+    pub fn held(fix: &Fix, velocity: Vector3<f64>) -> Self {
+        Self {
+            point: fix.point,
+            velocity: fix.pose.rotate_to_camera(&velocity),
+            position_world: fix.position,
+            velocity_world: velocity,
+            covariance: None,
+        }
+    }
+
+    /// The same point standing still: a lost neighbour's held position.
+    pub fn standing_still(&mut self) {
+        self.velocity = Vector3::zeros();
+        self.velocity_world = Vector3::zeros();
+    }
+
+    /// Its normalised estimation error squared against the truth, eᵀ P⁻¹ e
+    /// for e = (p̂ − p, v̂ − v) (NaN without an invertible covariance).
+    pub fn nees(&self, position: &Vector3<f64>, velocity: &Vector3<f64>) -> f64 {
+        nees(
+            &self.position_world,
+            &self.velocity_world,
+            self.covariance.as_ref(),
+            position,
+            velocity,
+        )
+    }
+}
+
+/// eᵀ P⁻¹ e for e = (p̂ − p, v̂ − v) and P the covariance of (p̂, v̂): χ²
+/// with 6 degrees of freedom for a consistent estimator (NaN without an
+/// invertible covariance).
+pub fn nees(
+    p_hat: &Vector3<f64>,
+    v_hat: &Vector3<f64>,
+    covariance: Option<&Matrix6<f64>>,
+    p: &Vector3<f64>,
+    v: &Vector3<f64>,
+) -> f64 {
+    let Some(inv) = covariance.and_then(|c| c.try_inverse()) else {
+        return f64::NAN;
+    };
+    let (dp, dv) = (p_hat - p, v_hat - v);
+    let e = nalgebra::Vector6::new(dp[0], dp[1], dp[2], dv[0], dv[1], dv[2]);
+    (e.transpose() * inv * e)[0]
+}
+
 /// How a follower estimates one neighbour. One instance per follower and
 /// neighbour; object safe and `Send`, so a run may hold any mix and a
 /// binding (Python) may wrap one.

@@ -38,13 +38,7 @@ impl Estimator for Window {
 
     fn measured(&mut self, fix: &Fix, _truth: Option<&Truth>) {
         let v = self.velocity.update(fix.t, fix.position, self.window_s);
-        self.held = Some(Estimate {
-            point: fix.point,
-            velocity: fix.pose.rotate_to_camera(&v),
-            position_world: fix.position,
-            velocity_world: v,
-            covariance: None,
-        });
+        self.held = Some(Estimate::held(fix, v));
     }
 
     fn missed(&mut self, _t: f64) {
@@ -56,8 +50,7 @@ impl Estimator for Window {
         // velocity, 17 mm without). The history before a loss is stale.
         self.velocity.reset();
         if let Some(held) = &mut self.held {
-            held.velocity = Vector3::zeros();
-            held.velocity_world = Vector3::zeros();
+            held.standing_still();
         }
     }
 

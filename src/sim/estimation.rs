@@ -36,18 +36,13 @@ impl Default for EstimationStats {
 /// The NEES of one estimate (NaN without a covariance or an invertible
 /// one).
 pub fn nees(s: &EstimateSample) -> f64 {
-    let Some(p) = s.covariance else {
-        return f64::NAN;
-    };
-    let e = nalgebra::Vector6::new(
-        s.position[0] - s.true_position[0],
-        s.position[1] - s.true_position[1],
-        s.position[2] - s.true_position[2],
-        s.velocity[0] - s.true_velocity[0],
-        s.velocity[1] - s.true_velocity[1],
-        s.velocity[2] - s.true_velocity[2],
-    );
-    p.try_inverse().map_or(f64::NAN, |inv| (e.transpose() * inv * e)[0])
+    crate::estimate::nees(
+        &s.position,
+        &s.velocity,
+        s.covariance.as_ref(),
+        &s.true_position,
+        &s.true_velocity,
+    )
 }
 
 impl EstimationStats {

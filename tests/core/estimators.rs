@@ -6,7 +6,7 @@ use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use stereoservo::Scenario;
-use stereoservo::estimate::{Estimate, Estimator, Fix, Kalman, KalmanParams, Window};
+use stereoservo::estimate::{Estimator, Fix, Kalman, KalmanParams, Window};
 use stereoservo::model::kinematics::CameraPose;
 use stereoservo::model::stereo::{StereoObservation, StereoParams, observe_point};
 use stereoservo::sim::{self, Analytic, EventKind, FollowerSample, Measured, Measurement, RunReport};
@@ -76,19 +76,6 @@ fn changes(v: &[Vector3<f64>]) -> (f64, f64) {
     (largest, steps[steps.len() / 2])
 }
 
-/// eᵀ P⁻¹ e of an estimate against the truth.
-fn nees(e: &Estimate, p: &Vector3<f64>, v: &Vector3<f64>) -> f64 {
-    let d = nalgebra::Vector6::new(
-        e.position_world[0] - p[0],
-        e.position_world[1] - p[1],
-        e.position_world[2] - p[2],
-        e.velocity_world[0] - v[0],
-        e.velocity_world[1] - v[1],
-        e.velocity_world[2] - v[2],
-    );
-    (d.transpose() * e.covariance.unwrap().try_inverse().unwrap() * d)[0]
-}
-
 #[test]
 fn at_constant_velocity_and_1_px_the_kalman_velocity_is_three_times_closer_than_the_windows() {
     // The filter's process noise set low, as for a neighbour known to move
@@ -114,7 +101,7 @@ fn at_constant_velocity_and_1_px_the_kalman_velocity_is_three_times_closer_than_
         }
         kf_e2 += (k.velocity_world - v).norm_squared();
         w_e2 += (w.velocity_world - v).norm_squared();
-        inside += usize::from((1.237..=14.449).contains(&nees(&k, &p, &v)));
+        inside += usize::from((1.237..=14.449).contains(&k.nees(&p, &v)));
         n += 1;
     }
     let (kf_rms, w_rms) = ((kf_e2 / n as f64).sqrt(), (w_e2 / n as f64).sqrt());
