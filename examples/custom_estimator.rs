@@ -43,14 +43,7 @@ impl Estimator for AlphaBeta {
 
     fn estimate(&mut self, t: f64, pose: &CameraPose) -> Option<Estimate> {
         let (t0, p, v) = self.state?;
-        let position = p + v * (t - t0);
-        Some(Estimate {
-            point: pose.to_camera(&position),
-            velocity: pose.rotate_to_camera(&v),
-            position_world: position,
-            velocity_world: v,
-            covariance: None,
-        })
+        Some(Estimate::in_frame(pose, p + v * (t - t0), v, None))
     }
 }
 

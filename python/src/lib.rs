@@ -367,7 +367,8 @@ struct PyEstimatorInput {
     capture_t: Option<f64>,
     /// The marker centre triangulated, in the world frame, m (3,).
     position: Py<PyAny>,
-    /// Its covariance, m² (3, 3).
+    /// Its covariance, m² (3, 3); None also where no finite one exists
+    /// (zero disparity).
     covariance: Py<PyAny>,
     /// The stereo features (x1, x2, y), px (3,).
     observation: Py<PyAny>,
@@ -412,9 +413,9 @@ impl PyEstimator {
                 measured: f.is_some(),
                 capture_t: f.map(|f| f.t),
                 position: f.map_or_else(|| py.None(), |f| v3(f.position.as_slice())),
-                covariance: match f {
-                    Some(f) => {
-                        let rows: Vec<f64> = (0..3).flat_map(|r| (0..3).map(move |c| f.covariance[(r, c)])).collect();
+                covariance: match f.and_then(|f| f.covariance()) {
+                    Some(c) => {
+                        let rows: Vec<f64> = (0..3).flat_map(|r| (0..3).map(move |k| c[(r, k)])).collect();
                         rows.into_pyarray(py).reshape([3, 3])?.into_any().unbind()
                     }
                     None => py.None(),
@@ -483,13 +484,9 @@ impl stereoservo::estimate::Estimator for PyEstimator {
                 (nalgebra::Vector3::repeat(f64::NAN), nalgebra::Vector3::repeat(f64::NAN))
             }
         };
-        Some(stereoservo::estimate::Estimate {
-            point: pose.to_camera(&position),
-            velocity: pose.rotate_to_camera(&velocity),
-            position_world: position,
-            velocity_world: velocity,
-            covariance: None,
-        })
+        Some(stereoservo::estimate::Estimate::in_frame(
+            pose, position, velocity, None,
+        ))
     }
 }
 

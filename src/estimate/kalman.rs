@@ -122,6 +122,8 @@ pub struct Kalman {
     params: KalmanParams,
     /// d² above which a measurement is rejected.
     gate: f64,
+    /// H: the position out of the state.
+    h: DMatrix<f64>,
     /// The state after the latest measurement fused (per axis x, y, z:
     /// position, velocity[, acceleration], axis-major), its covariance and
     /// that measurement's time.
@@ -139,9 +141,11 @@ impl Kalman {
         let gate = ChiSquared::new(3.0)
             .expect("three degrees of freedom")
             .inverse_cdf(params.gate_probability);
+        let k = params.motion.order();
         Self {
             params,
             gate,
+            h: DMatrix::from_fn(3, 3 * k, |r, c| if c == r * k { 1.0 } else { 0.0 }),
             state: None,
             nis: 3.0,
             rejected: 0,
@@ -163,12 +167,6 @@ impl Kalman {
         let (t0, x, p) = self.state.as_ref()?;
         let (f, q) = transition(self.params.motion.order(), t - t0, self.noise_sigma());
         Some((&f * x, &f * p * f.transpose() + q))
-    }
-
-    /// H: the position out of the state.
-    fn h(&self) -> DMatrix<f64> {
-        let k = self.params.motion.order();
-        DMatrix::from_fn(3, 3 * k, |r, c| if c == r * k { 1.0 } else { 0.0 })
     }
 
     /// (position, velocity) and their 6 × 6 covariance from a state.
@@ -224,15 +222,21 @@ impl Estimator for Kalman {
 
     fn measured(&mut self, fix: &Fix, _truth: Option<&Truth>) {
         let k = self.params.motion.order();
-        let r = DMatrix::from_fn(3, 3, |i, j| fix.covariance[(i, j)]);
-        let h = self.h();
+        let Some(covariance) = fix.covariance() else {
+            // A point at infinity (zero disparity) says nothing of where
+            // the neighbour is.
+            self.rejected += 1;
+            return;
+        };
+        let r = DMatrix::from_fn(3, 3, |i, j| covariance[(i, j)]);
+        let h = &self.h;
         let Some((x, p)) = self.predicted(fix.t) else {
             let mut x = DVector::zeros(3 * k);
             let mut p = DMatrix::zeros(3 * k, 3 * k);
             for a in 0..3 {
                 x[a * k] = fix.position[a];
                 for b in 0..3 {
-                    p[(a * k, b * k)] = fix.covariance[(a, b)];
+                    p[(a * k, b * k)] = covariance[(a, b)];
                 }
                 for d in 1..k {
                     p[(a * k + d, a * k + d)] = INITIAL_VELOCITY_SIGMA.powi(2);
@@ -242,8 +246,8 @@ impl Estimator for Kalman {
             return;
         };
         let z = DVector::from_column_slice(fix.position.as_slice());
-        let y = z - &h * &x;
-        let s = &h * &p * h.transpose() + &r;
+        let y = z - h * &x;
+        let s = h * &p * h.transpose() + &r;
         let Some(s_inv) = s.try_inverse() else {
             self.rejected += 1;
             return;
@@ -259,7 +263,7 @@ impl Estimator for Kalman {
         }
         self.in_a_row = 0;
         let gain = &p * h.transpose() * s_inv;
-        let i_kh = DMatrix::identity(3 * k, 3 * k) - &gain * &h;
+        let i_kh = DMatrix::identity(3 * k, 3 * k) - &gain * h;
         // Joseph's form keeps P symmetric and positive definite.
         let p = &i_kh * &p * i_kh.transpose() + &gain * r * gain.transpose();
         self.state = Some((fix.t, x + gain * y, p));
@@ -270,13 +274,7 @@ impl Estimator for Kalman {
     fn estimate(&mut self, t: f64, pose: &CameraPose) -> Option<Estimate> {
         let (x, p) = self.predicted(t)?;
         let (position, velocity, covariance) = self.position_velocity(&x, &p);
-        Some(Estimate {
-            point: pose.to_camera(&position),
-            velocity: pose.rotate_to_camera(&velocity),
-            position_world: position,
-            velocity_world: velocity,
-            covariance: Some(covariance),
-        })
+        Some(Estimate::in_frame(pose, position, velocity, Some(covariance)))
     }
 
     fn expired(&self, _since: f64, t: f64) -> Option<bool> {

@@ -22,13 +22,13 @@ mod kalman;
 mod window;
 
 pub use exact::Exact;
-pub use kalman::{INITIAL_VELOCITY_SIGMA, Kalman, KalmanParams, MIN_PIXEL_SIGMA_PX, Motion};
-pub use window::{VelocityEstimator, Window};
+pub use kalman::{Kalman, KalmanParams, MIN_PIXEL_SIGMA_PX, Motion};
+pub use window::Window;
 
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
 use crate::model::kinematics::CameraPose;
-use crate::model::stereo::{StereoObservation, StereoParams, triangulate};
+use crate::model::stereo::{StereoObservation, StereoParams, object_jacobian, triangulate};
 
 /// One measurement of a neighbour, as the follower reconstructs it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -44,9 +44,10 @@ pub struct Fix {
     pub pose: CameraPose,
     /// The same point in the world frame, m.
     pub position: Vector3<f64>,
-    /// Its covariance in the world frame, m²: the pixel covariance through
-    /// the triangulation's Jacobian ([`position_covariance`]).
-    pub covariance: Matrix3<f64>,
+    /// The follower's f̂, B̂ and the centroid noise it believes, px: what
+    /// [`Fix::covariance`] needs.
+    pub stereo: StereoParams,
+    pub pixel_sigma: f64,
 }
 
 impl Fix {
@@ -61,52 +62,48 @@ impl Fix {
         pixel_sigma: f64,
     ) -> Self {
         let point = triangulate(stereo, &observation.features());
-        let position = pose.cam_from_world.transpose() * point + pose.origin;
-        let covariance = position_covariance(stereo, pose, &observation, pixel_sigma);
         Self {
             t,
             observation,
             point,
             pose: *pose,
-            position,
-            covariance,
+            position: pose.to_world(&point),
+            stereo: *stereo,
+            pixel_sigma,
         }
+    }
+
+    /// The position's covariance in the world frame, m²: the pixel
+    /// covariance through the triangulation's Jacobian
+    /// ([`position_covariance`]). Computed on demand: `window` and `exact`
+    /// never ask.
+    pub fn covariance(&self) -> Option<Matrix3<f64>> {
+        position_covariance(&self.stereo, &self.pose, &self.observation.features(), self.pixel_sigma)
     }
 }
 
-/// The world-frame covariance of a triangulated point (3) whose features
-/// (x1, x2, y) have independent errors of σ on x1 and x2 and σ/√2 on y:
-/// Σ_c = J Σ_m Jᵀ with J = ∂(X, Y, Z)/∂(x1, y, σ) at the measurement, and
-/// Σ_m the covariance of (x1, y, σ = x1 − x2); rotated into the world.
-/// Depth, Z = f B/σ, takes Z/σ times the disparity's error: at Z = 0.4 m,
-/// f = 400 px and B = 0.06 m, 1 px gives ~10 mm in depth against ~1 mm
-/// laterally.
+/// The world-frame covariance of a point triangulated (3) from features
+/// m = (x1, y, σ) whose (x1, x2, y) have independent errors of σ on x1 and x2 and σ/√2 on y:
+/// Σ_c = J Σ_m Jᵀ, with Σ_m the covariance of m = (x1, y, σ = x1 − x2) and
+/// J = ∂(X, Y, Z)/∂m the triangulation's Jacobian, the inverse of J_o of
+/// (5) (the features' response to the point's motion); rotated into the
+/// world. Depth, Z = f B/σ, takes Z/σ times the disparity's error: at
+/// Z = 0.4 m, f = 400 px and B = 0.06 m, 1 px gives ~10 mm in depth
+/// against ~1 mm laterally.
 pub fn position_covariance(
     stereo: &StereoParams,
     pose: &CameraPose,
-    observation: &StereoObservation,
+    features: &Vector3<f64>,
     pixel_sigma: f64,
-) -> Matrix3<f64> {
-    let m = observation.features();
-    let c = triangulate(stereo, &m);
-    let (b, sigma) = (stereo.baseline, m[2]);
-    // X = x1 B/σ, Y = y B/σ, Z = f B/σ.
-    let j = Matrix3::new(
-        b / sigma,
-        0.0,
-        -c[0] / sigma,
-        0.0,
-        b / sigma,
-        -c[1] / sigma,
-        0.0,
-        0.0,
-        -c[2] / sigma,
-    );
+) -> Option<Matrix3<f64>> {
+    // J_o is singular only at zero disparity: a point at infinity, which no
+    // finite covariance describes.
+    let j = object_jacobian(stereo, features).try_inverse()?;
     let s2 = pixel_sigma * pixel_sigma;
     // (x1, y, σ) = T (x1, x2, y): x1 and σ share x1's error.
     let sigma_m = Matrix3::new(s2, 0.0, s2, 0.0, 0.5 * s2, 0.0, s2, 0.0, 2.0 * s2);
-    let r = pose.cam_from_world.transpose();
-    r * j * sigma_m * j.transpose() * r.transpose()
+    let c = pose.covariance_to_world(&(j * sigma_m * j.transpose()));
+    c.iter().all(|v| v.is_finite()).then_some(c)
 }
 
 /// The neighbour's true state when a frame was taken, for the estimators
@@ -139,6 +136,24 @@ pub struct Estimate {
 }
 
 impl Estimate {
+    /// A state in the world (`position`, `velocity`, with their
+    /// covariance if known) expressed in the frame of the camera at `pose`:
+    /// what an estimator that predicts reports.
+    pub fn in_frame(
+        pose: &CameraPose,
+        position: Vector3<f64>,
+        velocity: Vector3<f64>,
+        covariance: Option<Matrix6<f64>>,
+    ) -> Self {
+        Self {
+            point: pose.to_camera(&position),
+            velocity: pose.rotate_to_camera(&velocity),
+            position_world: position,
+            velocity_world: velocity,
+            covariance,
+        }
+    }
+
     /// A measurement as taken, moving at `velocity` (world): what the
     /// estimators that hold a measurement report (`window`, `exact`).
     pub fn held(fix: &Fix, velocity: Vector3<f64>) -> Self {
@@ -281,7 +296,7 @@ mod tests {
         let point = Vector3::new(-0.05, 0.03, 0.4);
         let obs = observe_point(&stereo, &point);
         let sigma = 1.0;
-        let predicted = position_covariance(&stereo, &pose, &obs, sigma);
+        let predicted = position_covariance(&stereo, &pose, &obs.features(), sigma).unwrap();
         use rand_distr::Distribution;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let noise = rand_distr::Normal::new(0.0, sigma).unwrap();

@@ -120,6 +120,17 @@ impl CameraPose {
         self.cam_from_world * v_world
     }
 
+    /// A point of this camera's frame in the world: Rᵀ p + c (the inverse
+    /// of [`CameraPose::to_camera`]).
+    pub fn to_world(&self, p_camera: &Vector3<f64>) -> Vector3<f64> {
+        self.cam_from_world.transpose() * p_camera + self.origin
+    }
+
+    /// A covariance of this camera's frame in the world: Rᵀ Σ R.
+    pub fn covariance_to_world(&self, sigma_camera: &Matrix3<f64>) -> Matrix3<f64> {
+        self.cam_from_world.transpose() * sigma_camera * self.cam_from_world
+    }
+
     /// The rectified stereo pair whose left camera this is: [left, right],
     /// the right one `baseline` along the camera's x axis.
     pub fn stereo_pair(&self, baseline: f64) -> [CameraPose; 2] {

@@ -40,7 +40,6 @@ pub use report::{
     Interval, L2GainCheck, LossInterval, PairApproach, PathCrossing, RoiCounts, RunReport, Sample, SampleSink,
     SteadyState, Timing,
 };
-pub use steady::{SETTLED_PX, percentile};
 
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -108,10 +107,9 @@ pub struct Simulation<'s> {
     pending: VecDeque<(MeasurementSet, Option<FrameTruth>)>,
     /// Every follower's true image error at the latest camera frame, px.
     true_e: Vec<Vector3<f64>>,
-    /// Per follower, each neighbour's true position and velocity in the
-    /// world at the latest camera frame (where the scenario names an
-    /// estimator, whose estimates are logged against them).
-    true_neighbours: Vec<Vec<(Vector3<f64>, Vector3<f64>)>>,
+    /// The truth at the latest camera frame, where the scenario names an
+    /// estimator (its estimates are logged against it).
+    truth_now: Option<FrameTruth>,
     drop_rng: ChaCha8Rng,
     events: Vec<Event>,
     /// Events already handed to the sink.
@@ -154,7 +152,7 @@ impl<'s> Simulation<'s> {
             last_frame_t: 0.0,
             pending: VecDeque::new(),
             true_e: vec![Vector3::zeros(); scenario.followers().len()],
-            true_neighbours: Vec::new(),
+            truth_now: None,
             drop_rng,
             events: Vec::new(),
             forwarded: 0,
@@ -275,16 +273,16 @@ impl<'s> Simulation<'s> {
             }
             if k == steps {
                 if frame_due {
-                    self.frame_metrics(t);
-                    self.sample(t, sink)?;
+                    let (leader_tips, targets) = self.frame_metrics(t);
+                    self.sample(t, &leader_tips, &targets, sink)?;
                 }
                 break;
             }
             self.control(t, frame_due)?;
             self.bookkeeping(t, k);
             if frame_due {
-                self.frame_metrics(t);
-                self.sample(t, sink)?;
+                let (leader_tips, targets) = self.frame_metrics(t);
+                self.sample(t, &leader_tips, &targets, sink)?;
             }
             for e in &self.events[self.forwarded..] {
                 sink.event(e)?;
@@ -357,14 +355,7 @@ impl<'s> Simulation<'s> {
             *e = world.true_image_error(sc, i);
         }
         if sc.logs_estimates() {
-            self.true_neighbours = (0..sc.followers().len())
-                .map(|i| {
-                    sc.graph()
-                        .neighbours(i)
-                        .map(|(j, _)| (world.robots[j].marker, world.robots[j].marker_velocity))
-                        .collect()
-                })
-                .collect();
+            self.truth_now = Some(FrameTruth::of(sc, &world));
         }
         measurement.submit(sc, world)?;
         while measurement.in_flight() > keep {
@@ -649,10 +640,11 @@ impl<'s> Simulation<'s> {
         Ok(())
     }
 
-    /// At a camera frame: every follower's steady-state statistics, and
-    /// every robot's tip into the closest-approach and path-crossing
-    /// metrics.
-    fn frame_metrics(&mut self, t: f64) {
+    /// At a camera frame: every follower's estimates against their truth
+    /// and its steady-state statistics, and every robot's tip into the
+    /// closest-approach and path-crossing metrics. Returns the leaders'
+    /// tips and the followers' containment targets then.
+    fn frame_metrics(&mut self, t: f64) -> (Vec<Vector2<f64>>, Vec<Vector2<f64>>) {
         let sc = self.scenario;
         let followers: Vec<Vector2<f64>> = sc
             .followers()
@@ -660,20 +652,20 @@ impl<'s> Simulation<'s> {
             .zip(&self.followers)
             .map(|(spec, f)| kinematics::tip(sc.arm(), &spec.base, &f.q))
             .collect();
-        if sc.logs_estimates() {
-            for (f, truth) in self.followers.iter_mut().zip(&self.true_neighbours) {
+        if let Some(truth) = &self.truth_now {
+            for (f, truth) in self.followers.iter_mut().zip(&truth.neighbours) {
                 let nan = Vector3::repeat(f64::NAN);
                 f.estimates = f
                     .tracker
                     .estimates()
                     .zip(truth)
-                    .map(|((neighbour, e), (p, v))| EstimateSample {
+                    .map(|((neighbour, e), tr)| EstimateSample {
                         neighbour,
                         position: e.map_or(nan, |e| e.position_world),
                         velocity: e.map_or(nan, |e| e.velocity_world),
                         covariance: e.and_then(|e| e.covariance),
-                        true_position: *p,
-                        true_velocity: *v,
+                        true_position: tr.position,
+                        true_velocity: tr.velocity,
                     })
                     .collect();
                 f.estimation.record(&f.estimates);
@@ -699,26 +691,33 @@ impl<'s> Simulation<'s> {
         }
         self.crossings.frame(t, &followers);
         let mut tips = followers;
-        tips.extend(leader_tips);
+        tips.extend(&leader_tips);
         self.separation.frame(t, &tips, sc.followers().len());
+        (leader_tips, targets)
     }
 
-    fn sample(&self, t: f64, sink: &mut dyn SampleSink) -> Result<()> {
+    /// The time series' row at `t`, with the leaders' tips and the
+    /// followers' containment targets then.
+    fn sample(
+        &self,
+        t: f64,
+        leader_tips: &[Vector2<f64>],
+        targets: &[Vector2<f64>],
+        sink: &mut dyn SampleSink,
+    ) -> Result<()> {
         let sc = self.scenario;
-        let leader_tips = self.leader_tips(t);
-        let targets = sc.graph().containment_targets(&leader_tips);
         let followers: Vec<FollowerSample> = sc
             .followers()
             .iter()
             .zip(&self.followers)
-            .zip(&targets)
+            .zip(targets)
             .zip(&self.true_e)
             .map(|(((spec, f), target), true_e)| f.sample(sc, spec, target, *true_e))
             .collect();
         sink.sample(&Sample {
             t,
             followers: &followers,
-            leader_tips: &leader_tips,
+            leader_tips,
         })
     }
 

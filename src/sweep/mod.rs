@@ -18,7 +18,7 @@ use crate::scenario::{Override, Scenario, plain_value};
 use crate::sim::{self, Analytic, Discard, Measurement, RunReport};
 
 pub use plot::plot;
-pub use stats::{MetricStats, PointSummary, summarise, summary_columns, summary_csv, t_975};
+pub use stats::{MetricStats, PointSummary, summarise, summary_csv};
 pub use table::{merge, read_csv, to_csv};
 
 /// One axis of a sweep: a dotted scenario key and the values it takes, as

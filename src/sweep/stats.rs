@@ -14,7 +14,7 @@ use std::fmt::Write as _;
 
 use statrs::distribution::{ContinuousCDF, StudentsT};
 
-use super::table::{WALL_COLUMN, num};
+use super::table::{WALL_COLUMN, num, quoted};
 use super::{METRICS, SweepRow};
 
 /// One metric's statistics over a point's runs (NaN: none).
@@ -115,13 +115,6 @@ pub fn summarise(rows: &[SweepRow]) -> Vec<PointSummary> {
 
 /// sweep_summary.csv text for the points of a sweep over the axes `keys`.
 pub fn summary_csv(keys: &[String], points: &[PointSummary]) -> String {
-    let quoted = |cell: &str| {
-        if cell.contains([',', '"', '\n']) {
-            format!("\"{}\"", cell.replace('"', "\"\""))
-        } else {
-            cell.to_string()
-        }
-    };
     let mut header: Vec<String> = keys.iter().map(|k| quoted(k)).collect();
     header.push("n".into());
     for name in summary_columns() {

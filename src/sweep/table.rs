@@ -13,7 +13,9 @@ use crate::error::{Error, Result};
 /// The column after the metrics: the run's wall time, s.
 pub const WALL_COLUMN: &str = "wall_s";
 
-fn quoted(cell: &str) -> String {
+/// A cell as RFC 4180 writes it: quoted where it holds a comma, a quote
+/// or a newline.
+pub(super) fn quoted(cell: &str) -> String {
     if cell.contains([',', '"', '\n']) {
         format!("\"{}\"", cell.replace('"', "\"\""))
     } else {
