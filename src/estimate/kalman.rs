@@ -11,7 +11,9 @@
 //! Q = σ_a² [[τ³/3 I, τ²/2 I], [τ²/2 I, τ I]]. A measurement is the
 //! triangulated point with the stereo geometry's own covariance
 //! ([`super::position_covariance`]: depth weighted as the disparity says),
-//! fused at the time its frame was taken, so a late one (latency) corrects
+//! both linearised about the prediction ([`super::Fix::linearised_at`],
+//! free of the triangulation's bias under noise), fused at the time its
+//! frame was taken, so a late one (latency) corrects
 //! the past and is predicted forward to now. A measurement whose
 //! Mahalanobis distance d² = yᵀ S⁻¹ y exceeds the χ²₃ quantile of
 //! `gate_probability` is rejected as an outlier (a blob cut by an
@@ -222,7 +224,18 @@ impl Estimator for Kalman {
 
     fn measured(&mut self, fix: &Fix, _truth: Option<&Truth>) {
         let k = self.params.motion.order();
-        let Some(covariance) = fix.covariance() else {
+        let prediction = self.predicted(fix.t);
+        // Linearised about the prediction where there is one
+        // (`Fix::linearised_at`: unbiased, where the triangulated point and
+        // its own covariance are not); the first measurement as triangulated.
+        let (z, covariance) = match prediction
+            .as_ref()
+            .and_then(|(x, _)| fix.linearised_at(&Vector3::new(x[0], x[k], x[2 * k])))
+        {
+            Some((z, c)) => (z, Some(c)),
+            None => (fix.position, fix.covariance()),
+        };
+        let Some(covariance) = covariance else {
             // A point at infinity (zero disparity) says nothing of where
             // the neighbour is.
             self.rejected += 1;
@@ -230,7 +243,7 @@ impl Estimator for Kalman {
         };
         let r = DMatrix::from_fn(3, 3, |i, j| covariance[(i, j)]);
         let h = &self.h;
-        let Some((x, p)) = self.predicted(fix.t) else {
+        let Some((x, p)) = prediction else {
             let mut x = DVector::zeros(3 * k);
             let mut p = DMatrix::zeros(3 * k, 3 * k);
             for a in 0..3 {
@@ -245,7 +258,7 @@ impl Estimator for Kalman {
             self.state = Some((fix.t, x, p));
             return;
         };
-        let z = DVector::from_column_slice(fix.position.as_slice());
+        let z = DVector::from_column_slice(z.as_slice());
         let y = z - h * &x;
         let s = h * &p * h.transpose() + &r;
         let Some(s_inv) = s.try_inverse() else {
@@ -334,32 +347,30 @@ mod tests {
     }
 
     #[test]
-    fn a_still_filter_follows_a_constant_velocity_within_its_covariance() {
-        // Process noise as low as the neighbour's steady motion warrants.
-        let mut kf = Kalman::new(KalmanParams {
-            pixel_sigma_px: 1.0,
-            accel_sigma: 5e-4,
-            ..KalmanParams::default()
-        });
-        let (mut inside, mut n) = (0, 0);
-        let mut last_err = 0.0;
-        for (fix, truth) in fixes(20.0, 1.0, 1) {
-            kf.measured(&fix, None);
-            let est = kf.estimate(fix.t, &fix.pose).unwrap();
-            if fix.t < 5.0 {
-                continue;
+    fn a_still_filter_follows_a_constant_velocity_and_gates_almost_nothing() {
+        // The model is the motion (σ_a → 0). Its consistency over many
+        // runs, against the window: tests/core/estimators.rs.
+        let mut rejected = 0;
+        for seed in 0..10 {
+            let mut kf = Kalman::new(KalmanParams {
+                pixel_sigma_px: 1.0,
+                accel_sigma: 1e-5,
+                ..KalmanParams::default()
+            });
+            let mut last_err = 0.0;
+            for (fix, truth) in fixes(10.0, 1.0, 20 + seed) {
+                kf.measured(&fix, None);
+                let est = kf.estimate(fix.t, &fix.pose).unwrap();
+                if fix.t < 5.0 {
+                    continue;
+                }
+                last_err = (est.velocity_world - truth.velocity).norm();
             }
-            let nees = est.nees(&truth.position, &truth.velocity);
-            inside += usize::from((1.237..=14.449).contains(&nees));
-            n += 1;
-            last_err = (est.velocity_world - truth.velocity).norm();
+            assert!(last_err < 0.002, "{last_err}");
+            rejected += kf.rejected;
         }
-        assert!(
-            inside as f64 / n as f64 > 0.9,
-            "NEES inside its 95 % bounds {inside}/{n}"
-        );
-        assert!(last_err < 0.005, "{last_err}");
-        assert!(kf.rejected <= 5, "{} rejected of 2000", kf.rejected);
+        // 0.1 % of 10 000 lie outside the gate's 99.9 %.
+        assert!(rejected <= 25, "{rejected} rejected of 10000");
     }
 
     #[test]
@@ -386,10 +397,52 @@ mod tests {
             .unwrap();
         assert!(sigma_at(&mut kf, far) > 0.05);
         // A wild measurement is gated out.
-        let mut wild = all[500].0;
-        wild.position += Vector3::new(0.0, 0.2, 0.0);
+        // 60 px to the side: 6 cm at 0.4 m.
+        let (t, mut obs) = (all[500].0.t, all[500].0.observation);
+        obs.x1 += 60.0;
+        obs.x2 += 60.0;
+        let wild = Fix::new(t, obs, &STEREO, &pose, 1.0);
         let before = kf.rejected;
         kf.measured(&wild, None);
         assert_eq!(kf.rejected, before + 1);
+    }
+
+    #[test]
+    fn a_still_neighbour_is_estimated_without_the_triangulations_bias() {
+        // At 3 px the triangulated depth is biased by Z·2σ²/σ_d² ≈ 2 mm
+        // (σ_d ≈ 60 px of disparity at 0.4 m); a filter that averages the
+        // triangulated points inherits it, one linearised at its
+        // prediction does not. Four neighbours' minute-long stays.
+        let pose = pose();
+        let point = Vector3::new(0.02, -0.01, 0.4);
+        let world = pose.to_world(&point);
+        let o = observe_point(&STEREO, &point);
+        let (mut raw, mut filtered) = (0.0, 0.0);
+        let seeds = 4;
+        for seed in 0..seeds {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(10 + seed);
+            let n = Normal::new(0.0, 3.0).unwrap();
+            let mut kf = Kalman::new(KalmanParams {
+                pixel_sigma_px: 3.0,
+                accel_sigma: 1e-6,
+                ..KalmanParams::default()
+            });
+            let count = 6000;
+            for k in 0..count {
+                let jittered = crate::model::stereo::StereoObservation {
+                    x1: o.x1 + n.sample(&mut rng),
+                    x2: o.x2 + n.sample(&mut rng),
+                    y: o.y + n.sample(&mut rng) / std::f64::consts::SQRT_2,
+                };
+                let fix = Fix::new(k as f64 * 0.01, jittered, &STEREO, &pose, 3.0);
+                raw += (fix.point[2] - point[2]) / (count * seeds) as f64;
+                kf.measured(&fix, None);
+            }
+            let est = kf.estimate(60.0, &pose).unwrap();
+            filtered += (pose.to_camera(&est.position_world)[2] - point[2]) / seeds as f64;
+            assert!((est.position_world - world).norm() < 0.003);
+        }
+        assert!(raw > 1.5e-3, "the triangulated depth's bias {raw}");
+        assert!(filtered.abs() < 0.5e-3, "the filter's depth bias {filtered}");
     }
 }

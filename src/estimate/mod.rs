@@ -28,7 +28,7 @@ pub use window::Window;
 use nalgebra::{Matrix3, Matrix6, Vector3};
 
 use crate::model::kinematics::CameraPose;
-use crate::model::stereo::{StereoObservation, StereoParams, object_jacobian, triangulate};
+use crate::model::stereo::{StereoObservation, StereoParams, features_of_point, object_jacobian, triangulate};
 
 /// One measurement of a neighbour, as the follower reconstructs it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -79,6 +79,29 @@ impl Fix {
     /// never ask.
     pub fn covariance(&self) -> Option<Matrix3<f64>> {
         position_covariance(&self.stereo, &self.pose, &self.observation.features(), self.pixel_sigma)
+    }
+
+    /// The measurement linearised about a prediction `position` (world,
+    /// m), as a filter with one takes it: the position p̂ + J (m − m̂)
+    /// and the covariance J Σ_m Jᵀ (both in the world; [`position_covariance`]),
+    /// with m̂ the prediction's features and J = ∂p/∂m at m̂. The
+    /// triangulated point itself is biased under noise (Z = f B/σ, and
+    /// E[1/σ̃] > 1/σ), and weighting each one by its own Jacobian favours
+    /// those that came out near (depth's variance goes as σ⁻⁴); linearised
+    /// at the prediction, neither bias remains: on `paper` at 1 px the
+    /// filter's mean position error falls from 0.20 to 0.05 mm (README,
+    /// *Estimators*). None for a prediction not in front of the camera or
+    /// at zero disparity.
+    pub fn linearised_at(&self, position: &Vector3<f64>) -> Option<(Vector3<f64>, Matrix3<f64>)> {
+        let predicted = self.pose.to_camera(position);
+        if predicted[2] <= 0.0 {
+            return None;
+        }
+        let m_hat = features_of_point(&self.stereo, &predicted);
+        let j = object_jacobian(&self.stereo, &m_hat).try_inverse()?;
+        let point = predicted + j * (self.observation.features() - m_hat);
+        let covariance = position_covariance(&self.stereo, &self.pose, &m_hat, self.pixel_sigma)?;
+        Some((self.pose.to_world(&point), covariance))
     }
 }
 

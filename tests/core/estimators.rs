@@ -78,31 +78,36 @@ fn changes(v: &[Vector3<f64>]) -> (f64, f64) {
 
 #[test]
 fn at_constant_velocity_and_1_px_the_kalman_velocity_is_three_times_closer_than_the_windows() {
-    // The filter's process noise set low, as for a neighbour known to move
-    // steadily (the default's 0.1 m/s² is for followers in their
-    // transients): with 1e-5 the triangulation's small bias makes it
-    // overconfident (80 % in bounds), with 1e-3 it is conservative (89 %).
-    let mut kf = Kalman::new(KalmanParams {
-        pixel_sigma_px: 1.0,
-        accel_sigma: 5e-4,
-        ..KalmanParams::default()
-    });
-    let mut window = Window::new(0.5);
+    // The filter's model is the motion: constant velocity, σ_a → 0 (the
+    // default's 0.1 m/s² is for followers in their transients); with more
+    // process noise than the motion has it is conservative, its NEES below
+    // the lower bound (in bounds 0.88, 0.82, 0.80 at σ_a = 1e-4, 1e-3,
+    // 1e-2). NEES over 50 runs of 10 s (Bar-Shalom et al. 2001, §5.4: one
+    // run's NEES at successive steps are far from independent).
+    let sigma_a = 1e-7;
     let (mut kf_e2, mut w_e2, mut inside, mut n) = (0.0, 0.0, 0, 0);
-    for (fix, p, v) in track(30.0, 1.0, 7, false) {
-        kf.measured(&fix, None);
-        window.measured(&fix, None);
-        let (k, w) = (
-            kf.estimate(fix.t, &fix.pose).unwrap(),
-            window.estimate(fix.t, &fix.pose).unwrap(),
-        );
-        if fix.t < 5.0 {
-            continue;
+    for seed in 0..50 {
+        let mut kf = Kalman::new(KalmanParams {
+            pixel_sigma_px: 1.0,
+            accel_sigma: sigma_a,
+            ..KalmanParams::default()
+        });
+        let mut window = Window::new(0.5);
+        for (fix, p, v) in track(10.0, 1.0, 100 + seed, false) {
+            kf.measured(&fix, None);
+            window.measured(&fix, None);
+            let (k, w) = (
+                kf.estimate(fix.t, &fix.pose).unwrap(),
+                window.estimate(fix.t, &fix.pose).unwrap(),
+            );
+            if fix.t < 5.0 {
+                continue;
+            }
+            kf_e2 += (k.velocity_world - v).norm_squared();
+            w_e2 += (w.velocity_world - v).norm_squared();
+            inside += usize::from((1.237..=14.449).contains(&k.nees(&p, &v)));
+            n += 1;
         }
-        kf_e2 += (k.velocity_world - v).norm_squared();
-        w_e2 += (w.velocity_world - v).norm_squared();
-        inside += usize::from((1.237..=14.449).contains(&k.nees(&p, &v)));
-        n += 1;
     }
     let (kf_rms, w_rms) = ((kf_e2 / n as f64).sqrt(), (w_e2 / n as f64).sqrt());
     println!(
