@@ -60,7 +60,9 @@ def main():
     scenario = sys.argv[2] if len(sys.argv) > 2 else "scenarios/paper.toml"
     t0 = float(sys.argv[3]) if len(sys.argv) > 3 else 20.0
     rows = list(csv.reader(open(f"{run}/timeseries.csv")))
-    names, data = rows[0], np.array(rows[1:], dtype=float)
+    # An empty cell is a value that does not exist (NaN).
+    names = rows[0]
+    data = np.array([[float(c) if c else np.nan for c in r] for r in rows[1:]])
     col = {n: data[:, i] for i, n in enumerate(names)}
     keep = col["t"] >= t0
     t = col["t"][keep]
