@@ -4,7 +4,8 @@
 # output byte for byte (summary.json without its wall-clock timing and
 # memory figures and the region-of-interest counts new in issue 15,
 # sweep.csv without its wall_s column, sweep_summary.csv without the wall
-# time's statistics).
+# time's statistics; a sweep's sweep_spec.json, new in issue 28, only where
+# both sides wrote one).
 #
 #   scripts/same-outputs.sh BASE_REV            # e.g. 0e4ba42
 #   BASE_BIN=/path/to/old/stereoservo scripts/same-outputs.sh   # skip the base build
@@ -138,7 +139,9 @@ for c in "${cases[@]}"; do
     count=0
     for f in $files; do
       count=$((count + 1))
-      if [[ ! -f $b/out/$f || ! -f $n/out/$f ]]; then
+      if [[ $f == *_spec.json && ( ! -f $b/out/$f || ! -f $n/out/$f ) ]]; then
+        count=$((count - 1))
+      elif [[ ! -f $b/out/$f || ! -f $n/out/$f ]]; then
         diffs+=("$f (only in one)")
       elif ! cmp -s <(normalise "$b/out/$f") <(normalise "$n/out/$f"); then
         diffs+=("$f")

@@ -37,6 +37,11 @@ pub enum Error {
     #[error("{} already holds output of an earlier run ({}); pass --force to replace it, or choose another --out", dir.display(), names.join(", "))]
     OutputExists { dir: PathBuf, names: Vec<String> },
 
+    /// `sweep --resume` into a directory whose sweep was started with
+    /// other arguments: what differs, each in a few words.
+    #[error("{} holds another sweep ({}): resume it with the arguments it was started with, or pass --force to replace it", dir.display(), differences.join("; "))]
+    SweepDiffers { dir: PathBuf, differences: Vec<String> },
+
     /// No GPU adapter, or the GPU failed (device lost, out of memory).
     #[error("{0}")]
     Gpu(String),
@@ -81,7 +86,8 @@ impl Error {
             | Error::ScenarioInvalid { .. }
             | Error::UnknownScenario { .. }
             | Error::Unsupported(_)
-            | Error::OutputExists { .. } => 2,
+            | Error::OutputExists { .. }
+            | Error::SweepDiffers { .. } => 2,
             Error::Gpu(_)
             | Error::NonFinite { .. }
             | Error::LawFailed { .. }

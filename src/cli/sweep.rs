@@ -51,8 +51,14 @@ pub(super) struct SweepArgs {
     #[arg(long, default_value = "out/sweep")]
     out: PathBuf,
     /// Replace the CSV and plot of an earlier sweep (or the same shard) in --out.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     force: bool,
+    /// Go on with the sweep in --out (killed, crashed or preempted): run
+    /// only the points and seeds its sweep.csv does not hold yet. Refused,
+    /// naming what differs, unless the arguments are the ones it was
+    /// started with; with nothing to resume in --out, a new sweep.
+    #[arg(long)]
+    resume: bool,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -183,10 +189,37 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
         format!("{name}.csv"),
         format!("{name}_summary.csv"),
         format!("{name}.png"),
+        format!("{name}_spec.json"),
     ];
-    prepare_output_dir(&args.out, &|n| mine.iter().any(|m| m == n), args.force)?;
+    let (csv_path, spec_path) = (args.out.join(&mine[0]), args.out.join(&mine[3]));
+    let started = sw::StartedWith::of(&scenario, &spec);
+    // Rows land in the CSV as runs finish; the spec beside it tells a
+    // resumed sweep from another.
+    let (log, done) = if args.resume && spec_path.exists() {
+        let differences = started.differences(&sw::StartedWith::read(&spec_path)?);
+        if !differences.is_empty() {
+            return Err(stereoservo::Error::SweepDiffers {
+                dir: args.out.clone(),
+                differences,
+            }
+            .into());
+        }
+        if csv_path.exists() {
+            sw::RowLog::reopen(&csv_path, &keys)?
+        } else {
+            (sw::RowLog::create(&csv_path, &keys)?, Vec::new())
+        }
+    } else {
+        prepare_output_dir(&args.out, &|n| mine.iter().any(|m| m == n), args.force)?;
+        started.write(&spec_path)?;
+        (sw::RowLog::create(&csv_path, &keys)?, Vec::new())
+    };
+    if args.resume && !args.quiet && !done.is_empty() {
+        eprintln!("resuming {}: {} runs already done", csv_path.display(), done.len());
+    }
+    let append_failed: std::sync::Mutex<Option<stereoservo::Error>> = std::sync::Mutex::new(None);
     let quiet = args.quiet;
-    let total = spec.grid(scenario.seed()).len();
+    let total = spec.grid(scenario.seed()).len().saturating_sub(done.len());
     let bar = (!quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
         let bar = indicatif::ProgressBar::new(total as u64);
         bar.set_style(
@@ -202,7 +235,10 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     };
-    let rows = sw::run_sweep(&scenario, &spec, &|done, total, row| {
+    let rows = sw::run_sweep_except(&scenario, &spec, &done, &|done, total, row| {
+        if let Err(e) = log.append(row) {
+            append_failed.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert(e);
+        }
         let line = format!(
             "[{done}/{total}] {} seed {}: steady containment RMS {:.3} mm (worst follower), {:.1} s wall{}",
             point(row),
@@ -228,6 +264,10 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
+    if let Some(e) = append_failed.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(e.into());
+    }
+    // The CSV again, whole and in grid order, as an uninterrupted sweep's.
     write_outputs(&args.out, &name, &keys, &rows)?;
     if !quiet {
         println!(

@@ -5,6 +5,7 @@
 //! its seeds with Student-t intervals ([`stats`], sweep_summary.csv); a
 //! figure of them ([`plot`]).
 
+mod journal;
 mod plot;
 mod stats;
 mod table;
@@ -17,6 +18,7 @@ use crate::rendered::Rendered;
 use crate::scenario::{Override, Scenario, plain_value};
 use crate::sim::{self, Analytic, Discard, Measurement, RunReport};
 
+pub use journal::{RowLog, StartedWith};
 pub use plot::plot;
 pub use stats::{MetricStats, PointSummary, summarise, summary_csv};
 pub use table::{merge, read_csv, to_csv};
@@ -331,12 +333,33 @@ pub fn run_sweep(
     spec: &SweepSpec,
     progress: &(dyn Fn(usize, usize, &SweepRow) + Sync),
 ) -> Result<Vec<SweepRow>> {
+    run_sweep_except(scenario, spec, &[], progress)
+}
+
+/// As [`run_sweep`], but for the grid points that `done` (rows of an
+/// earlier, interrupted run of the same sweep) already holds: those rows
+/// are kept and only the others run. Rows in grid order; `progress`
+/// counts only the runs made.
+pub fn run_sweep_except(
+    scenario: &Scenario,
+    spec: &SweepSpec,
+    done: &[SweepRow],
+    progress: &(dyn Fn(usize, usize, &SweepRow) + Sync),
+) -> Result<Vec<SweepRow>> {
     let grid = spec.grid(scenario.seed());
     let scenarios = spec.check(scenario)?;
-    let total = grid.len();
+    let plain = |p: &GridPoint| p.values.iter().map(|v| plain_value(v)).collect::<Vec<_>>();
+    let mut rows: Vec<Option<SweepRow>> = grid
+        .iter()
+        .map(|p| {
+            let values = plain(p);
+            done.iter().find(|r| r.seed == p.seed && r.values == values).cloned()
+        })
+        .collect();
+    let todo: Vec<usize> = (0..grid.len()).filter(|&k| rows[k].is_none()).collect();
+    let total = todo.len();
     let next = Mutex::new(0usize);
-    let rows: Mutex<Vec<Option<SweepRow>>> = Mutex::new(vec![None; total]);
-    let done = Mutex::new(0usize);
+    let ran: Mutex<Vec<(usize, SweepRow)>> = Mutex::new(Vec::with_capacity(total));
     std::thread::scope(|scope| {
         for _ in 0..spec.jobs.clamp(1, total.max(1)) {
             scope.spawn(|| {
@@ -347,26 +370,20 @@ pub fn run_sweep(
                             break;
                         }
                         *n += 1;
-                        *n - 1
+                        todo[*n - 1]
                     };
                     let row = one_run(&scenarios[k], spec, &grid[k]);
-                    let count = {
-                        let mut d = done.lock().unwrap_or_else(|p| p.into_inner());
-                        *d += 1;
-                        *d
-                    };
-                    progress(count, total, &row);
-                    rows.lock().unwrap_or_else(|p| p.into_inner())[k] = Some(row);
+                    let mut ran = ran.lock().unwrap_or_else(|p| p.into_inner());
+                    progress(ran.len() + 1, total, &row);
+                    ran.push((k, row));
                 }
             });
         }
     });
-    Ok(rows
-        .into_inner()
-        .unwrap_or_else(|p| p.into_inner())
-        .into_iter()
-        .map(|r| r.expect("every grid entry ran"))
-        .collect())
+    for (k, row) in ran.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        rows[k] = Some(row);
+    }
+    Ok(rows.into_iter().map(|r| r.expect("every grid entry ran")).collect())
 }
 
 #[cfg(test)]

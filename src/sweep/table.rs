@@ -48,7 +48,8 @@ pub(super) fn num(v: f64) -> String {
 }
 
 impl SweepRow {
-    fn csv(&self) -> String {
+    /// The row's line of sweep.csv, without its newline.
+    pub(super) fn csv(&self) -> String {
         let mut cells: Vec<String> = self.values.iter().map(|v| quoted(v)).collect();
         cells.push(self.seed.to_string());
         cells.push(quoted(&self.status.replace('\n', " ")));
@@ -87,6 +88,12 @@ pub fn to_csv(keys: &[String], rows: &[SweepRow]) -> String {
 /// Reads a sweep.csv: its axis keys and its rows.
 pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<SweepRow>)> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_csv(path, &text)
+}
+
+/// A sweep.csv's text (read from `path`, which errors name): its axis keys
+/// and its rows.
+pub(super) fn parse_csv(path: &Path, text: &str) -> Result<(Vec<String>, Vec<SweepRow>)> {
     let bad = |line: usize, message: String| Error::ScenarioInvalid {
         file: path.display().to_string(),
         line: Some(line),

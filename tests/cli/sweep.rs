@@ -312,3 +312,84 @@ fn the_summarys_interval_is_the_student_t_interval_of_the_points_seeds() {
     // The figure is the means with their intervals.
     assert!(out.join("sweep.png").exists());
 }
+
+#[test]
+fn a_killed_sweep_keeps_its_finished_runs_and_resume_completes_it_as_if_uninterrupted() {
+    let dir = tempfile::tempdir().unwrap();
+    let (whole, killed) = (dir.path().join("whole"), dir.path().join("killed"));
+    let args = |out: &std::path::Path, noise: &str| -> Vec<String> {
+        [
+            "sweep",
+            "--noise-px",
+            noise,
+            "--seeds",
+            "2",
+            "--duration",
+            "0.3",
+            "--jobs",
+            "1",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let run = |a: &[String]| stereoservo(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let o = run(&args(&whole, "0,1"));
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    // Killed (SIGKILL) as soon as its first run's row has landed.
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_stereoservo"))
+        .args(args(&killed, "0,1"))
+        .spawn()
+        .unwrap();
+    let csv = killed.join("sweep.csv");
+    let rows = |text: &str| text.lines().skip(1).count();
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(&csv).map_or(0, |t| rows(&t)) == 0 {
+        assert!(started.elapsed().as_secs() < 120, "no row landed in two minutes");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the sweep ended before it could be killed"
+    );
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let kept = std::fs::read_to_string(&csv).unwrap();
+    assert!((1..4).contains(&rows(&kept)), "{kept}");
+    assert!(kept.ends_with('\n'), "every row whole: {kept}");
+    assert!(killed.join("sweep_spec.json").exists());
+
+    // Resumed: the runs not yet done, and the rows of the whole sweep.
+    let mut resume = args(&killed, "0,1");
+    resume.push("--resume".into());
+    let o = run(&resume);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        rows_without_wall_time(&csv),
+        rows_without_wall_time(&whole.join("sweep.csv"))
+    );
+    assert!(killed.join("sweep_summary.csv").exists() && killed.join("sweep.png").exists());
+    // Resuming a finished sweep runs nothing and changes no row.
+    let o = run(&resume);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        rows_without_wall_time(&csv),
+        rows_without_wall_time(&whole.join("sweep.csv"))
+    );
+
+    // Resuming with another grid is refused, naming what differs.
+    let mut other = args(&killed, "0,2");
+    other.push("--resume".into());
+    let o = run(&other);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(
+        err.contains("holds another sweep")
+            && err.contains("noise.centroid_sigma_px=0,2 now, --vary noise.centroid_sigma_px=0,1 then"),
+        "{err}"
+    );
+}
