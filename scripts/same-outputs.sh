@@ -3,7 +3,8 @@
 # the binary of BASE_REV and with the working tree's, and compares every
 # output byte for byte (summary.json without its wall-clock timing and
 # memory figures and the region-of-interest counts new in issue 15,
-# sweep.csv without its wall_s column, sweep_summary.csv without the wall
+# sweep.csv without its wall_s and signal (new in issue 28) columns,
+# sweep_summary.csv without the wall
 # time's statistics; a sweep's sweep_spec.json, new in issue 28, only where
 # both sides wrote one).
 #
@@ -103,8 +104,8 @@ print(json.dumps(s, indent=1, sort_keys=True))' "$1" ;;
     *sweep.csv) python3 -c '
 import csv, sys
 rows = list(csv.reader(open(sys.argv[1])))
-k = rows[0].index("wall_s")
-for r in rows: print(",".join(c for i, c in enumerate(r) if i != k))' "$1" ;;
+drop = [rows[0].index(c) for c in ("wall_s", "signal") if c in rows[0]]
+for r in rows: print(",".join(c for i, c in enumerate(r) if i not in drop))' "$1" ;;
     *sweep_summary.csv) python3 -c '
 import csv, sys
 rows = list(csv.reader(open(sys.argv[1])))

@@ -169,7 +169,7 @@ class SweepResult(list):
         return list(self)
 
 
-def _table(text: str, text_columns=("status",)) -> List[Dict[str, Any]]:
+def _table(text: str, text_columns=("status", "signal")) -> List[Dict[str, Any]]:
     """A CSV's rows as dicts, cells as Python values (but ``text_columns``)."""
     rows = list(csv.reader(io.StringIO(text)))
     header = rows[0]

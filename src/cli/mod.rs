@@ -38,8 +38,12 @@ enum Command {
     Check(check::CheckArgs),
     /// Render one stereo frame per follower and the overview at a time of an analytic run.
     Render(render::RenderArgs),
-    /// Run the scenario over noise levels × seeds; sweep.csv and sweep.png.
+    /// Run the scenario over a grid of keys × seeds; sweep.csv and sweep.png.
     Sweep(sweep::SweepArgs),
+    /// One run of a sweep in a process of its own (what `sweep` starts for
+    /// each run): the scenario's TOML on stdin, its row on stdout.
+    #[command(hide = true)]
+    SweepPoint(sweep::PointArgs),
     /// Throughput on this machine: rendering, extraction, analytic and rendered closed loops.
     Bench(bench::BenchArgs),
     /// Redraw a finished run's figures (DIR/plots/) from its timeseries.csv.
@@ -102,6 +106,7 @@ pub fn main() -> i32 {
         Command::Check(args) => check::check(args),
         Command::Render(args) => render::render(args),
         Command::Sweep(args) => sweep::sweep(args),
+        Command::SweepPoint(args) => sweep::sweep_point(args),
         Command::Bench(args) => bench::bench(args),
         Command::Plot { dir } => stereoservo::record::figures::write_figures(&dir)
             .map(|files| {

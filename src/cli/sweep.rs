@@ -59,9 +59,105 @@ pub(super) struct SweepArgs {
     /// started with; with nothing to resume in --out, a new sweep.
     #[arg(long)]
     resume: bool,
+    /// Times a run whose process crashed (a signal, an abort, an
+    /// out-of-memory kill) is run again before its row says `crashed`.
+    #[arg(long, default_value_t = 1)]
+    retries: usize,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
+}
+
+/// `sweep-point`: one run of a sweep in a process of its own.
+#[derive(Debug, Args)]
+pub(super) struct PointArgs {
+    /// How followers measure their neighbours.
+    #[arg(long, value_enum)]
+    measure: Measure,
+    /// What errors call the scenario's source.
+    #[arg(long)]
+    label: String,
+}
+
+/// A test hook: a `sweep-point` whose scenario has this seed aborts, as a
+/// crash in the run would (tests/cli/sweep.rs).
+const ABORT_SEED_HOOK: &str = "STEREOSERVO_TEST_ABORT_SEED";
+
+/// `sweep-point`: reads the scenario's TOML from stdin, runs it and
+/// prints its status and metrics as a one-row sweep.csv over no keys.
+pub(super) fn sweep_point(args: PointArgs) -> Result<()> {
+    let mut text = String::new();
+    std::io::Read::read_to_string(&mut std::io::stdin(), &mut text)?;
+    let scenario = stereoservo::scenario::Scenario::from_toml(&text, &args.label)?;
+    if std::env::var(ABORT_SEED_HOOK).ok().and_then(|s| s.parse::<u64>().ok()) == Some(scenario.seed()) {
+        std::process::abort();
+    }
+    let (status, metrics) = sw::run_point(&scenario, args.measure == Measure::Rendered);
+    print!("{}", sw::point_csv(scenario.seed(), &status, &metrics));
+    Ok(())
+}
+
+/// How a worker process died, in a few words: the signal's name, or its
+/// exit code and the last line it wrote to stderr.
+fn how_it_died(status: std::process::ExitStatus, stderr: &[u8]) -> String {
+    use std::os::unix::process::ExitStatusExt as _;
+    if let Some(signal) = status.signal() {
+        let name = match signal {
+            4 => "SIGILL".to_string(),
+            6 => "SIGABRT".to_string(),
+            7 => "SIGBUS".to_string(),
+            8 => "SIGFPE".to_string(),
+            9 => "SIGKILL".to_string(),
+            11 => "SIGSEGV".to_string(),
+            15 => "SIGTERM".to_string(),
+            n => format!("signal {n}"),
+        };
+        return name;
+    }
+    let last = String::from_utf8_lossy(stderr)
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("")
+        .trim()
+        .to_string();
+    format!("exit {}: {last}", status.code().unwrap_or(-1))
+}
+
+/// One run of the sweep in a child process of this binary, so that a
+/// crash (a segfault in a driver, an abort, an out-of-memory kill) loses
+/// that run alone: its (status, metrics), or how the process died.
+fn run_in_child(
+    exe: &std::path::Path,
+    scenario: &stereoservo::scenario::Scenario,
+    rendered: bool,
+) -> std::result::Result<(String, sw::RunMetrics), String> {
+    use std::io::Write as _;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(exe)
+        .args([
+            "sweep-point",
+            "--measure",
+            if rendered { "rendered" } else { "analytic" },
+        ])
+        .args(["--label", scenario.source_label()])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("could not start {}: {e}", exe.display()))?;
+    // The child reads all of stdin before it runs; dropping the pipe ends it.
+    let fed = child
+        .stdin
+        .take()
+        .expect("stdin is piped")
+        .write_all(scenario.to_toml().as_bytes());
+    let out = child.wait_with_output().map_err(|e| format!("lost the worker: {e}"))?;
+    if !out.status.success() {
+        return Err(how_it_died(out.status, &out.stderr));
+    }
+    fed.map_err(|e| format!("could not hand the worker its scenario: {e}"))?;
+    sw::read_point_csv(&String::from_utf8_lossy(&out.stdout)).map_err(|e| format!("unreadable worker output: {e}"))
 }
 
 #[derive(Debug, Subcommand)]
@@ -235,7 +331,38 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     };
-    let rows = sw::run_sweep_except(&scenario, &spec, &done, &|done, total, row| {
+    let exe = std::env::current_exe()?;
+    let retries = args.retries;
+    let runner = |sc: &stereoservo::scenario::Scenario, point: &sw::GridPoint| {
+        let started = std::time::Instant::now();
+        let mut attempt = 0;
+        loop {
+            match run_in_child(&exe, sc, spec.rendered) {
+                Ok((status, metrics)) => {
+                    return sw::row_of(point, status, metrics, started.elapsed().as_secs_f64(), String::new());
+                }
+                Err(died) if attempt < retries => {
+                    attempt += 1;
+                    log::warn!(
+                        "seed {} crashed ({died}); running it again ({attempt} of {retries})",
+                        point.seed
+                    );
+                }
+                Err(died) => {
+                    return sw::row_of(
+                        point,
+                        "crashed".into(),
+                        sw::RunMetrics::default(),
+                        started.elapsed().as_secs_f64(),
+                        died,
+                    );
+                }
+            }
+        }
+    };
+    // Crashed runs of an earlier, interrupted try are run again.
+    let done: Vec<sw::SweepRow> = done.into_iter().filter(|r| r.status != "crashed").collect();
+    let rows = sw::run_sweep_with(&scenario, &spec, &done, &runner, &|done, total, row| {
         if let Err(e) = log.append(row) {
             append_failed.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert(e);
         }
@@ -269,6 +396,25 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
     }
     // The CSV again, whole and in grid order, as an uninterrupted sweep's.
     write_outputs(&args.out, &name, &keys, &rows)?;
+    let crashed: Vec<&sw::SweepRow> = rows.iter().filter(|r| r.status == "crashed").collect();
+    if !crashed.is_empty() {
+        let which: Vec<String> = crashed
+            .iter()
+            .map(|r| format!("{} seed {} ({})", point(r), r.seed, r.signal))
+            .collect();
+        anyhow::bail!(
+            "{} of {} runs crashed ({}): {}; their rows in {} say `crashed` (`sweep --resume` runs them again)",
+            crashed.len(),
+            rows.len(),
+            match retries {
+                0 => "not retried".to_string(),
+                1 => "each also on its retry".to_string(),
+                n => format!("each also on its {n} retries"),
+            },
+            which.join("; "),
+            args.out.join(&mine[0]).display()
+        );
+    }
     if !quiet {
         println!(
             "{} runs → {} (per point: {})",

@@ -236,6 +236,12 @@ impl Scenario {
         &self.name
     }
 
+    /// What errors call the source this scenario was validated from (a
+    /// path, or `<built-in paper>`).
+    pub fn source_label(&self) -> &str {
+        &self.source.label
+    }
+
     /// Simulated time, s.
     pub fn duration(&self) -> f64 {
         self.duration

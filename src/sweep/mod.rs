@@ -205,10 +205,15 @@ pub struct SweepRow {
     /// without its quotes).
     pub values: Vec<String>,
     pub seed: u64,
-    /// "ok", or the error that stopped the run.
+    /// "ok", the error that stopped the run, or "crashed" (the process
+    /// that ran it died: [`SweepRow::signal`] says how).
     pub status: String,
     pub metrics: RunMetrics,
     pub wall_s: f64,
+    /// How a crashed run's process died: the signal's name (`SIGABRT`,
+    /// `SIGSEGV`, `SIGKILL` for an out-of-memory kill) or `exit N`; empty
+    /// otherwise.
+    pub signal: String,
 }
 
 /// One point of the grid: a value per axis and a seed.
@@ -299,10 +304,11 @@ impl SweepSpec {
     }
 }
 
-fn one_run(sc: &Scenario, spec: &SweepSpec, point: &GridPoint) -> SweepRow {
-    let started = std::time::Instant::now();
+/// One run of a sweep in this process: its status ("ok" or the error that
+/// stopped it) and its metrics.
+pub fn run_point(sc: &Scenario, rendered: bool) -> (String, RunMetrics) {
     let result = (|| {
-        let mut m: Box<dyn Measurement> = if spec.rendered {
+        let mut m: Box<dyn Measurement> = if rendered {
             // A context per run: runs on parallel threads sharing one
             // device wait for each other (docs/design.md §6).
             crate::render::check_distinct_colours(sc)?;
@@ -312,16 +318,52 @@ fn one_run(sc: &Scenario, spec: &SweepSpec, point: &GridPoint) -> SweepRow {
         };
         sim::run(sc, m.as_mut(), &mut Discard)
     })();
-    let (status, metrics) = match result {
+    match result {
         Ok(r) => ("ok".to_string(), RunMetrics::of(&r)),
         Err(e) => (e.to_string(), RunMetrics::default()),
-    };
+    }
+}
+
+/// The row of `point` with a run's status and metrics.
+pub fn row_of(point: &GridPoint, status: String, metrics: RunMetrics, wall_s: f64, signal: String) -> SweepRow {
     SweepRow {
         values: point.values.iter().map(|v| plain_value(v)).collect(),
         seed: point.seed,
         status,
         metrics,
-        wall_s: started.elapsed().as_secs_f64(),
+        wall_s,
+        signal,
+    }
+}
+
+fn one_run(sc: &Scenario, spec: &SweepSpec, point: &GridPoint) -> SweepRow {
+    let started = std::time::Instant::now();
+    let (status, metrics) = run_point(sc, spec.rendered);
+    row_of(point, status, metrics, started.elapsed().as_secs_f64(), String::new())
+}
+
+/// A run's status and metrics as a worker process hands them back: a
+/// sweep.csv over no keys, of one row.
+pub fn point_csv(seed: u64, status: &str, metrics: &RunMetrics) -> String {
+    to_csv(
+        &[],
+        &[SweepRow {
+            values: Vec::new(),
+            seed,
+            status: status.to_string(),
+            metrics: *metrics,
+            wall_s: f64::NAN,
+            signal: String::new(),
+        }],
+    )
+}
+
+/// [`point_csv`] read back: the status and metrics.
+pub fn read_point_csv(text: &str) -> Result<(String, RunMetrics)> {
+    let (_, rows) = table::parse_csv(std::path::Path::new("a worker's output"), text)?;
+    match rows.into_iter().next() {
+        Some(row) => Ok((row.status, row.metrics)),
+        None => Err(Error::Unsupported("a worker's output held no row".into())),
     }
 }
 
@@ -344,6 +386,19 @@ pub fn run_sweep_except(
     scenario: &Scenario,
     spec: &SweepSpec,
     done: &[SweepRow],
+    progress: &(dyn Fn(usize, usize, &SweepRow) + Sync),
+) -> Result<Vec<SweepRow>> {
+    run_sweep_with(scenario, spec, done, &|sc, point| one_run(sc, spec, point), progress)
+}
+
+/// As [`run_sweep_except`], each run made by `runner` (given the point's
+/// scenario and the point): the command line runs each in a process of
+/// its own, so a crash loses that run alone.
+pub fn run_sweep_with(
+    scenario: &Scenario,
+    spec: &SweepSpec,
+    done: &[SweepRow],
+    runner: &(dyn Fn(&Scenario, &GridPoint) -> SweepRow + Sync),
     progress: &(dyn Fn(usize, usize, &SweepRow) + Sync),
 ) -> Result<Vec<SweepRow>> {
     let grid = spec.grid(scenario.seed());
@@ -372,7 +427,7 @@ pub fn run_sweep_except(
                         *n += 1;
                         todo[*n - 1]
                     };
-                    let row = one_run(&scenarios[k], spec, &grid[k]);
+                    let row = runner(&scenarios[k], &grid[k]);
                     let mut ran = ran.lock().unwrap_or_else(|p| p.into_inner());
                     progress(ran.len() + 1, total, &row);
                     ran.push((k, row));

@@ -176,6 +176,7 @@ mod tests {
                 ..RunMetrics::default()
             },
             wall_s: 1.0,
+            signal: String::new(),
         };
         let rows = [row("b", 0, 1.0), row("a", 0, 5.0), row("b", 1, 3.0)];
         let points = summarise(&rows);

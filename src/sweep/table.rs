@@ -12,6 +12,9 @@ use crate::error::{Error, Result};
 
 /// The column after the metrics: the run's wall time, s.
 pub const WALL_COLUMN: &str = "wall_s";
+/// The last column: how a crashed run's process died (empty otherwise).
+/// Optional when read: files written before it existed have none.
+pub const SIGNAL_COLUMN: &str = "signal";
 
 /// A cell as RFC 4180 writes it: quoted where it holds a comma, a quote
 /// or a newline.
@@ -61,6 +64,7 @@ impl SweepRow {
             });
         }
         cells.push(num(self.wall_s));
+        cells.push(quoted(&self.signal));
         cells.join(",")
     }
 }
@@ -72,6 +76,7 @@ pub fn header(keys: &[String]) -> String {
     cells.push("status".into());
     cells.extend(METRICS.iter().map(|m| m.name.to_string()));
     cells.push(WALL_COLUMN.into());
+    cells.push(SIGNAL_COLUMN.into());
     cells.join(",")
 }
 
@@ -106,7 +111,7 @@ pub(super) fn parse_csv(path: &Path, text: &str) -> Result<(Vec<String>, Vec<Swe
             1,
             format!(
                 "not a sweep.csv ({why}): the header must be the varied keys, then `seed,status`, then metric columns \
-                 ({}) and `{WALL_COLUMN}`",
+                 ({}), `{WALL_COLUMN}` and `{SIGNAL_COLUMN}`",
                 METRICS.iter().map(|m| m.name).collect::<Vec<_>>().join(", ")
             ),
         )
@@ -118,12 +123,19 @@ pub(super) fn parse_csv(path: &Path, text: &str) -> Result<(Vec<String>, Vec<Swe
     if head.get(axes + 1).map(String::as_str) != Some("status") {
         return Err(not_a_sweep("`status` must follow `seed`".into()));
     }
-    // Each column after `status`: a metric (by index), or the wall time.
-    let mut columns: Vec<Option<usize>> = Vec::new();
+    // Each column after `status`: a metric (by index), the wall time or
+    // the signal.
+    enum Column {
+        Metric(usize),
+        Wall,
+        Signal,
+    }
+    let mut columns: Vec<Column> = Vec::new();
     for name in &head[axes + 2..] {
         match METRICS.iter().position(|m| m.name == name) {
-            Some(k) => columns.push(Some(k)),
-            None if name == WALL_COLUMN => columns.push(None),
+            Some(k) => columns.push(Column::Metric(k)),
+            None if name == WALL_COLUMN => columns.push(Column::Wall),
+            None if name == SIGNAL_COLUMN => columns.push(Column::Signal),
             None => return Err(not_a_sweep(format!("unknown column `{name}`"))),
         }
     }
@@ -146,12 +158,12 @@ pub(super) fn parse_csv(path: &Path, text: &str) -> Result<(Vec<String>, Vec<Swe
                 }
             };
             let mut metrics = RunMetrics::default();
-            let mut wall_s = f64::NAN;
+            let (mut wall_s, mut signal) = (f64::NAN, String::new());
             for (cell, column) in c[axes + 2..].iter().zip(&columns) {
-                let v = number(cell)?;
                 match column {
-                    Some(k) => (METRICS[*k].set)(&mut metrics, v),
-                    None => wall_s = v,
+                    Column::Metric(k) => (METRICS[*k].set)(&mut metrics, number(cell)?),
+                    Column::Wall => wall_s = number(cell)?,
+                    Column::Signal => signal = cell.clone(),
                 }
             }
             Ok(SweepRow {
@@ -160,6 +172,7 @@ pub(super) fn parse_csv(path: &Path, text: &str) -> Result<(Vec<String>, Vec<Swe
                 status: c[axes + 1].clone(),
                 metrics,
                 wall_s,
+                signal,
             })
         })
         .collect::<Result<Vec<_>>>()?;
@@ -237,6 +250,7 @@ mod tests {
                 ..RunMetrics::default()
             },
             wall_s: 1.5,
+            signal: "SIGSEGV".into(),
         };
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("sweep.csv");
@@ -251,7 +265,7 @@ mod tests {
             let (a, b) = ((m.get)(&back.metrics), (m.get)(&row.metrics));
             assert!(a == b || (a.is_nan() && b.is_nan()), "{}: {a} vs {b}", m.name);
         }
-        assert_eq!(back.wall_s, 1.5);
+        assert_eq!((back.wall_s, back.signal.as_str()), (1.5, "SIGSEGV"));
         std::fs::write(&path, "noise_kind,noise,seed\n").unwrap();
         assert!(read_csv(&path).unwrap_err().to_string().contains("not a sweep.csv"));
         std::fs::write(&path, "noise,seed,status,bogus\n").unwrap();

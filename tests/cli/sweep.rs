@@ -306,8 +306,9 @@ fn the_summarys_interval_is_the_student_t_interval_of_the_points_seeds() {
             }
         }
     }
-    // Every metric column of sweep.csv has its four statistics.
-    let metrics = &head[col(&head, "status") + 1..];
+    // Every numeric column of sweep.csv (the metrics and the wall time,
+    // not the crashed runs' signal) has its four statistics.
+    let metrics = &head[col(&head, "status") + 1..col(&head, "signal")];
     assert_eq!(shead.len(), 2 + 4 * metrics.len());
     // The figure is the means with their intervals.
     assert!(out.join("sweep.png").exists());
@@ -392,4 +393,56 @@ fn a_killed_sweep_keeps_its_finished_runs_and_resume_completes_it_as_if_uninterr
             && err.contains("noise.centroid_sigma_px=0,2 now, --vary noise.centroid_sigma_px=0,1 then"),
         "{err}"
     );
+}
+
+#[test]
+fn a_run_that_aborts_is_a_crashed_row_with_its_signal_and_the_others_are_as_without_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (plain, hooked) = (dir.path().join("plain"), dir.path().join("hooked"));
+    let args = |out: &std::path::Path| {
+        vec![
+            "sweep".to_string(),
+            "--measure".into(),
+            "analytic".into(),
+            "--noise-px".into(),
+            "0,1".into(),
+            "--seeds".into(),
+            "2".into(),
+            "--duration".into(),
+            "1".into(),
+            "--quiet".into(),
+            "--out".into(),
+            out.to_str().unwrap().into(),
+        ]
+    };
+    let strs = |a: &[String]| a.iter().map(String::as_str).collect::<Vec<_>>().join("\u{1}");
+    let o = stereoservo(&strs(&args(&plain)).split('\u{1}').collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", stderr(&o));
+    // paper's seed is 0: every run of seed 1 aborts, its retry too.
+    let o = crate::common::stereoservo_with_env(
+        &strs(&args(&hooked)).split('\u{1}').collect::<Vec<_>>(),
+        &[("STEREOSERVO_TEST_ABORT_SEED", "1")],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("2 of 4 runs crashed") && err.contains("SIGABRT"), "{err}");
+    let (head, rows) = table(&hooked.join("sweep.csv"));
+    let (_, plain_rows) = table(&plain.join("sweep.csv"));
+    let col = |name: &str| head.iter().position(|c| c == name).unwrap();
+    let (seed, status, signal, wall) = (col("seed"), col("status"), col("signal"), col("wall_s"));
+    assert_eq!(rows.len(), 4);
+    for (row, plain_row) in rows.iter().zip(&plain_rows) {
+        if row[seed] == "1" {
+            assert_eq!((row[status].as_str(), row[signal].as_str()), ("crashed", "SIGABRT"));
+        } else {
+            let strip = |r: &[String]| {
+                r.iter()
+                    .enumerate()
+                    .filter(|(i, _)| *i != wall)
+                    .map(|(_, c)| c.clone())
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(strip(row), strip(plain_row));
+        }
+    }
 }

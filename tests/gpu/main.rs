@@ -15,6 +15,7 @@ mod lens;
 mod pipelining;
 mod render;
 mod roi;
+mod stress;
 
 use stereoservo::Scenario;
 use stereoservo::vision::truth::{ViewTruth, stereo_truth};
