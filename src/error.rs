@@ -37,6 +37,23 @@ pub enum Error {
     #[error("{} already holds output of an earlier run ({}); pass --force to replace it, or choose another --out", dir.display(), names.join(", "))]
     OutputExists { dir: PathBuf, names: Vec<String> },
 
+    /// The output directory is being written by a run that is still going.
+    #[error("{} is being written by a running stereoservo (process {process}): wait for it to end, or choose another --out", dir.display())]
+    OutputInUse { dir: PathBuf, process: u32 },
+
+    /// The output directory holds what a killed run left: its lock (and
+    /// its `.partial` outputs).
+    #[error("{} holds an interrupted run ({}): --force replaces it", dir.display(), match (process, started) {
+        (Some(p), Some(s)) => format!("process {p}, started {s}"),
+        (Some(p), None) => format!("process {p}"),
+        _ => "its lock unreadable".to_string(),
+    })]
+    InterruptedRun {
+        dir: PathBuf,
+        process: Option<u32>,
+        started: Option<String>,
+    },
+
     /// `sweep --resume` into a directory whose sweep was started with
     /// other arguments: what differs, each in a few words.
     #[error("{} holds another sweep ({}): resume it with the arguments it was started with, or pass --force to replace it", dir.display(), differences.join("; "))]
@@ -87,7 +104,9 @@ impl Error {
             | Error::UnknownScenario { .. }
             | Error::Unsupported(_)
             | Error::OutputExists { .. }
-            | Error::SweepDiffers { .. } => 2,
+            | Error::SweepDiffers { .. }
+            | Error::OutputInUse { .. }
+            | Error::InterruptedRun { .. } => 2,
             Error::Gpu(_)
             | Error::NonFinite { .. }
             | Error::LawFailed { .. }

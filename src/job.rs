@@ -13,6 +13,7 @@ use crate::estimate::Estimator;
 use crate::record::csv::{Timeseries, TimeseriesCsv};
 use crate::record::frames::FrameWriter;
 use crate::record::live::LiveServer;
+use crate::record::lock::RunLock;
 use crate::record::mcap::McapRecorder;
 use crate::record::outputs::{Outputs, keep};
 use crate::record::summary::summary_json;
@@ -189,6 +190,13 @@ pub fn run_job_with(job: &RunJob, plugins: Plugins, interrupted: fn() -> bool) -
             server.port()
         );
     }
+    // Held to the end of the run: a kill leaves it, which tells the next
+    // run into `out` what happened.
+    let lock = job
+        .out
+        .as_ref()
+        .map(|out| RunLock::acquire(out, &run_owns, job.force))
+        .transpose()?;
     let csv = match &job.out {
         Some(out) => {
             prepare_output_dir(out, &run_owns, job.force)?;
@@ -272,6 +280,8 @@ pub fn run_job_with(job: &RunJob, plugins: Plugins, interrupted: fn() -> bool) -
         );
         keep(&mut failure, crate::record::figures::write_figures(out).map(|_| ()));
     }
+    // Every output finished: the directory is free again.
+    drop(lock);
     Ok(RunOutcome {
         report,
         summary,

@@ -202,12 +202,15 @@ impl McapRecorder {
             .profile("");
         let file = path.map(|p| (p.to_path_buf(), super::partial_path(p)));
         let writer = match &file {
-            Some((_, tmp)) => Some(
+            Some((_, tmp)) => Some({
+                // A killed run's leftover: the directory is this run's
+                // (record::lock), and the writer only creates a new file.
+                let _ = std::fs::remove_file(tmp);
                 McapWriter::with_options(options)
                     .context(&context)
                     .create_new_buffered_file(tmp)
-                    .map_err(|e| Error::io(tmp, std::io::Error::other(e.to_string())))?,
-            ),
+                    .map_err(|e| Error::io(tmp, std::io::Error::other(e.to_string())))?
+            }),
             None => None,
         };
         let channel = |topic: String| context.channel_builder(topic);

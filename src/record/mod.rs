@@ -8,6 +8,7 @@ pub mod features;
 pub mod figures;
 pub mod frames;
 pub mod live;
+pub mod lock;
 pub mod mcap;
 pub mod memory;
 pub mod outputs;

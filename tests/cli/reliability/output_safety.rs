@@ -77,3 +77,47 @@ fn a_full_disk_is_a_clear_error_with_exit_1() {
     assert!(!err.contains("panicked"), "{err}");
     assert_ne!(summary(&out)["status"], "complete");
 }
+
+#[test]
+fn a_killed_run_leaves_its_lock_and_the_next_run_is_refused_unless_forced() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_stereoservo"))
+        .args(["run", "--measure", "analytic", "--duration", "600", "--quiet", "--out"])
+        .arg(&out)
+        .spawn()
+        .unwrap();
+    // Killed (SIGKILL) once it writes.
+    let started = std::time::Instant::now();
+    while !out.join("timeseries.csv.partial").exists() {
+        assert!(started.elapsed().as_secs() < 60, "the run wrote nothing in a minute");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let lock = std::fs::read_to_string(out.join("run.lock")).unwrap();
+    assert!(lock.starts_with(&format!("pid {}\n", child.id())), "{lock}");
+
+    let o = analytic_run(&out, "0.3", &["--quiet"], &[]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    assert!(
+        err.contains(&format!("holds an interrupted run (process {}, started 20", child.id()))
+            && err.contains("--force replaces it"),
+        "{err}"
+    );
+    assert!(out.join("run.mcap.partial").exists(), "nothing removed without --force");
+
+    let o = analytic_run(&out, "0.3", &["--quiet", "--force"], &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(summary(&out)["status"], "complete");
+    for gone in ["run.lock", "run.mcap.partial", "timeseries.csv.partial"] {
+        assert!(!out.join(gone).exists(), "{gone} left");
+    }
+    // A run's leftovers without a lock (an older version's) are replaced.
+    std::fs::write(out.join("run.mcap.partial"), b"cut").unwrap();
+    let o = analytic_run(&out, "0.3", &["--quiet", "--force"], &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
