@@ -6,7 +6,7 @@
 # sweep.csv without its wall_s and signal (new in issue 28) columns,
 # sweep_summary.csv without the wall
 # time's statistics; a sweep's sweep_spec.json, new in issue 28, only where
-# both sides wrote one).
+# both sides wrote one; run.mcap by its messages, examples/mcap_messages.rs).
 #
 #   scripts/same-outputs.sh BASE_REV            # e.g. 0e4ba42
 #   BASE_BIN=/path/to/old/stereoservo scripts/same-outputs.sh   # skip the base build
@@ -42,8 +42,11 @@ else
   base_bin="${BASE_TARGET:-$root/target/same-outputs-base}/release/stereoservo"
 fi
 echo "building the working tree …" >&2
-cargo build --release --quiet --bin stereoservo
+cargo build --release --quiet --bin stereoservo --example mcap_messages
 new_bin="$root/target/release/stereoservo"
+# run.mcap is compared by its messages: how the recorder cuts its chunks
+# (one a simulated second since issue 28) changes the bytes, not them.
+mcap_messages="$root/target/release/examples/mcap_messages"
 
 # Scenario files: paper.toml with some lines replaced.
 edit() { # name, then pairs of (line prefix, replacement line)
@@ -111,6 +114,7 @@ import csv, sys
 rows = list(csv.reader(open(sys.argv[1])))
 keep = [i for i, c in enumerate(rows[0]) if not c.startswith("wall_s_")]
 for r in rows: print(",".join(r[i] for i in keep))' "$1" ;;
+    *.mcap) "$mcap_messages" "$1" ;;
     *) cat "$1" ;;
   esac
 }

@@ -43,11 +43,11 @@ pub enum Error {
 
     /// The output directory holds what a killed run left: its lock (and
     /// its `.partial` outputs).
-    #[error("{} holds an interrupted run ({}): --force replaces it", dir.display(), match (process, started) {
+    #[error("{} holds an interrupted run ({}): --force replaces it, stereoservo recover {} keeps what it wrote", dir.display(), match (process, started) {
         (Some(p), Some(s)) => format!("process {p}, started {s}"),
         (Some(p), None) => format!("process {p}"),
         _ => "its lock unreadable".to_string(),
-    })]
+    }, dir.display())]
     InterruptedRun {
         dir: PathBuf,
         process: Option<u32>,

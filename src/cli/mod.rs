@@ -46,6 +46,13 @@ enum Command {
     SweepPoint(sweep::PointArgs),
     /// Throughput on this machine: rendering, extraction, analytic and rendered closed loops.
     Bench(bench::BenchArgs),
+    /// Make a killed run's outputs readable: run.mcap rebuilt from the
+    /// whole chunks on disk, timeseries.csv to its last whole row, a
+    /// summary.json with "status": "interrupted".
+    Recover {
+        /// The killed run's output directory.
+        dir: PathBuf,
+    },
     /// Redraw a finished run's figures (DIR/plots/) from its timeseries.csv.
     Plot {
         /// The run's output directory.
@@ -108,6 +115,21 @@ pub fn main() -> i32 {
         Command::Sweep(args) => sweep::sweep(args),
         Command::SweepPoint(args) => sweep::sweep_point(args),
         Command::Bench(args) => bench::bench(args),
+        Command::Recover { dir } => stereoservo::record::recover::recover(&dir)
+            .map(|r| {
+                let mcap = match (r.mcap_messages, r.mcap_last_s) {
+                    (Some(n), Some(t)) => format!("run.mcap: {n} messages to t = {t:.3} s"),
+                    (Some(n), None) => format!("run.mcap: {n} messages"),
+                    _ => "no run.mcap".into(),
+                };
+                let csv = match (r.rows, r.last_row_s) {
+                    (Some(n), Some(t)) => format!("timeseries.csv: {n} rows to t = {t:.3} s"),
+                    (Some(n), None) => format!("timeseries.csv: {n} rows"),
+                    _ => "no timeseries.csv".into(),
+                };
+                println!("{}: {mcap}; {csv}; summary.json says interrupted", dir.display());
+            })
+            .map_err(Into::into),
         Command::Plot { dir } => stereoservo::record::figures::write_figures(&dir)
             .map(|files| {
                 for f in files {

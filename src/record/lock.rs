@@ -35,7 +35,7 @@ fn read_lock(path: &Path) -> Option<(u32, String)> {
 
 /// Whether process `pid` runs (Linux's /proc; elsewhere taken as gone). A
 /// zombie (killed, not yet reaped by its parent) does not.
-fn alive(pid: u32) -> bool {
+pub(super) fn alive(pid: u32) -> bool {
     // /proc/PID/stat: "PID (comm) S …", S the state; the comm may hold
     // spaces and parentheses, so the state follows the last ')'.
     std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {

@@ -135,6 +135,10 @@ pub struct McapRecorder {
     scene: Channel<SceneUpdate>,
     events: Channel<Log>,
     image_every: usize,
+    /// The simulated time at which the open chunk is closed and written
+    /// out, s: every whole second, so a killed run loses at most about a
+    /// second of messages (`stereoservo recover` reads the chunks on disk).
+    flush_at_s: f64,
     /// Kept so the channels stay registered while the writer lives.
     _context: Arc<Context>,
 }
@@ -178,6 +182,9 @@ fn colour([r, g, b]: [u8; 3], a: f64) -> Option<Color> {
 
 /// Target uncompressed size of one MCAP chunk.
 const MCAP_CHUNK_BYTES: u64 = 16 << 20;
+/// Simulated seconds between chunks closed on purpose (the most a kill
+/// loses of run.mcap).
+const FLUSH_EVERY_S: f64 = 1.0;
 
 impl McapRecorder {
     pub fn create(path: &Path, scenario: &Scenario, image_every: usize) -> Result<Self> {
@@ -252,6 +259,7 @@ impl McapRecorder {
             scene: channel("/scene".into()).build(),
             events: channel("/events".into()).build(),
             image_every: image_every.max(1),
+            flush_at_s: FLUSH_EVERY_S,
             _context: context.clone(),
         })
     }
@@ -341,6 +349,15 @@ impl McapRecorder {
                     nees: crate::sim::nees(e),
                 };
                 channel.log_with_meta(&msg, at(sample.t));
+            }
+        }
+        if sample.t >= self.flush_at_s {
+            self.flush_at_s = (sample.t / FLUSH_EVERY_S).floor() * FLUSH_EVERY_S + FLUSH_EVERY_S;
+            if let Some(w) = &self.writer
+                && let Err(e) = w.flush()
+            {
+                // finish() reports a writer that failed for good.
+                log::warn!("run.mcap: closing a chunk at t = {:.3} s: {e}", sample.t);
             }
         }
     }

@@ -14,6 +14,7 @@ pub mod memory;
 pub mod outputs;
 pub mod plots;
 pub mod png;
+pub mod recover;
 pub mod summary;
 
 use std::io::Write;

@@ -79,7 +79,7 @@ fn a_full_disk_is_a_clear_error_with_exit_1() {
 }
 
 #[test]
-fn a_killed_run_leaves_its_lock_and_the_next_run_is_refused_unless_forced() {
+fn a_killed_run_leaves_its_lock_is_refused_unless_forced_and_recovers_to_a_second_before_the_kill() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_stereoservo"))
@@ -105,10 +105,52 @@ fn a_killed_run_leaves_its_lock_and_the_next_run_is_refused_unless_forced() {
     assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
     assert!(
         err.contains(&format!("holds an interrupted run (process {}, started 20", child.id()))
-            && err.contains("--force replaces it"),
+            && err.contains("--force replaces it")
+            && err.contains("stereoservo recover"),
         "{err}"
     );
     assert!(out.join("run.mcap.partial").exists(), "nothing removed without --force");
+
+    // `recover` on a copy: a complete run.mcap to about a second before
+    // the kill, the rows whole, the summary interrupted.
+    let copy = dir.path().join("copy");
+    std::fs::create_dir_all(&copy).unwrap();
+    for f in ["run.lock", "run.mcap.partial", "timeseries.csv.partial"] {
+        std::fs::copy(out.join(f), copy.join(f)).unwrap();
+    }
+    let o = crate::common::stereoservo(&["recover", copy.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for gone in ["run.lock", "run.mcap.partial", "timeseries.csv.partial"] {
+        assert!(!copy.join(gone).exists(), "{gone} left");
+    }
+    let s = summary(&copy);
+    assert_eq!(s["status"], "interrupted");
+    let last_row = s["recovered"]["last_row_t_s"].as_f64().unwrap();
+    let csv = std::fs::read_to_string(copy.join("timeseries.csv")).unwrap();
+    assert!(csv.ends_with('\n'));
+    let columns = csv.lines().next().unwrap().split(',').count();
+    assert!(csv.lines().all(|l| l.split(',').count() == columns), "every row whole");
+    let bytes = std::fs::read(copy.join("run.mcap")).unwrap();
+    // The strict reader: magic at both ends, every chunk whole.
+    let (mut n, mut last, mut schemas) = (0usize, 0u64, std::collections::BTreeSet::new());
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        n += 1;
+        last = last.max(m.log_time);
+        if let Some(schema) = &m.channel.schema {
+            schemas.insert(schema.name.clone());
+        }
+    }
+    let last = last as f64 * 1e-9;
+    assert_eq!(s["recovered"]["mcap_messages"].as_u64(), Some(n as u64));
+    assert!(
+        last > last_row - 1.1 && last <= last_row + 0.011,
+        "run.mcap to {last} s, the rows to {last_row} s"
+    );
+    assert!(
+        schemas.contains("foxglove.FrameTransforms") && schemas.contains("foxglove.SceneUpdate"),
+        "{schemas:?}"
+    );
 
     let o = analytic_run(&out, "0.3", &["--quiet", "--force"], &[]);
     assert!(o.status.success(), "{}", stderr(&o));
