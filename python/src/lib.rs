@@ -648,20 +648,13 @@ fn render<'py>(py: Python<'py>, scenario: &PyScenario, t: f64) -> PyResult<(Name
     Ok((images, features.to_string()))
 }
 
-/// Runs `scenario` over the product of `vary`'s axes (key → values, in
-/// order, the first outermost) × `seeds` seeds on `jobs` threads, as
-/// `stereoservo sweep` does. Returns the texts of sweep.csv and
-/// sweep_summary.csv.
-#[pyfunction]
-#[pyo3(signature = (scenario, vary, seeds = 3, jobs = None, measure = "rendered"))]
-fn sweep(
-    py: Python<'_>,
-    scenario: &PyScenario,
-    vary: Vec<(String, Vec<Bound<'_, PyAny>>)>,
+/// The sweep's grid, as `stereoservo sweep` would run it.
+fn sweep_spec(
+    vary: &[(String, Vec<Bound<'_, PyAny>>)],
     seeds: u64,
     jobs: Option<usize>,
     measure: &str,
-) -> PyResult<(String, String)> {
+) -> PyResult<SweepSpec> {
     let rendered = measure_kind(measure)? == MeasureKind::Rendered;
     if seeds == 0 {
         return Err(PyValueError::new_err("seeds must be at least 1"));
@@ -690,9 +683,89 @@ fn sweep(
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
             .max(1),
     };
+    Ok(spec)
+}
+
+/// Runs `scenario` over the product of `vary`'s axes (key → values, in
+/// order, the first outermost) × `seeds` seeds on `jobs` threads, as
+/// `stereoservo sweep` does. Returns the texts of sweep.csv and
+/// sweep_summary.csv.
+#[pyfunction]
+#[pyo3(signature = (scenario, vary, seeds = 3, jobs = None, measure = "rendered"))]
+fn sweep(
+    py: Python<'_>,
+    scenario: &PyScenario,
+    vary: Vec<(String, Vec<Bound<'_, PyAny>>)>,
+    seeds: u64,
+    jobs: Option<usize>,
+    measure: &str,
+) -> PyResult<(String, String)> {
+    let spec = sweep_spec(&vary, seeds, jobs, measure)?;
     let keys: Vec<String> = spec.axes.iter().map(|a| a.key.clone()).collect();
     let sc = &scenario.inner;
     let rows = py.detach(|| run_sweep(sc, &spec, &|_, _, _| {})).map_err(to_py)?;
+    let summary = stereoservo::sweep::summary_csv(&keys, &stereoservo::sweep::summarise(&rows));
+    Ok((stereoservo::sweep::to_csv(&keys, &rows), summary))
+}
+
+/// A sweep's point for an executor: its values as sweep.csv holds them,
+/// its seed, its scenario's TOML and that scenario's label.
+type SweepPoint = (Vec<String>, u64, String, String);
+
+/// The points of a sweep for an executor to run: per grid point (in grid
+/// order) its values as sweep.csv holds them, its seed, and its scenario
+/// as TOML with its label (what `run_point` takes). Every point validated.
+#[pyfunction]
+#[pyo3(signature = (scenario, vary, seeds = 3, measure = "rendered"))]
+fn sweep_points(
+    scenario: &PyScenario,
+    vary: Vec<(String, Vec<Bound<'_, PyAny>>)>,
+    seeds: u64,
+    measure: &str,
+) -> PyResult<Vec<SweepPoint>> {
+    let spec = sweep_spec(&vary, seeds, None, measure)?;
+    let sc = &scenario.inner;
+    let scenarios = spec.check(sc).map_err(to_py)?;
+    Ok(spec
+        .grid(sc.seed())
+        .into_iter()
+        .zip(scenarios)
+        .map(|(p, s)| {
+            let values = p.values.iter().map(|v| stereoservo::scenario::plain_value(v)).collect();
+            (values, p.seed, s.to_toml().to_string(), s.source_label().to_string())
+        })
+        .collect())
+}
+
+/// One point of a sweep (a scenario's TOML and its label, from
+/// `sweep_points`), run here: its status and metrics as a one-row
+/// sweep.csv over no keys, as `stereoservo sweep-point` prints them.
+#[pyfunction]
+fn run_point(py: Python<'_>, toml: &str, label: &str, measure: &str) -> PyResult<String> {
+    let rendered = measure_kind(measure)? == MeasureKind::Rendered;
+    let sc = stereoservo::Scenario::from_toml(toml, label).map_err(to_py)?;
+    let (status, metrics) = py.detach(|| stereoservo::sweep::run_point(&sc, rendered));
+    Ok(stereoservo::sweep::point_csv(sc.seed(), &status, &metrics))
+}
+
+/// sweep.csv and sweep_summary.csv of rows run elsewhere: per row its
+/// values, seed, `run_point`'s text and wall time (s).
+#[pyfunction]
+fn sweep_tables(keys: Vec<String>, rows: Vec<(Vec<String>, u64, String, f64)>) -> PyResult<(String, String)> {
+    let rows = rows
+        .into_iter()
+        .map(|(values, seed, text, wall_s)| {
+            let (status, metrics) = stereoservo::sweep::read_point_csv(&text).map_err(to_py)?;
+            Ok(stereoservo::sweep::SweepRow {
+                values,
+                seed,
+                status,
+                metrics,
+                wall_s,
+                signal: String::new(),
+            })
+        })
+        .collect::<PyResult<Vec<_>>>()?;
     let summary = stereoservo::sweep::summary_csv(&keys, &stereoservo::sweep::summarise(&rows));
     Ok((stereoservo::sweep::to_csv(&keys, &rows), summary))
 }
@@ -890,6 +963,9 @@ fn _stereoservo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep_points, m)?)?;
+    m.add_function(wrap_pyfunction!(run_point, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep_tables, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

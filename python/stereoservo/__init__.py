@@ -12,9 +12,11 @@ there), any other failure ``RuntimeError``.
 
 from __future__ import annotations
 
+import concurrent.futures
 import csv
 import io
 import json
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Union
@@ -198,15 +200,45 @@ def sweep(
     jobs: Optional[int] = None,
     measure: str = "rendered",
     duration: Optional[float] = None,
+    executor: Optional[concurrent.futures.Executor] = None,
 ) -> SweepResult:
     """The scenario over the product of ``vary``'s axes (key → values, the
     first outermost) × ``seeds`` seeds, ``jobs`` runs at a time (default:
     the number of cores), as ``stereoservo sweep`` does: a
     :class:`SweepResult`, the list of runs (one dict per row of sweep.csv:
     each varied key, ``seed``, ``status`` and the metrics) with the
-    statistics of each grid point over its seeds in ``.summary``."""
+    statistics of each grid point over its seeds in ``.summary``.
+
+    ``executor``: any :class:`concurrent.futures.Executor` to run the
+    points on instead of this process's threads (``jobs`` is then the
+    executor's): a ``ProcessPoolExecutor``, or
+    ``distributed.Client(...).get_executor()`` for a Dask cluster
+    (``pip install "./python[dask]"``). Each point is shipped as its
+    scenario's TOML and comes back as its row: the same rows as a local
+    sweep, in grid order."""
     sc = _scenario(scenario)
     if duration is not None:
         sc = sc.with_set({"duration": float(duration)})
-    rows, summary = _core.sweep(sc, list(vary.items()), seeds=seeds, jobs=jobs, measure=measure)
+    if executor is None:
+        rows, summary = _core.sweep(sc, list(vary.items()), seeds=seeds, jobs=jobs, measure=measure)
+        return SweepResult(_table(rows), _table(summary, text_columns=()))
+    points = _core.sweep_points(sc, list(vary.items()), seeds=seeds, measure=measure)
+    futures = {
+        executor.submit(_run_point, toml, label, measure): k for k, (_, _, toml, label) in enumerate(points)
+    }
+    done: List[Any] = [None] * len(points)
+    for future in concurrent.futures.as_completed(futures):
+        k = futures[future]
+        text, wall_s = future.result()
+        done[k] = (points[k][0], points[k][1], text, wall_s)
+    rows, summary = _core.sweep_tables(list(vary), done)
     return SweepResult(_table(rows), _table(summary, text_columns=()))
+
+
+def _run_point(toml: str, label: str, measure: str):
+    """One point of a sweep where an executor runs it (a module-level
+    function, so that process pools and Dask ship it by name): its
+    one-row CSV and its wall time, s."""
+    started = time.perf_counter()
+    text = _core.run_point(toml, label, measure)
+    return text, time.perf_counter() - started

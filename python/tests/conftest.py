@@ -22,3 +22,34 @@ def run_cli(cli: Path, *args: str, check: bool = True) -> subprocess.CompletedPr
     if check and done.returncode != 0:
         raise AssertionError(f"{args}: exit {done.returncode}: {done.stderr}")
     return done
+
+
+def cli_sweep(cli: Path, out: Path, *args: str, table: str = "sweep.csv") -> list:
+    """`stereoservo sweep ARGS --quiet --out OUT` and the rows of its
+    `table` (sweep.csv or sweep_summary.csv) as dicts of cells."""
+    import csv
+
+    run_cli(cli, "sweep", *args, "--quiet", "--out", str(out))
+    with open(out / table) as f:
+        return list(csv.DictReader(f))
+
+
+def assert_same_rows(got, want) -> None:
+    """Python's rows of a sweep table against the command line's cells:
+    the same columns, text cells equal, numbers equal, NaN where a cell is
+    empty; wall times aside."""
+    import math
+
+    assert len(got) == len(want)
+    for g, w in zip(got, want):
+        assert list(g) == list(w)
+        for key, cell in w.items():
+            if key.startswith("wall_s"):
+                continue
+            value = g[key]
+            if isinstance(value, str):
+                assert value == cell, key
+            elif isinstance(value, float) and math.isnan(value):
+                assert cell == "", key
+            else:
+                assert float(value) == float(cell), key

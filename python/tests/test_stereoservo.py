@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import stereoservo as ss
-from conftest import run_cli
+from conftest import assert_same_rows, cli_sweep, run_cli
 from png import read_png
 
 # Wall-clock and memory figures differ from run to run.
@@ -107,26 +107,13 @@ def test_bad_input_raises_value_error_with_the_message_of_the_command_line(cli):
 
 
 def test_sweep_gives_the_rows_of_the_command_line(cli, tmp_path):
-    run_cli(
-        cli, "sweep", "--measure", "analytic", "--duration", "1", "--vary", "noise.centroid_sigma_px=0,1.5",
-        "--seeds", "2", "--quiet", "--out", str(tmp_path),
+    expected = cli_sweep(
+        cli, tmp_path, "--measure", "analytic", "--duration", "1", "--vary", "noise.centroid_sigma_px=0,1.5",
+        "--seeds", "2",
     )
-    with open(tmp_path / "sweep.csv") as f:
-        expected = list(csv.DictReader(f))
     rows = ss.sweep("paper", vary={"noise.centroid_sigma_px": [0, 1.5]}, seeds=2, measure="analytic", duration=1.0)
     assert len(rows) == len(expected) == 4
-    for got, want in zip(rows, expected):
-        assert list(got) == list(want)
-        for key, cell in want.items():
-            if key == "wall_s":
-                continue
-            value = got[key]
-            if key == "status":
-                assert value == cell
-            elif isinstance(value, float) and math.isnan(value):
-                assert cell == ""
-            else:
-                assert float(value) == float(cell), key
+    assert_same_rows(rows, expected)
     assert rows.rows == list(rows)
     with pytest.raises(ValueError, match="at least 1"):
         ss.sweep("paper", vary={"duration": [1.0]}, seeds=0)
@@ -212,12 +199,10 @@ def test_containment_env_passes_gymnasiums_checker_and_is_deterministic():
 
 
 def test_sweep_summary_is_the_command_lines_and_its_interval_is_student_t(cli, tmp_path):
-    run_cli(
-        cli, "sweep", "--measure", "analytic", "--duration", "2", "--set", "metrics.window=[1.0]",
-        "--noise-px", "1", "--seeds", "3", "--quiet", "--out", str(tmp_path),
+    expected = cli_sweep(
+        cli, tmp_path, "--measure", "analytic", "--duration", "2", "--set", "metrics.window=[1.0]",
+        "--noise-px", "1", "--seeds", "3", table="sweep_summary.csv",
     )
-    with open(tmp_path / "sweep_summary.csv") as f:
-        expected = list(csv.DictReader(f))
     sc = ss.Scenario.load("paper").with_set({"metrics.window": [1.0]})
     result = ss.sweep(sc, vary={"noise.centroid_sigma_px": [1]}, seeds=3, measure="analytic", duration=2.0)
     assert len(result.summary) == len(expected) == 1
