@@ -748,23 +748,116 @@ fn run_point(py: Python<'_>, toml: &str, label: &str, measure: &str) -> PyResult
     Ok(stereoservo::sweep::point_csv(sc.seed(), &status, &metrics))
 }
 
+/// The row of a point run elsewhere: its values, seed, `run_point`'s text
+/// and its wall time, s.
+fn point_row(values: Vec<String>, seed: u64, text: &str, wall_s: f64) -> PyResult<stereoservo::sweep::SweepRow> {
+    let (status, metrics) = stereoservo::sweep::read_point_csv(text).map_err(to_py)?;
+    Ok(stereoservo::sweep::SweepRow {
+        values,
+        seed,
+        status,
+        metrics,
+        wall_s,
+        signal: String::new(),
+    })
+}
+
+/// A point of a sweep: its values as sweep.csv holds them and its seed.
+type PointKey = (Vec<String>, u64);
+
+/// A sweep's files in an output directory, for rows run on an executor:
+/// sweep.csv appended a row as each arrives, sweep_spec.json, and at the
+/// end sweep_summary.csv and sweep.png, as the command line writes them.
+#[pyclass(name = "SweepOutput", module = "stereoservo")]
+struct PySweepOutput {
+    files: stereoservo::sweep::SweepFiles,
+    /// The grid's points in order.
+    order: Vec<PointKey>,
+    rows: Vec<stereoservo::sweep::SweepRow>,
+}
+
+#[pymethods]
+impl PySweepOutput {
+    /// The files of the sweep of `scenario` over `vary` × `seeds` in `out`:
+    /// with `resume`, the sweep there goes on (refused, naming what
+    /// differs, if it is another); else a new one (`force` replaces an
+    /// earlier sweep's files). Returns it and the points whose rows it
+    /// already holds (crashed runs aside: they are run again).
+    #[staticmethod]
+    #[pyo3(signature = (scenario, vary, seeds, measure, out, resume = false, force = false))]
+    #[allow(clippy::too_many_arguments)]
+    fn open(
+        scenario: &PyScenario,
+        vary: Vec<(String, Vec<Bound<'_, PyAny>>)>,
+        seeds: u64,
+        measure: &str,
+        out: std::path::PathBuf,
+        resume: bool,
+        force: bool,
+    ) -> PyResult<(Self, Vec<PointKey>)> {
+        let spec = sweep_spec(&vary, seeds, None, measure)?;
+        let sc = &scenario.inner;
+        spec.check(sc).map_err(to_py)?;
+        let keys: Vec<String> = spec.axes.iter().map(|a| a.key.clone()).collect();
+        let started = stereoservo::sweep::StartedWith::of(sc, &spec);
+        let (files, done) =
+            stereoservo::sweep::SweepFiles::open(&out, "sweep", &keys, &started, resume, force).map_err(to_py)?;
+        let order = spec
+            .grid(sc.seed())
+            .into_iter()
+            .map(|p| {
+                (
+                    p.values.iter().map(|v| stereoservo::scenario::plain_value(v)).collect(),
+                    p.seed,
+                )
+            })
+            .collect();
+        let rows: Vec<_> = done.into_iter().filter(|r| r.status != "crashed").collect();
+        let kept = rows.iter().map(|r| (r.values.clone(), r.seed)).collect();
+        Ok((Self { files, order, rows }, kept))
+    }
+
+    /// A run's row (`run_point`'s text and its wall time, s) appended to
+    /// sweep.csv and synced.
+    fn append(&mut self, values: Vec<String>, seed: u64, text: &str, wall_s: f64) -> PyResult<()> {
+        let row = point_row(values, seed, text, wall_s)?;
+        self.files.append(&row).map_err(to_py)?;
+        self.rows.push(row);
+        Ok(())
+    }
+
+    /// The sweep's end: sweep.csv whole and in grid order, the summary and
+    /// the figure. Returns the texts of sweep.csv and sweep_summary.csv.
+    fn finish(&self) -> PyResult<(String, String)> {
+        let mut rows = Vec::with_capacity(self.order.len());
+        for (values, seed) in &self.order {
+            match self.rows.iter().rev().find(|r| r.seed == *seed && &r.values == values) {
+                Some(r) => rows.push(r.clone()),
+                None => {
+                    return Err(PyRuntimeError::new_err(format!(
+                        "seed {seed} of {} has no row yet",
+                        values.join(", ")
+                    )));
+                }
+            }
+        }
+        self.files.finish(&rows).map_err(to_py)?;
+        let text = |path: std::path::PathBuf| {
+            std::fs::read_to_string(&path).map_err(|e| to_py(stereoservo::Error::io(path, e)))
+        };
+        let csv = self.files.csv_path();
+        let summary = csv.with_file_name("sweep_summary.csv");
+        Ok((text(csv)?, text(summary)?))
+    }
+}
+
 /// sweep.csv and sweep_summary.csv of rows run elsewhere: per row its
 /// values, seed, `run_point`'s text and wall time (s).
 #[pyfunction]
 fn sweep_tables(keys: Vec<String>, rows: Vec<(Vec<String>, u64, String, f64)>) -> PyResult<(String, String)> {
     let rows = rows
         .into_iter()
-        .map(|(values, seed, text, wall_s)| {
-            let (status, metrics) = stereoservo::sweep::read_point_csv(&text).map_err(to_py)?;
-            Ok(stereoservo::sweep::SweepRow {
-                values,
-                seed,
-                status,
-                metrics,
-                wall_s,
-                signal: String::new(),
-            })
-        })
+        .map(|(values, seed, text, wall_s)| point_row(values, seed, &text, wall_s))
         .collect::<PyResult<Vec<_>>>()?;
     let summary = stereoservo::sweep::summary_csv(&keys, &stereoservo::sweep::summarise(&rows));
     Ok((stereoservo::sweep::to_csv(&keys, &rows), summary))
@@ -966,6 +1059,7 @@ fn _stereoservo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep_points, m)?)?;
     m.add_function(wrap_pyfunction!(run_point, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_tables, m)?)?;
+    m.add_class::<PySweepOutput>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

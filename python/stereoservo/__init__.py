@@ -201,6 +201,9 @@ def sweep(
     measure: str = "rendered",
     duration: Optional[float] = None,
     executor: Optional[concurrent.futures.Executor] = None,
+    out: Union[str, Path, None] = None,
+    resume: bool = False,
+    force: bool = False,
 ) -> SweepResult:
     """The scenario over the product of ``vary``'s axes (key → values, the
     first outermost) × ``seeds`` seeds, ``jobs`` runs at a time (default:
@@ -215,23 +218,47 @@ def sweep(
     ``distributed.Client(...).get_executor()`` for a Dask cluster
     (``pip install "./python[dask]"``). Each point is shipped as its
     scenario's TOML and comes back as its row: the same rows as a local
-    sweep, in grid order."""
+    sweep, in grid order.
+
+    ``out``: a directory the sweep writes as the command line does
+    (sweep.csv a row as each run arrives, sweep_spec.json, then
+    sweep_summary.csv and sweep.png); ``resume=True`` goes on with the sweep
+    there, running only the points it does not hold yet (other arguments
+    are a ValueError naming what differs); ``force`` replaces an earlier
+    sweep's files."""
     sc = _scenario(scenario)
     if duration is not None:
         sc = sc.with_set({"duration": float(duration)})
-    if executor is None:
-        rows, summary = _core.sweep(sc, list(vary.items()), seeds=seeds, jobs=jobs, measure=measure)
+    axes = list(vary.items())
+    if executor is None and out is None:
+        rows, summary = _core.sweep(sc, axes, seeds=seeds, jobs=jobs, measure=measure)
         return SweepResult(_table(rows), _table(summary, text_columns=()))
-    points = _core.sweep_points(sc, list(vary.items()), seeds=seeds, measure=measure)
-    futures = {
-        executor.submit(_run_point, toml, label, measure): k for k, (_, _, toml, label) in enumerate(points)
-    }
-    done: List[Any] = [None] * len(points)
-    for future in concurrent.futures.as_completed(futures):
-        k = futures[future]
-        text, wall_s = future.result()
-        done[k] = (points[k][0], points[k][1], text, wall_s)
-    rows, summary = _core.sweep_tables(list(vary), done)
+    points = _core.sweep_points(sc, axes, seeds=seeds, measure=measure)
+    files, kept = (None, [])
+    if out is not None:
+        files, kept = _core.SweepOutput.open(sc, axes, seeds, measure, Path(out), resume=resume, force=force)
+    have = {(tuple(values), seed) for values, seed in kept}
+    todo = [k for k, (values, seed, _, _) in enumerate(points) if (tuple(values), seed) not in have]
+    own = executor is None
+    if own:
+        # The runs release the GIL: threads run them in parallel.
+        executor = concurrent.futures.ThreadPoolExecutor(max_workers=jobs)
+    try:
+        futures = {executor.submit(_run_point, points[k][2], points[k][3], measure): k for k in todo}
+        done: List[Any] = [None] * len(points)
+        for future in concurrent.futures.as_completed(futures):
+            k = futures[future]
+            text, wall_s = future.result()
+            done[k] = (points[k][0], points[k][1], text, wall_s)
+            if files is not None:
+                files.append(points[k][0], points[k][1], text, wall_s)
+    finally:
+        if own:
+            executor.shutdown()
+    if files is not None:
+        rows, summary = files.finish()
+    else:
+        rows, summary = _core.sweep_tables(list(vary), done)
     return SweepResult(_table(rows), _table(summary, text_columns=()))
 
 

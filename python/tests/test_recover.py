@@ -34,5 +34,7 @@ def test_a_killed_run_recovers_to_an_mcap_the_python_reader_reads_to_its_end(cli
             if schema is not None:
                 schemas.add(schema.name)
     assert count == summary["recovered"]["mcap_messages"] > 0
-    assert last_row - 1.1 < last * 1e-9 <= last_row + 0.011, (last * 1e-9, last_row)
+    # The kill cut both files about when it came: run.mcap at its last
+    # chunk (one a simulated second), timeseries.csv at its buffer's end.
+    assert abs(last * 1e-9 - last_row) < 1.1, (last * 1e-9, last_row)
     assert {"foxglove.FrameTransforms", "foxglove.SceneUpdate", "foxglove.Log"} <= schemas

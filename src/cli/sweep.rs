@@ -281,35 +281,11 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
         Some((i, n)) => format!("sweep_shard_{i}_of_{n}"),
         None => "sweep".into(),
     };
-    let mine = [
-        format!("{name}.csv"),
-        format!("{name}_summary.csv"),
-        format!("{name}.png"),
-        format!("{name}_spec.json"),
-    ];
-    let (csv_path, spec_path) = (args.out.join(&mine[0]), args.out.join(&mine[3]));
     let started = sw::StartedWith::of(&scenario, &spec);
     // Rows land in the CSV as runs finish; the spec beside it tells a
     // resumed sweep from another.
-    let (log, done) = if args.resume && spec_path.exists() {
-        let differences = started.differences(&sw::StartedWith::read(&spec_path)?);
-        if !differences.is_empty() {
-            return Err(stereoservo::Error::SweepDiffers {
-                dir: args.out.clone(),
-                differences,
-            }
-            .into());
-        }
-        if csv_path.exists() {
-            sw::RowLog::reopen(&csv_path, &keys)?
-        } else {
-            (sw::RowLog::create(&csv_path, &keys)?, Vec::new())
-        }
-    } else {
-        prepare_output_dir(&args.out, &|n| mine.iter().any(|m| m == n), args.force)?;
-        started.write(&spec_path)?;
-        (sw::RowLog::create(&csv_path, &keys)?, Vec::new())
-    };
+    let (files, done) = sw::SweepFiles::open(&args.out, &name, &keys, &started, args.resume, args.force)?;
+    let csv_path = files.csv_path();
     if args.resume && !args.quiet && !done.is_empty() {
         eprintln!("resuming {}: {} runs already done", csv_path.display(), done.len());
     }
@@ -363,7 +339,7 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
     // Crashed runs of an earlier, interrupted try are run again.
     let done: Vec<sw::SweepRow> = done.into_iter().filter(|r| r.status != "crashed").collect();
     let rows = sw::run_sweep_with(&scenario, &spec, &done, &runner, &|done, total, row| {
-        if let Err(e) = log.append(row) {
+        if let Err(e) = files.append(row) {
             append_failed.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert(e);
         }
         let line = format!(
@@ -394,8 +370,7 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
     if let Some(e) = append_failed.into_inner().unwrap_or_else(|p| p.into_inner()) {
         return Err(e.into());
     }
-    // The CSV again, whole and in grid order, as an uninterrupted sweep's.
-    write_outputs(&args.out, &name, &keys, &rows)?;
+    files.finish(&rows)?;
     let crashed: Vec<&sw::SweepRow> = rows.iter().filter(|r| r.status == "crashed").collect();
     if !crashed.is_empty() {
         let which: Vec<String> = crashed
@@ -412,15 +387,15 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
                 n => format!("each also on its {n} retries"),
             },
             which.join("; "),
-            args.out.join(&mine[0]).display()
+            csv_path.display()
         );
     }
     if !quiet {
         println!(
             "{} runs → {} (per point: {})",
             rows.len(),
-            args.out.join(&mine[0]).display(),
-            mine[1]
+            csv_path.display(),
+            format_args!("{name}_summary.csv")
         );
     }
     Ok(())

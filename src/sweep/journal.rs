@@ -180,3 +180,81 @@ impl RowLog {
             .map_err(|e| Error::io(&self.path, e))
     }
 }
+
+/// A sweep's files in its output directory, `NAME.csv` (rows appended as
+/// they land), `NAME_spec.json`, and at the end `NAME_summary.csv` and
+/// `NAME.png`: what the command line and Python's executor sweeps write.
+pub struct SweepFiles {
+    out: PathBuf,
+    name: String,
+    keys: Vec<String>,
+    log: RowLog,
+}
+
+impl SweepFiles {
+    /// The files of the sweep `started` (over `keys`) in `out`, named
+    /// `name`, and the rows they already hold. With `resume` and a spec
+    /// there, the sweep there goes on (refused, naming what differs, if it
+    /// is another); else a new sweep, refusing or (`force`) replacing an
+    /// earlier one's files as [`crate::record::prepare_output_dir`] does.
+    pub fn open(
+        out: &Path,
+        name: &str,
+        keys: &[String],
+        started: &StartedWith,
+        resume: bool,
+        force: bool,
+    ) -> Result<(Self, Vec<SweepRow>)> {
+        let file = |suffix: &str| out.join(format!("{name}{suffix}"));
+        let (csv, spec) = (file(".csv"), file("_spec.json"));
+        let (log, done) = if resume && spec.exists() {
+            let differences = started.differences(&StartedWith::read(&spec)?);
+            if !differences.is_empty() {
+                return Err(Error::SweepDiffers {
+                    dir: out.to_path_buf(),
+                    differences,
+                });
+            }
+            if csv.exists() {
+                RowLog::reopen(&csv, keys)?
+            } else {
+                (RowLog::create(&csv, keys)?, Vec::new())
+            }
+        } else {
+            let mine = [".csv", "_summary.csv", ".png", "_spec.json"].map(|s| format!("{name}{s}"));
+            crate::record::prepare_output_dir(out, &|n| mine.iter().any(|m| m == n), force)?;
+            started.write(&spec)?;
+            (RowLog::create(&csv, keys)?, Vec::new())
+        };
+        Ok((
+            Self {
+                out: out.to_path_buf(),
+                name: name.to_string(),
+                keys: keys.to_vec(),
+                log,
+            },
+            done,
+        ))
+    }
+
+    /// The CSV, whose rows land as runs finish.
+    pub fn csv_path(&self) -> PathBuf {
+        self.out.join(format!("{}.csv", self.name))
+    }
+
+    /// A finished run's row, appended and synced.
+    pub fn append(&self, row: &SweepRow) -> Result<()> {
+        self.log.append(row)
+    }
+
+    /// The sweep's end: the CSV again, whole and in grid order (as an
+    /// uninterrupted sweep's), the per-point statistics and the figure.
+    pub fn finish(&self, rows: &[SweepRow]) -> Result<()> {
+        let path = |suffix: &str| self.out.join(format!("{}{suffix}", self.name));
+        let csv = super::to_csv(&self.keys, rows);
+        crate::record::write_atomic(&path(".csv"), |w| w.write_all(csv.as_bytes()))?;
+        let summary = super::summary_csv(&self.keys, &super::summarise(rows));
+        crate::record::write_atomic(&path("_summary.csv"), |w| w.write_all(summary.as_bytes()))?;
+        super::plot(&path(".png"), &self.keys, rows)
+    }
+}

@@ -18,7 +18,7 @@ use crate::rendered::Rendered;
 use crate::scenario::{Override, Scenario, plain_value};
 use crate::sim::{self, Analytic, Discard, Measurement, RunReport};
 
-pub use journal::{RowLog, StartedWith};
+pub use journal::{RowLog, StartedWith, SweepFiles};
 pub use plot::plot;
 pub use stats::{MetricStats, PointSummary, summarise, summary_csv};
 pub use table::{merge, read_csv, to_csv};

@@ -143,8 +143,10 @@ fn a_killed_run_leaves_its_lock_is_refused_unless_forced_and_recovers_to_a_secon
     }
     let last = last as f64 * 1e-9;
     assert_eq!(s["recovered"]["mcap_messages"].as_u64(), Some(n as u64));
+    // The kill cut both about when it came: run.mcap at its last chunk
+    // (one a simulated second), timeseries.csv at its buffer's end.
     assert!(
-        last > last_row - 1.1 && last <= last_row + 0.011,
+        (last - last_row).abs() < 1.1,
         "run.mcap to {last} s, the rows to {last_row} s"
     );
     assert!(
