@@ -11,7 +11,7 @@ usage: scripts/error-bands.py RUN_DIR [SCENARIO.toml] [T0]
     its [[edge]]s give the containment weights −L1⁻¹L2
   T0: the start of the window, s (default 20)
 
-Needs numpy (`pip install numpy`). Used for README, *Estimators*:
+Needs numpy (`pip install numpy`). Used for docs/results.md, *Estimators*:
   cargo run --release -- run --measure analytic --duration 62 --noise-px 1 \\
       --set controller.estimator=kalman --out runs/kalman-1px
   scripts/error-bands.py runs/kalman-1px

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Re-measures the figures README.md quotes, section by section, into
-# $OUT (default /tmp/readme-numbers), and prints each table as the README
+# Re-measures the figures docs/results.md quotes, section by section, into
+# $OUT (default /tmp/readme-numbers), and prints each table as docs/results.md
 # holds it (scripts/summary-table.py over the sweep's sweep_summary.csv).
 #
 #   scripts/readme-numbers.sh [SECTION ...]

@@ -23,13 +23,38 @@ use crate::rendered::Rendered;
 use crate::scenario::Scenario;
 use crate::sim::{self, Analytic, Measurement, RunReport};
 
-/// How followers measure their neighbours.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How followers measure their neighbours (`--measure`, Python's
+/// `measure=`): its names are spelt here only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum MeasureKind {
-    /// Rendered stereo frames and feature extraction.
+    /// Rendered stereo frames and feature extraction (the default).
     Rendered,
     /// Exact pinhole projection of the marker centres.
     Analytic,
+}
+
+impl MeasureKind {
+    /// Its name, as `--measure` and Python take it.
+    pub fn name(self) -> String {
+        use clap::ValueEnum;
+        match self.to_possible_value() {
+            Some(v) => v.get_name().to_owned(),
+            None => unreachable!("every kind has a name"),
+        }
+    }
+}
+
+impl std::str::FromStr for MeasureKind {
+    type Err = String;
+
+    /// The kind of a name; a wrong one names the right ones.
+    fn from_str(name: &str) -> std::result::Result<Self, String> {
+        use clap::ValueEnum;
+        <Self as ValueEnum>::from_str(name, false).map_err(|_| {
+            let names: Vec<String> = Self::value_variants().iter().map(|k| format!("\"{}\"", k.name())).collect();
+            format!("measure must be {}, got {name:?}", names.join(" or "))
+        })
+    }
 }
 
 /// What to run and what to write.

@@ -13,7 +13,9 @@
 //!
 //! Layers, each naming only those below it (docs/design.md §6):
 //! [`error`]; [`model`] (the paper's math) → [`vision`] (camera model,
-//! ground truth, images, extraction, noise) → [`scenario`] (TOML →
+//! ground truth, images, extraction, noise), [`control`] (the laws behind
+//! the `Controller` trait) and [`estimate`] (the neighbour estimators
+//! behind the `Estimator` trait) → [`scenario`] (TOML →
 //! validated configuration) → [`world`] (the true state at an instant) →
 //! [`sim`] (the loop and its `Measurement` and `SampleSink` seams, the
 //! analytic measurement; no GPU) → [`render`] (wgpu) → [`rendered`] (the

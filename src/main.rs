@@ -1,4 +1,5 @@
-//! `stereoservo`: see `cli.rs` and README.md.
+//! `stereoservo`: the command line, in `cli/` (docs/cli.md).
+
 
 mod cli;
 

@@ -14,7 +14,7 @@ mod sweep;
 use std::path::PathBuf;
 
 use anyhow::Result;
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, Subcommand};
 
 use stereoservo::Error;
 use stereoservo::scenario::{Override, Scenario};
@@ -52,6 +52,13 @@ enum Command {
     Recover {
         /// The killed run's output directory.
         dir: PathBuf,
+    },
+    /// Print every scenario key: its type, default, unit, what it accepts
+    /// and what it does.
+    Keys {
+        /// As the Markdown tables of docs/scenario.md.
+        #[arg(long)]
+        markdown: bool,
     },
     /// Redraw a finished run's figures (DIR/plots/) from its timeseries.csv.
     Plot {
@@ -95,14 +102,6 @@ impl ScenarioArgs {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum Measure {
-    /// Rendered stereo frames and feature extraction (the default).
-    Rendered,
-    /// Exact pinhole projection of the marker centres.
-    Analytic,
-}
-
 /// Runs the command line; returns the process exit code.
 pub fn main() -> i32 {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
@@ -130,6 +129,11 @@ pub fn main() -> i32 {
                 println!("{}: {mcap}; {csv}; summary.json says interrupted", dir.display());
             })
             .map_err(Into::into),
+        Command::Keys { markdown } => {
+            use stereoservo::scenario::keys;
+            print!("{}", if markdown { keys::markdown() } else { keys::plain() });
+            Ok(())
+        }
         Command::Plot { dir } => stereoservo::record::figures::write_figures(&dir)
             .map(|files| {
                 for f in files {

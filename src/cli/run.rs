@@ -12,15 +12,15 @@ use stereoservo::record::summary::sight_statement;
 use stereoservo::scenario::{Override, Scenario};
 use stereoservo::sim;
 
-use super::{Measure, ScenarioArgs, bad_input};
+use super::{ScenarioArgs, bad_input};
 
 #[derive(Debug, Args)]
 pub(super) struct RunArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
     /// How followers measure their neighbours.
-    #[arg(long, value_enum, default_value_t = Measure::Rendered)]
-    measure: Measure,
+    #[arg(long, value_enum, default_value_t = MeasureKind::Rendered)]
+    measure: MeasureKind,
     /// Output directory.
     #[arg(long, default_value = "out")]
     out: PathBuf,
@@ -83,7 +83,7 @@ impl Default for RunArgs {
     fn default() -> Self {
         Self {
             scenario: ScenarioArgs::default(),
-            measure: Measure::Rendered,
+            measure: MeasureKind::Rendered,
             out: PathBuf::from("out"),
             duration: None,
             seed: None,
@@ -150,10 +150,7 @@ fn configured_scenario(args: &RunArgs) -> Result<Scenario> {
 pub(super) fn run(args: RunArgs) -> Result<()> {
     let job = RunJob {
         scenario: configured_scenario(&args)?,
-        measure: match args.measure {
-            Measure::Rendered => MeasureKind::Rendered,
-            Measure::Analytic => MeasureKind::Analytic,
-        },
+        measure: args.measure,
         out: Some(args.out.clone()),
         mcap: !args.no_mcap,
         frames: args.frames,

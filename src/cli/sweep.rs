@@ -8,10 +8,11 @@ use anyhow::Result;
 use clap::{Args, Subcommand};
 
 use stereoservo::record::{prepare_output_dir, write_atomic};
+use stereoservo::job::MeasureKind;
 use stereoservo::scenario::Override;
 use stereoservo::sweep::{self as sw, Axis, SweepSpec};
 
-use super::{Measure, ScenarioArgs, bad_input};
+use super::{ScenarioArgs, bad_input};
 
 #[derive(Debug, Args)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
@@ -36,8 +37,8 @@ pub(super) struct SweepArgs {
     #[arg(long, default_value_t = 3)]
     seeds: u64,
     /// How followers measure their neighbours.
-    #[arg(long, value_enum, default_value_t = Measure::Rendered)]
-    measure: Measure,
+    #[arg(long, value_enum, default_value_t = MeasureKind::Rendered)]
+    measure: MeasureKind,
     /// Override the scenario's duration, s: `--set duration=T`.
     #[arg(long)]
     duration: Option<f64>,
@@ -73,7 +74,7 @@ pub(super) struct SweepArgs {
 pub(super) struct PointArgs {
     /// How followers measure their neighbours.
     #[arg(long, value_enum)]
-    measure: Measure,
+    measure: MeasureKind,
     /// What errors call the scenario's source.
     #[arg(long)]
     label: String,
@@ -92,7 +93,7 @@ pub(super) fn sweep_point(args: PointArgs) -> Result<()> {
     if std::env::var(ABORT_SEED_HOOK).ok().and_then(|s| s.parse::<u64>().ok()) == Some(scenario.seed()) {
         std::process::abort();
     }
-    let (status, metrics) = sw::run_point(&scenario, args.measure == Measure::Rendered);
+    let (status, metrics) = sw::run_point(&scenario, args.measure == MeasureKind::Rendered);
     print!("{}", sw::point_csv(scenario.seed(), &status, &metrics));
     Ok(())
 }
@@ -270,7 +271,7 @@ pub(super) fn sweep(args: SweepArgs) -> Result<()> {
         axes,
         seeds: args.seeds,
         shard,
-        rendered: args.measure == Measure::Rendered,
+        rendered: args.measure == MeasureKind::Rendered,
         jobs: jobs.max(1),
     };
     // Every point validated before anything runs or is written.

@@ -38,7 +38,7 @@ use crate::model::kinematics::CameraPose;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Motion {
     /// Velocity (white acceleration). Default: stable in every case
-    /// measured (README, *Estimators*).
+    /// measured (docs/results.md, *Estimators*).
     #[default]
     ConstantVelocity,
     /// Acceleration (white jerk): follows smooth accelerations without lag
@@ -93,7 +93,7 @@ impl Default for KalmanParams {
 }
 
 /// The least centroid noise a filter assumes, px: the extractor's own
-/// error with no jitter is ~0.01 px (README, *Numbers*), and a filter that
+/// error with no jitter is ~0.01 px (docs/results.md), and a filter that
 /// believed its measurements exact would follow every rounding.
 pub const MIN_PIXEL_SIGMA_PX: f64 = 0.05;
 

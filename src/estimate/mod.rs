@@ -89,7 +89,7 @@ impl Fix {
     /// E[1/σ̃] > 1/σ), and weighting each one by its own Jacobian favours
     /// those that came out near (depth's variance goes as σ⁻⁴); linearised
     /// at the prediction, neither bias remains: on `paper` at 1 px the
-    /// filter's mean position error falls from 0.20 to 0.05 mm (README,
+    /// filter's mean position error falls from 0.20 to 0.05 mm (docs/results.md,
     /// *Estimators*). None for a prediction not in front of the camera or
     /// at zero disparity.
     pub fn linearised_at(&self, position: &Vector3<f64>) -> Option<(Vector3<f64>, Matrix3<f64>)> {

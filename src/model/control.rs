@@ -27,7 +27,7 @@ pub enum RbfInput {
 pub type ModelError<'a> = &'a dyn Fn(&Vector2<f64>, &Vector2<f64>) -> Vector2<f64>;
 
 /// The control laws a follower can run (`[controller] law`, or per
-/// follower `[[follower]] law`); the README gives each one's equations.
+/// follower `[[follower]] law`); docs/guide.md, *Control laws*, gives each one's equations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Law {
     /// (11)–(18): sliding surface, RBF compensation, L2 robust term.
@@ -78,7 +78,7 @@ impl Law {
 }
 
 /// Gains of the baseline laws. The defaults were tuned on `paper`
-/// (analytic, 20 s; README, *Control laws*).
+/// (analytic, 20 s; docs/results.md, *Control laws*).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BaselineGains {
     /// K_i of `smc_integral`, N·m/rad. Default 500: of 50, 200, 500, 1000,

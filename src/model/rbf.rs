@@ -16,7 +16,7 @@ pub enum RbfCentres {
     /// function of l over the span. Default: on `paper` (analytic, 62 s,
     /// judged over [20, 62] s) 4 levels leave a worst-follower RMS
     /// containment error of 0.13 mm against the diagonal's 3.0 mm with 7
-    /// nodes, at the diagonal's peak torque (README, *The RBF network*).
+    /// nodes, at the diagonal's peak torque (docs/results.md, *The RBF network*).
     #[default]
     Grid,
 }

@@ -57,19 +57,10 @@ pub fn summary_json(scenario: &Scenario, report: &RunReport, failure: Option<&Er
         "saturated_steps": report.followers.iter().map(|f| f.saturated_steps).sum::<usize>(),
         "torque_limit_nm": scenario.plant().torque_limit,
         "torque_rate_limit_nm_per_s": scenario.plant().torque_rate_limit,
-        "events": {
-            "neighbour_lost": count(EventKind::NeighbourLost),
-            "neighbour_recovered": count(EventKind::NeighbourRecovered),
-            "neighbour_dropped": count(EventKind::NeighbourDropped),
-            "no_target": count(EventKind::NoTarget),
-            "target_regained": count(EventKind::TargetRegained),
-            "damping_on": count(EventKind::DampingOn),
-            "damping_off": count(EventKind::DampingOff),
-            "frame_dropped": count(EventKind::FrameDropped),
-            "weight_bound": count(EventKind::WeightBound),
-            "torque_saturated": count(EventKind::TorqueSaturated),
-            "set_point_taught": count(EventKind::SetPointTaught),
-        },
+        "events": EventKind::ALL
+            .iter()
+            .map(|&k| (k.name(), serde_json::Value::from(count(k))))
+            .collect::<serde_json::Map<_, _>>(),
         "sight": sight_statement(report),
         "event_log": report.events,
         "timing": report.timing,

@@ -9,6 +9,7 @@
 //! The embedded `paper` scenario (`scenarios/paper.toml`) is the default
 //! and the schema's reference: every key's default is its value there.
 
+pub mod keys;
 mod options;
 mod overrides;
 mod raw;

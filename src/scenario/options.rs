@@ -189,7 +189,7 @@ impl RenderOptions {
 }
 
 /// Where the rendered measurement finds the marker blobs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Extraction {
     /// GPU moments on a hardware adapter, the CPU extractor on a software

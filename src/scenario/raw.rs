@@ -4,7 +4,7 @@
 //! `[render]`) are deserialized as those types ([`super::options`]); the
 //! others are converted table by table in [`super::validate`].
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
 use super::MarkerParams;
@@ -162,7 +162,7 @@ impl Default for RawPlant {
 }
 
 /// `[controller] rbf_centres`.
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub(super) enum RawRbfCentres {
     Diagonal,
@@ -170,7 +170,7 @@ pub(super) enum RawRbfCentres {
 }
 
 /// `[controller] law` and `[[follower]] law`.
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub(super) enum RawLaw {
     Paper,
@@ -195,7 +195,7 @@ impl From<RawLaw> for Law {
 }
 
 /// `[controller] estimator` and `[[follower]] estimator`.
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub(super) enum RawEstimator {
     Window,
@@ -226,7 +226,7 @@ pub(super) struct RawEstimatorTable {
 }
 
 /// `[estimator] motion`.
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub(super) enum RawMotion {
     ConstantVelocity,
@@ -258,7 +258,7 @@ impl Default for RawEstimatorTable {
     }
 }
 
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub(super) enum RawRbfInput {
     Q,
@@ -347,7 +347,7 @@ pub(super) struct RawMetrics {
     pub(super) window: Option<Vec<f64>>,
 }
 
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub(super) enum RawElbow {
     Up,

@@ -21,9 +21,24 @@ pub struct Event {
     pub detail: String,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EventKind {
+/// Declares [`EventKind`] and its list of every kind together, so that
+/// what summary.json counts cannot leave one out.
+macro_rules! event_kinds {
+    ($($(#[$doc:meta])* $kind:ident,)+) => {
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+        #[serde(rename_all = "snake_case")]
+        pub enum EventKind {
+            $($(#[$doc])* $kind,)+
+        }
+
+        impl EventKind {
+            /// Every kind, in the order of their declaration.
+            pub const ALL: &[EventKind] = &[$(EventKind::$kind),+];
+        }
+    };
+}
+
+event_kinds! {
     /// A neighbour was not seen (the first frame of a loss).
     NeighbourLost,
     /// A lost neighbour was seen again.
@@ -52,6 +67,16 @@ pub enum EventKind {
     /// The set-point m_d was taught from the own marker: at its first
     /// measurement, and again whenever its view changed.
     SetPointTaught,
+}
+
+impl EventKind {
+    /// The name it is logged and counted under (summary.json's `events`).
+    pub fn name(self) -> String {
+        match serde_json::to_value(self) {
+            Ok(serde_json::Value::String(s)) => s,
+            other => unreachable!("an event kind serializes as its name: {other:?}"),
+        }
+    }
 }
 
 /// Per-follower results of a run (the `followers` entries of summary.json).

@@ -8,6 +8,7 @@
 mod common;
 
 mod commands;
+mod docs;
 mod lens;
 mod outputs;
 mod overrides;

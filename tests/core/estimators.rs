@@ -291,7 +291,7 @@ fn velocity_exact_is_the_exact_estimator_and_contradicting_it_is_refused() {
 mod custom_estimator;
 
 /// The example of an estimator of one's own builds, runs and contains
-/// (62 s at 1 px: the README quotes it).
+/// (62 s at 1 px: docs/results.md quotes it).
 #[test]
 fn the_custom_estimator_example_runs_and_contains() {
     let report = custom_estimator::run(62.0, 1.0).expect("the example runs");

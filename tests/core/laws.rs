@@ -214,7 +214,7 @@ fn laws_and_their_gains_are_checked() {
 mod custom_controller;
 
 /// The example of a law of one's own builds and runs (2 s here; the
-/// README shows its 20 s result).
+/// docs/results.md shows its 20 s result).
 #[test]
 fn the_custom_controller_example_runs() {
     let report = custom_controller::run(2.0).expect("the example runs");
