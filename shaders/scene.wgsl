@@ -78,45 +78,81 @@ struct MarkerOut {
     @location(2) @interpolate(flat) colour: vec3<f32>,
 };
 
-// A sphere impostor: a square facing the camera at the sphere's front,
-// large enough to hold the silhouette cone plus a few pixels, drawn as two
-// triangles from the vertex index.
-@vertex
-fn vs_marker(@builtin(vertex_index) corner: u32, inst: InstanceIn) -> MarkerOut {
-    var out: MarkerOut;
-    let r = length(inst.m0.xyz);
-    let c = (view.view * vec4<f32>(inst.m3.xyz, 1.0)).xyz;
+// The square an impostor is drawn on: facing the camera at the sphere's
+// front, large enough to hold the silhouette cone's section, grown by
+// MARKER_SQUARE_GROWTH and `margin_px` more pixels (in the image at least
+// as much: the square faces the camera); `visible` is false for a sphere
+// touching or behind the camera, which is not drawn. Both entry points
+// share it, and footprint.rs's marker_reach bounds the same square.
+struct MarkerSquare {
+    visible: bool,
+    // The sphere's centre in the camera frame and its radius.
+    centre: vec3<f32>,
+    radius: f32,
+    // The square's centre is axis * front, its half-side `half` along e1, e2.
+    axis: vec3<f32>,
+    front: f32,
+    e1: vec3<f32>,
+    e2: vec3<f32>,
+    half: f32,
+};
+
+fn marker_square(inst: InstanceIn, margin_px: f32) -> MarkerSquare {
+    var sq: MarkerSquare;
+    sq.radius = length(inst.m0.xyz);
+    sq.centre = (view.view * vec4<f32>(inst.m3.xyz, 1.0)).xyz;
+    let r = sq.radius;
+    let c = sq.centre;
     let dist = length(c);
-    let axis = c / dist;
-    let front = dist - r;
-    out.axis = axis;
-    out.sin_alpha = r / dist;
-    out.colour = inst.colour.rgb;
-    if (front <= 0.0 || c.z - r <= 0.0) {
-        // Touching or behind the camera: not drawn.
-        out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
-        return out;
+    sq.axis = c / dist;
+    sq.front = dist - r;
+    sq.visible = !(sq.front <= 0.0 || c.z - r <= 0.0);
+    if (!sq.visible) {
+        return sq;
     }
     var helper = vec3<f32>(1.0, 0.0, 0.0);
-    if (abs(axis.x) > 0.9) {
+    if (abs(sq.axis.x) > 0.9) {
         helper = vec3<f32>(0.0, 1.0, 0.0);
     }
-    let e1 = normalize(cross(axis, helper));
-    let e2 = cross(axis, e1);
+    sq.e1 = normalize(cross(sq.axis, helper));
+    sq.e2 = cross(sq.axis, sq.e1);
     let tan_alpha = r / sqrt(dist * dist - r * r);
-    // The square holds the silhouette cone's section and 1.5 px more (in
-    // the image at least as much: the square faces the camera). Coverage is
-    // nonzero only within about half a pixel outside the silhouette, so
-    // this leaves a pixel for multisample points and for the first-order
-    // distance; a wider square shades more pixels only to discard them
-    // (3 px cost llvmpipe ~5 % more of a windowed frame's rasterising).
-    let half = front * tan_alpha * 1.05 + 1.5 * front / view.intrinsics.x;
+    sq.half = sq.front * tan_alpha * MARKER_SQUARE_GROWTH + margin_px * sq.front / view.intrinsics.x;
+    return sq;
+}
+
+// What an impostor's fragments need of its sphere: the direction to its
+// centre, the sine of its angular radius and its colour.
+fn marker_out(inst: InstanceIn, sq: MarkerSquare) -> MarkerOut {
+    var out: MarkerOut;
+    out.axis = sq.axis;
+    out.sin_alpha = sq.radius / length(sq.centre);
+    out.colour = inst.colour.rgb;
+    if (!sq.visible) {
+        out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
+    }
+    return out;
+}
+
+// A sphere impostor: the square of marker_square, MARKER_MARGIN_PX wider
+// than the silhouette, drawn as two triangles from the vertex index.
+// Coverage is nonzero only within about half a pixel outside the
+// silhouette, so 1.5 px leaves a pixel for multisample points and for the
+// first-order distance; a wider square shades more pixels only to discard
+// them (3 px cost llvmpipe ~5 % more of a windowed frame's rasterising).
+@vertex
+fn vs_marker(@builtin(vertex_index) corner: u32, inst: InstanceIn) -> MarkerOut {
+    let sq = marker_square(inst, MARKER_MARGIN_PX);
+    var out = marker_out(inst, sq);
+    if (!sq.visible) {
+        return out;
+    }
     var corners = array<vec2<f32>, 6>(
         vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, -1.0), vec2<f32>(1.0, 1.0),
         vec2<f32>(-1.0, -1.0), vec2<f32>(1.0, 1.0), vec2<f32>(-1.0, 1.0),
     );
     let k = corners[corner];
-    let p = axis * front + (e1 * k.x + e2 * k.y) * half;
+    let p = sq.axis * sq.front + (sq.e1 * k.x + sq.e2 * k.y) * sq.half;
     out.clip = view.proj * vec4<f32>(p, 1.0);
     return out;
 }
@@ -254,36 +290,20 @@ fn vs_mesh_lens(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>
 // The impostor through the lens: the pinhole impostor's square (which
 // holds the silhouette) taken through the lens at its corners and edge
 // midpoints, boxed and grown by 2 px for the curvature in between; at
-// the depth of the sphere's front. Its set-up repeats vs_marker's, which
-// is left as it is so that pinhole views render bit for bit as before.
+// the depth of the sphere's front. The square is MARKER_LENS_MARGIN_PX
+// wider than the silhouette: the lens bends its edges.
 @vertex
 fn vs_marker_lens(@builtin(vertex_index) corner: u32, inst: InstanceIn) -> MarkerOut {
-    var out: MarkerOut;
-    let r = length(inst.m0.xyz);
-    let c = (view.view * vec4<f32>(inst.m3.xyz, 1.0)).xyz;
-    let dist = length(c);
-    let axis = c / dist;
-    let front = dist - r;
-    out.axis = axis;
-    out.sin_alpha = r / dist;
-    out.colour = inst.colour.rgb;
-    if (front <= 0.0 || c.z - r <= 0.0) {
-        out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
+    let sq = marker_square(inst, MARKER_LENS_MARGIN_PX);
+    var out = marker_out(inst, sq);
+    if (!sq.visible) {
         return out;
     }
-    var helper = vec3<f32>(1.0, 0.0, 0.0);
-    if (abs(axis.x) > 0.9) {
-        helper = vec3<f32>(0.0, 1.0, 0.0);
-    }
-    let e1 = normalize(cross(axis, helper));
-    let e2 = cross(axis, e1);
-    let tan_alpha = r / sqrt(dist * dist - r * r);
-    let half = front * tan_alpha * 1.05 + 3.0 * front / view.intrinsics.x;
     var lo = vec2<f32>(1e9, 1e9);
     var hi = vec2<f32>(-1e9, -1e9);
     for (var i = -1; i <= 1; i++) {
         for (var j = -1; j <= 1; j++) {
-            let p = axis * front + (e1 * f32(i) + e2 * f32(j)) * half;
+            let p = sq.axis * sq.front + (sq.e1 * f32(i) + sq.e2 * f32(j)) * sq.half;
             if (p.z <= 0.0) {
                 out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
                 return out;
@@ -301,7 +321,7 @@ fn vs_marker_lens(@builtin(vertex_index) corner: u32, inst: InstanceIn) -> Marke
         vec2<f32>(0.0, 0.0), vec2<f32>(1.0, 1.0), vec2<f32>(0.0, 1.0),
     );
     let k = corners[corner];
-    let z = c.z - r;
+    let z = sq.centre.z - sq.radius;
     let q = mix(lo, hi, k);
     out.clip = view.proj * vec4<f32>(q * z, z, 1.0);
     return out;

@@ -51,7 +51,10 @@ impl std::str::FromStr for MeasureKind {
     fn from_str(name: &str) -> std::result::Result<Self, String> {
         use clap::ValueEnum;
         <Self as ValueEnum>::from_str(name, false).map_err(|_| {
-            let names: Vec<String> = Self::value_variants().iter().map(|k| format!("\"{}\"", k.name())).collect();
+            let names: Vec<String> = Self::value_variants()
+                .iter()
+                .map(|k| format!("\"{}\"", k.name()))
+                .collect();
             format!("measure must be {}, got {name:?}", names.join(" or "))
         })
     }

@@ -1,6 +1,5 @@
 //! `stereoservo`: the command line, in `cli/` (docs/cli.md).
 
-
 mod cli;
 
 fn main() {

@@ -8,23 +8,25 @@ servo reference (11)–(12) the Observation carries.
 """
 
 import argparse
+from typing import Callable
 
 import numpy as np
+from numpy.typing import NDArray
 
 import stereoservo as ss
 
 
-def paper_without_rbf(kv: float, gamma: float):
+def paper_without_rbf(kv: float, gamma: float) -> Callable[[ss.Observation], NDArray[np.float64]]:
     gain = kv + 0.5 / gamma**2
 
-    def law(o: ss.Observation):
+    def law(o: ss.Observation) -> NDArray[np.float64]:
         return o.M @ o.qddot_r + o.C @ o.qdot_r + o.G - gain * o.s
 
     return law
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     parser.add_argument("--duration", type=float, default=5.0)
     args = parser.parse_args()
     sc = ss.Scenario.load("paper")

@@ -18,7 +18,7 @@ from distributed import Client, LocalCluster
 import stereoservo as ss
 
 
-def main():
+def main() -> None:
     with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
         with Client(cluster) as client:
             rows = ss.sweep(

@@ -12,13 +12,19 @@ then one merge:
     stereoservo sweep merge sweep/sweep_shard_*_of_4.csv --out sweep
 """
 
+from __future__ import annotations
+
 import argparse
 from concurrent.futures import ProcessPoolExecutor
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import stereoservo
 
 LEVELS = [0.0, 0.5, 1.0, 2.0]
 
 
-def one_level(level: float, seeds: int, duration: float):
+def one_level(level: float, seeds: int, duration: float) -> stereoservo.SweepResult:
     import stereoservo as ss
 
     return ss.sweep(
@@ -27,7 +33,7 @@ def one_level(level: float, seeds: int, duration: float):
 
 
 if __name__ == "__main__":
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--seeds", type=int, default=3)
     # 62 s: `paper` judges its steady state from 20 s on ([metrics] window),
@@ -40,5 +46,8 @@ if __name__ == "__main__":
     print(f"{'σ px':>6} {'seeds':>5}  worst follower's steady RMS containment error, mm (95 % interval)")
     for result in results:
         p = result.summary[0]
-        mm = lambda key: 1e3 * p[f"max_steady_containment_rms_m_{key}"]
+
+        def mm(key: str) -> float:
+            return 1e3 * float(p[f"max_steady_containment_rms_m_{key}"])
+
         print(f"{p['noise.centroid_sigma_px']:>6} {p['n']:>5}  {mm('mean'):.3f} ({mm('ci95_low'):.3f}–{mm('ci95_high'):.3f})")

@@ -10,7 +10,7 @@ import numpy as np
 
 import stereoservo as ss
 
-parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
 parser.add_argument("--rendered", action="store_true", help="measure through rendered pixels (default: analytic)")
 parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
 args = parser.parse_args()

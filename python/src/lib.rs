@@ -7,13 +7,14 @@
 use std::path::PathBuf;
 
 use numpy::{IntoPyArray, PyArrayMethods};
+use pyo3::IntoPyObjectExt;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 use stereoservo::job::{MeasureKind, Plugins, RunJob, run_job_with};
 use stereoservo::scenario::Override;
-use stereoservo::sweep::{Axis, SweepSpec, run_sweep};
+use stereoservo::sweep::{Axis, MetricKind, SweepRow, SweepSpec, run_sweep};
 
 /// The library's error as the matching Python exception.
 fn to_py(e: stereoservo::Error) -> PyErr {
@@ -24,15 +25,16 @@ fn to_py(e: stereoservo::Error) -> PyErr {
     }
 }
 
-/// `measure="rendered" | "analytic"`, as `--measure` takes it.
+/// `measure=`, as `--measure` takes it (`MeasureKind`'s names).
 fn measure_kind(name: &str) -> PyResult<MeasureKind> {
-    match name {
-        "rendered" => Ok(MeasureKind::Rendered),
-        "analytic" => Ok(MeasureKind::Analytic),
-        other => Err(PyValueError::new_err(format!(
-            "measure must be \"rendered\" or \"analytic\", got {other:?}"
-        ))),
-    }
+    name.parse().map_err(PyValueError::new_err)
+}
+
+/// Refuses a `measure=` that is none (a `ValueError` naming those there
+/// are), for the Python code that takes one before it runs anything.
+#[pyfunction]
+fn check_measure(measure: &str) -> PyResult<()> {
+    measure_kind(measure).map(|_| ())
 }
 
 /// A validated scenario (immutable: `with_set` gives a new one).
@@ -648,32 +650,51 @@ fn render<'py>(py: Python<'py>, scenario: &PyScenario, t: f64) -> PyResult<(Name
     Ok((images, features.to_string()))
 }
 
-/// The sweep's grid, as `stereoservo sweep` would run it.
+/// The sweep's axes from `vary` (key → values), and how their rows go to
+/// Python.
+fn sweep_axes(vary: &[(String, Vec<Bound<'_, PyAny>>)]) -> PyResult<(Vec<Axis>, SweepColumns)> {
+    if vary.is_empty() {
+        return Err(PyValueError::new_err("vary: give at least one key and its values"));
+    }
+    let mut axes = Vec::with_capacity(vary.len());
+    let mut cells = Vec::with_capacity(vary.len());
+    for (key, values) in vary {
+        if values.is_empty() {
+            return Err(PyValueError::new_err(format!("vary[{key:?}]: no values")));
+        }
+        let literals = values
+            .iter()
+            .map(|v| toml_literal(key, v))
+            .collect::<PyResult<Vec<_>>>()?;
+        cells.push(
+            values
+                .iter()
+                .zip(&literals)
+                .map(|(v, literal)| AxisCell::of(v, literal))
+                .collect::<PyResult<Vec<_>>>()?,
+        );
+        axes.push(Axis {
+            key: key.clone(),
+            values: literals,
+        });
+    }
+    let keys = axes.iter().map(|a| a.key.clone()).collect();
+    Ok((axes, SweepColumns { keys, cells }))
+}
+
+/// The sweep's grid, as `stereoservo sweep` would run it, and how its rows
+/// go to Python.
 fn sweep_spec(
     vary: &[(String, Vec<Bound<'_, PyAny>>)],
     seeds: u64,
     jobs: Option<usize>,
     measure: &str,
-) -> PyResult<SweepSpec> {
+) -> PyResult<(SweepSpec, SweepColumns)> {
     let rendered = measure_kind(measure)? == MeasureKind::Rendered;
     if seeds == 0 {
         return Err(PyValueError::new_err("seeds must be at least 1"));
     }
-    if vary.is_empty() {
-        return Err(PyValueError::new_err("vary: give at least one key and its values"));
-    }
-    let axes = vary
-        .iter()
-        .map(|(key, values)| {
-            if values.is_empty() {
-                return Err(PyValueError::new_err(format!("vary[{key:?}]: no values")));
-            }
-            Ok(Axis {
-                key: key.clone(),
-                values: values.iter().map(|v| toml_literal(key, v)).collect::<PyResult<_>>()?,
-            })
-        })
-        .collect::<PyResult<Vec<_>>>()?;
+    let (axes, columns) = sweep_axes(vary)?;
     let spec = SweepSpec {
         axes,
         seeds,
@@ -683,29 +704,167 @@ fn sweep_spec(
             .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
             .max(1),
     };
-    Ok(spec)
+    Ok((spec, columns))
 }
+
+/// sweep.csv's columns after the metrics: the library's
+/// `sweep::table::{WALL_COLUMN, SIGNAL_COLUMN}`, which it keeps to itself
+/// (the tests hold the rows' columns against the command line's).
+const WALL_COLUMN: &str = "wall_s";
+const SIGNAL_COLUMN: &str = "signal";
+
+/// An axis value as a row hands it to Python.
+#[derive(Debug, Clone, PartialEq)]
+enum Cell {
+    Int(i64),
+    Float(f64),
+    Text(String),
+}
+
+/// One value of an axis: the text a row holds for it (`SweepRow::values`,
+/// a string without its quotes) and its value in Python.
+#[derive(Debug, Clone, PartialEq)]
+struct AxisCell {
+    text: String,
+    value: Cell,
+}
+
+impl AxisCell {
+    /// The value `v` of `vary`, written as the TOML `literal`: an int, a
+    /// float or a str is itself; a bool or a list is the text sweep.csv
+    /// holds (`true`, `[0.3, 0.15]`).
+    fn of(v: &Bound<'_, PyAny>, literal: &str) -> PyResult<Self> {
+        let text = stereoservo::scenario::plain_value(literal);
+        let value = if v.is_instance_of::<PyBool>() {
+            Cell::Text(text.clone())
+        } else if v.is_instance_of::<PyInt>() {
+            Cell::Int(v.extract()?)
+        } else if v.is_instance_of::<PyFloat>() {
+            Cell::Float(v.extract()?)
+        } else if v.is_instance_of::<PyString>() {
+            Cell::Text(v.extract()?)
+        } else {
+            Cell::Text(text.clone())
+        };
+        Ok(Self { text, value })
+    }
+}
+
+/// A number of a sweep's tables as Python gets it: `None` where the table
+/// has no value (NaN, an empty cell of the CSV).
+fn number(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+/// How a sweep's rows go to Python: one dict per row, its values typed
+/// (the axes' values as `vary` gave them, the seed, counts and `n` ints,
+/// the measures floats, the status and signal strings, `None` where a
+/// number is missing), the columns of sweep.csv and sweep_summary.csv in
+/// their order.
+struct SweepColumns {
+    /// The varied keys.
+    keys: Vec<String>,
+    /// Per axis, its values.
+    cells: Vec<Vec<AxisCell>>,
+}
+
+impl SweepColumns {
+    /// Axis `axis`'s value whose row text is `text`.
+    fn value<'py>(&self, py: Python<'py>, axis: usize, text: &str) -> PyResult<Bound<'py, PyAny>> {
+        let cell = self.cells.get(axis).and_then(|c| c.iter().find(|c| c.text == text));
+        match cell.map(|c| &c.value) {
+            Some(Cell::Int(i)) => i.into_bound_py_any(py),
+            Some(Cell::Float(x)) => x.into_bound_py_any(py),
+            Some(Cell::Text(s)) => s.into_bound_py_any(py),
+            // Not a value of the axis (it is one in every row the
+            // library makes): its text.
+            None => text.into_bound_py_any(py),
+        }
+    }
+
+    /// A dict with the varied keys set to a point's `values`.
+    fn point<'py>(&self, py: Python<'py>, values: &[String]) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (axis, (key, text)) in self.keys.iter().zip(values).enumerate() {
+            d.set_item(key, self.value(py, axis, text)?)?;
+        }
+        Ok(d)
+    }
+
+    /// The rows of sweep.csv.
+    fn rows<'py>(&self, py: Python<'py>, rows: &[SweepRow]) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        rows.iter()
+            .map(|row| {
+                let d = self.point(py, &row.values)?;
+                d.set_item("seed", row.seed)?;
+                // One line, as sweep.csv writes it.
+                d.set_item("status", row.status.replace('\n', " "))?;
+                for m in stereoservo::sweep::METRICS {
+                    let v = (m.get)(&row.metrics);
+                    match m.kind {
+                        MetricKind::Count => d.set_item(m.name, v.is_finite().then_some(v as u64))?,
+                        MetricKind::Measure => d.set_item(m.name, number(v))?,
+                    }
+                }
+                d.set_item(WALL_COLUMN, number(row.wall_s))?;
+                d.set_item(SIGNAL_COLUMN, &row.signal)?;
+                Ok(d)
+            })
+            .collect()
+    }
+
+    /// The rows of sweep_summary.csv: per grid point (in order of first
+    /// appearance) `n` and the statistics of every metric and the wall
+    /// time.
+    fn summary<'py>(&self, py: Python<'py>, rows: &[SweepRow]) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        let columns = stereoservo::sweep::METRICS.iter().map(|m| m.name).chain([WALL_COLUMN]);
+        stereoservo::sweep::summarise(rows)
+            .iter()
+            .map(|p| {
+                let d = self.point(py, &p.values)?;
+                d.set_item("n", p.n)?;
+                for (name, s) in columns.clone().zip(&p.metrics) {
+                    for (stat, v) in [
+                        ("mean", s.mean),
+                        ("std", s.std),
+                        ("ci95_low", s.ci95[0]),
+                        ("ci95_high", s.ci95[1]),
+                    ] {
+                        d.set_item(format!("{name}_{stat}"), number(v))?;
+                    }
+                }
+                Ok(d)
+            })
+            .collect()
+    }
+
+    /// The rows of sweep.csv and of sweep_summary.csv.
+    fn tables<'py>(&self, py: Python<'py>, rows: &[SweepRow]) -> PyResult<Tables<'py>> {
+        Ok((self.rows(py, rows)?, self.summary(py, rows)?))
+    }
+}
+
+/// A sweep's rows and its summary's, one dict per row.
+type Tables<'py> = (Vec<Bound<'py, PyDict>>, Vec<Bound<'py, PyDict>>);
 
 /// Runs `scenario` over the product of `vary`'s axes (key → values, in
 /// order, the first outermost) × `seeds` seeds on `jobs` threads, as
-/// `stereoservo sweep` does. Returns the texts of sweep.csv and
-/// sweep_summary.csv.
+/// `stereoservo sweep` does. Returns the rows of sweep.csv and of
+/// sweep_summary.csv, typed (`SweepColumns`).
 #[pyfunction]
 #[pyo3(signature = (scenario, vary, seeds = 3, jobs = None, measure = "rendered"))]
-fn sweep(
-    py: Python<'_>,
+fn sweep<'py>(
+    py: Python<'py>,
     scenario: &PyScenario,
-    vary: Vec<(String, Vec<Bound<'_, PyAny>>)>,
+    vary: Vec<(String, Vec<Bound<'py, PyAny>>)>,
     seeds: u64,
     jobs: Option<usize>,
     measure: &str,
-) -> PyResult<(String, String)> {
-    let spec = sweep_spec(&vary, seeds, jobs, measure)?;
-    let keys: Vec<String> = spec.axes.iter().map(|a| a.key.clone()).collect();
+) -> PyResult<Tables<'py>> {
+    let (spec, columns) = sweep_spec(&vary, seeds, jobs, measure)?;
     let sc = &scenario.inner;
     let rows = py.detach(|| run_sweep(sc, &spec, &|_, _, _| {})).map_err(to_py)?;
-    let summary = stereoservo::sweep::summary_csv(&keys, &stereoservo::sweep::summarise(&rows));
-    Ok((stereoservo::sweep::to_csv(&keys, &rows), summary))
+    columns.tables(py, &rows)
 }
 
 /// A sweep's point for an executor: its values as sweep.csv holds them,
@@ -723,7 +882,7 @@ fn sweep_points(
     seeds: u64,
     measure: &str,
 ) -> PyResult<Vec<SweepPoint>> {
-    let spec = sweep_spec(&vary, seeds, None, measure)?;
+    let (spec, _) = sweep_spec(&vary, seeds, None, measure)?;
     let sc = &scenario.inner;
     let scenarios = spec.check(sc).map_err(to_py)?;
     Ok(spec
@@ -739,7 +898,9 @@ fn sweep_points(
 
 /// One point of a sweep (a scenario's TOML and its label, from
 /// `sweep_points`), run here: its status and metrics as a one-row
-/// sweep.csv over no keys, as `stereoservo sweep-point` prints them.
+/// sweep.csv over no keys, as `stereoservo sweep-point` prints them (the
+/// worker's text that `SweepOutput.append` and `sweep_tables` read back
+/// with the library's reader).
 #[pyfunction]
 fn run_point(py: Python<'_>, toml: &str, label: &str, measure: &str) -> PyResult<String> {
     let rendered = measure_kind(measure)? == MeasureKind::Rendered;
@@ -750,9 +911,9 @@ fn run_point(py: Python<'_>, toml: &str, label: &str, measure: &str) -> PyResult
 
 /// The row of a point run elsewhere: its values, seed, `run_point`'s text
 /// and its wall time, s.
-fn point_row(values: Vec<String>, seed: u64, text: &str, wall_s: f64) -> PyResult<stereoservo::sweep::SweepRow> {
+fn point_row(values: Vec<String>, seed: u64, text: &str, wall_s: f64) -> PyResult<SweepRow> {
     let (status, metrics) = stereoservo::sweep::read_point_csv(text).map_err(to_py)?;
-    Ok(stereoservo::sweep::SweepRow {
+    Ok(SweepRow {
         values,
         seed,
         status,
@@ -771,9 +932,11 @@ type PointKey = (Vec<String>, u64);
 #[pyclass(name = "SweepOutput", module = "stereoservo")]
 struct PySweepOutput {
     files: stereoservo::sweep::SweepFiles,
+    /// How its rows go to Python.
+    columns: SweepColumns,
     /// The grid's points in order.
     order: Vec<PointKey>,
-    rows: Vec<stereoservo::sweep::SweepRow>,
+    rows: Vec<SweepRow>,
 }
 
 #[pymethods]
@@ -795,13 +958,12 @@ impl PySweepOutput {
         resume: bool,
         force: bool,
     ) -> PyResult<(Self, Vec<PointKey>)> {
-        let spec = sweep_spec(&vary, seeds, None, measure)?;
+        let (spec, columns) = sweep_spec(&vary, seeds, None, measure)?;
         let sc = &scenario.inner;
         spec.check(sc).map_err(to_py)?;
-        let keys: Vec<String> = spec.axes.iter().map(|a| a.key.clone()).collect();
         let started = stereoservo::sweep::StartedWith::of(sc, &spec);
-        let (files, done) =
-            stereoservo::sweep::SweepFiles::open(&out, "sweep", &keys, &started, resume, force).map_err(to_py)?;
+        let (files, done) = stereoservo::sweep::SweepFiles::open(&out, "sweep", &columns.keys, &started, resume, force)
+            .map_err(to_py)?;
         let order = spec
             .grid(sc.seed())
             .into_iter()
@@ -814,7 +976,15 @@ impl PySweepOutput {
             .collect();
         let rows: Vec<_> = done.into_iter().filter(|r| r.status != "crashed").collect();
         let kept = rows.iter().map(|r| (r.values.clone(), r.seed)).collect();
-        Ok((Self { files, order, rows }, kept))
+        Ok((
+            Self {
+                files,
+                columns,
+                order,
+                rows,
+            },
+            kept,
+        ))
     }
 
     /// A run's row (`run_point`'s text and its wall time, s) appended to
@@ -827,8 +997,9 @@ impl PySweepOutput {
     }
 
     /// The sweep's end: sweep.csv whole and in grid order, the summary and
-    /// the figure. Returns the texts of sweep.csv and sweep_summary.csv.
-    fn finish(&self) -> PyResult<(String, String)> {
+    /// the figure. Returns the rows of sweep.csv and of sweep_summary.csv
+    /// as written, typed (`SweepColumns`).
+    fn finish<'py>(&self, py: Python<'py>) -> PyResult<Tables<'py>> {
         let mut rows = Vec::with_capacity(self.order.len());
         for (values, seed) in &self.order {
             match self.rows.iter().rev().find(|r| r.seed == *seed && &r.values == values) {
@@ -842,25 +1013,26 @@ impl PySweepOutput {
             }
         }
         self.files.finish(&rows).map_err(to_py)?;
-        let text = |path: std::path::PathBuf| {
-            std::fs::read_to_string(&path).map_err(|e| to_py(stereoservo::Error::io(path, e)))
-        };
-        let csv = self.files.csv_path();
-        let summary = csv.with_file_name("sweep_summary.csv");
-        Ok((text(csv)?, text(summary)?))
+        self.columns.tables(py, &rows)
     }
 }
 
-/// sweep.csv and sweep_summary.csv of rows run elsewhere: per row its
-/// values, seed, `run_point`'s text and wall time (s).
+/// The rows of sweep.csv and of sweep_summary.csv (typed, as `sweep`
+/// returns them) of the sweep over `vary` (as `sweep_points` took it) run
+/// elsewhere: per row its values, seed, `run_point`'s text and wall time
+/// (s).
 #[pyfunction]
-fn sweep_tables(keys: Vec<String>, rows: Vec<(Vec<String>, u64, String, f64)>) -> PyResult<(String, String)> {
+fn sweep_tables<'py>(
+    py: Python<'py>,
+    vary: Vec<(String, Vec<Bound<'py, PyAny>>)>,
+    rows: Vec<(Vec<String>, u64, String, f64)>,
+) -> PyResult<Tables<'py>> {
+    let (_, columns) = sweep_axes(&vary)?;
     let rows = rows
         .into_iter()
         .map(|(values, seed, text, wall_s)| point_row(values, seed, &text, wall_s))
         .collect::<PyResult<Vec<_>>>()?;
-    let summary = stereoservo::sweep::summary_csv(&keys, &stereoservo::sweep::summarise(&rows));
-    Ok((stereoservo::sweep::to_csv(&keys, &rows), summary))
+    columns.tables(py, &rows)
 }
 
 /// What an episode's follower sees at one control step (the environment's
@@ -1054,6 +1226,7 @@ fn _stereoservo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEstimatorInput>()?;
     m.add_class::<PyEpisode>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(check_measure, m)?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_points, m)?)?;

@@ -13,18 +13,23 @@ there), any other failure ``RuntimeError``.
 from __future__ import annotations
 
 import concurrent.futures
-import csv
-import io
 import json
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Union
+from typing import TYPE_CHECKING, Any, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
 from ._stereoservo import EstimatorInput, Observation, Scenario, __version__
 from . import _stereoservo as _core
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from numpy.typing import NDArray
+
+    from ._stereoservo import _Controller, _Estimator, _SweepRow, _TomlValue
 
 __all__ = [
     "EstimatorInput",
@@ -48,11 +53,11 @@ class RunResult:
     summary: Dict[str, Any]
     #: timeseries.csv's columns, one float64 array each (NaN where the CSV
     #: has an empty cell).
-    timeseries: Dict[str, np.ndarray]
+    timeseries: Dict[str, NDArray[np.float64]]
     #: Every event, in order (summary.json's ``event_log``).
     events: List[Dict[str, Any]] = field(default_factory=list)
 
-    def to_pandas(self):
+    def to_pandas(self) -> pd.DataFrame:
         """The time series as a ``pandas.DataFrame`` (pandas must be installed)."""
         import pandas as pd
 
@@ -64,7 +69,7 @@ class RenderResult:
     """One rendered frame: ``images["F1_left"]`` is an H × W × 3 uint8 array
     (and ``"overview"``); ``features`` is features.json's content."""
 
-    images: Dict[str, np.ndarray]
+    images: Dict[str, NDArray[np.uint8]]
     features: Dict[str, Any]
 
 
@@ -81,10 +86,10 @@ def run(
     force: bool = False,
     mcap: bool = True,
     image_every: int = 10,
-    controller=None,
+    controller: Union[_Controller, Dict[str, _Controller], None] = None,
     live: Optional[int] = None,
     realtime: bool = False,
-    estimator=None,
+    estimator: Union[_Estimator, Dict[str, _Estimator], None] = None,
 ) -> RunResult:
     """Runs ``scenario`` closed-loop, as ``stereoservo run`` does.
 
@@ -121,14 +126,14 @@ def run(
     ``realtime=True`` paces the run to the wall clock.
     """
     sc = _scenario(scenario)
-    sets = {}
+    sets: Dict[str, _TomlValue] = {}
     if duration is not None:
         sets["duration"] = float(duration)
     if seed is not None:
         sets["seed"] = int(seed)
     if sets:
         sc = sc.with_set(sets)
-    summary, columns, table = _core.run(
+    summary_text, columns, table = _core.run(
         sc,
         measure=measure,
         out=None if out is None else str(out),
@@ -140,7 +145,7 @@ def run(
         realtime=realtime,
         estimator=estimator,
     )
-    summary = json.loads(summary)
+    summary: Dict[str, Any] = json.loads(summary_text)
     timeseries = {name: np.ascontiguousarray(table[:, k]) for k, name in enumerate(columns)}
     return RunResult(summary=summary, timeseries=timeseries, events=summary.get("event_log", []))
 
@@ -152,15 +157,22 @@ def render(scenario: Union[Scenario, str] = "paper", t: float = 0.0) -> RenderRe
     return RenderResult(images=dict(images), features=json.loads(features))
 
 
-class SweepResult(list):
+class SweepResult(list[Dict[str, Any]]):
     """What a sweep gives back: the list of its runs, one dict per row of
     sweep.csv (each varied key, ``seed``, ``status`` and the metrics), and
     ``summary``: one dict per grid point, the rows of sweep_summary.csv
     (each varied key, ``n``, and for every metric ``M`` ``M_mean``,
     ``M_std``, ``M_ci95_low``, ``M_ci95_high``: Student t over the seeds;
-    NaN where a run of the point has no value)."""
+    NaN where a run of the point has no value).
 
-    def __init__(self, rows: List[Dict[str, Any]], summary: List[Dict[str, Any]]):
+    The cells come typed from the library, not parsed from CSV text: a
+    varied key's value as ``vary`` gave it (an int, float or str; a bool or
+    a list as its text in sweep.csv, ``"true"``, ``"[0.3, 0.15]"``),
+    ``seed``, the counts (``lost_measurements``, ``path_crossings``,
+    ``saturated_steps``) and ``n`` ints, every other number a float (NaN
+    where the CSV's cell is empty), ``status`` and ``signal`` strings."""
+
+    def __init__(self, rows: List[Dict[str, Any]], summary: List[Dict[str, Any]]) -> None:
         super().__init__(rows)
         #: One dict per grid point.
         self.summary = summary
@@ -171,26 +183,11 @@ class SweepResult(list):
         return list(self)
 
 
-def _table(text: str, text_columns=("status", "signal")) -> List[Dict[str, Any]]:
-    """A CSV's rows as dicts, cells as Python values (but ``text_columns``)."""
-    rows = list(csv.reader(io.StringIO(text)))
-    header = rows[0]
-    return [
-        {name: (cell if name in text_columns else _cell(cell)) for name, cell in zip(header, row)}
-        for row in rows[1:]
-    ]
-
-
-def _cell(text: str):
-    """A sweep.csv cell as a Python value: int, float (empty: NaN) or str."""
-    if text == "":
-        return float("nan")
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
+def _rows(rows: List[_SweepRow]) -> List[Dict[str, Any]]:
+    """The library's rows of a sweep table, typed as it hands them over,
+    with NaN for a number it has none of (``None`` across the boundary, an
+    empty cell in the CSV)."""
+    return [{name: math.nan if value is None else value for name, value in row.items()} for row in rows]
 
 
 def sweep(
@@ -232,20 +229,20 @@ def sweep(
     axes = list(vary.items())
     if executor is None and out is None:
         rows, summary = _core.sweep(sc, axes, seeds=seeds, jobs=jobs, measure=measure)
-        return SweepResult(_table(rows), _table(summary, text_columns=()))
+        return SweepResult(_rows(rows), _rows(summary))
     points = _core.sweep_points(sc, axes, seeds=seeds, measure=measure)
-    files, kept = (None, [])
+    files: Optional[_core.SweepOutput] = None
+    kept: List[Tuple[List[str], int]] = []
     if out is not None:
         files, kept = _core.SweepOutput.open(sc, axes, seeds, measure, Path(out), resume=resume, force=force)
     have = {(tuple(values), seed) for values, seed in kept}
     todo = [k for k, (values, seed, _, _) in enumerate(points) if (tuple(values), seed) not in have]
     own = executor is None
-    if own:
-        # The runs release the GIL: threads run them in parallel.
-        executor = concurrent.futures.ThreadPoolExecutor(max_workers=jobs)
+    # The runs release the GIL: threads run them in parallel.
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=jobs) if executor is None else executor
     try:
-        futures = {executor.submit(_run_point, points[k][2], points[k][3], measure): k for k in todo}
-        done: List[Any] = [None] * len(points)
+        futures = {pool.submit(_run_point, points[k][2], points[k][3], measure): k for k in todo}
+        done: List[Optional[Tuple[List[str], int, str, float]]] = [None] * len(points)
         for future in concurrent.futures.as_completed(futures):
             k = futures[future]
             text, wall_s = future.result()
@@ -254,15 +251,16 @@ def sweep(
                 files.append(points[k][0], points[k][1], text, wall_s)
     finally:
         if own:
-            executor.shutdown()
+            pool.shutdown()
     if files is not None:
         rows, summary = files.finish()
     else:
-        rows, summary = _core.sweep_tables(list(vary), done)
-    return SweepResult(_table(rows), _table(summary, text_columns=()))
+        # Without files nothing was kept: every point has run.
+        rows, summary = _core.sweep_tables(axes, [row for row in done if row is not None])
+    return SweepResult(_rows(rows), _rows(summary))
 
 
-def _run_point(toml: str, label: str, measure: str):
+def _run_point(toml: str, label: str, measure: str) -> Tuple[str, float]:
     """One point of a sweep where an executor runs it (a module-level
     function, so that process pools and Dask ship it by name): its
     one-row CSV and its wall time, s."""

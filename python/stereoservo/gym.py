@@ -22,7 +22,7 @@ step (``dt``, 1 ms in ``paper``) per ``step``.
 
 from __future__ import annotations
 
-from typing import Optional, Union
+from typing import TYPE_CHECKING, Any, Dict, Optional, SupportsFloat, Tuple, Union
 
 import gymnasium
 import numpy as np
@@ -31,37 +31,46 @@ from gymnasium import spaces
 from . import Scenario
 from . import _stereoservo as _core
 
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from ._stereoservo import _State
+
 DEFAULT_TORQUE_LIMIT = 200.0  # N·m
 E_SCALE = 100.0  # px
 EFFORT_WEIGHT = 0.01
 MAX_JOINT_RATE = 100.0  # rad/s
 
 
-class ContainmentEnv(gymnasium.Env):
-    metadata = {"render_modes": []}
+class ContainmentEnv(gymnasium.Env["NDArray[np.float64]", "NDArray[np.float64]"]):
+    metadata: Dict[str, Any] = {"render_modes": []}
 
-    def __init__(self, scenario: Union[Scenario, str] = "paper", follower: str = "F1", measure: str = "analytic"):
+    def __init__(
+        self, scenario: Union[Scenario, str] = "paper", follower: str = "F1", measure: str = "analytic"
+    ) -> None:
         self.scenario = Scenario.load(scenario) if isinstance(scenario, str) else scenario
         if follower not in self.scenario.followers:
             raise ValueError(f"no follower `{follower}` (followers: {', '.join(self.scenario.followers)})")
-        if measure not in ("analytic", "rendered"):
-            raise ValueError(f'measure must be "rendered" or "analytic", got {measure!r}')
+        _core.check_measure(measure)
         self.follower, self.measure = follower, measure
         self.limit = float(self.scenario.torque_limit or DEFAULT_TORQUE_LIMIT)
         self.action_space = spaces.Box(-self.limit, self.limit, shape=(2,), dtype=np.float64)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(8,), dtype=np.float64)
-        self._episode = None
+        self._episode: Optional[_core.Episode] = None
+        self._state: _State
 
     @staticmethod
-    def _observation(state) -> np.ndarray:
+    def _observation(state: _State) -> NDArray[np.float64]:
         _, e, sigma, q, qdot, _ = state
         return np.array([*e, sigma, *q, *qdot], dtype=np.float64)
 
-    def _info(self, state):
+    def _info(self, state: _State) -> Dict[str, Any]:
         t, *_, sees = state
         return {"t": t, "sees_target": sees}
 
-    def reset(self, *, seed: Optional[int] = None, options=None):
+    def reset(
+        self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
+    ) -> Tuple[NDArray[np.float64], Dict[str, Any]]:
         super().reset(seed=seed)
         self.close()
         scenario = self.scenario if seed is None else self.scenario.with_set({"seed": int(seed)})
@@ -69,7 +78,9 @@ class ContainmentEnv(gymnasium.Env):
         self._state = state
         return self._observation(state), self._info(state)
 
-    def step(self, action):
+    def step(
+        self, action: NDArray[np.float64]
+    ) -> Tuple[NDArray[np.float64], SupportsFloat, bool, bool, Dict[str, Any]]:
         if self._episode is None:
             raise RuntimeError("call reset() before step()")
         tau = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -self.limit, self.limit)
@@ -85,7 +96,7 @@ class ContainmentEnv(gymnasium.Env):
         terminated = bool(np.any(np.abs(obs[6:]) > MAX_JOINT_RATE))
         return obs, reward, terminated, False, self._info(state)
 
-    def close(self):
+    def close(self) -> None:
         if self._episode is not None:
             self._episode.close()
             self._episode = None

@@ -121,6 +121,37 @@ def test_sweep_gives_the_rows_of_the_command_line(cli, tmp_path):
         ss.sweep("paper", vary={"noise.pixel_sigma": [1.0]}, seeds=1, measure="analytic")
 
 
+def test_sweep_rows_come_typed_the_same_on_threads_and_on_an_executor():
+    # The axes' values as vary gave them (a whole float stays a float, an
+    # int an int), the seed, the counts and n ints, every measure a float
+    # (a whole one too; NaN where it has none), status and signal strings.
+    import concurrent.futures
+
+    counts = {"lost_measurements", "path_crossings", "saturated_steps"}
+    vary = {"noise.centroid_sigma_px": [1.0, 2], "controller.estimator": ["window"]}
+    local = ss.sweep("paper", vary=vary, seeds=1, measure="analytic", duration=1.0)
+    with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
+        shipped = ss.sweep("paper", vary=vary, seeds=1, measure="analytic", duration=1.0, executor=pool)
+    for rows in (local, shipped):
+        assert [(r["noise.centroid_sigma_px"], r["controller.estimator"]) for r in rows] == [(1.0, "window"), (2, "window")]
+        assert [type(r["noise.centroid_sigma_px"]) for r in rows] == [float, int]
+        for row in rows:
+            assert type(row["seed"]) is int and row["status"] == "ok" and row["signal"] == ""
+            numbers = list(row)[list(row).index("status") + 1 : list(row).index("signal")]
+            assert numbers[-1] == "wall_s" and type(row["wall_s"]) is float
+            for name in numbers:
+                value = row[name]
+                if name in counts:
+                    assert type(value) is int or (type(value) is float and math.isnan(value)), name
+                else:
+                    assert type(value) is float, name
+        assert [type(p["n"]) for p in rows.summary] == [int, int]
+        assert all(type(v) is float for p in rows.summary for k, v in p.items() if k.endswith(("_mean", "_std")))
+    strip = lambda rows: [{k: v for k, v in r.items() if not k.startswith("wall_s")} for r in rows]
+    assert json.dumps(strip(local)) == json.dumps(strip(shipped))
+    assert json.dumps(strip(local.summary)) == json.dumps(strip(shipped.summary))
+
+
 def test_a_python_paper_law_without_rbf_equals_the_built_in_one():
     sc = ss.Scenario.load("paper")
     p = {"kv": 50.0, "gamma": 0.2}

@@ -7,8 +7,8 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::{Args, Subcommand};
 
-use stereoservo::record::{prepare_output_dir, write_atomic};
 use stereoservo::job::MeasureKind;
+use stereoservo::record::{prepare_output_dir, write_atomic};
 use stereoservo::scenario::Override;
 use stereoservo::sweep::{self as sw, Axis, SweepSpec};
 

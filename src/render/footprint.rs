@@ -7,7 +7,7 @@
 
 use nalgebra::{Matrix4, Vector2, Vector3, Vector4};
 
-use super::gpu_types::Instance;
+use super::gpu_types::{Instance, MARKER_MARGIN_PX, MARKER_SQUARE_GROWTH};
 use crate::model::hull::convex_hull;
 use crate::vision::camera::Intrinsics;
 use crate::vision::image::{Rect, pixels_centred_in};
@@ -287,7 +287,8 @@ pub fn marker_reach(centre: &Vector3<f64>, radius: f64, intr: &Intrinsics) -> Ma
     let e1 = axis.cross(&helper).normalize();
     let e2 = axis.cross(&e1);
     let tan_alpha = radius / (dist * dist - radius * radius).sqrt();
-    let half = front * tan_alpha * 1.05 + 1.5 * front / intr.focal_px;
+    // The pinhole impostor's square (shaders/scene.wgsl, `marker_square`).
+    let half = front * tan_alpha * MARKER_SQUARE_GROWTH + MARKER_MARGIN_PX * front / intr.focal_px;
     let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
     for (i, j) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
         let p = axis * front + (e1 * i + e2 * j) * half;

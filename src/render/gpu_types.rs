@@ -62,6 +62,17 @@ pub const ALPHA_ONE: u32 = 4096;
 /// Pixels per side of a moments workgroup.
 pub const TILE: u32 = 16;
 
+/// The square a marker impostor is drawn on (`marker_square` in
+/// shaders/scene.wgsl) holds the silhouette cone's section grown by this
+/// factor, plus a margin in pixels: [`MARKER_MARGIN_PX`] in a pinhole view,
+/// [`MARKER_LENS_MARGIN_PX`] through a lens (whose bend of the square's
+/// edges the wider margin covers). `footprint::marker_reach` bounds the
+/// same square: a window rendered around a marker is its whole view's
+/// pixels only while the two agree, so both take these.
+pub const MARKER_SQUARE_GROWTH: f64 = 1.05;
+pub const MARKER_MARGIN_PX: f64 = 1.5;
+pub const MARKER_LENS_MARGIN_PX: f64 = 3.0;
+
 /// The moments shader's uniform (`Params` in moments.wgsl).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
@@ -137,6 +148,9 @@ fn wgsl_constants() -> String {
         format!("const MAX_LABELS: u32 = {MAX_LABELS}u;\n"),
         format!("const ALPHA_ONE: u32 = {ALPHA_ONE}u;\n"),
         format!("const TILE: u32 = {TILE}u;\n"),
+        format!("const MARKER_SQUARE_GROWTH: f32 = {MARKER_SQUARE_GROWTH:?};\n"),
+        format!("const MARKER_MARGIN_PX: f32 = {MARKER_MARGIN_PX:?};\n"),
+        format!("const MARKER_LENS_MARGIN_PX: f32 = {MARKER_LENS_MARGIN_PX:?};\n"),
         format!("const STATS_STRIDE: u32 = {STATS_STRIDE}u;\n"),
         {
             let [r, g, b] = super::scene::BACKGROUND;
