@@ -21,7 +21,7 @@ use crate::record::{prepare_output_dir, write_atomic};
 use crate::render::{self, GpuContext};
 use crate::rendered::Rendered;
 use crate::scenario::Scenario;
-use crate::sim::{self, Analytic, Measurement, RunReport};
+use crate::sim::{self, Analytic, Faults, Measurement, RunReport};
 
 /// How followers measure their neighbours (`--measure`, Python's
 /// `measure=`): its names are spelt here only.
@@ -87,13 +87,9 @@ pub struct RunJob {
     /// Pace the loop to the wall clock (simulated time no faster than
     /// real time).
     pub realtime: bool,
-    /// Test hook: a NaN torque at this simulated time.
-    pub inject_nan_at: Option<f64>,
-    /// Test hook: destroy the GPU device at this simulated time.
-    pub inject_gpu_loss_at: Option<f64>,
-    /// Test hook: the region-of-interest speed bound takes this robot's
-    /// marker to stand still, so that it can leave its windows.
-    pub inject_roi_still: Option<usize>,
+    /// The faults a test injects (none in a user's run).
+    #[doc(hidden)]
+    pub faults: Faults,
 }
 
 impl RunJob {
@@ -112,9 +108,7 @@ impl RunJob {
             announce: false,
             live: None,
             realtime: false,
-            inject_nan_at: None,
-            inject_gpu_loss_at: None,
-            inject_roi_still: None,
+            faults: Faults::default(),
         }
     }
 
@@ -181,7 +175,7 @@ pub struct Plugins {
 /// [`run_job`] with the followers' [`Plugins`].
 pub fn run_job_with(job: &RunJob, plugins: Plugins, interrupted: fn() -> bool) -> Result<RunOutcome> {
     job.check()?;
-    let mut simulation = sim::Simulation::new(&job.scenario).with_nan_torque_at(job.inject_nan_at);
+    let mut simulation = sim::Simulation::new(&job.scenario).with_faults(job.faults);
     for (index, law) in plugins.laws {
         simulation = simulation.with_controller(index, law)?;
     }
@@ -202,8 +196,8 @@ pub fn run_job_with(job: &RunJob, plugins: Plugins, interrupted: fn() -> bool) -
             render::check_distinct_colours(scenario)?;
             let ctx = Arc::new(GpuContext::new()?);
             let mut rendered = Rendered::new(ctx.clone(), scenario)?;
-            rendered.inject_gpu_loss_at(job.inject_gpu_loss_at);
-            rendered.inject_roi_still(job.inject_roi_still);
+            rendered.inject_gpu_loss_at(job.faults.gpu_loss_at);
+            rendered.inject_roi_still(job.faults.roi_still);
             if wants_frames || records {
                 rendered.keep_images_every(job.image_every);
             }

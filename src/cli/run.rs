@@ -160,9 +160,11 @@ pub(super) fn run(args: RunArgs) -> Result<()> {
         announce: !args.quiet,
         live: args.live.then_some(args.live_port),
         realtime: args.realtime,
-        inject_nan_at: args.inject_nan_at,
-        inject_gpu_loss_at: args.inject_gpu_loss_at,
-        inject_roi_still: args.inject_roi_still,
+        faults: sim::Faults {
+            nan_torque_at: args.inject_nan_at,
+            gpu_loss_at: args.inject_gpu_loss_at,
+            roi_still: args.inject_roi_still,
+        },
     };
     let outcome = run_job(&job, interrupted)?;
     let report = &outcome.report;

@@ -62,6 +62,24 @@ use stats::{Gains, StepRecord};
 use steady::FrameRecord;
 use truth::FrameTruth;
 
+/// Faults the tests inject into a run to see that each ends as it should
+/// (outputs finished, the error named): one value, hidden from the
+/// documented API, set by the tests alone (the command line's flags for it
+/// are hidden too). Default: none.
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Faults {
+    /// Follower 1's first joint torque is NaN from this simulated time, s.
+    pub nan_torque_at: Option<f64>,
+    /// The GPU device is destroyed at the first frame at or after this
+    /// simulated time, s (rendered runs).
+    pub gpu_loss_at: Option<f64>,
+    /// The region-of-interest speed bound takes this robot's marker
+    /// (index in the scenario's order) to stand still, so that it can
+    /// leave its windows (rendered runs).
+    pub roi_still: Option<usize>,
+}
+
 /// The world at time `t` of an analytic run of `scenario` (the state the
 /// `render` command and the golden images show). A `t` between control
 /// steps is taken at the nearest step.
@@ -117,8 +135,8 @@ pub struct Simulation<'s> {
     camera_frames: usize,
     /// Control steps integrated: the state is at steps_done · dt.
     steps_done: usize,
-    /// Test hook: follower 1's torque is NaN from this time on.
-    nan_torque_at: Option<f64>,
+    /// The faults the tests inject ([`Faults`]); none in a user's run.
+    faults: Faults,
     /// Closest approaches and path crossings, updated at every frame.
     separation: Separation,
     crossings: Crossings,
@@ -158,7 +176,7 @@ impl<'s> Simulation<'s> {
             forwarded: 0,
             camera_frames: 0,
             steps_done: 0,
-            nan_torque_at: None,
+            faults: Faults::default(),
             separation: Separation::default(),
             crossings: Crossings::default(),
         }
@@ -212,10 +230,11 @@ impl<'s> Simulation<'s> {
         Ok(self)
     }
 
-    /// Test hook: makes follower 1's torque NaN from simulated time `t` on
-    /// (to check that a failing run still finishes its outputs).
-    pub fn with_nan_torque_at(mut self, t: Option<f64>) -> Self {
-        self.nan_torque_at = t;
+    /// The faults a test injects ([`Faults`]: the loop acts on
+    /// `nan_torque_at`).
+    #[doc(hidden)]
+    pub fn with_faults(mut self, faults: Faults) -> Self {
+        self.faults = faults;
         self
     }
 
@@ -505,7 +524,7 @@ impl<'s> Simulation<'s> {
                 Actuation::Torque(tau) => (tau, None),
                 Actuation::JointVelocity(v) => (Vector2::zeros(), Some(v)),
             };
-            if i == 0 && self.nan_torque_at.is_some_and(|at| t >= at) {
+            if i == 0 && self.faults.nan_torque_at.is_some_and(|at| t >= at) {
                 tau[0] = f64::NAN;
             }
             if !tau.iter().all(|v| v.is_finite()) {
