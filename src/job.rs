@@ -196,8 +196,7 @@ pub fn run_job_with(job: &RunJob, plugins: Plugins, interrupted: fn() -> bool) -
             render::check_distinct_colours(scenario)?;
             let ctx = Arc::new(GpuContext::new()?);
             let mut rendered = Rendered::new(ctx.clone(), scenario)?;
-            rendered.inject_gpu_loss_at(job.faults.gpu_loss_at);
-            rendered.inject_roi_still(job.faults.roi_still);
+            rendered.with_faults(&job.faults);
             if wants_frames || records {
                 rendered.keep_images_every(job.image_every);
             }

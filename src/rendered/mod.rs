@@ -96,17 +96,15 @@ impl Rendered {
         })
     }
 
-    /// Test hook: destroys the GPU device at the first frame at or after
-    /// simulated time `t`.
-    pub fn inject_gpu_loss_at(&mut self, t: Option<f64>) {
-        self.frames.inject_gpu_loss_at(t);
-    }
-
-    /// Test hook: the region-of-interest speed bound takes `robot`'s marker
-    /// to stand still (the full-frame fallback then finds it when it moves
-    /// faster than its windows allow).
-    pub fn inject_roi_still(&mut self, robot: Option<usize>) {
-        self.roi.still = robot;
+    /// The faults a test injects ([`crate::sim::Faults`]): the GPU device
+    /// destroyed at the first frame at or after `gpu_loss_at`; `roi_still`'s
+    /// marker taken by the region-of-interest speed bound to stand still
+    /// (the full-frame fallback then finds it when it moves faster than its
+    /// windows allow).
+    #[doc(hidden)]
+    pub fn with_faults(&mut self, faults: &crate::sim::Faults) {
+        self.frames.inject_gpu_loss_at(faults.gpu_loss_at);
+        self.roi.still = faults.roi_still;
     }
 
     /// Outputs will want the images of every n-th frame (from the first):

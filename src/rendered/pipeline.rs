@@ -94,7 +94,7 @@ impl FramePipeline {
         &self.ctx
     }
 
-    /// See [`super::Rendered::inject_gpu_loss_at`].
+    /// See [`super::Rendered::with_faults`].
     pub(super) fn inject_gpu_loss_at(&mut self, t: Option<f64>) {
         self.gpu_loss_at = t;
     }
