@@ -14,7 +14,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 use stereoservo::job::{MeasureKind, Plugins, RunJob, run_job_with};
 use stereoservo::scenario::Override;
-use stereoservo::sweep::{Axis, MetricKind, SweepRow, SweepSpec, run_sweep};
+use stereoservo::sweep::{Axis, MetricKind, SIGNAL_COLUMN, SweepRow, SweepSpec, WALL_COLUMN, run_sweep};
 
 /// The library's error as the matching Python exception.
 fn to_py(e: stereoservo::Error) -> PyErr {
@@ -706,12 +706,6 @@ fn sweep_spec(
     };
     Ok((spec, columns))
 }
-
-/// sweep.csv's columns after the metrics: the library's
-/// `sweep::table::{WALL_COLUMN, SIGNAL_COLUMN}`, which it keeps to itself
-/// (the tests hold the rows' columns against the command line's).
-const WALL_COLUMN: &str = "wall_s";
-const SIGNAL_COLUMN: &str = "signal";
 
 /// An axis value as a row hands it to Python.
 #[derive(Debug, Clone, PartialEq)]

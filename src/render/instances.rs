@@ -74,12 +74,14 @@ impl InstanceBuffer {
 
 impl Renderer {
     /// Writes the frame's instances, in one write (each write is a staging
-    /// copy of its own), and returns where each view's draws lie: the
-    /// scene's cubes, cylinders, spheres and overlay once (what the
-    /// overview draws, every instance), then per camera view, for each
-    /// rectangle it draws the cubes and cylinders that may touch it, and
-    /// its markers that may touch a window sorted back to front (the
-    /// impostors blend over what is behind them), as `passes` planned.
+    /// copy of its own), and returns where each view's draws lie: for a
+    /// view that draws every instance (the overview), the scene's cubes,
+    /// cylinders, spheres and overlay, written once however many such
+    /// views there are (a frame of camera views writes none of them); for
+    /// a camera view, per rectangle it draws the cubes and cylinders that
+    /// may touch it, and its markers that may touch a window sorted back to
+    /// front (the impostors blend over what is behind them), as `passes`
+    /// planned.
     pub(super) fn upload_instances(
         &mut self,
         ctx: &GpuContext,
@@ -88,42 +90,49 @@ impl Renderer {
         passes: &[Option<ViewPass>],
     ) -> Vec<Option<ViewGroups>> {
         let mut buffer = InstanceBuffer::default();
-        let every = Groups {
-            cubes: buffer.push(scene.cubes.iter().copied()),
-            cylinders: buffer.push(scene.cylinders.iter().copied()),
-            spheres: buffer.push(scene.spheres.iter().copied()),
-            overlay: buffer.push(scene.overlay.iter().copied()),
-        };
+        let mut every: Option<Groups> = None;
         let picked = |all: &[Instance], which: &[usize]| which.iter().map(|&i| all[i]).collect::<Vec<_>>();
-        let layout = passes
-            .iter()
-            .zip(views)
-            .map(|(pass, spec)| {
-                let pass = pass.as_ref()?;
-                let Some(culled) = pass.instances.as_ref() else {
-                    return Some(ViewGroups {
-                        rects: vec![every.clone(); pass.drawn.len()],
-                        markers: None,
-                    });
-                };
-                let rects = culled
-                    .rects
-                    .iter()
-                    .map(|r| Groups {
-                        cubes: buffer.push(picked(&scene.cubes, &r.cubes)),
-                        cylinders: buffer.push(picked(&scene.cylinders, &r.cylinders)),
-                        ..Groups::default()
-                    })
-                    .collect();
-                let depth = |i: &Instance| marker_in_camera(&spec.view, i).0.norm();
-                let mut order: Vec<usize> = (0..scene.spheres.len()).filter(|&i| culled.markers[i]).collect();
-                order.sort_by(|&a, &b| depth(&scene.spheres[b]).total_cmp(&depth(&scene.spheres[a])));
-                Some(ViewGroups {
-                    rects,
-                    markers: Some(buffer.push(order.iter().map(|&i| scene.spheres[i]))),
+        let mut layout = Vec::with_capacity(passes.len());
+        for (pass, spec) in passes.iter().zip(views) {
+            let Some(pass) = pass else {
+                layout.push(None);
+                continue;
+            };
+            let Some(culled) = pass.instances.as_ref() else {
+                let every = every.get_or_insert_with(|| Groups {
+                    cubes: buffer.push(scene.cubes.iter().copied()),
+                    cylinders: buffer.push(scene.cylinders.iter().copied()),
+                    spheres: buffer.push(scene.spheres.iter().copied()),
+                    overlay: buffer.push(scene.overlay.iter().copied()),
+                });
+                layout.push(Some(ViewGroups {
+                    rects: vec![every.clone(); pass.drawn.len()],
+                    markers: None,
+                }));
+                continue;
+            };
+            let rects = culled
+                .rects
+                .iter()
+                .map(|r| Groups {
+                    cubes: buffer.push(picked(&scene.cubes, &r.cubes)),
+                    cylinders: buffer.push(picked(&scene.cylinders, &r.cylinders)),
+                    ..Groups::default()
                 })
-            })
-            .collect();
+                .collect();
+            // Each marker's distance once, not once per comparison.
+            let depth: Vec<f64> = scene
+                .spheres
+                .iter()
+                .map(|m| marker_in_camera(&spec.view, m).0.norm())
+                .collect();
+            let mut order: Vec<usize> = (0..scene.spheres.len()).filter(|&i| culled.markers[i]).collect();
+            order.sort_by(|&a, &b| depth[b].total_cmp(&depth[a]));
+            layout.push(Some(ViewGroups {
+                rects,
+                markers: Some(buffer.push(order.iter().map(|&i| scene.spheres[i]))),
+            }));
+        }
         pipeline::write_vertices(ctx, &mut self.instances, INSTANCES, &buffer.all);
         layout
     }
