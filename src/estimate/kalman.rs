@@ -26,6 +26,19 @@
 //! covariance, and dropped from the target point only once the predicted
 //! position's largest standard deviation passes `max_position_sigma_m`;
 //! seen again, it is corrected, not restarted, so nothing steps.
+//!
+//! Latency: the constant-velocity model predicts the position to now but
+//! feeds forward the velocity of the capture time, late by the frame's
+//! age through every turn of the neighbour; on a path of followers each
+//! such error is summed into the others' (`paper` noise-free with
+//! `latency_frames` = 5: 0.549 mm against 0.123 mm without latency, the
+//! velocity's error at F3 0.13 mm/s against 0.03). So the velocity is
+//! carried over the age of the latest frame (not over a loss, which the
+//! model predicts as it is) by the acceleration its own fused velocities
+//! show, low-passed over [`LATENCY_ACCEL_TIME_S`]: 0.187 mm. Why not the
+//! constant-acceleration model: its velocity's response to the motion
+//! peaks above 1 and, fed forward between followers that see each
+//! other, the loop grows (docs/results.md, *Estimators*).
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
@@ -76,7 +89,7 @@ pub struct KalmanParams {
     /// The predicted position's standard deviation past which an unseen
     /// neighbour is dropped from the target point, m. Default 0.05.
     pub max_position_sigma_m: f64,
-    /// Default constant acceleration.
+    /// Default constant velocity.
     pub motion: Motion,
 }
 
@@ -118,6 +131,16 @@ const MAX_NOISE_SCALE: f64 = 100.0;
 /// neighbour that keeps turning up elsewhere has manoeuvred, not glitched.
 const MAX_REJECTIONS: usize = 2;
 
+/// The time constant of the low-pass on the fused velocities' backward
+/// difference that carries the velocity over a frame's age, s. Its gain
+/// adds up to τ/T (the age over it) to the velocity's response at high
+/// frequency, and the followers of `paper`, which see each other, stand
+/// little: noise-free with `latency_frames` = 5, T = 0.2 s grows into an
+/// oscillation of metres, 0.3 s gives 0.179 mm RMS over [20, 62] s, 0.4 s
+/// 0.188, 0.5 s 0.187, 0.6 s 0.198, 1 s 0.223 (none: 0.549). 0.5 s keeps
+/// a margin from the edge.
+pub const LATENCY_ACCEL_TIME_S: f64 = 0.5;
+
 /// The `kalman` estimator of one neighbour.
 #[derive(Debug, Clone)]
 pub struct Kalman {
@@ -136,6 +159,13 @@ pub struct Kalman {
     /// Measurements the gate rejected, in all and in a row.
     pub rejected: usize,
     in_a_row: usize,
+    /// The velocity after the latest fusion, its time and the acceleration
+    /// its changes show (constant velocity only; see the module's
+    /// *Latency*).
+    acceleration: Option<(f64, Vector3<f64>, Vector3<f64>)>,
+    /// When the latest frame was taken, seen in it or not: the age a
+    /// velocity is carried over is the time since.
+    latest_frame: f64,
 }
 
 impl Kalman {
@@ -152,6 +182,8 @@ impl Kalman {
             nis: 3.0,
             rejected: 0,
             in_a_row: 0,
+            acceleration: None,
+            latest_frame: f64::NEG_INFINITY,
         }
     }
 
@@ -212,6 +244,24 @@ fn transition(order: usize, tau: f64, sigma: f64) -> (DMatrix<f64>, DMatrix<f64>
     (f, big_q)
 }
 
+/// The acceleration tracked from fused velocities: `v` fused at `t`, after
+/// `previous` (time, velocity, acceleration), its backward difference
+/// low-passed over [`LATENCY_ACCEL_TIME_S`].
+fn accelerated(
+    previous: Option<(f64, Vector3<f64>, Vector3<f64>)>,
+    t: f64,
+    v: Vector3<f64>,
+) -> (f64, Vector3<f64>, Vector3<f64>) {
+    match previous {
+        Some((t0, v0, a0)) if t > t0 => {
+            let dt = t - t0;
+            (t, v, a0 + ((v - v0) / dt - a0) * (dt / (LATENCY_ACCEL_TIME_S + dt)))
+        }
+        Some(held) => held,
+        None => (t, v, Vector3::zeros()),
+    }
+}
+
 /// The largest eigenvalue of a symmetric 3 × 3 matrix.
 fn largest_eigenvalue(m: &Matrix3<f64>) -> f64 {
     m.symmetric_eigenvalues().max()
@@ -223,6 +273,7 @@ impl Estimator for Kalman {
     }
 
     fn measured(&mut self, fix: &Fix, _truth: Option<&Truth>) {
+        self.latest_frame = self.latest_frame.max(fix.t);
         let k = self.params.motion.order();
         let prediction = self.predicted(fix.t);
         // Linearised about the prediction where there is one
@@ -279,14 +330,25 @@ impl Estimator for Kalman {
         let i_kh = DMatrix::identity(3 * k, 3 * k) - &gain * h;
         // Joseph's form keeps P symmetric and positive definite.
         let p = &i_kh * &p * i_kh.transpose() + &gain * r * gain.transpose();
-        self.state = Some((fix.t, x + gain * y, p));
+        let x = x + gain * y;
+        if self.params.motion == Motion::ConstantVelocity {
+            self.acceleration = Some(accelerated(self.acceleration, fix.t, Vector3::new(x[1], x[3], x[5])));
+        }
+        self.state = Some((fix.t, x, p));
     }
 
-    fn missed(&mut self, _t: f64) {}
+    fn missed(&mut self, t: f64) {
+        self.latest_frame = self.latest_frame.max(t);
+    }
 
     fn estimate(&mut self, t: f64, pose: &CameraPose) -> Option<Estimate> {
         let (x, p) = self.predicted(t)?;
-        let (position, velocity, covariance) = self.position_velocity(&x, &p);
+        let (mut position, mut velocity, covariance) = self.position_velocity(&x, &p);
+        let age = t - self.latest_frame;
+        if let (Some((_, _, a)), true) = (self.acceleration, age > 0.0) {
+            velocity += a * age;
+            position += a * (0.5 * age * age);
+        }
         Some(Estimate::in_frame(pose, position, velocity, Some(covariance)))
     }
 
