@@ -111,10 +111,14 @@ fn both(
     let png = dir.join(format!("{stem}.png"));
     let svg = dir.join(format!("{stem}.svg"));
     super::draw_atomic(&png, |tmp| {
-        let root = BitMapBackend::new(tmp, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| err(&png, e))?;
-        draw_png(&root)?;
-        root.present().map_err(|e| err(&png, e))
+        let mut rgb = vec![0; 3 * (size.0 * size.1) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+            root.fill(&WHITE).map_err(|e| err(&png, e))?;
+            draw_png(&root)?;
+            root.present().map_err(|e| err(&png, e))?;
+        }
+        super::png::write_rgb_png(tmp, &rgb, size)
     })?;
     super::draw_atomic(&svg, |tmp| {
         let root = SVGBackend::new(tmp, size).into_drawing_area();

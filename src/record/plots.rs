@@ -74,8 +74,10 @@ const TAB10: [RGBColor; 10] = [
 /// not joined (categories have no order a line between them would mean).
 pub fn spread_figure(path: &Path, x_label: &str, ticks: Option<&[String]>, panels: &[Panel]) -> Result<()> {
     register_fonts();
+    let size = (560 * panels.len() as u32, 440);
     super::draw_atomic(path, |tmp| {
-        let root = BitMapBackend::new(tmp, (560 * panels.len() as u32, 440)).into_drawing_area();
+        let mut rgb = vec![0; 3 * (size.0 * size.1) as usize];
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
         let areas = root.split_evenly((1, panels.len()));
         for (area, panel) in areas.iter().zip(panels) {
@@ -192,6 +194,9 @@ pub fn spread_figure(path: &Path, x_label: &str, ticks: Option<&[String]>, panel
                 .draw()
                 .map_err(|e| plot_error(path, e))?;
         }
-        root.present().map_err(|e| plot_error(path, e))
+        root.present().map_err(|e| plot_error(path, e))?;
+        drop(areas);
+        drop(root);
+        super::png::write_rgb_png(tmp, &rgb, size)
     })
 }

@@ -19,6 +19,18 @@ pub fn write_png(path: &Path, image: &Image) -> Result<()> {
     })
 }
 
+/// Writes an RGB8 buffer (a figure's, drawn into memory) as a PNG at
+/// `path` (the caller makes it atomic): plotters' own encoder would build
+/// a second, older `image` crate.
+pub fn write_rgb_png(path: &Path, rgb: &[u8], (width, height): (u32, u32)) -> Result<()> {
+    let file = std::fs::File::create(path).map_err(|e| crate::Error::io(path, e))?;
+    let mut w = std::io::BufWriter::new(file);
+    PngEncoder::new(&mut w)
+        .write_image(rgb, width, height, image::ExtendedColorType::Rgb8)
+        .map_err(|e| crate::Error::io(path, std::io::Error::other(e)))?;
+    std::io::Write::flush(&mut w).map_err(|e| crate::Error::io(path, e))
+}
+
 /// Reads a PNG back as RGBA (for golden-image comparisons).
 pub fn read_png(path: &Path) -> Result<Image> {
     let img = image::open(path)
