@@ -14,7 +14,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 use stereoservo::job::{MeasureKind, Plugins, RunJob, run_job_with};
 use stereoservo::scenario::Override;
-use stereoservo::sweep::{Axis, MetricKind, SIGNAL_COLUMN, SweepRow, SweepSpec, WALL_COLUMN, run_sweep};
+use stereoservo::sweep::{Axis, MetricKind, MetricStats, SIGNAL_COLUMN, SweepRow, SweepSpec, WALL_COLUMN, run_sweep};
 
 /// The library's error as the matching Python exception.
 fn to_py(e: stereoservo::Error) -> PyErr {
@@ -744,16 +744,10 @@ impl AxisCell {
     }
 }
 
-/// A number of a sweep's tables as Python gets it: `None` where the table
-/// has no value (NaN, an empty cell of the CSV).
-fn number(v: f64) -> Option<f64> {
-    v.is_finite().then_some(v)
-}
-
 /// How a sweep's rows go to Python: one dict per row, its values typed
 /// (the axes' values as `vary` gave them, the seed, counts and `n` ints,
-/// the measures floats, the status and signal strings, `None` where a
-/// number is missing), the columns of sweep.csv and sweep_summary.csv in
+/// the measures floats, the status and signal strings, NaN where a
+/// number is missing, as the CSV's empty cell), the columns of sweep.csv and sweep_summary.csv in
 /// their order.
 struct SweepColumns {
     /// The varied keys.
@@ -796,11 +790,11 @@ impl SweepColumns {
                 for m in stereoservo::sweep::METRICS {
                     let v = (m.get)(&row.metrics);
                     match m.kind {
-                        MetricKind::Count => d.set_item(m.name, v.is_finite().then_some(v as u64))?,
-                        MetricKind::Measure => d.set_item(m.name, number(v))?,
+                        MetricKind::Count if v.is_finite() => d.set_item(m.name, v as u64)?,
+                        _ => d.set_item(m.name, v)?,
                     }
                 }
-                d.set_item(WALL_COLUMN, number(row.wall_s))?;
+                d.set_item(WALL_COLUMN, row.wall_s)?;
                 d.set_item(SIGNAL_COLUMN, &row.signal)?;
                 Ok(d)
             })
@@ -811,20 +805,14 @@ impl SweepColumns {
     /// appearance) `n` and the statistics of every metric and the wall
     /// time.
     fn summary<'py>(&self, py: Python<'py>, rows: &[SweepRow]) -> PyResult<Vec<Bound<'py, PyDict>>> {
-        let columns = stereoservo::sweep::METRICS.iter().map(|m| m.name).chain([WALL_COLUMN]);
         stereoservo::sweep::summarise(rows)
             .iter()
             .map(|p| {
                 let d = self.point(py, &p.values)?;
                 d.set_item("n", p.n)?;
-                for (name, s) in columns.clone().zip(&p.metrics) {
-                    for (stat, v) in [
-                        ("mean", s.mean),
-                        ("std", s.std),
-                        ("ci95_low", s.ci95[0]),
-                        ("ci95_high", s.ci95[1]),
-                    ] {
-                        d.set_item(format!("{name}_{stat}"), number(v))?;
+                for (name, s) in stereoservo::sweep::summary_columns().zip(&p.metrics) {
+                    for (stat, v) in MetricStats::NAMES.into_iter().zip(s.values()) {
+                        d.set_item(format!("{name}_{stat}"), v)?;
                     }
                 }
                 Ok(d)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import json
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,7 +28,7 @@ if TYPE_CHECKING:
     import pandas as pd
     from numpy.typing import NDArray
 
-    from ._stereoservo import _Controller, _Estimator, _SweepRow, _TomlValue
+    from ._stereoservo import _Controller, _Estimator, _TomlValue
 
 __all__ = [
     "EstimatorInput",
@@ -183,13 +182,6 @@ class SweepResult(list[Dict[str, Any]]):
         return list(self)
 
 
-def _rows(rows: List[_SweepRow]) -> List[Dict[str, Any]]:
-    """The library's rows of a sweep table, typed as it hands them over,
-    with NaN for a number it has none of (``None`` across the boundary, an
-    empty cell in the CSV)."""
-    return [{name: math.nan if value is None else value for name, value in row.items()} for row in rows]
-
-
 def sweep(
     scenario: Union[Scenario, str],
     vary: Dict[str, List[Any]],
@@ -229,7 +221,7 @@ def sweep(
     axes = list(vary.items())
     if executor is None and out is None:
         rows, summary = _core.sweep(sc, axes, seeds=seeds, jobs=jobs, measure=measure)
-        return SweepResult(_rows(rows), _rows(summary))
+        return SweepResult(rows, summary)
     points = _core.sweep_points(sc, axes, seeds=seeds, measure=measure)
     files: Optional[_core.SweepOutput] = None
     kept: List[Tuple[List[str], int]] = []
@@ -257,7 +249,7 @@ def sweep(
     else:
         # Without files nothing was kept: every point has run.
         rows, summary = _core.sweep_tables(axes, [row for row in done if row is not None])
-    return SweepResult(_rows(rows), _rows(summary))
+    return SweepResult(rows, summary)
 
 
 def _run_point(toml: str, label: str, measure: str) -> Tuple[str, float]:

@@ -22,9 +22,9 @@ _Vary = Sequence[Tuple[str, Sequence[_TomlValue]]]
 
 #: A cell of a sweep's row: an axis's value (an int, float or str as
 #: ``vary`` gave it; a bool or list as its text), the seed, a count or
-#: ``n`` (int), a measure (float), the status or signal (str); ``None``
-#: where a number is missing (the CSV's empty cell).
-_SweepCell = Union[int, float, str, None]
+#: ``n`` (int), a measure (float), the status or signal (str); NaN where
+#: a number is missing (the CSV's empty cell).
+_SweepCell = Union[int, float, str]
 
 #: One row of sweep.csv or sweep_summary.csv, its columns in order.
 _SweepRow = Dict[str, _SweepCell]

@@ -159,10 +159,10 @@ pub struct Kalman {
     /// Measurements the gate rejected, in all and in a row.
     pub rejected: usize,
     in_a_row: usize,
-    /// The velocity after the latest fusion, its time and the acceleration
-    /// its changes show (constant velocity only; see the module's
+    /// The acceleration the fused velocities' changes show, from the
+    /// second fusion on (constant velocity only; see the module's
     /// *Latency*).
-    acceleration: Option<(f64, Vector3<f64>, Vector3<f64>)>,
+    acceleration: Option<Vector3<f64>>,
     /// When the latest frame was taken, seen in it or not: the age a
     /// velocity is carried over is the time since.
     latest_frame: f64,
@@ -201,6 +201,12 @@ impl Kalman {
         let (t0, x, p) = self.state.as_ref()?;
         let (f, q) = transition(self.params.motion.order(), t - t0, self.noise_sigma());
         Some((&f * x, &f * p * f.transpose() + q))
+    }
+
+    /// The velocity of a state.
+    fn velocity_of(&self, x: &DVector<f64>) -> Vector3<f64> {
+        let k = self.params.motion.order();
+        Vector3::from_fn(|a, _| x[a * k + 1])
     }
 
     /// (position, velocity) and their 6 × 6 covariance from a state.
@@ -244,21 +250,15 @@ fn transition(order: usize, tau: f64, sigma: f64) -> (DMatrix<f64>, DMatrix<f64>
     (f, big_q)
 }
 
-/// The acceleration tracked from fused velocities: `v` fused at `t`, after
-/// `previous` (time, velocity, acceleration), its backward difference
-/// low-passed over [`LATENCY_ACCEL_TIME_S`].
-fn accelerated(
-    previous: Option<(f64, Vector3<f64>, Vector3<f64>)>,
-    t: f64,
-    v: Vector3<f64>,
-) -> (f64, Vector3<f64>, Vector3<f64>) {
+/// The acceleration tracked from fused velocities: `previous`, then the
+/// velocity changed by `dv` over `dt` since the fusion before, its
+/// backward difference low-passed over [`LATENCY_ACCEL_TIME_S`] (zero at
+/// the first difference).
+fn accelerated(previous: Option<Vector3<f64>>, dt: f64, dv: Vector3<f64>) -> Vector3<f64> {
     match previous {
-        Some((t0, v0, a0)) if t > t0 => {
-            let dt = t - t0;
-            (t, v, a0 + ((v - v0) / dt - a0) * (dt / (LATENCY_ACCEL_TIME_S + dt)))
-        }
-        Some(held) => held,
-        None => (t, v, Vector3::zeros()),
+        Some(a) if dt > 0.0 => a + (dv / dt - a) * (dt / (LATENCY_ACCEL_TIME_S + dt)),
+        Some(a) => a,
+        None => Vector3::zeros(),
     }
 }
 
@@ -332,7 +332,9 @@ impl Estimator for Kalman {
         let p = &i_kh * &p * i_kh.transpose() + &gain * r * gain.transpose();
         let x = x + gain * y;
         if self.params.motion == Motion::ConstantVelocity {
-            self.acceleration = Some(accelerated(self.acceleration, fix.t, Vector3::new(x[1], x[3], x[5])));
+            let (t0, x0, _) = self.state.as_ref().expect("a prediction comes from a state");
+            let dv = self.velocity_of(&x) - self.velocity_of(x0);
+            self.acceleration = Some(accelerated(self.acceleration, fix.t - t0, dv));
         }
         self.state = Some((fix.t, x, p));
     }
@@ -345,7 +347,7 @@ impl Estimator for Kalman {
         let (x, p) = self.predicted(t)?;
         let (mut position, mut velocity, covariance) = self.position_velocity(&x, &p);
         let age = t - self.latest_frame;
-        if let (Some((_, _, a)), true) = (self.acceleration, age > 0.0) {
+        if let Some(a) = self.acceleration.filter(|_| age > 0.0) {
             velocity += a * age;
             position += a * (0.5 * age * age);
         }

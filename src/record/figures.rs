@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::plots::{plot_error, png_figure};
 use crate::error::{Error, Result};
 use crate::model::hull::convex_hull;
 
@@ -96,10 +97,6 @@ impl Timeseries {
     }
 }
 
-fn err(path: &Path, e: impl std::fmt::Display) -> Error {
-    Error::io(path, std::io::Error::other(e.to_string()))
-}
-
 /// Writes `draw` as `<stem>.png` and `<stem>.svg` in `dir`.
 fn both(
     dir: &Path,
@@ -110,21 +107,12 @@ fn both(
     let size = (1000, 700);
     let png = dir.join(format!("{stem}.png"));
     let svg = dir.join(format!("{stem}.svg"));
-    super::draw_atomic(&png, |tmp| {
-        let mut rgb = vec![0; 3 * (size.0 * size.1) as usize];
-        {
-            let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| err(&png, e))?;
-            draw_png(&root)?;
-            root.present().map_err(|e| err(&png, e))?;
-        }
-        super::png::write_rgb_png(tmp, &rgb, size)
-    })?;
+    png_figure(&png, size, draw_png)?;
     super::draw_atomic(&svg, |tmp| {
         let root = SVGBackend::new(tmp, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| err(&svg, e))?;
+        root.fill(&WHITE).map_err(|e| plot_error(&svg, e))?;
         draw(&root)?;
-        root.present().map_err(|e| err(&svg, e))
+        root.present().map_err(|e| plot_error(&svg, e))
     })?;
     Ok(vec![png, svg])
 }
@@ -162,7 +150,7 @@ fn fig4<DB: DrawingBackend>(ts: &Timeseries, root: &DrawingArea<DB, Shift>, path
         .x_label_area_size(50)
         .y_label_area_size(70)
         .build_cartesian_2d(range(xs, 0.08), range(ys, 0.08))
-        .map_err(|e| err(path, e))?;
+        .map_err(|e| plot_error(path, e))?;
     chart
         .configure_mesh()
         .x_desc("x (m)")
@@ -170,7 +158,7 @@ fn fig4<DB: DrawingBackend>(ts: &Timeseries, root: &DrawingArea<DB, Shift>, path
         .label_style(("sans-serif", 18))
         .axis_desc_style(("sans-serif", 20))
         .draw()
-        .map_err(|e| err(path, e))?;
+        .map_err(|e| plot_error(path, e))?;
     let last = ts.t.len().saturating_sub(1);
     for (k, style) in [(0usize, BLACK.mix(0.45).stroke_width(2)), (last, BLACK.stroke_width(2))] {
         let pts: Vec<nalgebra::Vector2<f64>> = ts
@@ -184,10 +172,10 @@ fn fig4<DB: DrawingBackend>(ts: &Timeseries, root: &DrawingArea<DB, Shift>, path
         }
         chart
             .draw_series(std::iter::once(PathElement::new(hull, style)))
-            .map_err(|e| err(path, e))?;
+            .map_err(|e| plot_error(path, e))?;
         chart
             .draw_series(pts.iter().map(|p| Circle::new((p[0], p[1]), 6, BLACK.filled())))
-            .map_err(|e| err(path, e))?;
+            .map_err(|e| plot_error(path, e))?;
     }
     for (i, id) in ts.followers.iter().enumerate() {
         let c = TAB10[i % TAB10.len()];
@@ -197,7 +185,7 @@ fn fig4<DB: DrawingBackend>(ts: &Timeseries, root: &DrawingArea<DB, Shift>, path
                 x.iter().zip(y).map(|(a, b)| (*a, *b)),
                 c.stroke_width(2),
             ))
-            .map_err(|e| err(path, e))?
+            .map_err(|e| plot_error(path, e))?
             .label(id.as_str())
             .legend(move |(px, py)| PathElement::new(vec![(px, py), (px + 24, py)], c.stroke_width(3)));
         // Squares: hollow at the start, filled at the end (the paper's).
@@ -208,7 +196,7 @@ fn fig4<DB: DrawingBackend>(ts: &Timeseries, root: &DrawingArea<DB, Shift>, path
                     .draw_series(std::iter::once(
                         EmptyElement::at((x[k], y[k])) + Rectangle::new([(-6, -6), (6, 6)], s),
                     ))
-                    .map_err(|e| err(path, e))?;
+                    .map_err(|e| plot_error(path, e))?;
             }
         }
     }
@@ -219,7 +207,7 @@ fn fig4<DB: DrawingBackend>(ts: &Timeseries, root: &DrawingArea<DB, Shift>, path
         .border_style(BLACK)
         .background_style(WHITE.mix(0.85))
         .draw()
-        .map_err(|e| err(path, e))?;
+        .map_err(|e| plot_error(path, e))?;
     Ok(())
 }
 
@@ -236,7 +224,7 @@ fn time_panels<DB: DrawingBackend>(
 ) -> Result<()> {
     let (top, body) = root.split_vertically(44);
     top.draw(&Text::new(title, (20, 10), ("sans-serif", 26)))
-        .map_err(|e| err(path, e))?;
+        .map_err(|e| plot_error(path, e))?;
     let areas = body.split_evenly((panels.len(), 1));
     let t_range = range(ts.t.iter().copied(), 0.0);
     for (area, (suffix, y_label)) in areas.iter().zip(panels) {
@@ -258,7 +246,7 @@ fn time_panels<DB: DrawingBackend>(
             .x_label_area_size(40)
             .y_label_area_size(70)
             .build_cartesian_2d(t_range.clone(), range(values, 0.05))
-            .map_err(|e| err(path, e))?;
+            .map_err(|e| plot_error(path, e))?;
         chart
             .configure_mesh()
             .x_desc("t (s)")
@@ -266,7 +254,7 @@ fn time_panels<DB: DrawingBackend>(
             .label_style(("sans-serif", 16))
             .axis_desc_style(("sans-serif", 18))
             .draw()
-            .map_err(|e| err(path, e))?;
+            .map_err(|e| plot_error(path, e))?;
         if let Some(l) = limit {
             for level in [-l, l] {
                 chart
@@ -276,7 +264,7 @@ fn time_panels<DB: DrawingBackend>(
                         6,
                         BLACK.stroke_width(1),
                     ))
-                    .map_err(|e| err(path, e))?;
+                    .map_err(|e| plot_error(path, e))?;
             }
         }
         for (i, id) in ts.followers.iter().enumerate() {
@@ -291,7 +279,7 @@ fn time_panels<DB: DrawingBackend>(
                 };
                 let series = chart
                     .draw_series(LineSeries::new(points, style))
-                    .map_err(|e| err(path, e))?;
+                    .map_err(|e| plot_error(path, e))?;
                 if k == 0 {
                     series
                         .label(id.as_str())
@@ -306,7 +294,7 @@ fn time_panels<DB: DrawingBackend>(
             .border_style(BLACK)
             .background_style(WHITE.mix(0.85))
             .draw()
-            .map_err(|e| err(path, e))?;
+            .map_err(|e| plot_error(path, e))?;
     }
     Ok(())
 }

@@ -4,6 +4,7 @@
 use std::path::Path;
 use std::sync::Once;
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::{Error, Result};
@@ -17,8 +18,29 @@ pub fn register_fonts() {
     });
 }
 
-fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
+/// A drawing error, as an error writing `path`.
+pub(super) fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::io(path, std::io::Error::other(e.to_string()))
+}
+
+/// Writes a `size` figure as a PNG at `path` (atomically): drawn by `draw`
+/// on white in memory, then encoded by the `image` crate the PNG frames
+/// use (plotters' own encoder would build a second, older one).
+pub(super) fn png_figure(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> Result<()>,
+) -> Result<()> {
+    super::draw_atomic(path, |tmp| {
+        let mut rgb = vec![0; 3 * (size.0 * size.1) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+            root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
+            draw(&root)?;
+            root.present().map_err(|e| plot_error(path, e))?;
+        }
+        super::png::write_rgb_png(tmp, &rgb, size)
+    })
 }
 
 /// A statistic of runs at one point of the x axis: a centre (the mean,
@@ -74,11 +96,7 @@ const TAB10: [RGBColor; 10] = [
 /// not joined (categories have no order a line between them would mean).
 pub fn spread_figure(path: &Path, x_label: &str, ticks: Option<&[String]>, panels: &[Panel]) -> Result<()> {
     register_fonts();
-    let size = (560 * panels.len() as u32, 440);
-    super::draw_atomic(path, |tmp| {
-        let mut rgb = vec![0; 3 * (size.0 * size.1) as usize];
-        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
+    png_figure(path, (560 * panels.len() as u32, 440), |root| {
         let areas = root.split_evenly((1, panels.len()));
         for (area, panel) in areas.iter().zip(panels) {
             let spreads = || panel.series.iter().flat_map(|s| &s.spreads);
@@ -194,9 +212,6 @@ pub fn spread_figure(path: &Path, x_label: &str, ticks: Option<&[String]>, panel
                 .draw()
                 .map_err(|e| plot_error(path, e))?;
         }
-        root.present().map_err(|e| plot_error(path, e))?;
-        drop(areas);
-        drop(root);
-        super::png::write_rgb_png(tmp, &rgb, size)
+        Ok(())
     })
 }

@@ -64,6 +64,11 @@ struct InstanceBuffer {
     all: Vec<Instance>,
 }
 
+/// The instances of `all` at `which`, as a group to push.
+fn picked<'a>(all: &'a [Instance], which: &'a [usize]) -> impl Iterator<Item = Instance> + 'a {
+    which.iter().map(|&i| all[i])
+}
+
 impl InstanceBuffer {
     fn push(&mut self, group: impl IntoIterator<Item = Instance>) -> Range<u32> {
         let start = self.all.len() as u32;
@@ -91,7 +96,6 @@ impl Renderer {
     ) -> Vec<Option<ViewGroups>> {
         let mut buffer = InstanceBuffer::default();
         let mut every: Option<Groups> = None;
-        let picked = |all: &[Instance], which: &[usize]| which.iter().map(|&i| all[i]).collect::<Vec<_>>();
         let mut layout = Vec::with_capacity(passes.len());
         for (pass, spec) in passes.iter().zip(views) {
             let Some(pass) = pass else {

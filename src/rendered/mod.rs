@@ -128,12 +128,6 @@ impl Rendered {
         &self.blobs
     }
 
-    /// What region-of-interest tracking rendered so far (`None` with
-    /// `[render] roi = false`).
-    pub fn roi_counts(&self) -> Option<RoiCounts> {
-        self.roi.counts()
-    }
-
     /// Waits for a frame's readout, finds its blobs, and renders again
     /// whole the views whose windows did not settle them.
     fn finish_readout(&mut self, scenario: &Scenario, frame: InFlight) -> Result<WorldSnapshot> {

@@ -20,7 +20,7 @@ use crate::sim::{self, Analytic, Discard, Measurement, RunReport};
 
 pub use journal::{RowLog, StartedWith, SweepFiles};
 pub use plot::plot;
-pub use stats::{MetricStats, PointSummary, summarise, summary_csv};
+pub use stats::{MetricStats, PointSummary, summarise, summary_columns, summary_csv};
 pub use table::{SIGNAL_COLUMN, WALL_COLUMN, merge, read_csv, to_csv};
 
 /// One axis of a sweep: a dotted scenario key and the values it takes, as

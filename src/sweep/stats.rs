@@ -28,6 +28,15 @@ pub struct MetricStats {
 }
 
 impl MetricStats {
+    /// The statistics' names, the suffixes of sweep_summary.csv's columns
+    /// (`M_mean`, …), in the order of [`MetricStats::values`].
+    pub const NAMES: [&'static str; 4] = ["mean", "std", "ci95_low", "ci95_high"];
+
+    /// The statistics in the order of [`MetricStats::NAMES`].
+    pub fn values(&self) -> [f64; 4] {
+        [self.mean, self.std, self.ci95[0], self.ci95[1]]
+    }
+
     /// The statistics of `values`, NaN throughout if any is missing.
     pub fn of(values: &[f64]) -> Self {
         let none = Self {
@@ -118,7 +127,7 @@ pub fn summary_csv(keys: &[String], points: &[PointSummary]) -> String {
     let mut header: Vec<String> = keys.iter().map(|k| quoted(k)).collect();
     header.push("n".into());
     for name in summary_columns() {
-        for stat in ["mean", "std", "ci95_low", "ci95_high"] {
+        for stat in MetricStats::NAMES {
             header.push(format!("{name}_{stat}"));
         }
     }
@@ -128,7 +137,7 @@ pub fn summary_csv(keys: &[String], points: &[PointSummary]) -> String {
         let mut cells: Vec<String> = p.values.iter().map(|v| quoted(v)).collect();
         cells.push(p.n.to_string());
         for m in &p.metrics {
-            cells.extend([num(m.mean), num(m.std), num(m.ci95[0]), num(m.ci95[1])]);
+            cells.extend(m.values().map(num));
         }
         let _ = writeln!(s, "{}", cells.join(","));
     }

@@ -168,23 +168,13 @@ fn parser_keys() -> BTreeSet<String> {
     })
     .expect("the probe answers every request");
     let all = found.into_inner();
-    let tables: BTreeSet<&str> = [
-        "arm",
-        "camera",
-        "marker",
-        "plant",
-        "controller",
-        "noise",
-        "render",
-        "metrics",
-        "estimator",
-        "leader",
-        "follower",
-        "edge",
-    ]
-    .into();
+    // A table is a key that others lie under.
+    let is_table = |k: &str| {
+        all.iter()
+            .any(|o| o.len() > k.len() && o.starts_with(k) && o.as_bytes()[k.len()] == b'.')
+    };
     all.iter()
-        .filter(|k| !k.contains('\u{0}') && !tables.contains(k.as_str()))
+        .filter(|k| !k.contains('\u{0}') && !is_table(k))
         .map(|k| {
             let mut parts: Vec<&str> = k.split('.').collect();
             if matches!(parts[0], "leader" | "follower" | "edge") {
