@@ -4,23 +4,29 @@
 //! nor the renderer: a rendered measurement is one implementation of the
 //! trait, in a layer above (`crate::rendered`).
 //!
-//! One control step is made of named stages, in this order:
-//! 1. `camera_frame` — when a frame is due: snapshot the world, ask the
-//!    measurement what every follower sees, pass it through the sensor
-//!    models (frame drops, latency), update each follower's neighbour
-//!    tracks and its target point (6)–(7) ([`tracker`]);
-//! 2. `predict_targets` — between frames, hold the target features or
-//!    integrate (10), as the scenario says;
-//! 3. `control` — every follower's law, known only through the
-//!    [`crate::control::Controller`] trait, and its command through the
-//!    actuators' limits (each follower's state, law and report in
+//! One control step is made of named stages, in this order (the loop,
+//! `steps`, and the last stage are here; the others each in a module of
+//! their own):
+//! 1. `camera_frame` ([`camera`]) — when a frame is due: snapshot the
+//!    world, ask the measurement what every follower sees, pass it through
+//!    the sensor models (frame drops, latency), update each follower's
+//!    neighbour tracks and its target point (6)–(7) ([`tracker`]);
+//! 2. `predict_targets` ([`camera`]) — between frames, hold the target
+//!    features or integrate (10), as the scenario says;
+//! 3. `control` ([`command`]) — every follower's law, known only through
+//!    the [`crate::control::Controller`] trait, and its command through
+//!    the actuators' limits (each follower's state, law and report in
 //!    [`follower`]);
-//! 4. `bookkeeping` — containment, hull and Theorem 1 statistics
-//!    ([`stats`]; at camera frames the steady-state ones over the
-//!    scenario's window from the ground truth, [`steady`]);
+//! 4. `bookkeeping` ([`bookkeeping`]) — containment, hull and Theorem 1
+//!    statistics ([`stats`]; at camera frames the steady-state ones over
+//!    the scenario's window from the ground truth, [`steady`]), and the
+//!    report at the end;
 //! 5. `integrate` — one RK4 step of every true plant.
 
 mod analytic;
+mod bookkeeping;
+mod camera;
+mod command;
 mod estimation;
 mod follower;
 mod measurement;
@@ -45,21 +51,16 @@ use std::collections::VecDeque;
 use std::time::Instant;
 
 use nalgebra::{Vector2, Vector3};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::control::{Actuation, Controller, ModelError, Observation, Reference, TargetFeedback};
+use crate::control::Controller;
 use crate::error::{Error, Result};
-use crate::model::dynamics::{NominalDynamics, Plant, actuate};
-use crate::model::hull::{convex_hull, hull_contains};
-use crate::model::kinematics;
-use crate::model::stereo::{image_jacobian, object_jacobian, robot_jacobian};
-use crate::scenario::{BetweenFrames, Desired, Feedback, Scenario};
+use crate::model::dynamics::{NominalDynamics, Plant};
+use crate::scenario::Scenario;
 use crate::world::{PeakSpeeds, WorldSnapshot};
-use follower::{Applied, FollowerRun};
+use follower::FollowerRun;
 use metrics::{Crossings, Separation};
-use stats::{Gains, StepRecord};
-use steady::FrameRecord;
 use truth::FrameTruth;
 
 /// Faults the tests inject into a run to see that each ends as it should
@@ -318,328 +319,6 @@ impl<'s> Simulation<'s> {
         self.scenario.leaders().iter().map(|l| l.trajectory.tip(t)).collect()
     }
 
-    fn snapshot(&mut self, t: f64) -> WorldSnapshot {
-        let sc = self.scenario;
-        for (l, q) in sc.leaders().iter().zip(self.leader_q.iter_mut()) {
-            // The trajectory was checked against the arm's reach at
-            // validation; between those samples keep the last solution.
-            if let Ok(new_q) = l.trajectory.joint_angles(sc.arm(), t) {
-                *q = new_q;
-            }
-        }
-        let followers: Vec<_> = self.followers.iter().map(|f| (f.q, f.qdot)).collect();
-        let mut world = WorldSnapshot::new(sc, t, &followers, &self.leader_q);
-        // The interval since the last frame ends here, and the next one
-        // starts here.
-        let m = self.followers.len();
-        for (robot, peak) in world.robots.iter_mut().zip(self.peak_speeds.iter_mut()) {
-            let now = robot.peak;
-            robot.peak = peak.max(now);
-            *peak = now;
-        }
-        for (robot, l) in world.robots[m..].iter_mut().zip(sc.leaders()) {
-            robot.peak = PeakSpeeds::leader(&l.trajectory, self.last_frame_t, t);
-        }
-        self.last_frame_t = t;
-        world
-    }
-
-    /// Folds the followers' speeds now into their peaks since the last
-    /// frame.
-    fn track_peak_speeds(&mut self) {
-        let arm = self.scenario.arm();
-        for (f, peak) in self.followers.iter().zip(self.peak_speeds.iter_mut()) {
-            *peak = peak.max(PeakSpeeds::follower(arm, &f.q, &f.qdot));
-        }
-    }
-
-    /// Stage 1: measure, apply frame drops and latency, update tracks and
-    /// target points.
-    ///
-    /// With `latency_frames` = L ≥ 1 the frame taken now is needed only L
-    /// frames later, so (when `[render] pipelined`) it stays in flight,
-    /// drawing on the GPU while the loop runs on, and is collected at the
-    /// next frame; the frame used now is the one taken L frames ago either
-    /// way.
-    fn camera_frame(&mut self, t: f64, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<()> {
-        let sc = self.scenario;
-        let latency = sc.noise().latency_frames as usize;
-        let max = measurement.max_in_flight().max(1);
-        let keep = if sc.render().pipelined { latency.min(max - 1) } else { 0 };
-        while measurement.in_flight() >= max {
-            self.collect_frame(measurement, sink)?;
-        }
-        let world = self.snapshot(t);
-        for (i, e) in self.true_e.iter_mut().enumerate() {
-            *e = world.true_image_error(sc, i);
-        }
-        if sc.logs_estimates() {
-            self.truth_now = Some(FrameTruth::of(sc, &world));
-        }
-        measurement.submit(sc, world)?;
-        while measurement.in_flight() > keep {
-            self.collect_frame(measurement, sink)?;
-        }
-        if self.pending.len() + measurement.in_flight() <= latency {
-            return Ok(());
-        }
-        let (set, truth) = self
-            .pending
-            .pop_front()
-            .expect("the frame taken L frames ago is collected");
-        let drop_prob = sc.noise().drop_prob;
-        for (i, f) in self.followers.iter_mut().enumerate() {
-            if drop_prob > 0.0 && self.drop_rng.random::<f64>() < drop_prob {
-                f.tracker.frame_dropped();
-                self.events.push(Event {
-                    t,
-                    follower: sc.followers()[i].id.clone(),
-                    kind: EventKind::FrameDropped,
-                    detail: format!("frame of t = {:.3} s lost", set.t),
-                });
-                continue;
-            }
-            let seen_truth = truth.as_ref().map(|tr| tr.neighbours[i].as_slice());
-            let pose_now = kinematics::left_camera_pose(sc.arm(), sc.mount(), &sc.followers()[i].base, &f.q);
-            f.tracker.update(
-                sc,
-                i,
-                t,
-                set.t,
-                &set.followers[i],
-                seen_truth,
-                &set.cameras[i],
-                &pose_now,
-                &mut self.events,
-            );
-            if let Some(tr) = &truth {
-                f.set_point.set_true(tr.own[i]);
-            }
-            let detail = match f.set_point.update(set.own[i].as_ref()) {
-                setpoint::Taught::No => None,
-                setpoint::Taught::First => Some(format!(
-                    "from the own marker's first measurement (then the median of its first {} frames)",
-                    f.set_point.frames()
-                )),
-                setpoint::Taught::Again { moved_px } => Some(format!(
-                    "again: the median of the own marker's view moved by {moved_px:.2} px for two blocks of {} frames",
-                    f.set_point.frames()
-                )),
-            };
-            if let Some(detail) = detail {
-                let m_d = f.set_point.m_d();
-                self.events.push(Event {
-                    t,
-                    follower: sc.followers()[i].id.clone(),
-                    kind: EventKind::SetPointTaught,
-                    detail: format!("m_d = ({:.3}, {:.3}, {:.3}) px {detail}", m_d[0], m_d[1], m_d[2]),
-                });
-            }
-        }
-        Ok(())
-    }
-
-    /// Collects the oldest frame in flight: hands it to the sink and queues
-    /// its measurements for the latency model.
-    fn collect_frame(&mut self, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<()> {
-        let Measured { world, set } = measurement
-            .collect(self.scenario)?
-            .expect("collect_frame with a frame in flight");
-        sink.camera_frame(self.camera_frames, &world, &set, measurement.images())?;
-        self.camera_frames += 1;
-        let sc = self.scenario;
-        let wanted = sc.feedback() == Feedback::True
-            || sc.desired() == Desired::True
-            || self.followers.iter().any(|f| f.tracker.needs_truth());
-        let truth = wanted.then(|| FrameTruth::of(sc, &world));
-        self.pending.push_back((set, truth));
-        Ok(())
-    }
-
-    /// Stage 2: between frames, hold or predict the target features.
-    fn predict_targets(&mut self) {
-        let sc = self.scenario;
-        if sc.between_frames() != BetweenFrames::Predict {
-            return;
-        }
-        let stereo = sc.controller_stereo();
-        for f in &mut self.followers {
-            let q = f.q;
-            if let Some(target) = f.tracker.target_mut() {
-                let j = robot_jacobian(
-                    &image_jacobian(&stereo, &target.m),
-                    &kinematics::camera_twist_jacobian(sc.arm(), sc.mount(), &q),
-                );
-                let mdot = j * f.qdot + object_jacobian(&stereo, &target.m) * target.velocity;
-                target.m += mdot * sc.dt();
-            }
-        }
-    }
-
-    /// Stage 3: every follower's law, given what the follower has
-    /// ([`Observation`]); its command through the actuators' limits.
-    fn control(&mut self, t: f64, new_frame: bool) -> Result<()> {
-        let sc = self.scenario;
-        let stereo = sc.controller_stereo();
-        let (plant, model) = (&self.plant, &self.model);
-        for (i, f) in self.followers.iter_mut().enumerate() {
-            let feedback = f.tracker.target().map(|target| TargetFeedback {
-                m: target.m,
-                robot_jacobian: robot_jacobian(
-                    &image_jacobian(&stereo, &target.m),
-                    &kinematics::camera_twist_jacobian(sc.arm(), sc.mount(), &f.q),
-                ),
-                object_jacobian: object_jacobian(&stereo, &target.m),
-                target_velocity: target.velocity,
-            });
-            let m_d = f.set_point.m_d();
-            let (q, qdot) = (f.q, f.qdot);
-            let omega = |qdot_r: &Vector2<f64>, qddot_r: &Vector2<f64>| {
-                model_error(plant, model, t, &q, &qdot, qdot_r, qddot_r)
-            };
-            let obs = Observation {
-                t,
-                dt: sc.dt(),
-                q,
-                qdot,
-                m_d,
-                target: feedback.as_ref(),
-                model,
-                new_frame,
-                neighbours: f.tracker.views(),
-                model_error: f.controller.needs_model_error().then_some(&omega as ModelError),
-            };
-            let id = &sc.followers()[i].id;
-            let controller = &mut f.controller;
-            let command =
-                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| controller.step(&obs))).map_err(|panic| {
-                    law_failed(
-                        id,
-                        t,
-                        f.controller.law(),
-                        format!("the law panicked: {}", panic_text(&panic)),
-                    )
-                })?;
-            let (mut tau, joint_velocity) = match command.actuation {
-                Actuation::Torque(tau) => (tau, None),
-                Actuation::JointVelocity(v) => (Vector2::zeros(), Some(v)),
-            };
-            if i == 0 && self.faults.nan_torque_at.is_some_and(|at| t >= at) {
-                tau[0] = f64::NAN;
-            }
-            if !tau.iter().all(|v| v.is_finite()) {
-                return Err(law_failed(
-                    id,
-                    t,
-                    f.controller.law(),
-                    format!("torque τ is not finite ({:?})", tau.as_slice()),
-                ));
-            }
-            if let Some(v) = joint_velocity.filter(|v| !v.iter().all(|x| x.is_finite())) {
-                return Err(law_failed(
-                    id,
-                    t,
-                    f.controller.law(),
-                    format!("joint rates q̇ are not finite ({:?})", v.as_slice()),
-                ));
-            }
-            // What the actuators give of it: the plant gets, and the logs
-            // show, the limited torque.
-            if joint_velocity.is_none() {
-                let last = f.applied.as_ref().map(|last| last.tau);
-                let (limited, saturated) = actuate(sc.plant(), &tau, last.as_ref(), sc.dt());
-                tau = limited;
-                if saturated {
-                    if f.stats.saturated_steps == 0 {
-                        self.events.push(Event {
-                            t,
-                            follower: id.clone(),
-                            kind: EventKind::TorqueSaturated,
-                            detail:
-                                "the commanded torque exceeds the actuators' limit (torque_limit, torque_rate_limit)"
-                                    .into(),
-                        });
-                    }
-                    f.stats.saturated_steps += 1;
-                }
-            }
-            let (damped, s_min) = command.servo.map_or((false, f64::NAN), |r| (r.damped, r.s_min));
-            if damped != f.was_damped {
-                self.events.push(Event {
-                    t,
-                    follower: id.clone(),
-                    kind: if damped {
-                        EventKind::DampingOn
-                    } else {
-                        EventKind::DampingOff
-                    },
-                    detail: format!("smallest singular value of J_i = {s_min:.3} px/rad"),
-                });
-                f.was_damped = damped;
-            }
-            if command.weights_bounded {
-                if f.stats.bounded_steps == 0 {
-                    self.events.push(Event {
-                        t,
-                        follower: id.clone(),
-                        kind: EventKind::WeightBound,
-                        detail: format!(
-                            "‖Ŵ‖ reached its bound {} (rbf_weight_bound): adaptation projected from now on",
-                            sc.controller().rbf.weight_bound
-                        ),
-                    });
-                }
-                f.stats.bounded_steps += 1;
-            }
-            f.applied = Some(Applied {
-                tau,
-                joint_velocity,
-                servo: command.servo,
-            });
-        }
-        Ok(())
-    }
-
-    /// Stage 4: statistics (image error, hull membership, Theorem 1).
-    fn bookkeeping(&mut self, t: f64, step: usize) {
-        let sc = self.scenario;
-        let hull = convex_hull(&self.leader_tips(t));
-        let gains = Gains {
-            kv: sc.controller().kv,
-            gamma: sc.controller().gamma,
-            eta: sc.controller().rbf.eta,
-            dt: sc.dt(),
-        };
-        let last_half = step >= sc.control_steps() / 2;
-        for (spec, f) in sc.followers().iter().zip(self.followers.iter_mut()) {
-            let applied = f.applied.as_ref().expect("control ran this step");
-            let tip = kinematics::tip(sc.arm(), &spec.base, &f.q);
-            let servo = applied.servo.unwrap_or_else(Reference::none);
-            let omega = model_error(
-                &self.plant,
-                &self.model,
-                t,
-                &f.q,
-                &f.qdot,
-                &servo.qdot_r,
-                &servo.qddot_r,
-            );
-            let s = servo.s;
-            let record = StepRecord {
-                image_error: f.tracker.target().map(|target| (f.set_point.m_d() - target.m).norm()),
-                last_half,
-                damped: servo.damped,
-                inside_hull: hull_contains(&hull, &tip),
-                s,
-                s_m_s: (s.transpose() * self.plant.mass_matrix(&f.q) * s)[0],
-                omega,
-                weight_norm2: f.controller.weight_norm().powi(2),
-                tau: applied.tau,
-            };
-            f.stats.record(step, &record, &gains);
-        }
-    }
-
     /// Stage 5: one RK4 step of every true plant, τ held.
     fn integrate(&mut self, t: f64) -> Result<()> {
         let sc = self.scenario;
@@ -658,165 +337,6 @@ impl<'s> Simulation<'s> {
         }
         Ok(())
     }
-
-    /// At a camera frame: every follower's estimates against their truth
-    /// and its steady-state statistics, and every robot's tip into the
-    /// closest-approach and path-crossing metrics. Returns the leaders'
-    /// tips and the followers' containment targets then.
-    fn frame_metrics(&mut self, t: f64) -> (Vec<Vector2<f64>>, Vec<Vector2<f64>>) {
-        let sc = self.scenario;
-        let followers: Vec<Vector2<f64>> = sc
-            .followers()
-            .iter()
-            .zip(&self.followers)
-            .map(|(spec, f)| kinematics::tip(sc.arm(), &spec.base, &f.q))
-            .collect();
-        if let Some(truth) = &self.truth_now {
-            for (f, truth) in self.followers.iter_mut().zip(&truth.neighbours) {
-                let nan = Vector3::repeat(f64::NAN);
-                f.estimates = f
-                    .tracker
-                    .estimates()
-                    .zip(truth)
-                    .map(|((neighbour, e), tr)| EstimateSample {
-                        neighbour,
-                        position: e.map_or(nan, |e| e.position_world),
-                        velocity: e.map_or(nan, |e| e.velocity_world),
-                        covariance: e.and_then(|e| e.covariance),
-                        true_position: tr.position,
-                        true_velocity: tr.velocity,
-                    })
-                    .collect();
-                f.estimation.record(&f.estimates);
-            }
-        }
-        let leader_tips = self.leader_tips(t);
-        let hull = convex_hull(&leader_tips);
-        let targets = sc.graph().containment_targets(&leader_tips);
-        for (((f, tip), target), true_e) in self
-            .followers
-            .iter_mut()
-            .zip(&followers)
-            .zip(&targets)
-            .zip(&self.true_e)
-        {
-            f.steady.record(&FrameRecord {
-                t,
-                containment_error: (tip - target).norm(),
-                inside_hull: hull_contains(&hull, tip),
-                true_image_error: true_e.norm(),
-                measured_image_error: f.tracker.target().map(|target| (f.set_point.m_d() - target.m).norm()),
-            });
-        }
-        self.crossings.frame(t, &followers);
-        let mut tips = followers;
-        tips.extend(&leader_tips);
-        self.separation.frame(t, &tips, sc.followers().len());
-        (leader_tips, targets)
-    }
-
-    /// The time series' row at `t`, with the leaders' tips and the
-    /// followers' containment targets then.
-    fn sample(
-        &self,
-        t: f64,
-        leader_tips: &[Vector2<f64>],
-        targets: &[Vector2<f64>],
-        sink: &mut dyn SampleSink,
-    ) -> Result<()> {
-        let sc = self.scenario;
-        let followers: Vec<FollowerSample> = sc
-            .followers()
-            .iter()
-            .zip(&self.followers)
-            .zip(targets)
-            .zip(&self.true_e)
-            .map(|(((spec, f), target), true_e)| f.sample(sc, spec, target, *true_e))
-            .collect();
-        sink.sample(&Sample {
-            t,
-            followers: &followers,
-            leader_tips,
-        })
-    }
-
-    fn report(mut self, measurement: &dyn Measurement, wall_s: f64) -> RunReport {
-        let sc = self.scenario;
-        let t_end = self.steps_done as f64 * sc.dt();
-        let final_world = self.snapshot(t_end);
-        let leader_tips = self.leader_tips(t_end);
-        let targets = sc.graph().containment_targets(&leader_tips);
-        let departures = stats::theorem_1_departures(sc, measurement.name());
-        let followers = self
-            .followers
-            .iter()
-            .zip(&targets)
-            .enumerate()
-            .map(|(i, (f, target))| f.report(sc, i, target, t_end, &self.separation, &self.crossings, &departures))
-            .collect();
-        RunReport {
-            followers,
-            events: self.events,
-            timing: Timing {
-                wall_s,
-                control_steps: self.steps_done,
-                camera_frames: self.camera_frames,
-                frames_rendered: measurement.frames_rendered(),
-                realtime_factor: if wall_s > 0.0 { t_end / wall_s } else { f64::INFINITY },
-            },
-            adapter: measurement.adapter(),
-            roi: measurement.roi(),
-            measure: measurement.name(),
-            ended_at_s: t_end,
-            metrics_window_s: self
-                .followers
-                .first()
-                .map_or(sc.metrics_window(), |f| f.steady.window_reached(t_end)),
-            final_world,
-            min_marker_distance: self.separation.overall().map(|a| PairApproach {
-                robots: a.robots.map(|r| sc.robot_id(r).to_string()),
-                distance_m: a.distance,
-                t_s: a.t,
-            }),
-            path_crossings: self.crossings.found().len(),
-        }
-    }
-}
-
-/// ω of Theorem 1 for follower state (q, q̇) at time t and a given q̇_r,
-/// q̈_r: (M − M̂) q̈_r + (C − Ĉ) q̇_r + (G − Ĝ) + d + τ_d.
-fn model_error(
-    plant: &Plant,
-    model: &NominalDynamics,
-    t: f64,
-    q: &Vector2<f64>,
-    qdot: &Vector2<f64>,
-    qdot_r: &Vector2<f64>,
-    qddot_r: &Vector2<f64>,
-) -> Vector2<f64> {
-    (plant.mass_matrix(q) - model.mass_matrix(q)) * qddot_r
-        + (plant.coriolis(q, qdot) - model.coriolis(q, qdot)) * qdot_r
-        + (plant.gravity(q) - model.gravity(q))
-        + plant.friction(qdot)
-        + plant.disturbance(t)
-}
-
-fn law_failed(robot: &str, t: f64, law: &str, what: String) -> Error {
-    Error::LawFailed {
-        robot: robot.into(),
-        t,
-        law: law.into(),
-        what,
-    }
-}
-
-/// The message a panic carried, if it was a string.
-fn panic_text(panic: &Box<dyn std::any::Any + Send>) -> String {
-    panic
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| panic.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "(no message)".into())
 }
 
 fn check_finite(robot: &str, t: f64, quantity: &'static str, values: &[f64]) -> Result<()> {
