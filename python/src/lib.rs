@@ -13,6 +13,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 use stereoservo::job::{MeasureKind, Plugins, RunJob, run_job_with};
+use stereoservo::model::control::Law;
 use stereoservo::scenario::Override;
 use stereoservo::sweep::{Axis, MetricKind, MetricStats, SIGNAL_COLUMN, SweepRow, SweepSpec, WALL_COLUMN, run_sweep};
 
@@ -35,6 +36,15 @@ fn measure_kind(name: &str) -> PyResult<MeasureKind> {
 #[pyfunction]
 fn check_measure(measure: &str) -> PyResult<()> {
     measure_kind(measure).map(|_| ())
+}
+
+/// The gains a tuning of `law` searches, declared beside the gains
+/// (`Law::search_space`): (`--set` key, low, high), each drawn
+/// log-uniformly. An unknown law is a `ValueError` naming the laws.
+#[pyfunction]
+fn search_space(law: &str) -> PyResult<Vec<(&'static str, f64, f64)>> {
+    let law: Law = law.parse().map_err(PyValueError::new_err)?;
+    Ok(law.search_space().iter().map(|g| (g.key, g.low, g.high)).collect())
 }
 
 /// A validated scenario (immutable: `with_set` gives a new one).
@@ -117,6 +127,29 @@ impl PyScenario {
             .map_err(to_py)
     }
 
+    /// The scenario with `--set KEY=VALUE` arguments applied, as the
+    /// command line takes them (the value's text a TOML literal, a bare
+    /// word a string; a bad one raises `ValueError` with the command
+    /// line's message).
+    fn with_set_args(&self, args: Vec<String>) -> PyResult<Self> {
+        let overrides = args
+            .iter()
+            .map(|a| Override::parse_set(a).map_err(to_py))
+            .collect::<PyResult<Vec<_>>>()?;
+        self.inner
+            .with_overrides(&overrides)
+            .map(|inner| Self { inner })
+            .map_err(to_py)
+    }
+
+    /// The values in this scenario of the gains a tuning of `law`
+    /// searches (`search_space(law)`'s keys → value).
+    fn gains(&self, law: &str) -> PyResult<Vec<(&'static str, f64)>> {
+        let law: Law = law.parse().map_err(PyValueError::new_err)?;
+        let params = self.inner.controller();
+        Ok(law.search_space().iter().map(|g| (g.key, (g.value)(params))).collect())
+    }
+
     /// The TOML text of the scenario (with every `with_set` applied).
     fn to_toml(&self) -> &str {
         self.inner.to_toml()
@@ -147,6 +180,13 @@ impl PyScenario {
     #[getter]
     fn torque_limit(&self) -> Option<f64> {
         self.inner.plant().torque_limit
+    }
+
+    /// `[metrics] window` resolved against the duration: (t0, t1), s.
+    #[getter]
+    fn metrics_window(&self) -> (f64, f64) {
+        let [t0, t1] = self.inner.metrics_window();
+        (t0, t1)
     }
 
     /// The leaders' ids.
@@ -1209,6 +1249,9 @@ fn _stereoservo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEpisode>()?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(check_measure, m)?)?;
+    m.add_function(wrap_pyfunction!(search_space, m)?)?;
+    // The built-in laws' names, in `Law::ALL`'s order.
+    m.add("LAWS", PyTuple::new(m.py(), Law::ALL.iter().map(|l| l.name()))?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_points, m)?)?;

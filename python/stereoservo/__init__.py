@@ -21,8 +21,9 @@ from typing import TYPE_CHECKING, Any, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
-from ._stereoservo import EstimatorInput, Observation, Scenario, __version__
+from ._stereoservo import LAWS, EstimatorInput, Observation, Scenario, __version__, search_space
 from . import _stereoservo as _core
+from ._tune import DEFAULT_TORQUE_LIMIT_NM, DEFAULT_TORQUE_VARIATION_LIMIT_NM_PER_S, TuneResult, tune
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
     from ._stereoservo import _Controller, _Estimator, _TomlValue
 
 __all__ = [
+    "LAWS",
     "EstimatorInput",
     "Observation",
     "Scenario",
@@ -40,6 +42,11 @@ __all__ = [
     "run",
     "render",
     "sweep",
+    "search_space",
+    "tune",
+    "TuneResult",
+    "DEFAULT_TORQUE_LIMIT_NM",
+    "DEFAULT_TORQUE_VARIATION_LIMIT_NM_PER_S",
     "__version__",
 ]
 

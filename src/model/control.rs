@@ -75,6 +75,64 @@ impl Law {
             _ => &[],
         }
     }
+
+    /// The gains a tuning of this law searches (`python -m stereoservo
+    /// tune`, issue 30), each log-uniformly over its range: every gain the
+    /// law's torque depends on, and no other (`pd_gravity`'s λ acts only
+    /// while it sees nothing; `oracle` has no network to adapt). The
+    /// ranges reach at least a decade either side of the defaults
+    /// ([`BaselineGains`], [`ControllerParams`]) where the law stays
+    /// defined, so a tuning can leave the default behind; what chatters
+    /// (`computed_torque` above K_d ≈ 1.1/dt) is the study's
+    /// torque-variation limit to refuse, not the range's.
+    pub fn search_space(self) -> &'static [GainRange] {
+        const LAMBDA: GainRange = GainRange::new("controller.lambda", 0.1, 10.0, |p| p.lambda);
+        const KV: GainRange = GainRange::new("controller.kv", 1.0, 1000.0, |p| p.kv);
+        const GAMMA: GainRange = GainRange::new("controller.gamma", 0.02, 2.0, |p| p.gamma);
+        const ETA: GainRange = GainRange::new("controller.eta", 1.0, 10_000.0, |p| p.rbf.eta);
+        const KI: GainRange = GainRange::new("controller.smc_ki", 10.0, 10_000.0, |p| p.baseline.ki);
+        const CT_KD: GainRange = GainRange::new("controller.ct_kd", 10.0, 3000.0, |p| p.baseline.kd);
+        const PD_KP: GainRange = GainRange::new("controller.pd_kp", 1e-4, 1.0, |p| p.baseline.kp);
+        const PD_KD: GainRange = GainRange::new("controller.pd_kd", 1.0, 1000.0, |p| p.baseline.pd_kd);
+        match self {
+            Law::Paper => &[LAMBDA, KV, GAMMA, ETA],
+            Law::Oracle => &[LAMBDA, KV, GAMMA],
+            Law::SmcIntegral => &[LAMBDA, KV, GAMMA, KI],
+            Law::ComputedTorque => &[LAMBDA, CT_KD],
+            Law::PdGravity => &[PD_KP, PD_KD],
+            Law::Kinematic => &[LAMBDA],
+        }
+    }
+}
+
+impl std::str::FromStr for Law {
+    type Err = String;
+
+    /// A law by the name scenario files use.
+    fn from_str(name: &str) -> Result<Self, String> {
+        Law::ALL.into_iter().find(|l| l.name() == name).ok_or_else(|| {
+            let names: Vec<_> = Law::ALL.iter().map(|l| l.name()).collect();
+            format!("unknown law `{name}`: the laws are {}", names.join(", "))
+        })
+    }
+}
+
+/// One gain of a law's search space ([`Law::search_space`]): the `--set`
+/// key that sets it, the range a tuning draws it from, log-uniformly (in
+/// the key's own unit, docs/scenario.md), and where the gain lies in the
+/// controller's parameters (the value a tuning starts from).
+#[derive(Debug, Clone, Copy)]
+pub struct GainRange {
+    pub key: &'static str,
+    pub low: f64,
+    pub high: f64,
+    pub value: fn(&ControllerParams) -> f64,
+}
+
+impl GainRange {
+    const fn new(key: &'static str, low: f64, high: f64, value: fn(&ControllerParams) -> f64) -> Self {
+        Self { key, low, high, value }
+    }
 }
 
 /// Gains of the baseline laws. The defaults were tuned on `paper`

@@ -249,3 +249,69 @@ fn the_paper_law_through_the_trait_is_the_default_loop() {
         default
     );
 }
+
+/// Each law's search space (what `python -m stereoservo tune` draws
+/// from): keys of the reference, ranges around their defaults, and each a
+/// gain the law's torque depends on (a second's run at the range's two
+/// ends differs), none of them another law's.
+#[test]
+fn every_law_s_search_space_spans_its_defaults_and_each_gain_moves_the_law() {
+    use stereoservo::scenario::keys::{DefaultValue, reference};
+    let docs: Vec<_> = reference().into_iter().flat_map(|s| s.keys).collect();
+    for law in Law::ALL {
+        let space = law.search_space();
+        assert!(!space.is_empty(), "{}: nothing to tune", law.name());
+        for g in space {
+            let doc = docs
+                .iter()
+                .find(|d| d.key == g.key)
+                .unwrap_or_else(|| panic!("{}: `{}` is no key", law.name(), g.key));
+            let DefaultValue::Literal(text) = &doc.default else {
+                panic!("{}: `{}` has no default value", law.name(), g.key)
+            };
+            let default: f64 = text.parse().expect("a float default");
+            let defaults = stereoservo::model::control::ControllerParams::default();
+            assert_eq!(
+                (g.value)(&defaults),
+                default,
+                "{}: `{}` reads another gain",
+                law.name(),
+                g.key
+            );
+            let set = paper_with(&[("controller.law", &law_set(law)), (g.key, "0.123")]);
+            assert_eq!(
+                (g.value)(set.controller()),
+                0.123,
+                "{}: `{}` reads another gain",
+                law.name(),
+                g.key
+            );
+            assert!(
+                0.0 < g.low && g.low * 10.0 <= default * (1.0 + 1e-12) && default * 3.0 <= g.high,
+                "{}: `{}`'s range [{}, {}] does not span its default {default} by a decade below and 3× above",
+                law.name(),
+                g.key,
+                g.low,
+                g.high
+            );
+            // At the range's quartiles (in log space): its ends may be
+            // unstable at dt = 1 ms, which is for the tuning to find.
+            let at = |v: f64| {
+                let value = format!("{v:?}");
+                let sc = paper_with(&[("controller.law", &law_set(law)), ("duration", "1.0"), (g.key, &value)]);
+                sim::run(&sc, &mut Analytic::new(sc.seed()), &mut Discard)
+                    .map(|r| r.final_world.robots[0].q)
+                    .map_err(|e| e.to_string())
+            };
+            let (lo, hi) = (g.low.ln(), g.high.ln());
+            let (a, b) = ((0.75 * lo + 0.25 * hi).exp(), (0.25 * lo + 0.75 * hi).exp());
+            assert_ne!(at(a), at(b), "{}: `{}` from {a} to {b} changes nothing", law.name(), g.key);
+        }
+    }
+    assert_eq!("computed_torque".parse::<Law>(), Ok(Law::ComputedTorque));
+    let unknown = "pid".parse::<Law>().unwrap_err();
+    assert!(
+        unknown.contains("unknown law `pid`") && unknown.contains("smc_integral"),
+        "{unknown}"
+    );
+}
