@@ -62,9 +62,15 @@ def cell(row: Dict[str, Any], metric: str, scale: float, digits: int) -> str:
     if not isinstance(mean, float) or math.isnan(mean):
         return "–"
     lo, hi = row[f"{metric}_ci95_low"], row[f"{metric}_ci95_high"]
-    text = f"{mean * scale:.{digits}f}"
-    if isinstance(lo, float) and not math.isnan(lo) and hi != lo:
-        text += f" ({lo * scale:.{digits}f}–{hi * scale:.{digits}f})"
+
+    def fmt(v: float) -> str:
+        text = f"{v * scale:.{digits}f}"
+        # A count's interval may reach just below zero: no "-0".
+        return text.lstrip("-") if float(text) == 0 else text
+
+    text = fmt(mean)
+    if isinstance(lo, float) and not math.isnan(lo) and not fmt(lo) == fmt(hi) == text:
+        text += f" ({fmt(lo)}–{fmt(hi)})"
     return text
 
 
@@ -97,8 +103,12 @@ def main() -> int:
     laws = [law for law in args.laws.split(",") if law]
     noise = [float(x) for x in args.noise.split(",")]
     measures = [m for m in args.measures.split(",") if m]
-    if set(args.tune_seeds) & set(args.eval_seeds):
-        print("error: the evaluation seeds must be ones the tuning never saw", file=sys.stderr)
+    shared = sorted(set(args.tune_seeds) & set(args.eval_seeds))
+    if shared:
+        print(
+            f"error: seeds {','.join(map(str, shared))} are both tuned and judged on: judge on seeds the tuning never saw",
+            file=sys.stderr,
+        )
         return 2
     if not args.eval_seeds or not contiguous(args.eval_seeds):
         print("error: --eval-seeds must be contiguous (a sweep runs seed, seed + 1, …)", file=sys.stderr)
@@ -131,6 +141,7 @@ def main() -> int:
             duration=args.duration,
             torque_limit=args.torque_limit,
             torque_variation_limit=args.torque_variation_limit,
+            sampler_seed=0,
             command=" ".join(["python scripts/compare.py", *sys.argv[1:]]),
         )
         gains = ", ".join(f"{k.split('.')[-1]} = {v:.4g}" for k, v in result.best_gains.items())

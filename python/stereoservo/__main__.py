@@ -42,10 +42,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         help="the most torque variation per second a feasible trial shows, N·m/s",
     )
     t.add_argument("--jobs", type=int, help="runs at a time (default: one per seed, at most the cores)")
-    t.add_argument("--sampler-seed", type=int, default=0, help="seed of the TPE sampler (default 0)")
+    t.add_argument(
+        "--sampler-seed",
+        type=int,
+        help="seed of the TPE sampler, offset by the trials the study holds (default: fresh randomness)",
+    )
     args = p.parse_args(argv)
     try:
-        sc = Scenario.load(args.scenario).with_set_args(args.set)
+        _core.search_space(args.law)  # an unknown law, named as such
+        # The law first: a gain of it is a key only where a follower runs it.
+        sc = Scenario.load(args.scenario).with_set({"controller.law": args.law}).with_set_args(args.set)
         result = tune(
             args.law,
             sc,

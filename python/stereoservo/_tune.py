@@ -7,8 +7,10 @@ tuned/``, or :func:`tune` from Python.
 
 - **Search space**: the law's gains, each log-uniform over the range the
   library declares beside the gains (``stereoservo.search_space(law)``, the
-  Rust ``Law::search_space``; not retyped here). The scenario's own gains are
-  the study's first trial, so a tuning ends no worse than they are.
+  Rust ``Law::search_space``; not retyped here; docs/scenario.md, *Tuning
+  ranges*). The scenario's own gains are the study's first trial, so a
+  tuning ends no worse than they are; a scenario whose gain lies outside
+  its range is refused.
 - **Objective**: ``max_steady_containment_rms_m`` (the worst follower's RMS
   true containment error over the scenario's ``[metrics] window``), mean
   over the seeds; minimised by Optuna's TPE sampler. A run that fails (a
@@ -319,7 +321,7 @@ def tune(
     torque_variation_limit: float = DEFAULT_TORQUE_VARIATION_LIMIT_NM_PER_S,
     study_name: Optional[str] = None,
     jobs: Optional[int] = None,
-    sampler_seed: int = 0,
+    sampler_seed: Optional[int] = None,
     command: Optional[str] = None,
 ) -> TuneResult:
     """Tunes ``law``'s gains on ``scenario`` (with ``sets`` applied, and
@@ -331,8 +333,10 @@ def tune(
     ``study_name`` (default: the law's name); ``None`` keeps it in memory.
     ``jobs``: the seeds' runs at a time (default: one per seed, at most the
     cores). ``measure``: ``"analytic"`` (default) or ``"rendered"``.
-    ``sampler_seed`` seeds the TPE sampler (one process on a new study
-    then repeats itself). ``command`` is what the outputs' header says
+    ``sampler_seed`` seeds the TPE sampler, offset by the trials the
+    study already holds, so that one process on a new study repeats itself
+    and a resumed one draws anew (default ``None``: fresh randomness, which
+    several processes sharing a study need, or each its own seed). ``command`` is what the outputs' header says
     made them (default: this call).
 
     Returns a :class:`TuneResult`; writes ``out/<law>.toml`` and
@@ -367,6 +371,16 @@ def tune(
             "so there is nothing to score: give a longer duration (paper: --duration 62 judges a whole "
             "period of its leaders) or set metrics.window"
         )
+    own = dict(base.gains(law))
+    outside = [
+        f"`{k}` = {own[k]:g} lies outside its search range [{lo:g}, {hi:g}]"
+        for k, (lo, hi) in space.items()
+        if not lo <= own[k] <= hi
+    ]
+    if outside:
+        raise ValueError(
+            "; ".join(outside) + " (docs/scenario.md, *Tuning ranges*): a tuning starts from the scenario's gains"
+        )
     jobs = jobs or min(len(seeds), os.cpu_count() or 1)
     name = study_name or law
     command = command or (
@@ -400,21 +414,25 @@ def tune(
     def constraints(t: optuna.trial.FrozenTrial) -> Sequence[float]:
         return [float(t.user_attrs.get("constraint", 1.0))]
 
-    sampler = (
-        optuna.samplers.TPESampler(seed=sampler_seed)
-        if native_constraints
-        else optuna.samplers.TPESampler(seed=sampler_seed, constraints_func=constraints)
-    )
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    # A resumed study's sampler must not draw again what an earlier
+    # process with the same seed drew: the seed goes on by the trials held.
+    held = len(
+        optuna.create_study(storage=rdb, study_name=name, direction="minimize", load_if_exists=True).trials
+    )
+    seed = None if sampler_seed is None else sampler_seed + held
+    sampler = (
+        optuna.samplers.TPESampler(seed=seed)
+        if native_constraints
+        else optuna.samplers.TPESampler(seed=seed, constraints_func=constraints)
+    )
     study = optuna.create_study(
         storage=rdb, sampler=sampler, study_name=name, direction="minimize", load_if_exists=True
     )
     _check_identity(study, _identity(law, sc, seeds, measure, torque_limit, torque_variation_limit), storage or "memory")
     keys = list(space)
     if not study.trials:
-        start = {k: v for k, v in sc.gains(law) if space[k][0] <= v <= space[k][1]}
-        if len(start) == len(keys):
-            study.enqueue_trial(start)
+        study.enqueue_trial(own)
 
     def objective(trial: optuna.Trial) -> float:
         gains: Dict[str, Any] = {k: trial.suggest_float(k, lo, hi, log=True) for k, (lo, hi) in space.items()}

@@ -12,6 +12,8 @@ import pytest
 
 import stereoservo as ss
 
+from conftest import ROOT, run_cli
+
 optuna = pytest.importorskip("optuna")
 
 SHORT = {"duration": 3.0, "metrics.window": [2.0]}
@@ -46,6 +48,15 @@ def test_the_search_space_is_the_librarys_and_every_key_sets_a_gain():
             assert dict(running.with_set({key: low * 2}).gains(law))[key] == low * 2
     with pytest.raises(ValueError, match=r"unknown law `pid`.*computed_torque"):
         ss.search_space("pid")
+    # docs/scenario.md's table (generated from the same declaration) says the same.
+    text = (ROOT / "docs" / "scenario.md").read_text()
+    table = text.split("## Tuning ranges", 1)[1]
+    documented = {}
+    for line in table.splitlines():
+        cells = [c.strip().strip("`") for c in line.strip().strip("|").split("|")]
+        if len(cells) == 4 and cells[0] in ss.LAWS:
+            documented.setdefault(cells[0], []).append((cells[1], float(cells[2]), float(cells[3])))
+    assert documented == {law: ss.search_space(law) for law in ss.LAWS}
 
 
 def test_tune_writes_the_best_feasible_gains_as_a_scenario_that_reproduces_its_score(tmp_path):
@@ -78,21 +89,24 @@ def test_tune_writes_the_best_feasible_gains_as_a_scenario_that_reproduces_its_s
     assert score(tuned, seeds) == pytest.approx(result.best_value_m, rel=1e-12)
 
 
-def test_a_study_in_sqlite_resumes_to_its_trial_count_and_refuses_other_settings(tmp_path):
+def test_a_study_in_sqlite_resumes_to_its_trial_count_and_refuses_other_settings(cli, tmp_path):
     storage = f"sqlite:///{tmp_path / 'tune.db'}"
-    first = ss.tune("kinematic", short_paper(), trials=2, seeds=(0,), storage=storage, out=tmp_path)
-    assert [r["trial"] for r in first.trials] == [0, 1]
-    again = ss.tune("kinematic", short_paper(), trials=4, seeds=(0,), storage=storage, out=tmp_path)
-    assert [r["trial"] for r in again.trials] == [0, 1, 2, 3]
-    assert [r["controller.lambda"] for r in again.trials[:2]] == [
-        r["controller.lambda"] for r in first.trials
-    ]
-    done = ss.tune("kinematic", short_paper(), trials=4, seeds=(0,), storage=storage, out=tmp_path)
-    assert len(done.trials) == 4, "a study that holds its trials runs no more"
+    first = ss.tune("kinematic", short_paper(), trials=8, seeds=(0,), storage=storage, out=tmp_path)
+    assert [r["trial"] for r in first.trials] == list(range(8))
+    again = ss.tune("kinematic", short_paper(), trials=12, seeds=(0,), storage=storage, out=tmp_path)
+    assert [r["trial"] for r in again.trials] == list(range(12))
+    assert again.trials[:8] == first.trials, "the first 8 trials are kept as they were"
+    drawn = [r["controller.lambda"] for r in again.trials]
+    assert len(set(drawn)) == len(drawn), "no trial repeated"
+    done = ss.tune("kinematic", short_paper(), trials=12, seeds=(0,), storage=storage, out=tmp_path)
+    assert len(done.trials) == 12, "a study that holds its trials runs no more"
+    # The tuned scenario passes `check`, and runs as its best trial did.
+    run_cli(cli, "check", "--scenario", str(again.toml_path))
+    assert score(ss.Scenario.load(str(again.toml_path)), (0,)) == pytest.approx(again.best_value_m, rel=1e-12)
     with pytest.raises(ValueError, match=r"seeds: \[0\] there, \[0, 1\] now"):
-        ss.tune("kinematic", short_paper(), trials=4, seeds=(0, 1), storage=storage, out=tmp_path)
+        ss.tune("kinematic", short_paper(), trials=12, seeds=(0, 1), storage=storage, out=tmp_path)
     with pytest.raises(ValueError, match="the scenario"):
-        ss.tune("kinematic", short_paper().with_set({"dt": 0.0005}), trials=4, seeds=(0,), storage=storage, out=tmp_path)
+        ss.tune("kinematic", short_paper().with_set({"dt": 0.0005}), trials=12, seeds=(0,), storage=storage, out=tmp_path)
 
 
 def test_trials_over_the_torque_variation_limit_are_never_the_best(tmp_path):
@@ -111,6 +125,10 @@ def test_bad_input_is_a_value_error_and_exit_code_2_from_the_command(tmp_path):
         ss.tune("kinematic", "paper", trials=1, seeds=(0,), out=tmp_path)
     with pytest.raises(ValueError, match="seeds must be distinct"):
         ss.tune("kinematic", short_paper(), trials=1, seeds=(0, 0), out=tmp_path)
+    outside = short_paper().with_set({"controller.law": "computed_torque", "controller.ct_kd": 5000.0})
+    with pytest.raises(ValueError, match=r"`controller.ct_kd` = 5000 lies outside its search range \[10, 3000\]"):
+        ss.tune("computed_torque", outside, trials=1, seeds=(0,), out=tmp_path)
+    assert not (tmp_path / "computed_torque.toml").exists(), "nothing written"
 
     def cli(*args: str) -> subprocess.CompletedProcess:
         return subprocess.run(
@@ -123,7 +141,21 @@ def test_bad_input_is_a_value_error_and_exit_code_2_from_the_command(tmp_path):
     assert done.returncode == 2 and "unknown law `pid`" in done.stderr, done.stderr
     done = cli("--law", "kinematic", "--set", "controller.lambda=-1", "--duration", "3")
     assert done.returncode == 2 and "controller.lambda" in done.stderr, done.stderr
+    done = cli("--law", "computed_torque", "--set", "controller.ct_kd=5000.0", "--duration", "3", "--set", "metrics.window=[2.0]")
+    assert done.returncode == 2, done.stderr
+    assert "`controller.ct_kd` = 5000 lies outside its search range [10, 3000]" in done.stderr, done.stderr
     done = cli("--law", "kinematic", "--trials", "2", "--seeds", "0", "--duration", "3", "--set", "metrics.window=[2.0]")
     assert done.returncode == 0, done.stderr
     assert "kinematic: best trial" in done.stdout
     assert (tmp_path / "kinematic.toml").exists() and (tmp_path / "kinematic_trials.csv").exists()
+
+
+def test_the_comparison_judges_only_on_seeds_the_tuning_never_saw(tmp_path):
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "compare.py"), "--tune-seeds", "0,1,2", "--eval-seeds", "2-5",
+         "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 2 and "seeds the tuning never saw" in done.stderr, done.stderr
+    assert not any(tmp_path.iterdir()), "nothing tuned or written"

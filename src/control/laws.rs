@@ -55,7 +55,8 @@ impl Controller for Paper {
 }
 
 /// `oracle`: (18) with the true ω in place of Ŵᵀ Ψ — what a perfect
-/// approximator would give, the bound for any learnt compensation.
+/// approximator would give: a bound for a learnt compensation without
+/// noise (under noise the measurement sets the floor; docs/results.md).
 #[derive(Debug, Clone)]
 pub struct Oracle(Paper);
 

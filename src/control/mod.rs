@@ -5,8 +5,11 @@
 //! baselines a visual-servo paper compares against.
 //!
 //! The ground truth never reaches a law, with one declared exception: the
-//! `oracle` law is handed the true model error ω (Theorem 1), as the upper
-//! bound for any approximator of it.
+//! `oracle` law is handed the true model error ω (Theorem 1): what a
+//! perfect approximator of it would give, a bound on the network's error
+//! without noise only (under centroid jitter the measurement sets the
+//! floor, and tuned laws fall within each other's intervals of it:
+//! docs/results.md, *Control laws*).
 
 mod laws;
 

@@ -82,7 +82,9 @@ impl Law {
     /// while it sees nothing; `oracle` has no network to adapt). The
     /// ranges reach at least a decade either side of the defaults
     /// ([`BaselineGains`], [`ControllerParams`]) where the law stays
-    /// defined, so a tuning can leave the default behind; what chatters
+    /// defined, so a tuning can leave the default behind (K_i reaches
+    /// 10⁵: on `paper` at 1 px a search over [10, 10⁴] ended at 9758, its
+    /// edge); what chatters
     /// (`computed_torque` above K_d ≈ 1.1/dt) is the study's
     /// torque-variation limit to refuse, not the range's.
     pub fn search_space(self) -> &'static [GainRange] {
@@ -90,7 +92,7 @@ impl Law {
         const KV: GainRange = GainRange::new("controller.kv", 1.0, 1000.0, |p| p.kv);
         const GAMMA: GainRange = GainRange::new("controller.gamma", 0.02, 2.0, |p| p.gamma);
         const ETA: GainRange = GainRange::new("controller.eta", 1.0, 10_000.0, |p| p.rbf.eta);
-        const KI: GainRange = GainRange::new("controller.smc_ki", 10.0, 10_000.0, |p| p.baseline.ki);
+        const KI: GainRange = GainRange::new("controller.smc_ki", 10.0, 100_000.0, |p| p.baseline.ki);
         const CT_KD: GainRange = GainRange::new("controller.ct_kd", 10.0, 3000.0, |p| p.baseline.kd);
         const PD_KP: GainRange = GainRange::new("controller.pd_kp", 1e-4, 1.0, |p| p.baseline.kp);
         const PD_KD: GainRange = GainRange::new("controller.pd_kd", 1.0, 1000.0, |p| p.baseline.pd_kd);

@@ -305,7 +305,13 @@ fn every_law_s_search_space_spans_its_defaults_and_each_gain_moves_the_law() {
             };
             let (lo, hi) = (g.low.ln(), g.high.ln());
             let (a, b) = ((0.75 * lo + 0.25 * hi).exp(), (0.25 * lo + 0.75 * hi).exp());
-            assert_ne!(at(a), at(b), "{}: `{}` from {a} to {b} changes nothing", law.name(), g.key);
+            assert_ne!(
+                at(a),
+                at(b),
+                "{}: `{}` from {a} to {b} changes nothing",
+                law.name(),
+                g.key
+            );
         }
     }
     assert_eq!("computed_torque".parse::<Law>(), Ok(Law::ComputedTorque));

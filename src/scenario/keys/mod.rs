@@ -12,6 +12,8 @@
 
 use serde::Serialize;
 
+use crate::model::control::Law;
+
 mod reference;
 #[cfg(test)]
 mod tests;
@@ -176,6 +178,25 @@ pub fn markdown() -> String {
                 cell(k.range),
                 cell(k.doc)
             );
+        }
+    }
+    out + &tuning_ranges()
+}
+
+/// The Markdown section of the gains `python -m stereoservo tune` searches,
+/// law by law ([`Law::search_space`]).
+fn tuning_ranges() -> String {
+    let mut out = String::from(
+        "\n## Tuning ranges\n\n\
+         The gains `python -m stereoservo tune --law L` searches for each law, each \
+         drawn log-uniformly from [low, high] in the key's unit \
+         ([python.md](python.md#tuning-a-law)); a scenario whose value of one lies \
+         outside is refused by the tuning.\n\n\
+         | law | key | low | high |\n|---|---|---|---|\n",
+    );
+    for law in Law::ALL {
+        for g in law.search_space() {
+            out += &format!("| `{}` | `{}` | {} | {} |\n", law.name(), g.key, g.low, g.high);
         }
     }
     out
