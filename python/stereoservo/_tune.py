@@ -49,6 +49,7 @@ import io
 import json
 import math
 import os
+import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -86,6 +87,9 @@ DEFAULT_TORQUE_VARIATION_LIMIT_NM_PER_S = 1000.0
 #: How often a running trial tells the storage it is alive, s; a trial
 #: silent for twice this is failed and run again once.
 HEARTBEAT_S = 30
+
+#: How often opening a storage is tried before its error is the user's.
+STORAGE_ATTEMPTS = 5
 
 _FORMAT = 1
 
@@ -307,6 +311,34 @@ def _write_outputs(
     )
 
 
+def _open_storage(optuna: Any, url: str) -> optuna.storages.BaseStorage:
+    """The RDB storage at `url`, with heartbeats, a dead process's trial
+    run again once. Processes that open one new database at the same
+    moment race to create its tables (Optuna's schema migration: one
+    fails on a unique constraint), so a failure is tried again a few times
+    before it is taken for a bad URL."""
+    # Optuna 4.9 renamed the callback that reruns a trial whose process
+    # died; the heartbeat is "experimental" in every version.
+    for attempt in range(STORAGE_ATTEMPTS):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                retry: Dict[str, Any] = (
+                    {"heartbeat_stale_trial_callback": optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=1)}
+                    if hasattr(optuna.storages, "RetryHeartbeatStaleTrialCallback")
+                    else {"failed_trial_callback": optuna.storages.RetryFailedTrialCallback(max_retry=1)}
+                )
+                storage: optuna.storages.BaseStorage = optuna.storages.RDBStorage(
+                    url, heartbeat_interval=HEARTBEAT_S, grace_period=2 * HEARTBEAT_S, **retry
+                )
+                return storage
+        except Exception as e:  # the URL's scheme, driver or path; or the race
+            if attempt + 1 == STORAGE_ATTEMPTS:
+                raise ValueError(f"storage {url!r}: {e}") from e
+            time.sleep(0.2 * (attempt + 1))
+    raise AssertionError("unreachable")
+
+
 def tune(
     law: str,
     scenario: Union[Scenario, str] = "paper",
@@ -392,19 +424,7 @@ def tune(
     if storage is not None:
         # Optuna 4.9 renamed the callback that reruns a trial whose
         # process died; the heartbeat is "experimental" in every version.
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-                retry: Dict[str, Any] = (
-                    {"heartbeat_stale_trial_callback": optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=1)}
-                    if hasattr(optuna.storages, "RetryHeartbeatStaleTrialCallback")
-                    else {"failed_trial_callback": optuna.storages.RetryFailedTrialCallback(max_retry=1)}
-                )
-                rdb = optuna.storages.RDBStorage(
-                    storage, heartbeat_interval=HEARTBEAT_S, grace_period=2 * HEARTBEAT_S, **retry
-                )
-        except Exception as e:  # the URL's scheme, driver or path
-            raise ValueError(f"storage {storage!r}: {e}") from e
+        rdb = _open_storage(optuna, storage)
 
     # Optuna 5 takes a trial's constraints from the trial itself
     # (`Trial.set_constraint`) and deprecates the sampler's
