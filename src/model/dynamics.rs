@@ -59,6 +59,8 @@ pub struct PlantParams {
     pub torque_limit: Option<f64>,
     /// The actuators' slew rate: |τ̇_j| ≤ this, N·m/s. Default none.
     pub torque_rate_limit: Option<f64>,
+    /// What the joints' encoders tell the controller. Default exact.
+    pub encoders: super::encoder::EncoderParams,
 }
 
 impl Default for PlantParams {
@@ -72,6 +74,7 @@ impl Default for PlantParams {
             disturbance_omega: Vector2::new(2.0, 2.0),
             torque_limit: None,
             torque_rate_limit: None,
+            encoders: super::encoder::EncoderParams::default(),
         }
     }
 }

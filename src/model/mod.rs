@@ -4,6 +4,7 @@
 
 pub mod control;
 pub mod dynamics;
+pub mod encoder;
 pub mod graph;
 pub mod hull;
 pub mod kinematics;

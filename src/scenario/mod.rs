@@ -440,12 +440,36 @@ impl Scenario {
     /// with the controller's own, and where a `taught` one starts.
     pub fn desired_features(&self, stereo: &StereoParams) -> Vector3<f64> {
         let f = stereo.focal_px;
-        let zd = self.mount.behind_tip;
+        let mount = self.believed_mount();
+        let zd = mount.behind_tip;
         Vector3::new(
-            f * (self.marker.height - self.mount.height) / zd,
+            f * (self.marker.height - mount.height) / zd,
             0.0,
             f * stereo.baseline / zd,
         )
+    }
+
+    /// The arm as the followers believe it: the links × `[noise]
+    /// link_length_scale` (the truth without it). What a follower computes
+    /// its camera's pose and J_i with; the plant and the renderer keep
+    /// [`Scenario::arm`].
+    pub fn believed_arm(&self) -> ArmGeometry {
+        let [s1, s2] = self.noise.link_length_scale;
+        ArmGeometry {
+            l1: self.arm.l1 * s1,
+            l2: self.arm.l2 * s2,
+        }
+    }
+
+    /// The camera mount as the followers believe it: Z_d and z_L offset
+    /// by `[noise] camera_offset_error_m`, B̂ = B × `baseline_scale`.
+    pub fn believed_mount(&self) -> StereoMount {
+        let [dz_d, dz_l] = self.noise.camera_offset_error_m;
+        StereoMount {
+            behind_tip: self.mount.behind_tip + dz_d,
+            height: self.mount.height + dz_l,
+            baseline: self.mount.baseline * self.noise.baseline_scale,
+        }
     }
 }
 

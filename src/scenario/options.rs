@@ -40,6 +40,13 @@ pub struct NoiseParams {
     /// Error of the principal point the vision side and the controller
     /// believe, (du, dv) px: their ĉ = c + this. Default (0, 0).
     pub principal_point_error: [f64; 2],
+    /// Kinematic calibration error: the followers believe their links
+    /// l̂_k = l_k × this (k = 1, 2). Default (1, 1).
+    pub link_length_scale: [f64; 2],
+    /// Hand-eye calibration error: the followers believe their cameras at
+    /// Ẑ_d = Z_d + this[0] behind the tip and ẑ_L = z_L + this[1] above the
+    /// arm plane, m. Default (0, 0).
+    pub camera_offset_error_m: [f64; 2],
 }
 
 impl Default for NoiseParams {
@@ -56,6 +63,8 @@ impl Default for NoiseParams {
             baseline_scale: 1.0,
             assumed_distortion: None,
             principal_point_error: [0.0; 2],
+            link_length_scale: [1.0; 2],
+            camera_offset_error_m: [0.0; 2],
         }
     }
 }
@@ -96,6 +105,10 @@ impl NoiseParams {
         positive("noise.focal_scale", self.focal_scale)?;
         positive("noise.baseline_scale", self.baseline_scale)?;
         finite("noise.principal_point_error", &self.principal_point_error)?;
+        for s in self.link_length_scale {
+            positive("noise.link_length_scale", s)?;
+        }
+        finite("noise.camera_offset_error_m", &self.camera_offset_error_m)?;
         if self.blur_subframes == 0 || self.blur_subframes > 64 {
             return Err(format!(
                 "`noise.blur_subframes` must be in 1..=64, got {}",

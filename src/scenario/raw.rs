@@ -143,6 +143,8 @@ pub(super) struct RawPlant {
     pub(super) disturbance_omega: [f64; 2],
     pub(super) torque_limit: Option<f64>,
     pub(super) torque_rate_limit: Option<f64>,
+    pub(super) encoder_counts_per_rev: Option<u64>,
+    pub(super) encoder_noise_rad: f64,
 }
 
 impl Default for RawPlant {
@@ -157,6 +159,8 @@ impl Default for RawPlant {
             disturbance_omega: p.disturbance_omega.into(),
             torque_limit: p.torque_limit,
             torque_rate_limit: p.torque_rate_limit,
+            encoder_counts_per_rev: p.encoders.counts_per_rev.map(u64::from),
+            encoder_noise_rad: p.encoders.noise_rad,
         }
     }
 }

@@ -139,6 +139,10 @@ impl TryFrom<&RawMarker> for MarkerParams {
     }
 }
 
+/// The fewest counts per revolution an encoder may have: a quarter turn
+/// per count already leaves nothing to servo on.
+const MIN_ENCODER_COUNTS: u64 = 4;
+
 impl TryFrom<&RawPlant> for PlantParams {
     type Error = String;
     fn try_from(p: &RawPlant) -> Result<Self, String> {
@@ -156,6 +160,16 @@ impl TryFrom<&RawPlant> for PlantParams {
                 positive(key, v)?;
             }
         }
+        let counts_per_rev = match p.encoder_counts_per_rev {
+            Some(n) if !(MIN_ENCODER_COUNTS..=u64::from(u32::MAX)).contains(&n) => {
+                return Err(format!(
+                    "`plant.encoder_counts_per_rev` must be in {MIN_ENCODER_COUNTS}..={}, got {n}",
+                    u32::MAX
+                ));
+            }
+            n => n.map(|n| n as u32),
+        };
+        non_negative("plant.encoder_noise_rad", p.encoder_noise_rad)?;
         Ok(PlantParams {
             inertia_scale: p.inertia_scale,
             viscous: p.viscous,
@@ -165,6 +179,10 @@ impl TryFrom<&RawPlant> for PlantParams {
             disturbance_omega: p.disturbance_omega.into(),
             torque_limit: p.torque_limit,
             torque_rate_limit: p.torque_rate_limit,
+            encoders: crate::model::encoder::EncoderParams {
+                counts_per_rev,
+                noise_rad: p.encoder_noise_rad,
+            },
         })
     }
 }
@@ -379,6 +397,18 @@ impl Validator<'_> {
         let plant = self.table(PlantParams::try_from(&raw.plant))?;
         let controller = self.table(Controller::from_raw(&raw.controller, 1.0 / camera.rate_hz))?;
         self.table(raw.noise.check(1.0 / camera.rate_hz))?;
+        let [dz_d, dz_l] = raw.noise.camera_offset_error_m;
+        if camera.mount.behind_tip + dz_d <= 0.0 || camera.mount.height + dz_l <= marker.height {
+            return Err(self.err(
+                None,
+                format!(
+                    "`noise.camera_offset_error_m` = [{dz_d}, {dz_l}] m puts the believed cameras at Ẑ_d = {} m behind the tip and ẑ_L = {} m above the arm plane: Ẑ_d must be positive and ẑ_L above the markers ({} m)",
+                    camera.mount.behind_tip + dz_d,
+                    camera.mount.height + dz_l,
+                    marker.height
+                ),
+            ));
+        }
         let assumed_lens = match raw.noise.assumed_distortion {
             Some(c) => {
                 let d = self.table(checked_lens("noise.assumed_distortion", &camera.intrinsics, c))?;

@@ -4,14 +4,15 @@
 //! tracks, target point and set-point; between frames, the target
 //! features held or predicted by (10).
 
+use nalgebra::Vector2;
 use rand::Rng;
 
 use super::truth::FrameTruth;
 use super::{Event, EventKind, Measured, Measurement, SampleSink, Simulation, setpoint};
 use crate::error::Result;
-use crate::model::kinematics;
+use crate::model::kinematics::{self, CameraPose};
 use crate::model::stereo::{image_jacobian, object_jacobian, robot_jacobian};
-use crate::scenario::{BetweenFrames, Desired, Feedback};
+use crate::scenario::{BetweenFrames, Desired, Feedback, Scenario};
 use crate::world::{PeakSpeeds, WorldSnapshot};
 
 impl Simulation<'_> {
@@ -78,6 +79,13 @@ impl Simulation<'_> {
         if sc.logs_estimates() {
             self.truth_now = Some(FrameTruth::of(sc, &world));
         }
+        // Where each follower believes its camera is as the frame is taken
+        // (its encoders' angles through its believed geometry): what it
+        // places the frame's measurements in the world by.
+        let believed = (self.followers.iter().enumerate())
+            .map(|(i, f)| believed_pose(sc, i, &f.sensed().0))
+            .collect();
+        self.beliefs_in_flight.push_back(believed);
         measurement.submit(sc, world)?;
         while measurement.in_flight() > keep {
             self.collect_frame(measurement, sink)?;
@@ -85,7 +93,7 @@ impl Simulation<'_> {
         if self.pending.len() + measurement.in_flight() <= latency {
             return Ok(());
         }
-        let (set, truth) = self
+        let (set, truth, believed) = self
             .pending
             .pop_front()
             .expect("the frame taken L frames ago is collected");
@@ -102,7 +110,7 @@ impl Simulation<'_> {
                 continue;
             }
             let seen_truth = truth.as_ref().map(|tr| tr.neighbours[i].as_slice());
-            let pose_now = kinematics::left_camera_pose(sc.arm(), sc.mount(), &sc.followers()[i].base, &f.q);
+            let pose_now = believed_pose(sc, i, &f.sensed().0);
             f.tracker.update(
                 sc,
                 i,
@@ -110,7 +118,7 @@ impl Simulation<'_> {
                 set.t,
                 &set.followers[i],
                 seen_truth,
-                &set.cameras[i],
+                &believed[i],
                 &pose_now,
                 &mut self.events,
             );
@@ -154,7 +162,11 @@ impl Simulation<'_> {
             || sc.desired() == Desired::True
             || self.followers.iter().any(|f| f.tracker.needs_truth());
         let truth = wanted.then(|| FrameTruth::of(sc, &world));
-        self.pending.push_back((set, truth));
+        let believed = self
+            .beliefs_in_flight
+            .pop_front()
+            .expect("a frame in flight was submitted with its beliefs");
+        self.pending.push_back((set, truth, believed));
         Ok(())
     }
 
@@ -166,15 +178,22 @@ impl Simulation<'_> {
         }
         let stereo = sc.controller_stereo();
         for f in &mut self.followers {
-            let q = f.q;
+            let (q, qdot) = f.sensed();
             if let Some(target) = f.tracker.target_mut() {
                 let j = robot_jacobian(
                     &image_jacobian(&stereo, &target.m),
-                    &kinematics::camera_twist_jacobian(sc.arm(), sc.mount(), &q),
+                    &kinematics::camera_twist_jacobian(&sc.believed_arm(), &sc.believed_mount(), &q),
                 );
-                let mdot = j * f.qdot + object_jacobian(&stereo, &target.m) * target.velocity;
+                let mdot = j * qdot + object_jacobian(&stereo, &target.m) * target.velocity;
                 target.m += mdot * sc.dt();
             }
         }
     }
+}
+
+/// Follower `i`'s left camera pose as it believes it at its (sensed)
+/// joint angles `q`: through `[noise] link_length_scale` and
+/// `camera_offset_error_m` (the truth without them).
+fn believed_pose(sc: &Scenario, i: usize, q: &Vector2<f64>) -> CameraPose {
+    kinematics::left_camera_pose(&sc.believed_arm(), &sc.believed_mount(), &sc.followers()[i].base, q)
 }

@@ -23,19 +23,22 @@ impl Simulation<'_> {
         let stereo = sc.controller_stereo();
         let (plant, model) = (&self.plant, &self.model);
         for (i, f) in self.followers.iter_mut().enumerate() {
+            // The law has the encoders' (q, q̇); the oracle's ω is the
+            // truth's, by definition.
+            let (q, qdot) = f.sensed();
             let feedback = f.tracker.target().map(|target| TargetFeedback {
                 m: target.m,
                 robot_jacobian: robot_jacobian(
                     &image_jacobian(&stereo, &target.m),
-                    &kinematics::camera_twist_jacobian(sc.arm(), sc.mount(), &f.q),
+                    &kinematics::camera_twist_jacobian(&sc.believed_arm(), &sc.believed_mount(), &q),
                 ),
                 object_jacobian: object_jacobian(&stereo, &target.m),
                 target_velocity: target.velocity,
             });
             let m_d = f.set_point.m_d();
-            let (q, qdot) = (f.q, f.qdot);
+            let (true_q, true_qdot) = (f.q, f.qdot);
             let omega = |qdot_r: &Vector2<f64>, qddot_r: &Vector2<f64>| {
-                model_error(plant, model, t, &q, &qdot, qdot_r, qddot_r)
+                model_error(plant, model, t, &true_q, &true_qdot, qdot_r, qddot_r)
             };
             let obs = Observation {
                 t,

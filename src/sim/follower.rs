@@ -6,6 +6,7 @@
 use nalgebra::{Vector2, Vector3};
 
 use super::estimation::EstimationStats;
+use super::joints::JointSensor;
 use super::metrics::{Crossings, Separation};
 use super::report::EstimateSample;
 use super::report::{ClosestApproach, FollowerReport, FollowerSample, PathCrossing};
@@ -32,8 +33,11 @@ pub(super) struct Applied {
 }
 
 pub(super) struct FollowerRun {
+    /// The true joint state.
     pub q: Vector2<f64>,
     pub qdot: Vector2<f64>,
+    /// What its encoders read of it ([`FollowerRun::sensed`]).
+    pub joints: JointSensor,
     pub controller: Box<dyn Controller>,
     pub tracker: Tracker,
     /// The desired features m_d.
@@ -60,6 +64,7 @@ impl FollowerRun {
         Self {
             q: q0,
             qdot: Vector2::zeros(),
+            joints: JointSensor::new(sc.plant().encoders, sc.seed(), i),
             controller: control::build(sc.followers()[i].law, sc.controller(), q0),
             tracker: Tracker::new(sc.graph(), i, &mut |_| {
                 crate::estimate::build(sc.followers()[i].estimator, sc.estimator_params())
@@ -78,6 +83,11 @@ impl FollowerRun {
         }
     }
 
+    /// (q, q̇) as the follower knows them: through its encoders.
+    pub fn sensed(&self) -> (Vector2<f64>, Vector2<f64>) {
+        self.joints.sensed(&self.q, &self.qdot)
+    }
+
     /// This follower's row of the time series; `target` is its
     /// containment target −(L1⁻¹L2 ⊗ I) x_L now, `true_e` its true image
     /// error.
@@ -93,9 +103,11 @@ impl FollowerRun {
         let applied = self.applied.as_ref();
         let seen = self.tracker.target();
         let m = seen.map_or(Vector3::repeat(f64::NAN), |t| t.m);
+        // What the controller had: the encoders' readings where there are.
+        let (q, qdot) = self.sensed();
         FollowerSample {
-            q: self.q,
-            qdot: self.qdot,
+            q,
+            qdot,
             tau: applied.map_or(Vector2::zeros(), |c| c.tau),
             tip,
             e: if seen.is_some() { m_d - m } else { Vector3::zeros() },

@@ -5,8 +5,10 @@
 //! trait, in a layer above (`crate::rendered`).
 //!
 //! One control step is made of named stages, in this order (the loop,
-//! `steps`, and the last stage are here; the others each in a module of
-//! their own):
+//! `steps`, stages 0 and 5 are here; the others each in a module of their
+//! own):
+//! 0. `read_joints` — every follower's joints through its encoders
+//!    ([`joints`]: what its controller, camera pose and prediction use);
 //! 1. `camera_frame` ([`camera`]) — when a frame is due: snapshot the
 //!    world, ask the measurement what every follower sees, pass it through
 //!    the sensor models (frame drops, latency), update each follower's
@@ -29,6 +31,7 @@ mod camera;
 mod command;
 mod estimation;
 mod follower;
+mod joints;
 mod measurement;
 mod metrics;
 mod report;
@@ -57,6 +60,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::control::Controller;
 use crate::error::{Error, Result};
 use crate::model::dynamics::{NominalDynamics, Plant};
+use crate::model::kinematics::CameraPose;
 use crate::scenario::Scenario;
 use crate::world::{PeakSpeeds, WorldSnapshot};
 use follower::FollowerRun;
@@ -122,8 +126,12 @@ pub struct Simulation<'s> {
     last_frame_t: f64,
     /// Frames collected and not yet delivered (latency), each with what
     /// exact sensors would have measured in it where the scenario feeds
-    /// the controllers the truth.
-    pending: VecDeque<(MeasurementSet, Option<FrameTruth>)>,
+    /// the controllers the truth, and each follower's believed camera pose
+    /// when it was taken.
+    pending: VecDeque<(MeasurementSet, Option<FrameTruth>, Vec<CameraPose>)>,
+    /// Per frame in flight, in order: each follower's believed camera
+    /// pose when it was taken (paired with the frame as it is collected).
+    beliefs_in_flight: VecDeque<Vec<CameraPose>>,
     /// Every follower's true image error at the latest camera frame, px.
     true_e: Vec<Vector3<f64>>,
     /// The truth at the latest camera frame, where the scenario names an
@@ -170,6 +178,7 @@ impl<'s> Simulation<'s> {
             peak_speeds: vec![PeakSpeeds::default(); scenario.followers().len()],
             last_frame_t: 0.0,
             pending: VecDeque::new(),
+            beliefs_in_flight: VecDeque::new(),
             true_e: vec![Vector3::zeros(); scenario.followers().len()],
             truth_now: None,
             drop_rng,
@@ -282,6 +291,7 @@ impl<'s> Simulation<'s> {
         for k in 0..=steps {
             let t = k as f64 * sc.dt();
             let frame_due = next_frame as f64 / sc.camera_rate_hz() <= t + 1e-6 * sc.dt();
+            self.read_joints();
             if frame_due {
                 if sink.interrupted() {
                     return Err(Error::Interrupted { t });
@@ -317,6 +327,14 @@ impl<'s> Simulation<'s> {
 
     fn leader_tips(&self, t: f64) -> Vec<Vector2<f64>> {
         self.scenario.leaders().iter().map(|l| l.trajectory.tip(t)).collect()
+    }
+
+    /// Stage 0: every follower's joints read through its encoders.
+    fn read_joints(&mut self) {
+        let dt = self.scenario.dt();
+        for f in &mut self.followers {
+            f.joints.read(&f.q, dt);
+        }
     }
 
     /// Stage 5: one RK4 step of every true plant, τ held.

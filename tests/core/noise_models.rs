@@ -103,3 +103,126 @@ fn a_taught_set_point_makes_calibration_errors_harmless_and_a_model_one_does_not
         }
     }
 }
+
+/// Keeps every time-series row's joint angles and rates.
+#[derive(Default)]
+struct Joints(Vec<Vec<(nalgebra::Vector2<f64>, nalgebra::Vector2<f64>)>>);
+
+impl sim::SampleSink for Joints {
+    fn sample(&mut self, s: &sim::Sample) -> stereoservo::Result<()> {
+        self.0.push(s.followers.iter().map(|f| (f.q, f.qdot)).collect());
+        Ok(())
+    }
+}
+
+/// With 4096-count encoders the controller, and the log, get the angle
+/// to the count and a rate differentiated from it, and `paper` still
+/// converges (analytic, judged over [20, 40] s); angle noise alone moves
+/// the logged angles off the counts' grid; a count below 4 is refused.
+#[test]
+fn with_4096_count_encoders_the_logged_angles_are_counts_and_paper_converges() {
+    use crate::common::paper_with;
+    let sc = paper_with(&[("plant.encoder_counts_per_rev", "4096"), ("duration", "40.0")]);
+    let mut joints = Joints::default();
+    let report = sim::run(&sc, &mut Analytic::new(sc.seed()), &mut joints).expect("the run converges");
+    let step = std::f64::consts::TAU / 4096.0;
+    for row in &joints.0 {
+        for (q, _) in row {
+            for a in q.iter() {
+                assert!((a / step - (a / step).round()).abs() < 1e-6, "q = {a} is not a count");
+            }
+        }
+    }
+    // The rate is differentiated, not the truth: it moves in the counts'
+    // steps, so it is seldom exactly what the plant's state says.
+    let late = &joints.0[joints.0.len() / 2..];
+    assert!(late.iter().flatten().any(|(_, qdot)| qdot.norm() > 0.0));
+    for f in &report.followers {
+        let rms = f.steady.containment_rms_m.expect("a window of frames");
+        assert!(rms < 1.0e-3, "{}: {:.3} mm RMS with 4096 counts", f.id, rms * 1e3);
+        assert_eq!(f.steady.time_in_hull, Some(1.0), "{} leaves the hull", f.id);
+    }
+
+    let noisy = paper_with(&[("plant.encoder_noise_rad", "1e-4"), ("duration", "2.0")]);
+    let mut joints = Joints::default();
+    sim::run(&noisy, &mut Analytic::new(noisy.seed()), &mut joints).expect("the run converges");
+    let off_grid = joints
+        .0
+        .iter()
+        .flatten()
+        .any(|(q, _)| (q[0] / step - (q[0] / step).round()).abs() > 1e-3);
+    assert!(off_grid, "noise alone does not quantise");
+
+    let refused = stereoservo::Scenario::paper()
+        .with_overrides(&[stereoservo::scenario::Override::parse_set("plant.encoder_counts_per_rev=2").unwrap()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        refused.contains("plant.encoder_counts_per_rev") && refused.contains("4..="),
+        "{refused}"
+    );
+}
+
+/// Kinematic and hand-eye calibration errors reach the follower's own
+/// computations (its runs differ from the exact ones, but for a camera
+/// height error, which only a model m_d sees) and, with a taught
+/// set-point, leave every follower within 0.05 mm of the exact run's
+/// steady error (analytic, 30 s, judged over [15, 30] s); a believed
+/// camera offset moves a model set-point by centimetres, a link-length
+/// error does not (m_d depends on the mount alone); a believed camera
+/// behind the tip's other side is refused.
+#[test]
+fn link_length_and_camera_offset_errors_are_believed_and_a_taught_set_point_absorbs_them() {
+    use crate::common::paper_with;
+    let worst = |sets: &[(&str, &str)], desired: &str| {
+        let mut all = vec![
+            ("duration", "30.0"),
+            ("metrics.window", "[15.0]"),
+            ("controller.desired", desired),
+        ];
+        all.extend_from_slice(sets);
+        let sc = paper_with(&all);
+        let r = sim::run(&sc, &mut Analytic::new(0), &mut Vec::new()).unwrap();
+        r.followers
+            .iter()
+            .map(|f| f.steady.containment_rms_m.expect("a window"))
+            .fold(0.0, f64::max)
+    };
+    let exact = worst(&[], "\"taught\"");
+    for set in [
+        ("noise.link_length_scale", "[1.1, 1.0]"),
+        ("noise.link_length_scale", "[1.0, 0.9]"),
+        ("noise.camera_offset_error_m", "[0.03, 0.0]"),
+        ("noise.camera_offset_error_m", "[0.0, 0.03]"),
+    ] {
+        let taught = worst(&[set], "\"taught\"");
+        // The believed camera height shifts every believed pose along the
+        // vertical, which the planar arms' J_i does not see and placing a
+        // point and taking it back cancels: only a model m_d feels it.
+        let vertical_only = set.1 == "[0.0, 0.03]";
+        assert_eq!(taught == exact, vertical_only, "{set:?}: taught {taught} m against {exact} m");
+        assert!(
+            (taught - exact).abs() < 0.05e-3,
+            "{set:?}: taught {taught} m against {exact} m"
+        );
+        let model = worst(&[set], "\"model\"");
+        if set.0 == "noise.camera_offset_error_m" {
+            assert!(model > 0.03, "{set:?}: model m_d {model} m");
+        } else {
+            assert!(
+                (model - taught).abs() < 1e-6,
+                "{set:?}: model {model} m, taught {taught} m"
+            );
+        }
+    }
+    let refused = stereoservo::Scenario::paper()
+        .with_overrides(&[
+            stereoservo::scenario::Override::parse_set("noise.camera_offset_error_m=[-0.4, 0.0]").unwrap(),
+        ])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        refused.contains("noise.camera_offset_error_m") && refused.contains("Ẑ_d"),
+        "{refused}"
+    );
+}

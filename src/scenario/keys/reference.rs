@@ -204,6 +204,22 @@ pub fn reference() -> Vec<Section> {
             "> 0",
             "The actuators' slew rate per joint.",
         )
+        .key(
+            "encoder_counts_per_rev",
+            "integer",
+            words("none (exact)"),
+            "",
+            "4..=4294967295",
+            "The joints' encoders: the controller reads each angle to the nearest 2π/N and takes q̇ from the readings (a backward difference low-passed over 5 ms, docs/guide.md, *Encoders*), not from the truth; timeseries.csv's `q`, `dq` are then the readings.",
+        )
+        .key(
+            "encoder_noise_rad",
+            "float",
+            literal(p.encoder_noise_rad),
+            "rad",
+            "≥ 0",
+            "Std of Gaussian noise added to each angle before the encoder quantises it (with no counts: read exactly but for it).",
+        )
         .section("[plant]");
     let k = &d.controller;
     let controller = Keys::new("controller.")
@@ -485,6 +501,22 @@ pub fn reference() -> Vec<Section> {
             "Calibration error: the controllers use f̂ = f × this (triangulation, Jacobians, the partial-occlusion test, a `model` m_d); the renderer the true f.",
         )
         .key("baseline_scale", "float", literal(n.baseline_scale), "", "> 0", "Calibration error: B̂ = B × this.")
+        .key(
+            "link_length_scale",
+            "[float, float]",
+            literal(n.link_length_scale),
+            "",
+            "each > 0",
+            "Kinematic calibration error: the followers believe their links l̂ = (l1 × s1, l2 × s2), in their cameras' poses (ego-motion), J_i and a `model` m_d; the plant and the renderer keep the true ones.",
+        )
+        .key(
+            "camera_offset_error_m",
+            "[float, float]",
+            literal(n.camera_offset_error_m),
+            "m",
+            "Ẑ_d > 0, ẑ_L above the markers",
+            "Hand-eye calibration error: the followers believe their cameras at Ẑ_d = Z_d + this[0] behind the tip and ẑ_L = z_L + this[1] above the arm plane (poses, J_i, a `model` m_d).",
+        )
         .key(
             "assumed_distortion",
             "[float; 5]",
