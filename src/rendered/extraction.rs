@@ -77,13 +77,10 @@ impl BlobExtraction {
 
     /// The GPU moments over the rendered `windows` of every view as the
     /// blobs they settle.
-    pub(super) fn measure_moments(
-        &mut self,
-        ctx: &GpuContext,
-        scenario: &Scenario,
-        windows: &[Vec<Rect>],
-    ) -> Result<Vec<MomentBlobs>> {
-        let intr = *scenario.intrinsics();
+    pub(super) fn measure_moments(&mut self, ctx: &GpuContext, windows: &[Vec<Rect>]) -> Result<Vec<MomentBlobs>> {
+        // The believed intrinsics, as the CPU path's (f̂, ĉ): the blobs'
+        // sphere-bias correction is the follower's computation.
+        let intr = self.vision.intr;
         let min_pixels = self.extractors[0].params().min_pixels;
         let moments = self.moments.as_mut().expect("the GPU extraction runs");
         Ok(moments

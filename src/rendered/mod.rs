@@ -153,7 +153,8 @@ impl Rendered {
     /// none); keeps the images where an output wants them or they were
     /// noised whole.
     fn extract_frame(&mut self, scenario: &Scenario, frame: &InFlight, wanted: bool) -> Result<Vec<Extracted>> {
-        let intr = *scenario.intrinsics();
+        // The moments' blobs are settled with what the follower believes.
+        let intr = *self.extraction.believed();
         match &frame.stage {
             Stage::Drawn => unreachable!("the readout was started"),
             Stage::Blurred => {

@@ -256,7 +256,7 @@ impl FramePipeline {
             frame.stage = Stage::Copying;
             return Ok(());
         }
-        let blobs = extraction.measure_moments(&self.ctx, scenario, &frame.plan.windows)?;
+        let blobs = extraction.measure_moments(&self.ctx, &frame.plan.windows)?;
         let images = self.wants_images(frame.index) || blobs.iter().any(|b| !b.needs_cpu.is_empty());
         if images {
             self.start_readback(views);

@@ -277,11 +277,14 @@ impl Scenario {
     }
 
     /// The intrinsics the vision side and the controllers believe: the
-    /// true ones with the principal point moved by `[noise]
-    /// principal_point_error` (f̂ is in [`Scenario::controller_stereo`]).
+    /// true ones with f̂ = f × `[noise] focal_scale` (as in
+    /// [`Scenario::controller_stereo`]) and the principal point moved by
+    /// `principal_point_error`. The extractor undistorts and corrects the
+    /// sphere's projection bias with them.
     pub fn assumed_intrinsics(&self) -> Intrinsics {
         let [du, dv] = self.noise.principal_point_error;
         Intrinsics {
+            focal_px: self.intrinsics.focal_px * self.noise.focal_scale,
             cx: self.intrinsics.cx + du,
             cy: self.intrinsics.cy + dv,
             ..self.intrinsics

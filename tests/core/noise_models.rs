@@ -200,7 +200,11 @@ fn link_length_and_camera_offset_errors_are_believed_and_a_taught_set_point_abso
         // vertical, which the planar arms' J_i does not see and placing a
         // point and taking it back cancels: only a model m_d feels it.
         let vertical_only = set.1 == "[0.0, 0.03]";
-        assert_eq!(taught == exact, vertical_only, "{set:?}: taught {taught} m against {exact} m");
+        assert_eq!(
+            taught == exact,
+            vertical_only,
+            "{set:?}: taught {taught} m against {exact} m"
+        );
         assert!(
             (taught - exact).abs() < 0.05e-3,
             "{set:?}: taught {taught} m against {exact} m"
@@ -225,4 +229,46 @@ fn link_length_and_camera_offset_errors_are_believed_and_a_taught_set_point_abso
         refused.contains("noise.camera_offset_error_m") && refused.contains("Ẑ_d"),
         "{refused}"
     );
+}
+
+/// A focal-length error is believed everywhere the vision side maps
+/// pixels: with `wide_lens` and f̂ = 1.05 f the extractor's undistortion
+/// table is the believed lens through f̂ (not through the true f), and the
+/// taught set-point still brings every follower into the hull (analytic,
+/// which measures through the same tables, 30 s judged over [15, 30] s).
+#[test]
+fn with_a_focal_error_the_undistortion_uses_the_believed_focal_length_and_taught_followers_converge() {
+    use stereoservo::vision::lens::undistort_pixel;
+    use stereoservo::vision::undistort::rig_maps;
+    let sc = crate::common::with(
+        &stereoservo::Scenario::load("wide_lens").unwrap(),
+        &[
+            ("noise.focal_scale", "1.05"),
+            ("duration", "30.0"),
+            ("metrics.window", "[15.0]"),
+        ],
+    );
+    let rig = sc.rig_calibration();
+    let f = sc.intrinsics().focal_px;
+    assert_eq!(rig.assumed.focal_px, 1.05 * f);
+    let maps = rig_maps(&rig).expect("a lens: tables");
+    let lens = rig.assumed_lens[0];
+    assert!(!lens.is_none(), "wide_lens has a lens");
+    let mut truth_f = rig.assumed;
+    truth_f.focal_px = f;
+    for (u, v) in [(20u32, 30u32), (320, 320), (600, 610)] {
+        let (got, _) = maps[0].at(u, v);
+        let want = undistort_pixel(&rig.assumed, &lens, u as f64, v as f64).unwrap();
+        let with_true_f = undistort_pixel(&truth_f, &lens, u as f64, v as f64).unwrap();
+        assert_eq!(got, want, "pixel ({u}, {v})");
+        if (u, v) != (320, 320) {
+            assert!((got[0] - with_true_f[0]).abs() + (got[1] - with_true_f[1]).abs() > 0.01);
+        }
+    }
+    let r = sim::run(&sc, &mut Analytic::new(0), &mut Vec::new()).unwrap();
+    for fr in &r.followers {
+        assert_eq!(fr.steady.time_in_hull, Some(1.0), "{} leaves the hull", fr.id);
+        let rms = fr.steady.containment_rms_m.unwrap();
+        assert!(rms < 1e-3, "{}: {:.3} mm", fr.id, rms * 1e3);
+    }
 }

@@ -498,7 +498,7 @@ pub fn reference() -> Vec<Section> {
             literal(n.focal_scale),
             "",
             "> 0",
-            "Calibration error: the controllers use f̂ = f × this (triangulation, Jacobians, the partial-occlusion test, a `model` m_d); the renderer the true f.",
+            "Calibration error: the followers use f̂ = f × this (the extractor's undistortion and sphere-bias correction, triangulation, Jacobians, the partial-occlusion test, a `model` m_d); the renderer the true f.",
         )
         .key("baseline_scale", "float", literal(n.baseline_scale), "", "> 0", "Calibration error: B̂ = B × this.")
         .key(
