@@ -311,12 +311,14 @@ def _write_outputs(
     )
 
 
-def _open_storage(optuna: Any, url: str) -> optuna.storages.BaseStorage:
+def _open_storage(url: str) -> optuna.storages.BaseStorage:
     """The RDB storage at `url`, with heartbeats, a dead process's trial
     run again once. Processes that open one new database at the same
     moment race to create its tables (Optuna's schema migration: one
     fails on a unique constraint), so a failure is tried again a few times
     before it is taken for a bad URL."""
+    import optuna
+
     # Optuna 4.9 renamed the callback that reruns a trial whose process
     # died; the heartbeat is "experimental" in every version.
     for attempt in range(STORAGE_ATTEMPTS):
@@ -424,7 +426,7 @@ def tune(
     if storage is not None:
         # Optuna 4.9 renamed the callback that reruns a trial whose
         # process died; the heartbeat is "experimental" in every version.
-        rdb = _open_storage(optuna, storage)
+        rdb = _open_storage(storage)
 
     # Optuna 5 takes a trial's constraints from the trial itself
     # (`Trial.set_constraint`) and deprecates the sampler's
