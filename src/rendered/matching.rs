@@ -94,7 +94,6 @@ impl StereoMatching {
             t: world.t,
             followers,
             own,
-            cameras: world.cameras.clone(),
         }
     }
 }

@@ -93,7 +93,6 @@ impl Measurement for Analytic {
             t: world.t,
             followers,
             own,
-            cameras: world.cameras.clone(),
         };
         Ok(Some(Measured { world, set }))
     }

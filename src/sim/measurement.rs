@@ -4,7 +4,6 @@
 //! rendered measurement of `crate::rendered` (pixels).
 
 use crate::error::Result;
-use crate::model::kinematics::CameraPose;
 use crate::model::stereo::StereoObservation;
 use crate::scenario::Scenario;
 use crate::vision::camera::NotSeen;
@@ -42,12 +41,10 @@ pub struct MeasurementSet {
     pub t: f64,
     pub followers: Vec<Vec<NeighbourMeasurement>>,
     /// Each follower's own marker as its own cameras measured it (what a
-    /// `taught` set-point is taught from); `None` where it was not.
+    /// `taught` set-point is taught from); `None` where it was not. (Where
+    /// each follower believes its camera was is the loop's, from its own
+    /// encoders and geometry: `sim/camera.rs`.)
     pub own: Vec<Option<OwnMarker>>,
-    /// Each follower's left camera pose when the frame was taken, from its
-    /// own joint angles and kinematics (what it needs to place what it saw
-    /// in its base frame).
-    pub cameras: Vec<CameraPose>,
 }
 
 /// The adapter that rendered the frames (none for analytic measurement).
