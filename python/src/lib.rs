@@ -113,18 +113,14 @@ impl PyScenario {
     /// The scenario with dotted keys set, as `--set KEY=VALUE` does (the
     /// same keys, values and checks; a bad one raises `ValueError`).
     fn with_set(&self, sets: &Bound<'_, PyDict>) -> PyResult<Self> {
-        let overrides = sets
+        let args = sets
             .iter()
             .map(|(k, v)| {
                 let key: String = k.extract()?;
-                let value = toml_literal(&key, &v)?;
-                Override::parse_set(&format!("{key}={value}")).map_err(to_py)
+                Ok(format!("{key}={}", toml_literal(&key, &v)?))
             })
             .collect::<PyResult<Vec<_>>>()?;
-        self.inner
-            .with_overrides(&overrides)
-            .map(|inner| Self { inner })
-            .map_err(to_py)
+        self.with_set_args(args)
     }
 
     /// The scenario with `--set KEY=VALUE` arguments applied, as the

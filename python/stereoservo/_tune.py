@@ -160,15 +160,9 @@ def _evaluate(base: Scenario, seeds: Sequence[int], measure: str, jobs: int) -> 
             failures.append(str(s["failed"]))
             scores.append(FAILED_SCORE_M)
             continue
-        rms = s.get("max_steady_containment_rms_m")
-        if rms is None:
-            t0, t1 = s["metrics_window_s"]
-            raise ValueError(
-                f"the scenario's metrics window [{t0:g}, {t1:g}] s holds no camera frame of a "
-                f"{s['duration_s']:g} s run, so there is nothing to score: give a longer duration "
-                "(paper: --duration 62 judges a whole period of its leaders) or set metrics.window"
-            )
-        score = float(rms)
+        # `tune` refused a window the runs do not reach, so a run has a
+        # score; a non-finite or runaway one counts as failed.
+        score = float(s["max_steady_containment_rms_m"])
         if not math.isfinite(score) or score > FAILED_SCORE_M:
             score = FAILED_SCORE_M
         scores.append(score)

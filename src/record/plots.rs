@@ -23,24 +23,23 @@ pub(super) fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::io(path, std::io::Error::other(e.to_string()))
 }
 
-/// Writes a `size` figure as a PNG at `path` (atomically): drawn by `draw`
-/// on white in memory, then encoded by the `image` crate the PNG frames
-/// use (plotters' own encoder would build a second, older one).
+/// Writes a `size` figure as a PNG at `path`: drawn by `draw` on white in
+/// memory (nothing is written if drawing fails), then written atomically
+/// as the frames are (plotters' own encoder would build a second, older
+/// `image` crate).
 pub(super) fn png_figure(
     path: &Path,
     size: (u32, u32),
     draw: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> Result<()>,
 ) -> Result<()> {
-    super::draw_atomic(path, |tmp| {
-        let mut rgb = vec![0; 3 * (size.0 * size.1) as usize];
-        {
-            let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
-            draw(&root)?;
-            root.present().map_err(|e| plot_error(path, e))?;
-        }
-        super::png::write_rgb_png(tmp, &rgb, size)
-    })
+    let mut rgb = vec![0; 3 * (size.0 * size.1) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| plot_error(path, e))?;
+        draw(&root)?;
+        root.present().map_err(|e| plot_error(path, e))?;
+    }
+    super::png::write_rgb_png(path, &rgb, size)
 }
 
 /// A statistic of runs at one point of the x axis: a centre (the mean,

@@ -12,17 +12,13 @@ use crate::vision::image::Image;
 /// Writes `image` as an RGB PNG (the alpha channel is always opaque).
 pub fn write_png(path: &Path, image: &Image) -> Result<()> {
     let rgb: Vec<u8> = image.rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
-    write_atomic(path, |w| encode_rgb(w, &rgb, (image.width, image.height)))
+    write_rgb_png(path, &rgb, (image.width, image.height))
 }
 
-/// Writes an RGB8 buffer (a figure's, drawn into memory) as a PNG at
-/// `path` (the caller makes it atomic): plotters' own encoder would build
-/// a second, older `image` crate.
+/// Writes RGB8 rows (a view's, or a figure's drawn into memory) as a PNG
+/// at `path`, atomically.
 pub fn write_rgb_png(path: &Path, rgb: &[u8], size: (u32, u32)) -> Result<()> {
-    let file = std::fs::File::create(path).map_err(|e| crate::Error::io(path, e))?;
-    let mut w = std::io::BufWriter::new(file);
-    encode_rgb(&mut w, rgb, size).map_err(|e| crate::Error::io(path, e))?;
-    w.flush().map_err(|e| crate::Error::io(path, e))
+    write_atomic(path, |w| encode_rgb(w, rgb, size))
 }
 
 /// RGB8 rows as a PNG, with the settings the files always had (fast

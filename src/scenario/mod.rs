@@ -432,8 +432,8 @@ impl Scenario {
     /// (calibration error).
     pub fn controller_stereo(&self) -> StereoParams {
         StereoParams {
-            focal_px: self.intrinsics.focal_px * self.noise.focal_scale,
-            baseline: self.mount.baseline * self.noise.baseline_scale,
+            focal_px: self.assumed_intrinsics().focal_px,
+            baseline: self.believed_mount().baseline,
         }
     }
 
@@ -457,22 +457,13 @@ impl Scenario {
     /// its camera's pose and J_i with; the plant and the renderer keep
     /// [`Scenario::arm`].
     pub fn believed_arm(&self) -> ArmGeometry {
-        let [s1, s2] = self.noise.link_length_scale;
-        ArmGeometry {
-            l1: self.arm.l1 * s1,
-            l2: self.arm.l2 * s2,
-        }
+        self.noise.believed_arm(&self.arm)
     }
 
     /// The camera mount as the followers believe it: Z_d and z_L offset
     /// by `[noise] camera_offset_error_m`, B̂ = B × `baseline_scale`.
     pub fn believed_mount(&self) -> StereoMount {
-        let [dz_d, dz_l] = self.noise.camera_offset_error_m;
-        StereoMount {
-            behind_tip: self.mount.behind_tip + dz_d,
-            height: self.mount.height + dz_l,
-            baseline: self.mount.baseline * self.noise.baseline_scale,
-        }
+        self.noise.believed_mount(&self.mount)
     }
 }
 

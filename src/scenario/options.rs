@@ -8,6 +8,8 @@
 
 use serde::Deserialize;
 
+use crate::model::kinematics::{ArmGeometry, StereoMount};
+
 /// The `[noise]` table: sensor and calibration errors. Default: all off.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -78,6 +80,27 @@ impl NoiseParams {
     /// Whether a frame averages sub-frames over an exposure.
     pub fn blurs(&self) -> bool {
         self.exposure_s > 0.0 && self.blur_subframes > 1
+    }
+
+    /// The arm a follower believes it has: the true one's links ×
+    /// `link_length_scale`.
+    pub fn believed_arm(&self, arm: &ArmGeometry) -> ArmGeometry {
+        let [s1, s2] = self.link_length_scale;
+        ArmGeometry {
+            l1: arm.l1 * s1,
+            l2: arm.l2 * s2,
+        }
+    }
+
+    /// The camera mount a follower believes it has: the true one's Z_d and
+    /// z_L offset by `camera_offset_error_m`, B̂ = B × `baseline_scale`.
+    pub fn believed_mount(&self, mount: &StereoMount) -> StereoMount {
+        let [dz_d, dz_l] = self.camera_offset_error_m;
+        StereoMount {
+            behind_tip: mount.behind_tip + dz_d,
+            height: mount.height + dz_l,
+            baseline: mount.baseline * self.baseline_scale,
+        }
     }
 
     /// Whether anything acts on the rendered pixels.

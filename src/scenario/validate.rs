@@ -397,15 +397,14 @@ impl Validator<'_> {
         let plant = self.table(PlantParams::try_from(&raw.plant))?;
         let controller = self.table(Controller::from_raw(&raw.controller, 1.0 / camera.rate_hz))?;
         self.table(raw.noise.check(1.0 / camera.rate_hz))?;
-        let [dz_d, dz_l] = raw.noise.camera_offset_error_m;
-        if camera.mount.behind_tip + dz_d <= 0.0 || camera.mount.height + dz_l <= marker.height {
+        let believed = raw.noise.believed_mount(&camera.mount);
+        if believed.behind_tip <= 0.0 || believed.height <= marker.height {
+            let [dz_d, dz_l] = raw.noise.camera_offset_error_m;
             return Err(self.err(
                 None,
                 format!(
                     "`noise.camera_offset_error_m` = [{dz_d}, {dz_l}] m puts the believed cameras at Ẑ_d = {} m behind the tip and ẑ_L = {} m above the arm plane: Ẑ_d must be positive and ẑ_L above the markers ({} m)",
-                    camera.mount.behind_tip + dz_d,
-                    camera.mount.height + dz_l,
-                    marker.height
+                    believed.behind_tip, believed.height, marker.height
                 ),
             ));
         }

@@ -177,12 +177,13 @@ impl Simulation<'_> {
             return;
         }
         let stereo = sc.controller_stereo();
+        let (arm, mount) = (sc.believed_arm(), sc.believed_mount());
         for f in &mut self.followers {
             let (q, qdot) = f.sensed();
             if let Some(target) = f.tracker.target_mut() {
                 let j = robot_jacobian(
                     &image_jacobian(&stereo, &target.m),
-                    &kinematics::camera_twist_jacobian(&sc.believed_arm(), &sc.believed_mount(), &q),
+                    &kinematics::camera_twist_jacobian(&arm, &mount, &q),
                 );
                 let mdot = j * qdot + object_jacobian(&stereo, &target.m) * target.velocity;
                 target.m += mdot * sc.dt();

@@ -21,6 +21,7 @@ impl Simulation<'_> {
     pub(super) fn control(&mut self, t: f64, new_frame: bool) -> Result<()> {
         let sc = self.scenario;
         let stereo = sc.controller_stereo();
+        let (arm, mount) = (sc.believed_arm(), sc.believed_mount());
         let (plant, model) = (&self.plant, &self.model);
         for (i, f) in self.followers.iter_mut().enumerate() {
             // The law has the encoders' (q, q̇); the oracle's ω is the
@@ -30,7 +31,7 @@ impl Simulation<'_> {
                 m: target.m,
                 robot_jacobian: robot_jacobian(
                     &image_jacobian(&stereo, &target.m),
-                    &kinematics::camera_twist_jacobian(&sc.believed_arm(), &sc.believed_mount(), &q),
+                    &kinematics::camera_twist_jacobian(&arm, &mount, &q),
                 ),
                 object_jacobian: object_jacobian(&stereo, &target.m),
                 target_velocity: target.velocity,

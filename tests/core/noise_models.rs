@@ -153,8 +153,7 @@ fn with_4096_count_encoders_the_logged_angles_are_counts_and_paper_converges() {
         .any(|(q, _)| (q[0] / step - (q[0] / step).round()).abs() > 1e-3);
     assert!(off_grid, "noise alone does not quantise");
 
-    let refused = stereoservo::Scenario::paper()
-        .with_overrides(&[stereoservo::scenario::Override::parse_set("plant.encoder_counts_per_rev=2").unwrap()])
+    let refused = (stereoservo::Scenario::paper().with_set("plant.encoder_counts_per_rev", "2"))
         .unwrap_err()
         .to_string();
     assert!(
@@ -219,10 +218,7 @@ fn link_length_and_camera_offset_errors_are_believed_and_a_taught_set_point_abso
             );
         }
     }
-    let refused = stereoservo::Scenario::paper()
-        .with_overrides(&[
-            stereoservo::scenario::Override::parse_set("noise.camera_offset_error_m=[-0.4, 0.0]").unwrap(),
-        ])
+    let refused = (stereoservo::Scenario::paper().with_set("noise.camera_offset_error_m", "[-0.4, 0.0]"))
         .unwrap_err()
         .to_string();
     assert!(
