@@ -19,6 +19,13 @@ struct View {
     // The lens (OpenCV's Brown–Conrady): k1, k2, p1, p2, then k3.
     lens: vec4<f32>,
     lens_k3: vec4<f32>,
+    // Rolling shutter: line time ℓ (s) and the row read at the stamp,
+    // (H − 1)/2; the camera's optical centre, velocity and angular
+    // velocity in the world (the `_rolling` entry points only).
+    rolling: vec4<f32>,
+    camera_origin: vec4<f32>,
+    camera_velocity: vec4<f32>,
+    camera_omega: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> view: View;
@@ -98,9 +105,15 @@ struct MarkerSquare {
 };
 
 fn marker_square(inst: InstanceIn, margin_px: f32) -> MarkerSquare {
+    return marker_square_at((view.view * vec4<f32>(inst.m3.xyz, 1.0)).xyz, length(inst.m0.xyz), margin_px);
+}
+
+// marker_square of a sphere of `radius` whose centre is at `centre` in
+// the camera frame.
+fn marker_square_at(centre: vec3<f32>, radius: f32, margin_px: f32) -> MarkerSquare {
     var sq: MarkerSquare;
-    sq.radius = length(inst.m0.xyz);
-    sq.centre = (view.view * vec4<f32>(inst.m3.xyz, 1.0)).xyz;
+    sq.radius = radius;
+    sq.centre = centre;
     let r = sq.radius;
     let c = sq.centre;
     let dist = length(c);
@@ -349,6 +362,166 @@ fn fs_marker_lens(in: MarkerOut) -> @location(0) vec4<f32> {
     let s = q / max(length(grad), 1e-6);
     let coverage = clamp(0.5 - s, 0.0, 1.0);
     if (coverage <= 0.0 || ad <= 0.0) {
+        discard;
+    }
+    return vec4<f32>(in.colour, coverage);
+}
+
+// ---- Views read by a rolling shutter (`[camera] line_time_s`) ----
+// Row v is read τ = (v − v₀) ℓ after the frame's stamp (view.rolling =
+// (ℓ, v₀)), and each point is drawn where it was, relative to the camera,
+// when its own row was read: its camera-frame motion linearised over the
+// readout from both robots' states, X(τ) = X + Ẋ τ with
+// Ẋ = R (Ṗ − ȯ − ω × (P − o)) (src/vision/rolling.rs). One set of entry
+// points serves pinhole views and views through a lens: with no lens the
+// coefficients are zero and distort and undistort are the identity.
+
+// InstanceIn and the instance's motion: the world velocity of its
+// translation, then its turn rate about the world vertical.
+struct RollingInstanceIn {
+    @location(2) m0: vec4<f32>,
+    @location(3) m1: vec4<f32>,
+    @location(4) m2: vec4<f32>,
+    @location(5) m3: vec4<f32>,
+    @location(6) colour: vec4<f32>,
+    @location(7) motion: vec4<f32>,
+};
+
+// The camera-frame velocity of a world point at `p` moving at `p_dot`.
+fn velocity_in_camera(p: vec3<f32>, p_dot: vec3<f32>) -> vec3<f32> {
+    let relative = p_dot - view.camera_velocity.xyz - cross(view.camera_omega.xyz, p - view.camera_origin.xyz);
+    return (view.view * vec4<f32>(relative, 0.0)).xyz;
+}
+
+// The image row of a camera-frame point (through the lens).
+fn image_row(c: vec3<f32>) -> f32 {
+    return view.intrinsics.z + view.intrinsics.x * distort(c.xy / c.z).y;
+}
+
+// The τ at which the row a point moving as c + c_dot τ is on is read: the
+// fixed point τ = (v(τ) − v₀) ℓ, which contracts by |v̇| ℓ a step (0.06
+// at 2000 px/s and 30 µs): six steps reach f32 rounding.
+fn capture_time(c: vec3<f32>, c_dot: vec3<f32>) -> f32 {
+    var tau = 0.0;
+    for (var i = 0; i < 6; i++) {
+        let x = c + c_dot * tau;
+        if (x.z <= 0.0) {
+            break;
+        }
+        tau = (image_row(x) - view.rolling.y) * view.rolling.x;
+    }
+    return tau;
+}
+
+// Each vertex where it was when its row was read (moving rigidly with
+// its instance: the translation's velocity plus the turn about the
+// vertical), lit as vs_mesh_lens lights it.
+@vertex
+fn vs_mesh_rolling(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>, inst: RollingInstanceIn) -> MeshOut {
+    let linear = mat3x3<f32>(inst.m0.xyz, inst.m1.xyz, inst.m2.xyz);
+    let world = linear * position + inst.m3.xyz;
+    let n = normal.x * cross(inst.m1.xyz, inst.m2.xyz)
+          + normal.y * cross(inst.m2.xyz, inst.m0.xyz)
+          + normal.z * cross(inst.m0.xyz, inst.m1.xyz);
+    var out: MeshOut;
+    if (inst.colour.a > 0.5) {
+        out.colour = inst.colour.rgb;
+    } else {
+        out.colour = inst.colour.rgb * (AMBIENT + DIFFUSE * abs(dot(normalize(n), normalize(LIGHT_DIR))));
+    }
+    let arm = world - inst.m3.xyz;
+    let p_dot = inst.motion.xyz + inst.motion.w * vec3<f32>(-arm.y, arm.x, 0.0);
+    let c0 = (view.view * vec4<f32>(world, 1.0)).xyz;
+    let c_dot = velocity_in_camera(world, p_dot);
+    let c = c0 + c_dot * capture_time(c0, c_dot);
+    out.clip = view.proj * vec4<f32>(through_lens(c), 1.0);
+    return out;
+}
+
+struct RollingMarkerOut {
+    @builtin(position) clip: vec4<f32>,
+    // The sphere's centre in the camera frame at the stamp, its velocity
+    // there, its radius and colour.
+    @location(0) @interpolate(flat) centre: vec3<f32>,
+    @location(1) @interpolate(flat) velocity: vec3<f32>,
+    @location(2) @interpolate(flat) radius: f32,
+    @location(3) @interpolate(flat) colour: vec3<f32>,
+};
+
+// The impostor read by a rolling shutter: the square around the sphere
+// where it was when its centre's row was read, grown by how far it moves
+// while the rows its image spans are read (half again for the rows'
+// stretch), then taken through the lens as vs_marker_lens does.
+@vertex
+fn vs_marker_rolling(@builtin(vertex_index) corner: u32, inst: RollingInstanceIn) -> RollingMarkerOut {
+    var out: RollingMarkerOut;
+    out.centre = (view.view * vec4<f32>(inst.m3.xyz, 1.0)).xyz;
+    out.velocity = velocity_in_camera(inst.m3.xyz, inst.motion.xyz);
+    out.radius = length(inst.m0.xyz);
+    out.colour = inst.colour.rgb;
+    out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
+    let tau = capture_time(out.centre, out.velocity);
+    var sq = marker_square_at(out.centre + out.velocity * tau, out.radius, MARKER_LENS_MARGIN_PX);
+    if (!sq.visible) {
+        return out;
+    }
+    let f = view.intrinsics.x;
+    let rows = sq.half * f / sq.front + MARKER_LENS_MARGIN_PX;
+    sq.half += length(out.velocity) * 1.5 * rows * view.rolling.x;
+    var lo = vec2<f32>(1e9, 1e9);
+    var hi = vec2<f32>(-1e9, -1e9);
+    for (var i = -1; i <= 1; i++) {
+        for (var j = -1; j <= 1; j++) {
+            let p = sq.axis * sq.front + (sq.e1 * f32(i) + sq.e2 * f32(j)) * sq.half;
+            if (p.z <= 0.0) {
+                return out;
+            }
+            let d = distort(p.xy / p.z);
+            lo = min(lo, d);
+            hi = max(hi, d);
+        }
+    }
+    let pad = 2.0 / f;
+    lo -= vec2<f32>(pad, pad);
+    hi += vec2<f32>(pad, pad);
+    var corners = array<vec2<f32>, 6>(
+        vec2<f32>(0.0, 0.0), vec2<f32>(1.0, 0.0), vec2<f32>(1.0, 1.0),
+        vec2<f32>(0.0, 0.0), vec2<f32>(1.0, 1.0), vec2<f32>(0.0, 1.0),
+    );
+    let z = sq.centre.z - sq.radius;
+    let q = mix(lo, hi, corners[corner]);
+    out.clip = view.proj * vec4<f32>(q * z, z, 1.0);
+    return out;
+}
+
+// Coverage of a pixel by the sphere where it was when the pixel's row was
+// read: fs_marker_lens's rule for the silhouette cone of the sphere at
+// c(τ) = c + ċ τ, τ the row's time, written as
+// Q = (|c|² − r²) |d|² − (c·d)² (fs_marker's q times |c|², negative
+// inside). Its gradient in image pixels takes in that τ moves with the
+// row (dτ/dv = ℓ), so that s = Q / |∇Q| is the signed distance to the
+// rolling-shutter silhouette, symmetric about its centre as the
+// silhouette is (an affine image of the ellipse).
+@fragment
+fn fs_marker_rolling(in: RollingMarkerOut) -> @location(0) vec4<f32> {
+    let f = view.intrinsics.x;
+    let row = in.clip.y - 0.5;
+    let pd = vec2<f32>(in.clip.x - 0.5 - view.intrinsics.y, row - view.intrinsics.z) / f;
+    let p = undistort(pd);
+    let d = vec3<f32>(p * f, f);
+    let tau = (row - view.rolling.y) * view.rolling.x;
+    let c = in.centre + in.velocity * tau;
+    let k = dot(c, c) - in.radius * in.radius;
+    let cd = dot(c, d);
+    let q = k * dot(d, d) - cd * cd;
+    let grad_p = 2.0 * (k * d.xy - cd * c.xy);
+    let j = distort_jacobian(p);
+    let det = j[0].x * j[1].y - j[1].x * j[0].y;
+    var grad = vec2<f32>(j[1].y * grad_p.x - j[0].y * grad_p.y, -j[1].x * grad_p.x + j[0].x * grad_p.y) / det;
+    grad.y += view.rolling.x * 2.0 * (dot(c, in.velocity) * dot(d, d) - cd * dot(in.velocity, d));
+    let s = q / max(length(grad), 1e-6);
+    let coverage = clamp(0.5 - s, 0.0, 1.0);
+    if (coverage <= 0.0 || cd <= 0.0) {
         discard;
     }
     return vec4<f32>(in.colour, coverage);

@@ -5,10 +5,11 @@
 
 use nalgebra::{Vector2, Vector3};
 
-use crate::model::kinematics::{self, ArmGeometry, CameraPose};
+use crate::model::kinematics::{self, ArmGeometry, CameraMotion, CameraPose};
 use crate::model::leaders::LeaderTrajectory;
 use crate::model::stereo::{features_of_point, target_point};
 use crate::scenario::Scenario;
+use crate::vision::rolling::MovingPoint;
 
 /// One robot as the world has it at a camera frame (true state).
 #[derive(Debug, Clone, PartialEq)]
@@ -79,6 +80,9 @@ pub struct WorldSnapshot {
     pub robots: Vec<RobotState>,
     /// Left camera pose of each follower.
     pub cameras: Vec<CameraPose>,
+    /// How each follower's camera pair moves (what a rolling shutter's
+    /// rows see of it).
+    pub camera_motion: Vec<CameraMotion>,
 }
 
 impl WorldSnapshot {
@@ -95,6 +99,7 @@ impl WorldSnapshot {
         let on_plane = |p: Vector2<f64>, z: f64| Vector3::new(p[0], p[1], z);
         let mut robots = Vec::with_capacity(sc.robot_count());
         let mut cameras = Vec::with_capacity(sc.followers().len());
+        let mut camera_motion = Vec::with_capacity(sc.followers().len());
         for (f, (q, qdot)) in sc.followers().iter().zip(followers) {
             robots.push(RobotState {
                 base: f.base,
@@ -105,6 +110,7 @@ impl WorldSnapshot {
                 peak: PeakSpeeds::follower(arm, q, qdot),
             });
             cameras.push(kinematics::left_camera_pose(arm, sc.mount(), &f.base, q));
+            camera_motion.push(kinematics::left_camera_motion(arm, sc.mount(), q, qdot));
         }
         for (l, q) in sc.leaders().iter().zip(leader_q) {
             robots.push(RobotState {
@@ -116,7 +122,12 @@ impl WorldSnapshot {
                 peak: PeakSpeeds::leader(&l.trajectory, t, t),
             });
         }
-        Self { t, robots, cameras }
+        Self {
+            t,
+            robots,
+            cameras,
+            camera_motion,
+        }
     }
 
     /// The world `delta` seconds earlier, to first order for the followers
@@ -146,6 +157,18 @@ impl WorldSnapshot {
     /// Robot `robot`'s marker centre in follower `i`'s left camera frame, m.
     pub fn marker_in_camera(&self, i: usize, robot: usize) -> Vector3<f64> {
         self.cameras[i].to_camera(&self.robots[robot].marker)
+    }
+
+    /// Robot `robot`'s marker in camera `side` (0 left, 1 right) of
+    /// follower `i`, moving relative to it (a rolling shutter's view).
+    pub fn moving_marker(&self, scenario: &Scenario, i: usize, side: usize, robot: usize) -> MovingPoint {
+        let left = &self.cameras[i];
+        let pose = left.stereo_pair(scenario.mount().baseline)[side];
+        let r = &self.robots[robot];
+        MovingPoint {
+            x: pose.to_camera(&r.marker),
+            x_dot: pose.rotate_to_camera(&self.camera_motion[i].relative_velocity(left, &r.marker, &r.marker_velocity)),
+        }
     }
 
     /// The features (x1, y, σ) an exact pinhole rig with the true f and B

@@ -157,6 +157,43 @@ pub fn left_camera_pose(arm: &ArmGeometry, mount: &StereoMount, base: &Vector2<f
     }
 }
 
+/// How a rigid stereo rig moves at an instant: its left camera's origin
+/// velocity and the rig's angular velocity, both in the world.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CameraMotion {
+    /// ȯ of the left camera's optical centre, m/s.
+    pub origin_velocity: Vector3<f64>,
+    /// ω, rad/s (about the world vertical on a planar arm).
+    pub angular_velocity: Vector3<f64>,
+}
+
+impl CameraMotion {
+    /// The velocity of a world point at `p` moving at `p_dot` relative to
+    /// the rig whose left camera is `left`, in the world:
+    /// ṗ − ȯ − ω × (p − o). Its camera-frame velocity in either camera of
+    /// the pair is this rotated by that camera's R (the pair shares R,
+    /// and a point fixed to the rig has the same relative velocity seen
+    /// from any of its origins): d/dt R (p − o) = R (ṗ − ȯ − ω × (p − o))
+    /// for Ṙ = −R [ω]×.
+    pub fn relative_velocity(&self, left: &CameraPose, p: &Vector3<f64>, p_dot: &Vector3<f64>) -> Vector3<f64> {
+        p_dot - self.origin_velocity - self.angular_velocity.cross(&(p - left.origin))
+    }
+}
+
+/// The motion of the left camera at joint state (q, q̇): ȯ = J_c q̇
+/// ([`camera_origin_jacobian`]) and ω = (0, 0, q̇₁ + q̇₂).
+pub fn left_camera_motion(
+    arm: &ArmGeometry,
+    mount: &StereoMount,
+    q: &Vector2<f64>,
+    qdot: &Vector2<f64>,
+) -> CameraMotion {
+    CameraMotion {
+        origin_velocity: camera_origin_jacobian(arm, mount, q) * qdot,
+        angular_velocity: Vector3::new(0.0, 0.0, qdot[0] + qdot[1]),
+    }
+}
+
 /// Jacobian of the camera origin c = p − Z_d a with respect to q, in world
 /// coordinates (z row zero). Replaces the paper's end-effector J_A in (8):
 /// the camera is Z_d behind the tip, so ċ = ṗ − Z_d ȧ (docs/design.md §2).

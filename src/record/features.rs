@@ -13,7 +13,7 @@ use crate::scenario::Scenario;
 use crate::sim::AdapterInfo;
 use crate::vision::extract::{Extractor, ExtractorParams};
 use crate::vision::image::{Image, ViewRgba};
-use crate::vision::truth::{ViewTruth, add_extracted, stereo_truth};
+use crate::vision::truth::{ViewTruth, add_extracted, add_rolling, stereo_truth};
 use crate::vision::undistort::rig_maps;
 use crate::world::WorldSnapshot;
 
@@ -31,6 +31,16 @@ pub fn features(scenario: &Scenario, world: &WorldSnapshot, images: &[Image]) ->
         &world.cameras,
         &world.markers(),
     );
+    if let Some(shutter) = scenario.rolling_shutter() {
+        add_rolling(
+            &mut truth,
+            intr,
+            maps.is_some().then_some(&rig.lens),
+            shutter,
+            scenario.marker().radius,
+            |view, robot| world.moving_marker(scenario, view / 2, view % 2, robot),
+        );
+    }
     let mut extractor = Extractor::new(ExtractorParams::default(), marker_palette(scenario.robot_count()));
     let blobs: Vec<_> = images
         .iter()
@@ -73,6 +83,10 @@ fn views_json(scenario: &Scenario, views: &[ViewTruth]) -> Value {
                         "v": m.v,
                         "area_px": m.area_px,
                     });
+                    if let Some([u, v]) = m.truth_rolling {
+                        marker["truth_rolling_u"] = json!(u);
+                        marker["truth_rolling_v"] = json!(v);
+                    }
                     if let Some([u, v]) = m.truth_distorted {
                         marker["truth_distorted_u"] = json!(u);
                         marker["truth_distorted_v"] = json!(v);

@@ -120,6 +120,7 @@ impl Overview {
             proj: self.view_proj(),
             pinhole: None,
             lens: None,
+            rolling: None,
         }
     }
 
@@ -166,6 +167,7 @@ pub fn pinhole_view(intrinsics: &Intrinsics, pose: &CameraPose) -> super::ViewSp
         proj: pinhole_projection(intrinsics, FAR_PLANE),
         pinhole: Some(*intrinsics),
         lens: None,
+        rolling: None,
     }
 }
 

@@ -82,13 +82,16 @@ impl Renderer {
             let drawn = &view_pass.drawn;
             pass.set_vertex_buffer(1, self.instances.slice(..));
             let overview = spec.pinhole.is_none();
-            let (mesh_pipeline, marker_pipeline, meshes) = match spec.lens {
-                Some(_) => (
-                    &self.pipelines.mesh_lens,
-                    &self.pipelines.marker_lens,
-                    &self.lens_meshes,
-                ),
-                None => (&self.pipelines.mesh, &self.pipelines.marker, &self.meshes),
+            let p = &self.pipelines;
+            let (mesh_pipeline, marker_pipeline) = match (spec.rolling, spec.lens) {
+                (Some(_), _) => (&p.mesh_rolling, &p.marker_rolling),
+                (None, Some(_)) => (&p.mesh_lens, &p.marker_lens),
+                (None, None) => (&p.mesh, &p.marker),
+            };
+            let meshes = if spec.lens.is_some() {
+                &self.lens_meshes
+            } else {
+                &self.meshes
             };
             // Stage by stage, one pipeline each (background, meshes,
             // markers): every change of pipeline, like every change of

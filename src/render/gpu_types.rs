@@ -25,6 +25,11 @@ pub struct Instance {
     pub model: [[f32; 4]; 4],
     /// Linear RGB; alpha 1 = emissive (unlit), 0 = lit.
     pub colour: [f32; 4],
+    /// How the instance moves: the world velocity of its translation
+    /// (m/s), then its turn rate about the world vertical (rad/s). Read
+    /// only by the rolling-shutter entry points, which place each vertex
+    /// where it was when its row was read.
+    pub motion: [f32; 4],
 }
 
 /// One rectangle of the background of a view rendered as windows
@@ -51,6 +56,15 @@ pub struct ViewUniform {
     pub lens: [f32; 4],
     /// ... and k3, then padding; all zero without a lens.
     pub lens_k3: [f32; 4],
+    /// Rolling shutter (scene.wgsl's `_rolling` entry points): the line
+    /// time ℓ (s), the row read at the stamp, (H − 1)/2; zero otherwise.
+    pub rolling: [f32; 4],
+    /// The camera's optical centre in the world (m) and its velocity
+    /// (m/s), w unused ...
+    pub camera_origin: [f32; 4],
+    pub camera_velocity: [f32; 4],
+    /// ... and its angular velocity in the world (rad/s).
+    pub camera_omega: [f32; 4],
 }
 
 /// Colours the moments shader tells apart: the palette's size.
@@ -227,6 +241,16 @@ mod tests {
                 ("intrinsics".to_string(), offset_of!(ViewUniform, intrinsics) as u32),
                 ("lens".to_string(), offset_of!(ViewUniform, lens) as u32),
                 ("lens_k3".to_string(), offset_of!(ViewUniform, lens_k3) as u32),
+                ("rolling".to_string(), offset_of!(ViewUniform, rolling) as u32),
+                (
+                    "camera_origin".to_string(),
+                    offset_of!(ViewUniform, camera_origin) as u32
+                ),
+                (
+                    "camera_velocity".to_string(),
+                    offset_of!(ViewUniform, camera_velocity) as u32
+                ),
+                ("camera_omega".to_string(), offset_of!(ViewUniform, camera_omega) as u32),
             ]
         );
         let moments = moments_shader();

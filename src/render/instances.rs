@@ -56,6 +56,11 @@ pub(super) struct ViewGroups {
     pub markers: Option<Range<u32>>,
 }
 
+/// A vector as a WGSL vec4 (w = 0).
+fn vec4(v: &nalgebra::Vector3<f64>) -> [f32; 4] {
+    [v[0] as f32, v[1] as f32, v[2] as f32, 0.0]
+}
+
 /// The frame's instances as they are written, one group after another,
 /// each group's range handed out as it is appended: no second pass has to
 /// find the ranges again in the same order.
@@ -205,6 +210,12 @@ impl Renderer {
                     .map_or([0.0; 4], |i| [i.focal_px as f32, i.cx as f32, i.cy as f32, 1.0]),
                 lens: v.lens.map_or([0.0; 4], |d| [d.k1, d.k2, d.p1, d.p2].map(|c| c as f32)),
                 lens_k3: [v.lens.map_or(0.0, |d| d.k3 as f32), 0.0, 0.0, 0.0],
+                rolling: v.rolling.map_or([0.0; 4], |r| {
+                    [r.shutter.line_time_s as f32, r.shutter.centre_row as f32, 0.0, 0.0]
+                }),
+                camera_origin: v.rolling.map_or([0.0; 4], |r| vec4(&r.origin)),
+                camera_velocity: v.rolling.map_or([0.0; 4], |r| vec4(&r.velocity)),
+                camera_omega: v.rolling.map_or([0.0; 4], |r| vec4(&r.angular_velocity)),
             };
             let at = k * UNIFORM_STRIDE as usize;
             bytes[at..at + std::mem::size_of::<ViewUniform>()].copy_from_slice(bytemuck::bytes_of(&uniform));

@@ -23,7 +23,7 @@ mod pipeline;
 mod readback;
 pub mod scene;
 
-use nalgebra::Matrix4;
+use nalgebra::{Matrix4, Vector3};
 
 pub use context::GpuContext;
 pub use footprint::{MarkerReach, marker_reach};
@@ -33,6 +33,7 @@ use crate::error::{Error, Result};
 use crate::scenario::{RenderOptions, Scenario};
 use crate::vision::image::{Image, Rect, copy_whole_views};
 use crate::vision::lens::Distortion;
+use crate::vision::rolling::RollingShutter;
 use crate::world::WorldSnapshot;
 use gpu_types::{BackgroundRect, Instance};
 use instances::{BACKGROUNDS, INSTANCES};
@@ -58,6 +59,23 @@ pub struct ViewSpec {
     /// The camera's lens, where it has one (pinhole views only): markers,
     /// meshes and culling bounds then go through it.
     pub lens: Option<Distortion>,
+    /// A camera read by a rolling shutter (pinhole views only): each row is
+    /// drawn as the scene was, relative to the camera, when it was read.
+    pub rolling: Option<RollingView>,
+}
+
+/// What a rolling-shutter view needs besides its pose: when each row is
+/// read, and how the camera moves over the readout (the scene's
+/// instances carry their own motion, `Instance::motion`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RollingView {
+    pub shutter: RollingShutter,
+    /// The camera's optical centre in the world, m ...
+    pub origin: Vector3<f64>,
+    /// ... its velocity, m/s ...
+    pub velocity: Vector3<f64>,
+    /// ... and its angular velocity, rad/s, both in the world.
+    pub angular_velocity: Vector3<f64>,
 }
 
 /// Which pixels of a view rendered as windows must be those of the whole
@@ -227,10 +245,21 @@ pub struct Frame {
 /// The scene of `world` and every follower's left and right view of it
 /// (F1 left, F1 right, …), as one frame renders them.
 pub fn stereo_frame(scenario: &Scenario, world: &WorldSnapshot) -> (Scene, Vec<ViewSpec>) {
-    let mut specs = camera::stereo_views(scenario.intrinsics(), scenario.mount().baseline, &world.cameras);
+    let baseline = scenario.mount().baseline;
+    let mut specs = camera::stereo_views(scenario.intrinsics(), baseline, &world.cameras);
     for (k, spec) in specs.iter_mut().enumerate() {
         let lens = scenario.lens()[k % 2];
         spec.lens = (!lens.is_none()).then_some(lens);
+        spec.rolling = scenario.rolling_shutter().map(|&shutter| {
+            let (left, motion) = (&world.cameras[k / 2], &world.camera_motion[k / 2]);
+            let origin = left.stereo_pair(baseline)[k % 2].origin;
+            RollingView {
+                shutter,
+                origin,
+                velocity: motion.origin_velocity + motion.angular_velocity.cross(&(origin - left.origin)),
+                angular_velocity: motion.angular_velocity,
+            }
+        });
     }
     (Scene::from_world(scenario, world), specs)
 }

@@ -49,6 +49,13 @@ impl Renderer {
                 let Some(intr) = spec.pinhole else {
                     return Some(everything(None));
                 };
+                if spec.rolling.is_some() {
+                    // Read by a rolling shutter, each part of the scene is
+                    // drawn where it was when its rows were read: the
+                    // footprints and reaches, taken at the frame's stamp,
+                    // do not bound that. Every instance in every rectangle.
+                    return Some(everything(Some(ViewInstances::every(scene, rects.len()))));
+                }
                 if spec.lens.is_some() {
                     // Where a marker may colour the target is not bounded
                     // here: the whole view.
@@ -181,6 +188,21 @@ pub(super) struct ViewInstances {
     pub rects: Vec<RectInstances>,
     /// Whether each marker (index in `Scene::spheres`) may touch a window.
     pub markers: Vec<bool>,
+}
+
+impl ViewInstances {
+    /// Every instance of `scene` in each of `rects` rectangles.
+    fn every(scene: &Scene, rects: usize) -> Self {
+        ViewInstances {
+            rects: (0..rects)
+                .map(|_| RectInstances {
+                    cubes: (0..scene.cubes.len()).collect(),
+                    cylinders: (0..scene.cylinders.len()).collect(),
+                })
+                .collect(),
+            markers: vec![true; scene.spheres.len()],
+        }
+    }
 }
 
 /// The scene's cubes and cylinders that may touch one rectangle.

@@ -83,6 +83,21 @@ const INSTANCE_ATTRIBUTES: [wgpu::VertexAttribute; 5] = [
     },
 ];
 
+/// [`INSTANCE_ATTRIBUTES`] and the motion (`RollingInstanceIn` in
+/// scene.wgsl, location 7): what the rolling-shutter entry points read.
+const ROLLING_INSTANCE_ATTRIBUTES: [wgpu::VertexAttribute; 6] = [
+    model_column(0),
+    model_column(1),
+    model_column(2),
+    model_column(3),
+    INSTANCE_ATTRIBUTES[4],
+    wgpu::VertexAttribute {
+        format: wgpu::VertexFormat::Float32x4,
+        offset: std::mem::offset_of!(Instance, motion) as u64,
+        shader_location: 7,
+    },
+];
+
 /// Column `k` of [`Instance::model`], at location 2 + k.
 const fn model_column(k: u32) -> wgpu::VertexAttribute {
     wgpu::VertexAttribute {
@@ -106,6 +121,10 @@ pub(super) struct ScenePipelines {
     /// entry points; the pinhole ones are left as they are).
     pub mesh_lens: wgpu::RenderPipeline,
     pub marker_lens: wgpu::RenderPipeline,
+    /// `mesh` and `marker` for views read by a rolling shutter, with or
+    /// without a lens (scene.wgsl's `_rolling` entry points).
+    pub mesh_rolling: wgpu::RenderPipeline,
+    pub marker_rolling: wgpu::RenderPipeline,
     /// One uniform block per view, bound with a dynamic offset.
     pub bind_layout: wgpu::BindGroupLayout,
 }
@@ -189,9 +208,14 @@ impl ScenePipelines {
                     cache: None,
                 })
             };
-        // The meshes, pinhole and through a lens: the same buffers and
-        // state, only the vertex stage differs.
-        let meshes = |label, vs| {
+        let rolling_instance_layout = wgpu::VertexBufferLayout {
+            attributes: &ROLLING_INSTANCE_ATTRIBUTES,
+            ..instance_layout.clone()
+        };
+        // The meshes, pinhole, through a lens and read by a rolling
+        // shutter: the same buffers and state, only the vertex stage (and
+        // what it reads of an instance) differs.
+        let meshes = |label, vs, instances: &wgpu::VertexBufferLayout| {
             pipeline(
                 label,
                 vs,
@@ -202,15 +226,20 @@ impl ScenePipelines {
                         step_mode: wgpu::VertexStepMode::Vertex,
                         attributes: &VERTEX_ATTRIBUTES,
                     }),
-                    Some(instance_layout.clone()),
+                    Some(instances.clone()),
                 ],
                 None,
                 Some(wgpu::Face::Back),
                 wgpu::CompareFunction::Less,
             )
         };
-        let mesh = meshes("meshes", "vs_mesh");
-        let mesh_lens = meshes("meshes through a lens", "vs_mesh_lens");
+        let mesh = meshes("meshes", "vs_mesh", &instance_layout);
+        let mesh_lens = meshes("meshes through a lens", "vs_mesh_lens", &instance_layout);
+        let mesh_rolling = meshes(
+            "meshes read by a rolling shutter",
+            "vs_mesh_rolling",
+            &rolling_instance_layout,
+        );
         // Coverage in alpha, composited "over" what is behind; markers are
         // drawn last and back to front, so overlaps blend correctly.
         let over = wgpu::BlendState {
@@ -243,6 +272,15 @@ impl ScenePipelines {
             None,
             wgpu::CompareFunction::Less,
         );
+        let marker_rolling = pipeline(
+            "marker impostors read by a rolling shutter",
+            "vs_marker_rolling",
+            "fs_marker_rolling",
+            &[None, Some(rolling_instance_layout)],
+            Some(over),
+            None,
+            wgpu::CompareFunction::Less,
+        );
         // Writes its rectangles' colour and depth whatever was there, as a
         // clear does.
         let background = pipeline(
@@ -263,6 +301,8 @@ impl ScenePipelines {
             marker,
             mesh_lens,
             marker_lens,
+            mesh_rolling,
+            marker_rolling,
             background,
             bind_layout,
         }

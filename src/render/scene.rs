@@ -7,6 +7,7 @@ use nalgebra::{Matrix3, Vector2, Vector3};
 
 use super::gpu_types::{Instance, Vertex};
 use crate::model::hull::convex_hull;
+use crate::model::kinematics::tip_jacobian;
 use crate::scenario::Scenario;
 use crate::world::WorldSnapshot;
 
@@ -82,7 +83,20 @@ impl Instance {
         Self {
             model,
             colour: [colour[0], colour[1], colour[2], if emissive { 1.0 } else { 0.0 }],
+            motion: [0.0; 4],
         }
+    }
+
+    /// The instance moving: its translation at `velocity` (world, m/s),
+    /// turning about the world vertical at `turn_rate` (rad/s).
+    pub fn moving(mut self, velocity: &Vector3<f64>, turn_rate: f64) -> Self {
+        self.motion = [
+            velocity[0] as f32,
+            velocity[1] as f32,
+            velocity[2] as f32,
+            turn_rate as f32,
+        ];
+        self
     }
 
     /// The world point of the unit mesh's point `p`, as the vertex shader
@@ -152,27 +166,53 @@ impl Scene {
         for (index, robot) in world.robots.iter().enumerate() {
             let elbow = crate::model::kinematics::elbow(arm, &robot.base, &robot.q);
             let tip = Vector2::new(robot.marker[0], robot.marker[1]);
-            for (a, b) in [(robot.base, elbow), (elbow, tip)] {
+            // The links turn at q̇₁ and q̇₁ + q̇₂ (a leader's q̇ from its
+            // marker's velocity through the arm's Jacobian): every point
+            // of a link moves at ω × (p − its joint) plus the joint's own
+            // velocity.
+            let qdot = if index < scenario.followers().len() {
+                robot.qdot
+            } else {
+                tip_jacobian(arm, &robot.q)
+                    .try_inverse()
+                    .map_or(Vector2::zeros(), |j| j * robot.marker_velocity.xy())
+            };
+            let turn = [qdot[0], qdot[0] + qdot[1]];
+            let spin =
+                |w: f64, about: &Vector2<f64>, p: &Vector2<f64>| w * Vector2::new(about[1] - p[1], p[0] - about[0]);
+            let elbow_velocity = spin(turn[0], &robot.base, &elbow);
+            let velocity_on = |link: usize, p: &Vector2<f64>| match link {
+                0 => spin(turn[0], &robot.base, p),
+                _ => elbow_velocity + spin(turn[1], &elbow, p),
+            };
+            let planar = |v: Vector2<f64>| Vector3::new(v[0], v[1], 0.0);
+            for (link, (a, b)) in [(robot.base, elbow), (elbow, tip)].into_iter().enumerate() {
                 let (m, t) = planar_box(&a, &b, 0.0, LINK_WIDTH, LINK_HEIGHT);
-                scene.cubes.push(Instance::new(&m, &t, ARM_GREY, false));
+                let v = planar(velocity_on(link, &t.xy()));
+                scene
+                    .cubes
+                    .push(Instance::new(&m, &t, ARM_GREY, false).moving(&v, turn[link]));
             }
-            for j in [robot.base, elbow] {
+            for (link, j) in [robot.base, elbow].into_iter().enumerate() {
                 let m = Matrix3::from_diagonal(&Vector3::new(JOINT_RADIUS, JOINT_RADIUS, JOINT_HEIGHT));
                 let t = Vector3::new(j[0], j[1], -0.5 * JOINT_HEIGHT);
-                scene.cylinders.push(Instance::new(&m, &t, ARM_GREY, false));
+                let v = planar(velocity_on(link, &j));
+                scene
+                    .cylinders
+                    .push(Instance::new(&m, &t, ARM_GREY, false).moving(&v, turn[link]));
             }
             let post_bottom = 0.5 * LINK_HEIGHT;
             let post_len = (h - r - post_bottom).max(0.0);
             let m = Matrix3::from_diagonal(&Vector3::new(POST_RADIUS, POST_RADIUS, post_len));
-            scene.cylinders.push(Instance::new(
-                &m,
-                &Vector3::new(tip[0], tip[1], post_bottom),
-                ARM_GREY,
-                false,
-            ));
+            scene.cylinders.push(
+                Instance::new(&m, &Vector3::new(tip[0], tip[1], post_bottom), ARM_GREY, false)
+                    .moving(&robot.marker_velocity, turn[1]),
+            );
             let colour = marker_colour(index).map(|c| c as f32 / 255.0);
             let m = Matrix3::identity() * r;
-            scene.spheres.push(Instance::new(&m, &robot.marker, colour, true));
+            scene
+                .spheres
+                .push(Instance::new(&m, &robot.marker, colour, true).moving(&robot.marker_velocity, turn[1]));
         }
         scene
     }

@@ -64,10 +64,11 @@ use crate::render::moments::MIN_FILL;
 use crate::render::{MarkerReach, WindowFidelity, marker_reach};
 use crate::scenario::Scenario;
 use crate::sim::RoiCounts;
-use crate::vision::camera::sphere_image;
+use crate::vision::camera::{SphereImage, sphere_image};
 use crate::vision::extract::{Blob, Extracted};
 use crate::vision::image::{Rect, merge_touching, pixels_centred_in};
 use crate::vision::lens::{Distortion, distorted_box, undistort_pixel};
+use crate::vision::rolling::rolling_centre;
 use crate::world::{PeakSpeeds, WorldSnapshot};
 
 /// Pixels a window extends past the predicted labelled box besides the
@@ -260,11 +261,16 @@ impl RoiTracker {
     /// The windows of one view, or `None` where a marker it must measure
     /// has no track.
     fn windows_of(&self, scenario: &Scenario, world: &WorldSnapshot, view: usize) -> Option<Vec<Rect>> {
+        // Rows read away from the stamp: a blurred frame reaches back its
+        // exposure, and a rolling shutter's rows ±(H − 1)/2 line times
+        // either side of it (the track's frame and this one each).
         let exposure = if scenario.noise().blurs() {
             scenario.noise().exposure_s
         } else {
             0.0
-        };
+        } + scenario
+            .rolling_shutter()
+            .map_or(0.0, |s| s.line_time_s * (self.height as f64 - 1.0));
         let mut rects = Vec::with_capacity(self.expected[view].len());
         for &j in &self.expected[view] {
             let track = self.tracks[view][j].as_ref()?;
@@ -369,28 +375,55 @@ impl RoiTracker {
         blobs: &[Blob],
     ) -> Truth {
         let intr = scenario.intrinsics();
+        let radius = scenario.marker().radius;
         let pose = camera_of(scenario, world, view);
         let markers = world.markers();
-        let mut truth = Truth::Inside;
-        for &j in &self.expected[view] {
-            let Some(img) = sphere_image(intr, &pose.to_camera(&markers[j]), scenario.marker().radius) else {
-                continue;
-            };
+        let lens = self.lens.as_ref().map(|l| &l[view % 2]);
+        // The box of the pixels the image of a sphere at `x` touches.
+        let image_box = |img: &SphereImage| match lens {
+            // Through a lens: the box of the ellipse's image, from points
+            // of its boundary (half a pixel more for the bend between
+            // them); 64 points: ~2 px apart on a 20 px marker.
+            Some(lens) => {
+                let b = distorted_box(intr, lens, img.boundary(64));
+                [b[0] - 1.05, b[1] - 1.05, b[2] + 1.05, b[3] + 1.05]
+            }
             // The ellipse's half extents along u and v; the pixels it
             // touches (centres at integer coordinates) lie within half a
             // pixel of it (a little more for rounding), and the refinement
             // looks 2 px further.
-            let reach = img.half_extents().map(|r| r + 0.55);
-            let [u, v] = img.centre;
-            // Through a lens: the box of the ellipse's image, from points
-            // of its boundary (half a pixel more for the bend between them).
-            let [lo_u, lo_v, hi_u, hi_v] = match &self.lens {
-                Some(lens) => {
-                    // 64 boundary points: ~2 px apart on a 20 px marker.
-                    let b = distorted_box(intr, &lens[view % 2], img.boundary(64));
-                    [b[0] - 1.05, b[1] - 1.05, b[2] + 1.05, b[3] + 1.05]
+            None => {
+                let reach = img.half_extents().map(|r| r + 0.55);
+                let [u, v] = img.centre;
+                [u - reach[0], v - reach[1], u + reach[0], v + reach[1]]
+            }
+        };
+        let mut truth = Truth::Inside;
+        for &j in &self.expected[view] {
+            let Some(img) = sphere_image(intr, &pose.to_camera(&markers[j]), radius) else {
+                continue;
+            };
+            let [lo_u, lo_v, hi_u, hi_v] = match scenario.rolling_shutter() {
+                None => image_box(&img),
+                // Read by a rolling shutter: the image is the sphere's at
+                // the instant each row was read, which lies between its
+                // images at the instants its first and last rows were
+                // (the rolling centre's, ± the rows' span in line times,
+                // half again for the rows' stretch).
+                Some(shutter) => {
+                    let moving = world.moving_marker(scenario, view / 2, view % 2, j);
+                    let Some((_, tau)) = rolling_centre(intr, lens, shutter, &moving, radius) else {
+                        continue;
+                    };
+                    let span = 1.5 * shutter.line_time_s * (img.half_extents()[1] + 2.0);
+                    let boxes: Option<Vec<[f64; 4]>> = [tau - span, tau + span]
+                        .iter()
+                        .map(|t| sphere_image(intr, &moving.at(*t), radius).map(|i| image_box(&i)))
+                        .collect();
+                    let Some(boxes) = boxes else { continue };
+                    let (a, b) = (boxes[0], boxes[1]);
+                    [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])]
                 }
-                None => [u - reach[0], v - reach[1], u + reach[0], v + reach[1]],
             };
             let full = Rect::full(self.width, self.height);
             let Some(b) = pixels_centred_in([lo_u, lo_v, hi_u, hi_v], REFINE_PAD, &full) else {

@@ -29,6 +29,7 @@ use crate::model::leaders::LeaderTrajectory;
 use crate::model::stereo::StereoParams;
 use crate::vision::camera::{Intrinsics, RigCalibration};
 use crate::vision::lens::Distortion;
+use crate::vision::rolling::RollingShutter;
 
 pub use options::{
     BetweenFrames, Desired, Extraction, Feedback, MetricsWindow, NoiseParams, RenderOptions, VelocitySource,
@@ -106,6 +107,8 @@ pub struct Scenario {
     assumed_lens: [Distortion; 2],
     mount: StereoMount,
     camera_rate_hz: f64,
+    /// `[camera] line_time_s` > 0: when each row is read.
+    rolling_shutter: Option<RollingShutter>,
     marker: MarkerParams,
     plant: PlantParams,
     controller: ControllerParams,
@@ -317,6 +320,12 @@ impl Scenario {
     /// Camera frames per second.
     pub fn camera_rate_hz(&self) -> f64 {
         self.camera_rate_hz
+    }
+
+    /// The cameras' rolling shutter (`[camera] line_time_s`); `None`: a
+    /// global shutter, every row exposed at the frame's time stamp.
+    pub fn rolling_shutter(&self) -> Option<&RollingShutter> {
+        self.rolling_shutter.as_ref()
     }
 
     pub fn marker(&self) -> &MarkerParams {

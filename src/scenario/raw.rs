@@ -87,6 +87,9 @@ pub(super) struct RawCamera {
     pub(super) mount_behind_tip: f64,
     pub(super) mount_height: f64,
     pub(super) rate_hz: f64,
+    /// Rolling shutter: seconds between one row's exposure and the next's
+    /// (0: a global shutter).
+    pub(super) line_time_s: f64,
     /// Brown–Conrady `[k1, k2, p1, p2, k3]` of both cameras (OpenCV's
     /// order); default none.
     pub(super) distortion: [f64; 5],
@@ -109,6 +112,7 @@ impl Default for RawCamera {
             mount_behind_tip: m.behind_tip,
             mount_height: m.height,
             rate_hz: 100.0,
+            line_time_s: 0.0,
             distortion: [0.0; 5],
             distortion_right: None,
         }

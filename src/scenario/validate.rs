@@ -23,6 +23,7 @@ use crate::model::rbf::{RbfCentres, RbfParams};
 use crate::model::stereo::Damping;
 use crate::vision::camera::Intrinsics;
 use crate::vision::lens::{Distortion, check_monotonic};
+use crate::vision::rolling::RollingShutter;
 
 /// Upper bounds that keep a typo from asking for days of work or memory.
 pub(super) const MAX_CONTROL_STEPS: f64 = 1e9;
@@ -66,6 +67,14 @@ impl TryFrom<&RawArm> for ArmGeometry {
     }
 }
 
+/// The longest line time accepted, s: the motion over a readout is
+/// linearised, and a row a millisecond (0.64 s for 640 rows) is far past
+/// any sensor. A readout longer than the camera period is accepted
+/// (30 µs × 639 rows = 19 ms at `paper`'s 100 Hz): consecutive frames'
+/// rows then overlap in time, which a sensor streaming at that rate cannot
+/// do, but each row's own time is all the model needs.
+pub(super) const MAX_LINE_TIME_S: f64 = 1e-3;
+
 /// The `[camera]` table: the intrinsics, the mast and the frame rate.
 pub(super) struct Camera {
     pub intrinsics: Intrinsics,
@@ -74,6 +83,8 @@ pub(super) struct Camera {
     pub mount: StereoMount,
     /// Frames per second.
     pub rate_hz: f64,
+    /// The rolling shutter, if the rows are not exposed together.
+    pub rolling_shutter: Option<RollingShutter>,
 }
 
 impl TryFrom<&RawCamera> for Camera {
@@ -90,6 +101,13 @@ impl TryFrom<&RawCamera> for Camera {
         positive("camera.mount_behind_tip", c.mount_behind_tip)?;
         finite("camera.mount_height", &[c.mount_height])?;
         positive("camera.rate_hz", c.rate_hz)?;
+        non_negative("camera.line_time_s", c.line_time_s)?;
+        if c.line_time_s > MAX_LINE_TIME_S {
+            return Err(format!(
+                "`camera.line_time_s` must be at most {MAX_LINE_TIME_S} s (a row a millisecond), got {}",
+                c.line_time_s
+            ));
+        }
         let mut intrinsics = Intrinsics::centred(c.width, c.height, c.focal_px);
         intrinsics.near = c.near;
         if let Some(cx) = c.cx {
@@ -114,6 +132,7 @@ impl TryFrom<&RawCamera> for Camera {
                 baseline: c.baseline,
             },
             rate_hz: c.rate_hz,
+            rolling_shutter: RollingShutter::new(c.line_time_s, c.height),
         })
     }
 }
@@ -452,6 +471,7 @@ impl Validator<'_> {
             assumed_lens,
             mount: camera.mount,
             camera_rate_hz: camera.rate_hz,
+            rolling_shutter: camera.rolling_shutter,
             marker,
             plant,
             controller: controller.params,

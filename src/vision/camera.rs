@@ -178,13 +178,23 @@ pub fn project_stereo_through_lens(
     left: &CameraPose,
     p_world: &Vector3<f64>,
 ) -> Result<StereoObservation, NotSeen> {
+    let [l, r] = left.stereo_pair(baseline);
+    project_views_through_lens(rig, [l.to_camera(p_world), r.to_camera(p_world)])
+}
+
+/// [`project_stereo_through_lens`] of a point at `x_views`: its place in
+/// the left and in the right camera's frame (apart where the two cameras
+/// saw it at different instants: a rolling shutter's rows).
+pub fn project_views_through_lens(
+    rig: &RigCalibration,
+    x_views: [Vector3<f64>; 2],
+) -> Result<StereoObservation, NotSeen> {
     let mut seen = [[0.0; 2]; 2];
-    for (side, pose) in left.stereo_pair(baseline).iter().enumerate() {
-        let x_cam = pose.to_camera(p_world);
+    for (side, x_cam) in x_views.iter().enumerate() {
         if x_cam[2].is_nan() || x_cam[2] < rig.intrinsics.near {
             return Err(NotSeen::Behind);
         }
-        let image = rig.image_of(side, rig.intrinsics.project(&x_cam));
+        let image = rig.image_of(side, rig.intrinsics.project(x_cam));
         let i = &rig.intrinsics;
         if !i.contains(image[0] - i.cx, image[1] - i.cy) {
             return Err(NotSeen::OutOfView);
@@ -196,6 +206,29 @@ pub fn project_stereo_through_lens(
         x1: seen[0][0] - c.cx,
         x2: seen[1][0] - c.cx,
         y: 0.5 * (seen[0][1] + seen[1][1]) - c.cy,
+    })
+}
+
+/// The exact pinhole observation of a point at `x_views` (its place in
+/// the left and in the right camera's frame, as
+/// [`project_views_through_lens`] takes them): x1 and x2 its columns about
+/// cx, y the mean of its rows about cy (as stereo matching takes it).
+pub fn project_views(intrinsics: &Intrinsics, x_views: [Vector3<f64>; 2]) -> Result<StereoObservation, NotSeen> {
+    let mut seen = [[0.0; 2]; 2];
+    for (side, x_cam) in x_views.iter().enumerate() {
+        if x_cam[2].is_nan() || x_cam[2] < intrinsics.near {
+            return Err(NotSeen::Behind);
+        }
+        let [u, v] = intrinsics.project(x_cam);
+        if !intrinsics.contains(u - intrinsics.cx, v - intrinsics.cy) {
+            return Err(NotSeen::OutOfView);
+        }
+        seen[side] = [u, v];
+    }
+    Ok(StereoObservation {
+        x1: seen[0][0] - intrinsics.cx,
+        x2: seen[1][0] - intrinsics.cx,
+        y: 0.5 * (seen[0][1] + seen[1][1]) - intrinsics.cy,
     })
 }
 

@@ -8,6 +8,7 @@ pub mod extract;
 pub mod image;
 pub mod lens;
 pub mod noise;
+pub mod rolling;
 pub mod stereo_match;
 pub mod truth;
 pub mod undistort;

@@ -9,6 +9,7 @@ use nalgebra::Vector3;
 use super::camera::{Intrinsics, sphere_image};
 use super::extract::Blob;
 use super::lens::{Distortion, distort_pixel};
+use super::rolling::{MovingPoint, RollingShutter, rolling_centre};
 use crate::model::kinematics::CameraPose;
 
 /// The true reason a neighbour went unmeasured.
@@ -88,6 +89,10 @@ pub struct MarkerTruth {
     /// Projection of the sphere centre, px.
     pub truth_u: f64,
     pub truth_v: f64,
+    /// Read by a rolling shutter (`None` for a global one): the
+    /// projection of the sphere centre where it was when the rows holding
+    /// its image were read ([`add_rolling`]), px.
+    pub truth_rolling: Option<[f64; 2]>,
     /// Radius of the disc with the image ellipse's area, px.
     pub truth_radius_px: f64,
     /// Centre and semi-axes of the image ellipse, px.
@@ -166,6 +171,7 @@ pub fn stereo_truth(
                         own: j == i,
                         truth_u: u,
                         truth_v: v,
+                        truth_rolling: None,
                         truth_radius_px: img.equivalent_radius(),
                         ellipse_u: img.centre[0],
                         ellipse_v: img.centre[1],
@@ -187,6 +193,25 @@ pub fn stereo_truth(
         }
     }
     out
+}
+
+/// Fills each marker's `truth_rolling` for cameras read by `shutter`
+/// (`lens`: left and right, where they have one), `moving(view, robot)`
+/// being the robot's marker moving in the view's camera frame.
+pub fn add_rolling(
+    truth: &mut [ViewTruth],
+    intr: &Intrinsics,
+    lens: Option<&[Distortion; 2]>,
+    shutter: &RollingShutter,
+    radius: f64,
+    moving: impl Fn(usize, usize) -> MovingPoint,
+) {
+    for (k, view) in truth.iter_mut().enumerate() {
+        for m in &mut view.markers {
+            let seen = rolling_centre(intr, lens.map(|l| &l[k % 2]), shutter, &moving(k, m.robot), radius);
+            m.truth_rolling = seen.map(|(x, _)| intr.project(&x));
+        }
+    }
 }
 
 /// Fills each marker's `u`, `v`, `area_px` with the blob the extractor

@@ -15,6 +15,7 @@ mod lens;
 mod pipelining;
 mod render;
 mod roi;
+mod rolling;
 mod stress;
 
 use stereoservo::Scenario;

@@ -118,6 +118,14 @@ pub fn reference() -> Vec<Section> {
             "Camera frames per second.",
         )
         .key(
+            "line_time_s",
+            "float",
+            literal(c.line_time_s),
+            "s",
+            "0..=0.001",
+            "Rolling shutter: row v is exposed at t + (v − (height − 1)/2) × line_time_s, t the frame's time stamp (its centre row's), and rendered so row by row, each moving thing where it was then (analytic runs measure the same centroid); 0 = a global shutter. E.g. 30e-6 for a 640-row sensor read in ~19 ms. The frame is measured from its stamp like a global shutter's, so the rows below the centre are read up to (height − 1)/2 line times after it: `noise.latency_frames` models waiting for the readout.",
+        )
+        .key(
             "distortion",
             "[float; 5]",
             literal(c.distortion),
