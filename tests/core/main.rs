@@ -18,3 +18,4 @@ mod scenario;
 mod scenario_fuzz;
 mod servo_law;
 mod steady_state;
+mod truth_reads;

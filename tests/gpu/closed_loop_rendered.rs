@@ -407,3 +407,26 @@ fn analytic_and_rendered_runs_degrade_alike_under_centroid_noise() {
     let ratio = mean(&rendered) / mean(&analytic);
     assert!((0.5..=2.0).contains(&ratio), "mean rendered / analytic = {ratio}");
 }
+
+#[test]
+fn paper_read_by_a_30_us_rolling_shutter_stays_converged() {
+    let Some(_ctx) = common::gpu() else { return };
+    let rms = |extra: &[&str]| {
+        let dir = tempfile::tempdir().unwrap();
+        let mut args = vec!["--duration", "14", "--set", "metrics.window=[7.0]"];
+        args.extend_from_slice(extra);
+        let s = run(dir.path(), &args);
+        for f in followers(&s) {
+            assert!(f["hull_entry_time_s"].is_number(), "{} ends outside the hull", f["id"]);
+        }
+        s["max_steady_containment_rms_m"].as_f64().unwrap()
+    };
+    let global = rms(&[]);
+    let rolling = rms(&["--set", "camera.line_time_s=30e-6"]);
+    println!(
+        "worst steady RMS over [7, 14] s: global shutter {:.4} mm, 30 µs rolling shutter {:.4} mm",
+        global * 1e3,
+        rolling * 1e3
+    );
+    assert!(rolling <= 1.5 * global, "{rolling} vs {global}");
+}

@@ -157,3 +157,56 @@ fn a_moving_marker_read_row_by_row_is_centred_where_the_rows_saw_it() {
     assert!(worst[0] <= 0.02, "rendered vs supersampled: {} px", worst[0]);
     assert!(worst[1] <= 0.02, "rendered vs analytic: {} px", worst[1]);
 }
+
+#[test]
+fn features_json_gives_the_rolling_shutter_centre_and_the_extractor_finds_it() {
+    let Some(ctx) = common::gpu() else { return };
+    let sc = stereoservo::Scenario::paper()
+        .with_set("camera.line_time_s", "30e-6")
+        .unwrap();
+    // t = 3 s: the followers still converging, the leaders swinging.
+    let world = stereoservo::sim::world_at(&sc, 3.0).unwrap();
+    let intr = *sc.intrinsics();
+    let opts = RenderOptions {
+        msaa: sc.render().measure_msaa,
+        ..*sc.render()
+    };
+    let (scene, specs) = stereoservo::render::stereo_frame(&sc, &world);
+    let mut renderer = Renderer::new(&ctx, intr.width, intr.height, specs.len(), &opts).unwrap();
+    let images = renderer.render(&ctx, &scene, &specs).unwrap().to_vec();
+    let views = stereoservo::record::features::features(&sc, &world, &images);
+    let (mut to_rolling, mut to_global, mut n) = (0.0f64, 0.0f64, 0usize);
+    let mut worst = 0.0f64;
+    for view in &views {
+        for m in &view.markers {
+            let [ru, rv] = m.truth_rolling.expect("a rolling shutter gives the rolling truth");
+            let (Some(u), Some(v)) = (m.u, m.v) else { continue };
+            let shift = ((ru - m.truth_u).powi(2) + (rv - m.truth_v).powi(2)).sqrt();
+            if m.own || shift < 0.01 || m.area_px.unwrap() < 0.97 * std::f64::consts::PI * m.truth_radius_px.powi(2) {
+                continue;
+            }
+            let e = ((u - ru).powi(2) + (v - rv).powi(2)).sqrt();
+            to_rolling += e;
+            to_global += ((u - m.truth_u).powi(2) + (v - m.truth_v).powi(2)).sqrt();
+            worst = worst.max(e);
+            n += 1;
+        }
+    }
+    let (to_rolling, to_global) = (to_rolling / n as f64, to_global / n as f64);
+    println!(
+        "{n} whole moving markers: |extracted − truth_rolling| mean {to_rolling:.4} px (max {worst:.4}), \
+         |extracted − truth (global)| mean {to_global:.4} px"
+    );
+    assert!(n >= 20, "too few moving markers: {n}");
+    assert!(to_rolling <= 0.25 * to_global, "{to_rolling} vs {to_global}");
+    assert!(worst <= 0.05, "{worst}");
+    // And the global shutter gives none.
+    let sc0 = stereoservo::Scenario::paper();
+    let views0 = stereoservo::record::features::features(&sc0, &world, &images);
+    assert!(
+        views0
+            .iter()
+            .flat_map(|v| &v.markers)
+            .all(|m| m.truth_rolling.is_none())
+    );
+}
