@@ -19,8 +19,8 @@ struct View {
     // The lens (OpenCV's Brown–Conrady): k1, k2, p1, p2, then k3.
     lens: vec4<f32>,
     lens_k3: vec4<f32>,
-    // Rolling shutter: line time ℓ (s) and the row read at the stamp,
-    // (H − 1)/2; the camera's optical centre, velocity and angular
+    // Rolling shutter: line time ℓ (s), the row read at the stamp,
+    // (H − 1)/2, and the first and last rows' read times (s); the camera's optical centre, velocity and angular
     // velocity in the world (the `_rolling` entry points only).
     rolling: vec4<f32>,
     camera_origin: vec4<f32>,
@@ -400,7 +400,10 @@ fn image_row(c: vec3<f32>) -> f32 {
 
 // The τ at which the row a point moving as c + c_dot τ is on is read: the
 // fixed point τ = (v(τ) − v₀) ℓ, which contracts by |v̇| ℓ a step (0.06
-// at 2000 px/s and 30 µs): six steps reach f32 rounding.
+// at 2000 px/s and 30 µs): six steps reach f32 rounding. Held to the
+// image's rows (view.rolling.zw: the first and last rows' edges), as a
+// point beyond them is read by no row; the culling bounds (footprint.rs,
+// swept_footprint) rely on it.
 fn capture_time(c: vec3<f32>, c_dot: vec3<f32>) -> f32 {
     var tau = 0.0;
     for (var i = 0; i < 6; i++) {
@@ -408,7 +411,7 @@ fn capture_time(c: vec3<f32>, c_dot: vec3<f32>) -> f32 {
         if (x.z <= 0.0) {
             break;
         }
-        tau = (image_row(x) - view.rolling.y) * view.rolling.x;
+        tau = clamp((image_row(x) - view.rolling.y) * view.rolling.x, view.rolling.z, view.rolling.w);
     }
     return tau;
 }

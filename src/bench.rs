@@ -16,7 +16,10 @@
 //!   `[render] roi` on and off (medians of runs alternating the two): the
 //!   real-time factor and the share of views rendered whole; and `paper`
 //!   with one frame of latency, pipelined (frame k + 1 drawn while frame k
-//!   is extracted) and not.
+//!   is extracted) and not;
+//! - the same rendering, windows and `paper` closed loop read by a 30 µs
+//!   rolling shutter ([`ROLLING_LINE_TIME_S`]), the closed loop alternated
+//!   with the global shutter's.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -30,6 +33,10 @@ use crate::scenario::{Override, RenderOptions, Scenario};
 use crate::sim::{self, AdapterInfo, Analytic, Discard};
 use crate::vision::extract::{Extractor, ExtractorParams};
 use crate::vision::image::{Rect, ViewWindows};
+
+/// The line time of the rolling-shutter figures, s: a 640-row sensor read
+/// in 19 ms.
+pub const ROLLING_LINE_TIME_S: f64 = 30e-6;
 
 /// How long each figure is measured for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -70,7 +77,12 @@ pub struct BenchReport {
     pub views_per_s_roi: f64,
     /// The same windows rendered, the GPU waited for but nothing read back.
     pub views_per_s_roi_no_readback: f64,
-    /// Samples per pixel the two figures above were measured at.
+    /// The same four, read by a rolling shutter ([`ROLLING_LINE_TIME_S`]).
+    pub views_per_s_rolling: f64,
+    pub views_per_s_rolling_no_readback: f64,
+    pub views_per_s_roi_rolling: f64,
+    pub views_per_s_roi_rolling_no_readback: f64,
+    /// Samples per pixel the figures above were measured at.
     pub render_msaa: u32,
     /// Pixels of each view, width × height.
     pub view_size: [u32; 2],
@@ -99,6 +111,11 @@ pub struct BenchReport {
     pub ms_per_view_paper_rendered_no_roi: f64,
     pub ms_per_view_large_rendered: f64,
     pub ms_per_view_large_rendered_no_roi: f64,
+    /// `paper` rendered with region of interest read by a rolling shutter
+    /// ([`ROLLING_LINE_TIME_S`]), its runs alternated with the global
+    /// shutter's above.
+    pub realtime_factor_paper_rendered_rolling: f64,
+    pub ms_per_view_paper_rendered_rolling: f64,
     /// Share of the views region-of-interest tracking rendered whole
     /// (planned, or fallen back to), `paper` and `large`.
     pub roi_full_view_fraction_paper: f64,
@@ -142,6 +159,18 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     let views_per_s_no_readback =
         1e3 / ms_per_view(frames, n, || renderer.render_without_readback(&ctx, &scene, &views))?;
 
+    progress("rendering the paper scene read by a rolling shutter");
+    let rolling = paper.with_overrides(&[Override::set("camera.line_time_s", ROLLING_LINE_TIME_S)])?;
+    let (rolling_scene, rolling_views) = stereo_frame(&rolling, &world);
+    let views_per_s_rolling = 1e3
+        / ms_per_view(frames, n, || {
+            renderer.render(&ctx, &rolling_scene, &rolling_views).map(drop)
+        })?;
+    let views_per_s_rolling_no_readback = 1e3
+        / ms_per_view(frames, n, || {
+            renderer.render_without_readback(&ctx, &rolling_scene, &rolling_views)
+        })?;
+
     progress("CPU feature extraction (one thread)");
     let images = renderer.render(&ctx, &scene, &views)?.to_vec();
     let mut extractor = Extractor::new(ExtractorParams::default(), marker_palette(paper.robot_count()));
@@ -173,6 +202,18 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
     let views_per_s_roi_no_readback = 1e3
         / ms_per_view(frames, n, || {
             renderer.draw_windows(&ctx, &scene, &views, &windows, fidelity)?;
+            ctx.wait(None)
+        })?;
+    let rolling_fidelity = crate::rendered::window_fidelity(&rolling);
+    let views_per_s_roi_rolling = 1e3
+        / ms_per_view(frames, n, || {
+            renderer.draw_windows(&ctx, &rolling_scene, &rolling_views, &windows, rolling_fidelity)?;
+            renderer.start_readback(&ctx, n);
+            renderer.finish_window_readback(&ctx, |_| ())
+        })?;
+    let views_per_s_roi_rolling_no_readback = 1e3
+        / ms_per_view(frames, n, || {
+            renderer.draw_windows(&ctx, &rolling_scene, &rolling_views, &windows, rolling_fidelity)?;
             ctx.wait(None)
         })?;
     renderer.draw_windows(&ctx, &scene, &views, &windows, fidelity)?;
@@ -225,14 +266,15 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
             full_as_windows_fraction: report.roi.map_or(0.0, |r| r.full_as_windows_fraction()),
         })
     };
-    // Medians of runs alternating roi on and off, so that a slow spell of
-    // the machine falls on both.
-    let alternating = |scenario: &Scenario| -> Result<[LoopFigures; 2]> {
-        let off = scenario.with_overrides(&[Override::set("render.roi", false)])?;
-        let (mut on_runs, mut off_runs) = (Vec::new(), Vec::new());
+    // Medians of runs alternating the scenarios (roi on and off, and for
+    // `paper` the rolling shutter), so that a slow spell of the machine
+    // falls on each.
+    let alternating = |scenarios: &[Scenario]| -> Result<Vec<LoopFigures>> {
+        let mut runs: Vec<Vec<LoopFigures>> = scenarios.iter().map(|_| Vec::new()).collect();
         for _ in 0..params.rendered_repeats.max(1) {
-            on_runs.push(rendered(scenario)?);
-            off_runs.push(rendered(&off)?);
+            for (sc, runs) in scenarios.iter().zip(&mut runs) {
+                runs.push(rendered(sc)?);
+            }
         }
         // Each figure's own median.
         let median = |runs: &[LoopFigures]| {
@@ -248,10 +290,19 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
                 full_as_windows_fraction: of(|r| r.full_as_windows_fraction),
             }
         };
-        Ok([median(&on_runs), median(&off_runs)])
+        Ok(runs.iter().map(|r| median(r)).collect())
     };
-    let [paper_roi, paper_whole] = alternating(&paper)?;
-    let [large_roi, large_whole] = alternating(&large)?;
+    let no_roi = |sc: &Scenario| sc.with_overrides(&[Override::set("render.roi", false)]);
+    let [paper_roi, paper_whole, paper_rolling]: [LoopFigures; 3] = alternating(&[
+        paper.clone(),
+        no_roi(&paper)?,
+        rolling.with_overrides(&[Override::set("name", "paper, 30 µs rolling shutter")])?,
+    ])?
+    .try_into()
+    .unwrap_or_else(|_| unreachable!("three scenarios give three figures"));
+    let [large_roi, large_whole]: [LoopFigures; 2] = alternating(&[large.clone(), no_roi(&large)?])?
+        .try_into()
+        .unwrap_or_else(|_| unreachable!("two scenarios give two figures"));
     let latency1 = |pipelined: bool| {
         let name = format!(
             "paper, latency_frames = 1, {}",
@@ -272,6 +323,10 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         views_per_s_no_readback,
         views_per_s_roi,
         views_per_s_roi_no_readback,
+        views_per_s_rolling,
+        views_per_s_rolling_no_readback,
+        views_per_s_roi_rolling,
+        views_per_s_roi_rolling_no_readback,
         render_msaa: options.msaa,
         view_size: [intr.width, intr.height],
         extract_cpu_ms_per_view,
@@ -286,6 +341,8 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         ms_per_view_paper_rendered_no_roi: paper_whole.ms_per_view,
         ms_per_view_large_rendered: large_roi.ms_per_view,
         ms_per_view_large_rendered_no_roi: large_whole.ms_per_view,
+        realtime_factor_paper_rendered_rolling: paper_rolling.realtime_factor,
+        ms_per_view_paper_rendered_rolling: paper_rolling.ms_per_view,
         roi_full_view_fraction_paper: paper_roi.full_view_fraction,
         roi_full_view_fraction_large: large_roi.full_view_fraction,
         roi_full_as_windows_fraction_paper: paper_roi.full_as_windows_fraction,
@@ -342,13 +399,15 @@ impl BenchReport {
              \x20 {:.0} views/s with readback ({:.3} ms per view), {:.0} views/s without ({:.3} ms)\n\
              \x20 {:.0} views/s as region-of-interest windows with their readback ({:.3} ms per view), \
              {:.0} without ({:.3} ms)\n\
+             \x20 read by a {} µs rolling shutter: {:.0} views/s whole with readback ({:.3} ms), {:.0} without \
+             ({:.3} ms); as windows {:.0} views/s ({:.3} ms), {:.0} without ({:.3} ms)\n\
              feature extraction: CPU {:.3} ms per view (one thread), {:.3} ms over the windows; \
              GPU {:.3} ms per view (moments only)\n\
              analytic closed loop (paper): {:.3e} follower control steps/s\n\
              rendered closed loop, 100 Hz, {} s simulated, no outputs, medians of {} runs:\n\
              \x20 paper (8 views/frame):  roi {:.3}× real time ({:.3} ms per view for everything, \
              {:.1} % of views whole, {:.0} % of those as windows around every marker), \
-             without roi {:.3}× ({:.3} ms)\n\
+             without roi {:.3}× ({:.3} ms), read by the rolling shutter (roi) {:.3}× ({:.3} ms)\n\
              \x20 large (32 views/frame): roi {:.3}× real time ({:.3} ms per view for everything, \
              {:.1} % of views whole, {:.0} % of those as windows around every marker), \
              without roi {:.3}× ({:.3} ms)\n\
@@ -368,6 +427,15 @@ impl BenchReport {
             1e3 / self.views_per_s_roi,
             self.views_per_s_roi_no_readback,
             1e3 / self.views_per_s_roi_no_readback,
+            ROLLING_LINE_TIME_S * 1e6,
+            self.views_per_s_rolling,
+            1e3 / self.views_per_s_rolling,
+            self.views_per_s_rolling_no_readback,
+            1e3 / self.views_per_s_rolling_no_readback,
+            self.views_per_s_roi_rolling,
+            1e3 / self.views_per_s_roi_rolling,
+            self.views_per_s_roi_rolling_no_readback,
+            1e3 / self.views_per_s_roi_rolling_no_readback,
             self.extract_cpu_ms_per_view,
             self.extract_cpu_ms_per_view_roi,
             self.extract_gpu_ms_per_view,
@@ -380,6 +448,8 @@ impl BenchReport {
             100.0 * self.roi_full_as_windows_fraction_paper,
             self.realtime_factor_paper_rendered_no_roi,
             self.ms_per_view_paper_rendered_no_roi,
+            self.realtime_factor_paper_rendered_rolling,
+            self.ms_per_view_paper_rendered_rolling,
             self.realtime_factor_large_rendered,
             self.ms_per_view_large_rendered,
             100.0 * self.roi_full_view_fraction_large,

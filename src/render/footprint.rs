@@ -7,6 +7,7 @@
 
 use nalgebra::{Matrix4, Vector2, Vector3, Vector4};
 
+use super::RollingView;
 use super::gpu_types::{Instance, MARKER_MARGIN_PX, MARKER_SQUARE_GROWTH};
 use crate::model::hull::convex_hull;
 use crate::vision::camera::Intrinsics;
@@ -118,6 +119,85 @@ pub(super) fn footprint(
                 .iter()
                 .any(|w| boxed.touches(w))
                 .then(|| convex_hull(images))
+                .filter(|h| h.len() >= 3);
+            Footprint { bbox, hull }
+        }
+    }
+}
+
+/// [`footprint`] in a view read by a rolling shutter (`rolling`): where the
+/// instance may cover pixels at any instant a row of the image is read.
+///
+/// `vs_mesh_rolling` draws each vertex at X + Ẋ τ, τ its row's read time
+/// held to the image's rows ([`RollingShutter::readout`]), Ẋ its
+/// camera-frame velocity: for a rigid motion X ↦ X + Ẋ(X) τ is affine in
+/// X for each τ and affine in τ for each X, so every vertex drawn lies in
+/// the convex hull of the box's eight corners taken at the first and at
+/// the last row's time. That hull, clipped at the near plane, has for
+/// corners the sixteen points in front of it and the plane's crossings of
+/// the segments between them; its image is the convex hull of theirs.
+pub(super) fn swept_footprint(
+    view: &Matrix4<f64>,
+    intr: &Intrinsics,
+    lens: Option<&Distortion>,
+    rolling: &RollingView,
+    instance: &Instance,
+    mesh_bounds: [[f64; 3]; 2],
+    windows: &[Rect],
+) -> Footprint {
+    let [t0, t1] = rolling.shutter.readout(intr.height);
+    let m = &instance.motion;
+    let (velocity, turn) = (Vector3::new(m[0] as f64, m[1] as f64, m[2] as f64), m[3] as f64);
+    let origin = instance.to_world([0.0; 3]);
+    let r = view.fixed_view::<3, 3>(0, 0);
+    let mut points = Vec::with_capacity(16);
+    for corner in 0..8 {
+        let world = instance.to_world(std::array::from_fn(|k| mesh_bounds[(corner >> k) & 1][k]));
+        let arm = world - origin;
+        let p_dot = velocity + turn * Vector3::new(-arm[1], arm[0], 0.0);
+        let relative = p_dot - rolling.velocity - rolling.angular_velocity.cross(&(world - rolling.origin));
+        let (x, x_dot) = ((view * world.push(1.0)).xyz(), r * relative);
+        points.push(x + x_dot * t0);
+        points.push(x + x_dot * t1);
+    }
+    if points.iter().all(|x| x[2] <= intr.near) {
+        return Footprint::nothing();
+    }
+    if lens.is_some() && points.iter().any(|x| x[2] <= 1e-3) {
+        return Footprint {
+            bbox: [f64::NEG_INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::INFINITY],
+            hull: None,
+        };
+    }
+    let plane = 0.99 * intr.near;
+    let mut images = Vec::with_capacity(points.len() * 4);
+    for (k, x) in points.iter().enumerate() {
+        if x[2] >= plane {
+            images.push(Vector2::from(intr.project(x)));
+        }
+        for y in &points[k + 1..] {
+            if (x[2] < plane) != (y[2] < plane) {
+                let t = (plane - x[2]) / (y[2] - x[2]);
+                images.push(Vector2::from(intr.project(&(x + (y - x) * t))));
+            }
+        }
+    }
+    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    for p in &images {
+        b = [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])];
+    }
+    match lens {
+        Some(lens) => Footprint {
+            bbox: lens_bounds(intr, lens, b),
+            hull: None,
+        },
+        None => {
+            let bbox = [b[0] - 1.0, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0];
+            let boxed = Footprint { bbox, hull: None };
+            let hull = windows
+                .iter()
+                .any(|w| boxed.touches(w))
+                .then(|| convex_hull(&images))
                 .filter(|h| h.len() >= 3);
             Footprint { bbox, hull }
         }
@@ -412,6 +492,60 @@ mod tests {
     /// The ball's test never leaves out what the footprint keeps, and
     /// leaves out a good share of what the footprint does (these links
     /// often reach near the camera, where the ball bounds nothing).
+    /// A rolling-shutter view of a moving camera, and moving links: every
+    /// point drawn (where `vs_mesh_rolling` puts it: at its row's time,
+    /// held to the image's rows) lies in the swept footprint.
+    #[test]
+    fn a_swept_footprint_holds_every_point_a_rolling_shutter_draws() {
+        use crate::vision::rolling::{MovingPoint, RollingShutter};
+        let intr = Intrinsics::default();
+        let shutter = RollingShutter::new(60e-6, intr.height).unwrap();
+        let [t0, t1] = shutter.readout(intr.height);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        let bounds = [[0.0, -0.5, -0.5], [1.0, 0.5, 0.5]];
+        let mut reached_any = 0;
+        for _ in 0..1500 {
+            let s: [f64; 6] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+            let rolling = RollingView {
+                shutter,
+                origin: Vector3::zeros(),
+                velocity: Vector3::new(s[0], s[1], 0.0),
+                angular_velocity: Vector3::new(0.0, 0.0, 2.0 * s[2]),
+            };
+            let instance = random_link(&mut rng).moving(&Vector3::new(s[3], s[4], 0.0), 3.0 * s[5]);
+            let windows: Vec<Rect> = (0..4).map(|_| random_window(&mut rng, &intr, 80)).collect();
+            let f = swept_footprint(&Matrix4::identity(), &intr, None, &rolling, &instance, bounds, &windows);
+            let origin = instance.to_world([0.0; 3]);
+            let m = instance.motion.map(|x| x as f64);
+            for _ in 0..2000 {
+                let p: [f64; 3] = std::array::from_fn(|k| rng.random_range(bounds[0][k]..=bounds[1][k]));
+                let x = instance.to_world(p);
+                let arm = x - origin;
+                let p_dot = Vector3::new(m[0], m[1], m[2]) + m[3] * Vector3::new(-arm[1], arm[0], 0.0);
+                let moving = MovingPoint {
+                    x,
+                    x_dot: p_dot - rolling.velocity - rolling.angular_velocity.cross(&(x - rolling.origin)),
+                };
+                let tau = shutter
+                    .capture_time(|tau| intr.project(&moving.at(tau))[1])
+                    .clamp(t0, t1);
+                let seen = moving.at(tau);
+                if seen[2] < intr.near {
+                    continue;
+                }
+                let [u, v] = intr.project(&seen);
+                let (i, j) = (u.round(), v.round());
+                for w in &windows {
+                    if i >= w.x as f64 && i < w.right() as f64 && j >= w.y as f64 && j < w.bottom() as f64 {
+                        reached_any += 1;
+                        assert!(f.touches(w), "{instance:?} reaches {w:?} at τ = {tau}, left out: {f:?}");
+                    }
+                }
+            }
+        }
+        assert!(reached_any > 1000, "the links reach the windows: {reached_any}");
+    }
+
     #[test]
     fn an_instance_surely_apart_from_a_window_has_a_footprint_apart_from_it() {
         let intr = Intrinsics::default();

@@ -57,7 +57,9 @@ pub struct ViewUniform {
     /// ... and k3, then padding; all zero without a lens.
     pub lens_k3: [f32; 4],
     /// Rolling shutter (scene.wgsl's `_rolling` entry points): the line
-    /// time ℓ (s), the row read at the stamp, (H − 1)/2; zero otherwise.
+    /// time ℓ (s), the row read at the stamp, (H − 1)/2, and the first
+    /// and last rows' read times (`RollingShutter::readout`); zero
+    /// otherwise.
     pub rolling: [f32; 4],
     /// The camera's optical centre in the world (m) and its velocity
     /// (m/s), w unused ...

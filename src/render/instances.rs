@@ -211,7 +211,8 @@ impl Renderer {
                 lens: v.lens.map_or([0.0; 4], |d| [d.k1, d.k2, d.p1, d.p2].map(|c| c as f32)),
                 lens_k3: [v.lens.map_or(0.0, |d| d.k3 as f32), 0.0, 0.0, 0.0],
                 rolling: v.rolling.map_or([0.0; 4], |r| {
-                    [r.shutter.line_time_s as f32, r.shutter.centre_row as f32, 0.0, 0.0]
+                    let [first, last] = r.shutter.readout(self.height);
+                    [r.shutter.line_time_s, r.shutter.centre_row, first, last].map(|x| x as f32)
                 }),
                 camera_origin: v.rolling.map_or([0.0; 4], |r| vec4(&r.origin)),
                 camera_velocity: v.rolling.map_or([0.0; 4], |r| vec4(&r.velocity)),

@@ -49,16 +49,12 @@ impl Renderer {
                 let Some(intr) = spec.pinhole else {
                     return Some(everything(None));
                 };
-                if spec.rolling.is_some() {
-                    // Read by a rolling shutter, each part of the scene is
-                    // drawn where it was when its rows were read: the
-                    // footprints and reaches, taken at the frame's stamp,
-                    // do not bound that. Every instance in every rectangle.
-                    return Some(everything(Some(ViewInstances::every(scene, rects.len()))));
-                }
-                if spec.lens.is_some() {
+                if spec.lens.is_some() || spec.rolling.is_some() {
                     // Where a marker may colour the target is not bounded
-                    // here: the whole view.
+                    // here (through a lens; read by a rolling shutter, each
+                    // marker drawn where it was as its rows were read): the
+                    // whole view. The instances by their footprints (swept
+                    // over the readout).
                     return Some(everything(Some(self.culled(scene, spec, &intr, rects, rects, None))));
                 }
                 let reaches: Vec<MarkerReach> = scene
@@ -101,8 +97,8 @@ impl Renderer {
 
     /// The instances of a camera view with `intr` that may touch each
     /// rectangle of `drawn`, and the markers that may touch a window
-    /// (given: `markers`, by their reach; else, through a lens, by the
-    /// footprint of the box around the ball).
+    /// (given: `markers`, by their reach; else, through a lens or read by a
+    /// rolling shutter, by the footprint of the box around the ball).
     fn culled(
         &self,
         scene: &Scene,
@@ -125,11 +121,14 @@ impl Renderer {
         let bounds = |instances: &[Instance], b: [[f64; 3]; 2], rects: &[Rect]| -> Vec<Footprint> {
             instances
                 .iter()
-                .map(|i| match around {
-                    Some(r) if spec.lens.is_none() && footprint::surely_apart(&spec.view, intr, i, b, &r) => {
+                .map(|i| match (&spec.rolling, around) {
+                    (Some(rolling), _) => {
+                        footprint::swept_footprint(&spec.view, intr, spec.lens.as_ref(), rolling, i, b, rects)
+                    }
+                    (None, Some(r)) if spec.lens.is_none() && footprint::surely_apart(&spec.view, intr, i, b, &r) => {
                         Footprint::nothing()
                     }
-                    _ => footprint::footprint(&spec.view, intr, spec.lens.as_ref(), i, b, rects),
+                    (None, _) => footprint::footprint(&spec.view, intr, spec.lens.as_ref(), i, b, rects),
                 })
                 .collect()
         };
@@ -188,21 +187,6 @@ pub(super) struct ViewInstances {
     pub rects: Vec<RectInstances>,
     /// Whether each marker (index in `Scene::spheres`) may touch a window.
     pub markers: Vec<bool>,
-}
-
-impl ViewInstances {
-    /// Every instance of `scene` in each of `rects` rectangles.
-    fn every(scene: &Scene, rects: usize) -> Self {
-        ViewInstances {
-            rects: (0..rects)
-                .map(|_| RectInstances {
-                    cubes: (0..scene.cubes.len()).collect(),
-                    cylinders: (0..scene.cylinders.len()).collect(),
-                })
-                .collect(),
-            markers: vec![true; scene.spheres.len()],
-        }
-    }
 }
 
 /// The scene's cubes and cylinders that may touch one rectangle.

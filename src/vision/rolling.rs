@@ -47,6 +47,13 @@ impl RollingShutter {
         (v - self.centre_row) * self.line_time_s
     }
 
+    /// The read times of the first and the last row's edges, s from the
+    /// stamp: (−½ − c) ℓ and (H − ½ − c) ℓ, what the renderer holds a
+    /// vertex's time to (a vertex beyond the image has no row of its own).
+    pub fn readout(&self, height: u32) -> [f64; 2] {
+        [self.row_time(-0.5), self.row_time(height as f64 - 0.5)]
+    }
+
     /// The instant τ (s from the stamp) at which a moving image point is
     /// on the row being read: the fixed point τ = row_time(row(τ)), by
     /// iteration from τ = 0. It contracts by |dv/dτ| ℓ per step (an image

@@ -24,21 +24,27 @@ const TRUTH: &[&str] = &[
     "world.cameras",
 ];
 
-/// Every file allowed to read the truth, how often each accessor, and why.
-const ALLOWED: &[(&str, &[(&str, usize)], &str)] = &[
-    ("src/bench.rs", &[(".intrinsics()", 1)], "renders: the image size"),
-    (
+/// A file allowed to read the truth, how often each accessor, and why.
+struct Allowed(&'static str, &'static [(&'static str, usize)], &'static str);
+
+/// Every read found: per file, per accessor, the lines (number, text).
+type Reads = BTreeMap<String, BTreeMap<&'static str, Vec<(usize, String)>>>;
+
+/// Every file allowed to read the truth.
+const ALLOWED: &[Allowed] = &[
+    Allowed("src/bench.rs", &[(".intrinsics()", 1)], "renders: the image size"),
+    Allowed(
         "src/cli/check.rs",
         &[(".stereo()", 2), (".intrinsics()", 1), (".arm()", 1), (".mount()", 1)],
         "reports the scenario as written (desired features, start in view)",
     ),
-    ("src/cli/render.rs", &[(".intrinsics()", 1)], "renders: the image size"),
-    (
+    Allowed("src/cli/render.rs", &[(".intrinsics()", 1)], "renders: the image size"),
+    Allowed(
         "src/record/features.rs",
         &[(".intrinsics()", 3), (".mount()", 1), ("world.cameras", 1)],
         "records the ground truth (features.json)",
     ),
-    (
+    Allowed(
         "src/record/mcap.rs",
         &[
             (".stereo()", 1),
@@ -50,7 +56,7 @@ const ALLOWED: &[(&str, &[(&str, usize)], &str)] = &[
         ],
         "records the truth: calibration messages, the true scene, true features beside measured",
     ),
-    (
+    Allowed(
         "src/render/mod.rs",
         &[
             (".mount()", 1),
@@ -61,23 +67,23 @@ const ALLOWED: &[(&str, &[(&str, usize)], &str)] = &[
         ],
         "renders the true scene through the true cameras",
     ),
-    ("src/render/scene.rs", &[(".arm()", 1)], "renders the true arms"),
-    (
+    Allowed("src/render/scene.rs", &[(".arm()", 1)], "renders the true arms"),
+    Allowed(
         "src/rendered/matching.rs",
         &[(".intrinsics()", 1), (".mount()", 1), ("world.cameras", 1)],
         "scores: the ground-truth cause of every loss",
     ),
-    (
+    Allowed(
         "src/rendered/mod.rs",
         &[(".intrinsics()", 1)],
         "renders: the image size",
     ),
-    (
+    Allowed(
         "src/rendered/pipeline.rs",
         &[(".intrinsics()", 2)],
         "renders: the image size",
     ),
-    (
+    Allowed(
         "src/rendered/roi.rs",
         &[
             (".intrinsics()", 7),
@@ -88,7 +94,7 @@ const ALLOWED: &[(&str, &[(&str, usize)], &str)] = &[
         ],
         "renders: which windows to draw, checked against the true scene (never a measurement)",
     ),
-    (
+    Allowed(
         "src/sim/analytic.rs",
         &[
             (".stereo()", 1),
@@ -98,32 +104,32 @@ const ALLOWED: &[(&str, &[(&str, usize)], &str)] = &[
         ],
         "makes the image: the analytic measurement projects the truth",
     ),
-    (
+    Allowed(
         "src/sim/bookkeeping.rs",
         &[(".arm()", 2)],
         "scores: true tips for the metrics",
     ),
-    (
+    Allowed(
         "src/sim/camera.rs",
         &[(".arm()", 2)],
         "the world: leaders' arms by inverse kinematics, followers' true speeds for the renderer's windows",
     ),
-    (
+    Allowed(
         "src/sim/follower.rs",
         &[(".arm()", 2)],
         "scores: the true containment error",
     ),
-    (
+    Allowed(
         "src/sim/mod.rs",
         &[(".arm()", 1)],
         "the world: the leaders' arms at the start",
     ),
-    (
+    Allowed(
         "src/sim/tracker.rs",
         &[(".stereo()", 1)],
         "asked for: `controller.feedback = \"true\"` images the true target point",
     ),
-    (
+    Allowed(
         "src/world.rs",
         &[(".arm()", 2), (".mount()", 3), (".stereo()", 2), (".intrinsics()", 1)],
         "the world itself, and what `controller.desired = \"true\"` and the true image error score with",
@@ -132,8 +138,8 @@ const ALLOWED: &[(&str, &[(&str, usize)], &str)] = &[
 
 /// Every truth read in the non-test code of `src/` outside `src/scenario/`:
 /// per file, per accessor, the lines.
-fn truth_reads(root: &Path) -> BTreeMap<String, BTreeMap<&'static str, Vec<(usize, String)>>> {
-    let mut out: BTreeMap<String, BTreeMap<&'static str, Vec<(usize, String)>>> = BTreeMap::new();
+fn truth_reads(root: &Path) -> Reads {
+    let mut out = Reads::new();
     let mut stack = vec![root.join("src")];
     while let Some(dir) = stack.pop() {
         for entry in std::fs::read_dir(&dir).unwrap() {
@@ -175,23 +181,23 @@ fn the_truth_is_read_only_to_render_score_record_validate_or_where_asked() {
     let found = truth_reads(root);
     let mut problems = Vec::new();
     for (file, reads) in &found {
-        let allowed = ALLOWED.iter().find(|(f, _, _)| f == file);
+        let allowed = ALLOWED.iter().find(|a| a.0 == file);
         for (pat, lines) in reads {
             let limit = allowed
-                .and_then(|(_, counts, _)| counts.iter().find(|(p, _)| p == pat))
+                .and_then(|a| a.1.iter().find(|(p, _)| p == pat))
                 .map_or(0, |(_, n)| *n);
             if lines.len() != limit {
                 let at: Vec<String> = lines.iter().map(|(n, l)| format!("  {file}:{n}: {l}")).collect();
                 problems.push(format!(
                     "{file} reads the truth `{pat}` {} times, {limit} listed{}:\n{}",
                     lines.len(),
-                    allowed.map_or(String::new(), |(_, _, why)| format!(" ({why})")),
+                    allowed.map_or(String::new(), |a| format!(" ({})", a.2)),
                     at.join("\n")
                 ));
             }
         }
     }
-    for (file, counts, why) in ALLOWED {
+    for Allowed(file, counts, why) in ALLOWED {
         for (pat, n) in counts.iter() {
             let seen = found.get(*file).and_then(|r| r.get(pat)).map_or(0, Vec::len);
             if seen == 0 {

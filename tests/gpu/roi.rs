@@ -191,6 +191,26 @@ fn roi_measures_what_whole_frames_do_with_motion_blur() {
     );
 }
 
+/// Read by a rolling shutter the culling sweeps each instance over the
+/// readout, the windows grow by it, and the truth check boxes the sheared
+/// image; `paper`'s swinging leader L1 moves its marker fast across the
+/// rows (a 60 µs line time: 38 ms to read 640 rows).
+#[test]
+fn roi_measures_what_whole_frames_do_with_a_rolling_shutter() {
+    let Some(_ctx) = common::gpu() else { return };
+    assert_same_measurements(
+        "rolling",
+        "paper",
+        "4",
+        &[
+            "camera.line_time_s=60e-6",
+            "leader.L1.amplitude=[0.25, 0.0]",
+            "leader.L1.omega=[1.5, 1.5]",
+        ],
+        Full::Whole,
+    );
+}
+
 /// The GPU extraction settles each robot from its own moments, or from
 /// the moments over the component the CPU finds where its colour is not
 /// one compact blob (a speck where two other markers blend), so a
