@@ -8,11 +8,12 @@
 use nalgebra::{Matrix4, Vector2, Vector3, Vector4};
 
 use super::RollingView;
-use super::gpu_types::{Instance, MARKER_MARGIN_PX, MARKER_SQUARE_GROWTH};
+use super::gpu_types::{Instance, MARKER_LENS_MARGIN_PX, MARKER_MARGIN_PX, MARKER_SQUARE_GROWTH};
 use crate::model::hull::convex_hull;
 use crate::vision::camera::Intrinsics;
 use crate::vision::image::{Rect, pixels_centred_in};
 use crate::vision::lens::Distortion;
+use crate::vision::rolling::{MovingPoint, RollingShutter};
 
 /// The pixels an instance may cover in one view, in the image coordinates
 /// of [`Intrinsics::project`] (pixel (i, j) is centred on (i, j)).
@@ -146,19 +147,16 @@ pub(super) fn swept_footprint(
     windows: &[Rect],
 ) -> Footprint {
     let [t0, t1] = rolling.shutter.readout(intr.height);
-    let m = &instance.motion;
-    let (velocity, turn) = (Vector3::new(m[0] as f64, m[1] as f64, m[2] as f64), m[3] as f64);
-    let origin = instance.to_world([0.0; 3]);
-    let r = view.fixed_view::<3, 3>(0, 0);
     let mut points = Vec::with_capacity(16);
     for corner in 0..8 {
-        let world = instance.to_world(std::array::from_fn(|k| mesh_bounds[(corner >> k) & 1][k]));
-        let arm = world - origin;
-        let p_dot = velocity + turn * Vector3::new(-arm[1], arm[0], 0.0);
-        let relative = p_dot - rolling.velocity - rolling.angular_velocity.cross(&(world - rolling.origin));
-        let (x, x_dot) = ((view * world.push(1.0)).xyz(), r * relative);
-        points.push(x + x_dot * t0);
-        points.push(x + x_dot * t1);
+        let p = moving_point(
+            view,
+            rolling,
+            instance,
+            std::array::from_fn(|k| mesh_bounds[(corner >> k) & 1][k]),
+        );
+        points.push(p.at(t0));
+        points.push(p.at(t1));
     }
     if points.iter().all(|x| x[2] <= intr.near) {
         return Footprint::nothing();
@@ -201,6 +199,27 @@ pub(super) fn swept_footprint(
                 .filter(|h| h.len() >= 3);
             Footprint { bbox, hull }
         }
+    }
+}
+
+/// The point `p` of `instance`'s unit mesh moving in the camera frame of
+/// `view` (world → camera) read by `rolling`: as `vs_mesh_rolling` moves
+/// it, with the instance's velocity and turn rate (`Instance::motion`)
+/// and the camera's motion.
+pub(super) fn moving_point(
+    view: &Matrix4<f64>,
+    rolling: &RollingView,
+    instance: &Instance,
+    p: [f64; 3],
+) -> MovingPoint {
+    let m = instance.motion.map(|x| x as f64);
+    let world = instance.to_world(p);
+    let arm = world - instance.to_world([0.0; 3]);
+    let p_dot = Vector3::new(m[0], m[1], m[2]) + m[3] * Vector3::new(-arm[1], arm[0], 0.0);
+    let relative = p_dot - rolling.velocity - rolling.angular_velocity.cross(&(world - rolling.origin));
+    MovingPoint {
+        x: (view * world.push(1.0)).xyz(),
+        x_dot: view.fixed_view::<3, 3>(0, 0) * relative,
     }
 }
 
@@ -345,33 +364,13 @@ impl MarkerReach {
 /// points half a pixel off the centre. Every pixel outside it is exactly
 /// what the view would be without the marker.
 pub fn marker_reach(centre: &Vector3<f64>, radius: f64, intr: &Intrinsics) -> MarkerReach {
-    // The shader draws when front and c.z − r are positive in f32; a
-    // tenth of a millimetre is far more than its rounding in a scene of
-    // metres.
-    const UNSETTLED: f64 = 1e-4;
-    let dist = centre.norm();
-    let front = dist - radius;
-    let ahead = centre[2] - radius;
-    if front < -UNSETTLED || ahead < -UNSETTLED {
-        return MarkerReach::Hidden;
-    }
-    if front <= UNSETTLED || ahead <= UNSETTLED {
-        return MarkerReach::Unbounded;
-    }
-    let axis = centre / dist;
-    let helper = if axis[0].abs() > 0.9 {
-        Vector3::new(0.0, 1.0, 0.0)
-    } else {
-        Vector3::new(1.0, 0.0, 0.0)
+    let sq = match ImpostorSquare::new(centre, radius, MARKER_MARGIN_PX, intr) {
+        Ok(sq) => sq,
+        Err(reach) => return reach,
     };
-    let e1 = axis.cross(&helper).normalize();
-    let e2 = axis.cross(&e1);
-    let tan_alpha = radius / (dist * dist - radius * radius).sqrt();
-    // The pinhole impostor's square (shaders/scene.wgsl, `marker_square`).
-    let half = front * tan_alpha * MARKER_SQUARE_GROWTH + MARKER_MARGIN_PX * front / intr.focal_px;
     let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
     for (i, j) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
-        let p = axis * front + (e1 * i + e2 * j) * half;
+        let p = sq.point(i, j);
         if p[2] <= UNSETTLED {
             return MarkerReach::Unbounded;
         }
@@ -379,6 +378,98 @@ pub fn marker_reach(centre: &Vector3<f64>, radius: f64, intr: &Intrinsics) -> Ma
         b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
     }
     MarkerReach::Within([b[0] - 1.0, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0])
+}
+
+/// [`marker_reach`] in a pinhole view read by a rolling shutter, the
+/// marker's centre moving as `centre` (camera frame): the quad
+/// `vs_marker_rolling` draws, set up the same way in f64 (the square
+/// around the sphere at its centre row's read time, grown by its motion
+/// over the rows its image spans, its 3 × 3 corner and midpoint images
+/// boxed and grown by 2 px), grown by a pixel as [`marker_reach`] is.
+pub fn rolling_marker_reach(
+    centre: &MovingPoint,
+    radius: f64,
+    intr: &Intrinsics,
+    shutter: &RollingShutter,
+) -> MarkerReach {
+    let [first, last] = shutter.readout(intr.height);
+    let tau = shutter
+        .capture_time(|tau| {
+            let x = centre.at(tau);
+            if x[2] > 0.0 { intr.project(&x)[1] } else { f64::NAN }
+        })
+        .clamp(first, last);
+    let mut sq = match ImpostorSquare::new(&centre.at(tau), radius, MARKER_LENS_MARGIN_PX, intr) {
+        Ok(sq) => sq,
+        Err(reach) => return reach,
+    };
+    let rows = sq.half * intr.focal_px / sq.front + MARKER_LENS_MARGIN_PX;
+    sq.half += centre.x_dot.norm() * 1.5 * rows * shutter.line_time_s;
+    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+    for i in [-1.0, 0.0, 1.0] {
+        for j in [-1.0, 0.0, 1.0] {
+            let p = sq.point(i, j);
+            if p[2] <= UNSETTLED {
+                return MarkerReach::Unbounded;
+            }
+            let [u, v] = intr.project(&p);
+            b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
+        }
+    }
+    MarkerReach::Within([b[0] - 3.0, b[1] - 3.0, b[2] + 3.0, b[3] + 3.0])
+}
+
+/// The shader draws a marker when front and c.z − r are positive in f32;
+/// a tenth of a millimetre is far more than its rounding in a scene of
+/// metres.
+const UNSETTLED: f64 = 1e-4;
+
+/// The square an impostor is drawn on (shaders/scene.wgsl,
+/// `marker_square_at`), in f64.
+struct ImpostorSquare {
+    axis: Vector3<f64>,
+    front: f64,
+    e1: Vector3<f64>,
+    e2: Vector3<f64>,
+    half: f64,
+}
+
+impl ImpostorSquare {
+    /// The square of a sphere of `radius` at `centre` (camera frame) grown
+    /// by `margin_px`, or the reach where it is not drawn or not settled.
+    fn new(centre: &Vector3<f64>, radius: f64, margin_px: f64, intr: &Intrinsics) -> Result<Self, MarkerReach> {
+        let dist = centre.norm();
+        let front = dist - radius;
+        let ahead = centre[2] - radius;
+        if front < -UNSETTLED || ahead < -UNSETTLED {
+            return Err(MarkerReach::Hidden);
+        }
+        if front <= UNSETTLED || ahead <= UNSETTLED {
+            return Err(MarkerReach::Unbounded);
+        }
+        let axis = centre / dist;
+        let helper = if axis[0].abs() > 0.9 {
+            Vector3::new(0.0, 1.0, 0.0)
+        } else {
+            Vector3::new(1.0, 0.0, 0.0)
+        };
+        let e1 = axis.cross(&helper).normalize();
+        let e2 = axis.cross(&e1);
+        let tan_alpha = radius / (dist * dist - radius * radius).sqrt();
+        let half = front * tan_alpha * MARKER_SQUARE_GROWTH + margin_px * front / intr.focal_px;
+        Ok(Self {
+            axis,
+            front,
+            e1,
+            e2,
+            half,
+        })
+    }
+
+    /// The square's point at (i, j) of its half-sides.
+    fn point(&self, i: f64, j: f64) -> Vector3<f64> {
+        self.axis * self.front + (self.e1 * i + self.e2 * j) * self.half
+    }
 }
 
 /// The box holding the lens image of the pinhole box `b` (not empty),

@@ -26,7 +26,7 @@ pub mod scene;
 use nalgebra::{Matrix4, Vector3};
 
 pub use context::GpuContext;
-pub use footprint::{MarkerReach, marker_reach};
+pub use footprint::{MarkerReach, marker_reach, rolling_marker_reach};
 pub use scene::Scene;
 
 use crate::error::{Error, Result};

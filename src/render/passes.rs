@@ -8,7 +8,7 @@ use nalgebra::Matrix4;
 use super::footprint::{self, Footprint};
 use super::gpu_types::Instance;
 use super::scene::{Mesh, Scene};
-use super::{MarkerReach, Renderer, ViewSpec, WindowFidelity, marker_reach};
+use super::{MarkerReach, Renderer, ViewSpec, WindowFidelity, marker_reach, rolling_marker_reach};
 use crate::vision::image::{Rect, merge_touching};
 
 impl Renderer {
@@ -49,12 +49,9 @@ impl Renderer {
                 let Some(intr) = spec.pinhole else {
                     return Some(everything(None));
                 };
-                if spec.lens.is_some() || spec.rolling.is_some() {
+                if spec.lens.is_some() {
                     // Where a marker may colour the target is not bounded
-                    // here (through a lens; read by a rolling shutter, each
-                    // marker drawn where it was as its rows were read): the
-                    // whole view. The instances by their footprints (swept
-                    // over the readout).
+                    // here: the whole view.
                     return Some(everything(Some(self.culled(scene, spec, &intr, rects, rects, None))));
                 }
                 let reaches: Vec<MarkerReach> = scene
@@ -62,7 +59,15 @@ impl Renderer {
                     .iter()
                     .map(|m| {
                         let (centre, radius) = marker_in_camera(&spec.view, m);
-                        marker_reach(&centre, radius, &intr)
+                        match &spec.rolling {
+                            None => marker_reach(&centre, radius, &intr),
+                            Some(rolling) => rolling_marker_reach(
+                                &footprint::moving_point(&spec.view, rolling, m, [0.0; 3]),
+                                radius,
+                                &intr,
+                                &rolling.shutter,
+                            ),
+                        }
                     })
                     .collect();
                 let touching: Vec<bool> = reaches.iter().map(|r| rects.iter().any(|w| r.touches(w))).collect();

@@ -35,12 +35,10 @@ mod sensor;
 /// measured as rendered (no image noise, no motion blur), only what the
 /// markers cover matters to the extractor; noise makes every pixel's value
 /// count (a grey pixel's noise depends on its level under shot noise, and
-/// clips differently), and blur's sub-frames move the markers, as a
-/// rolling shutter's rows do (the reaches, taken at the stamp, do not
-/// bound them). The tracker renders full views as marker windows by the
-/// same rule.
+/// clips differently), and blur's sub-frames move the markers. The
+/// tracker renders full views as marker windows by the same rule.
 pub fn window_fidelity(scenario: &Scenario) -> WindowFidelity {
-    if scenario.noise().touches_pixels() || scenario.rolling_shutter().is_some() {
+    if scenario.noise().touches_pixels() {
         WindowFidelity::EveryPixel
     } else {
         WindowFidelity::Markers

@@ -61,7 +61,7 @@ use nalgebra::Vector3;
 
 use crate::model::kinematics::elbow;
 use crate::render::moments::MIN_FILL;
-use crate::render::{MarkerReach, WindowFidelity, marker_reach};
+use crate::render::{MarkerReach, WindowFidelity, marker_reach, rolling_marker_reach};
 use crate::scenario::Scenario;
 use crate::sim::RoiCounts;
 use crate::vision::camera::{SphereImage, sphere_image};
@@ -514,9 +514,19 @@ fn window_around(bbox: [u32; 4], shift: [f64; 2], grow: [i64; 2], width: u32, he
 pub fn marker_windows(scenario: &Scenario, world: &WorldSnapshot, view: usize) -> Option<Vec<Rect>> {
     let intr = scenario.intrinsics();
     let pose = camera_of(scenario, world, view);
+    let radius = scenario.marker().radius;
     let mut rects = Vec::new();
-    for marker in world.markers() {
-        let b = match marker_reach(&pose.to_camera(&marker), scenario.marker().radius, intr) {
+    for (j, marker) in world.markers().iter().enumerate() {
+        let reach = match scenario.rolling_shutter() {
+            None => marker_reach(&pose.to_camera(marker), radius, intr),
+            Some(shutter) => rolling_marker_reach(
+                &world.moving_marker(scenario, view / 2, view % 2, j),
+                radius,
+                intr,
+                shutter,
+            ),
+        };
+        let b = match reach {
             MarkerReach::Hidden => continue,
             MarkerReach::Unbounded => return None,
             MarkerReach::Within(b) => b,

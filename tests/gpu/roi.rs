@@ -192,8 +192,8 @@ fn roi_measures_what_whole_frames_do_with_motion_blur() {
 }
 
 /// Read by a rolling shutter the culling sweeps each instance over the
-/// readout, the windows grow by it, and the truth check boxes the sheared
-/// image; `paper`'s swinging leader L1 moves its marker fast across the
+/// readout, the markers' reaches bound the rolling impostors, the windows
+/// grow by the readout, and the truth check boxes the sheared image; `paper`'s swinging leader L1 moves its marker fast across the
 /// rows (a 60 µs line time: 38 ms to read 640 rows).
 #[test]
 fn roi_measures_what_whole_frames_do_with_a_rolling_shutter() {
@@ -207,7 +207,7 @@ fn roi_measures_what_whole_frames_do_with_a_rolling_shutter() {
             "leader.L1.amplitude=[0.25, 0.0]",
             "leader.L1.omega=[1.5, 1.5]",
         ],
-        Full::Whole,
+        Full::AsWindows,
     );
 }
 

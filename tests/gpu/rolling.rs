@@ -210,3 +210,77 @@ fn features_json_gives_the_rolling_shutter_centre_and_the_extractor_finds_it() {
             .all(|m| m.truth_rolling.is_none())
     );
 }
+
+/// The region-of-interest windows of a rolling-shutter view are drawn
+/// only where its markers' reaches are (`rolling_marker_reach`, the quad
+/// `vs_marker_rolling` draws): a fast-moving marker changes no pixel
+/// outside its reach.
+#[test]
+fn a_moving_marker_read_row_by_row_changes_no_pixel_outside_its_reach() {
+    use rand::{Rng, SeedableRng};
+    use stereoservo::render::{MarkerReach, rolling_marker_reach};
+    let Some(ctx) = common::gpu() else { return };
+    let intr = Intrinsics::centred(640, 640, 400.0);
+    let shutter = RollingShutter::new(60e-6, intr.height).unwrap();
+    let pose = CameraPose {
+        origin: Vector3::zeros(),
+        cam_from_world: Matrix3::identity(),
+    };
+    let view = stereoservo::render::ViewSpec {
+        rolling: Some(RollingView {
+            shutter,
+            origin: pose.origin,
+            velocity: Vector3::zeros(),
+            angular_velocity: Vector3::zeros(),
+        }),
+        ..pinhole_view(&intr, &pose)
+    };
+    let mut renderer = Renderer::new(&ctx, intr.width, intr.height, 1, &RenderOptions::default()).unwrap();
+    let background = renderer.render(&ctx, &Scene::default(), &[view]).unwrap()[0].clone();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(43);
+    let mut within = 0;
+    for _ in 0..60 {
+        let (x, y) = (rng.random_range(-0.9..0.9), rng.random_range(-0.9..0.9));
+        let z: f64 = rng.random_range(0.15..1.2);
+        let radius = rng.random_range(0.005..0.04);
+        let centre = Vector3::new(x * z, y * z, z);
+        // Up to 3 m/s: thousands of pixels a second near the camera.
+        let velocity = Vector3::new(
+            rng.random_range(-3.0..3.0),
+            rng.random_range(-3.0..3.0),
+            rng.random_range(-1.0..1.0),
+        );
+        let mut scene = Scene::default();
+        scene.add_marker(&centre, radius, COLOUR);
+        scene.spheres[0] = scene.spheres[0].moving(&velocity, 0.0);
+        let img = &renderer.render(&ctx, &scene, &[view]).unwrap()[0];
+        let reach = rolling_marker_reach(
+            &MovingPoint {
+                x: centre,
+                x_dot: velocity,
+            },
+            radius,
+            &intr,
+            &shutter,
+        );
+        let mut changed = 0;
+        for v in 0..intr.height {
+            for u in 0..intr.width {
+                if img.pixel(u, v) == background.pixel(u, v) {
+                    continue;
+                }
+                changed += 1;
+                match reach {
+                    MarkerReach::Within(b) => assert!(
+                        b[0] <= u as f64 && u as f64 <= b[2] && b[1] <= v as f64 && v as f64 <= b[3],
+                        "the marker at {centre:?} moving at {velocity:?} changes ({u}, {v}) outside {b:?}"
+                    ),
+                    MarkerReach::Hidden => panic!("the marker at {centre:?}, called hidden, changes ({u}, {v})"),
+                    MarkerReach::Unbounded => {}
+                }
+            }
+        }
+        within += (changed > 0 && matches!(reach, MarkerReach::Within(_))) as usize;
+    }
+    assert!(within >= 30, "markers drawn within a bounded reach: {within}");
+}
