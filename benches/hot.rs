@@ -39,7 +39,7 @@ fn main() {
     let sc = Scenario::paper();
     let model = NominalDynamics;
     let plant = Plant { params: *sc.plant() };
-    let stereo = sc.controller_stereo();
+    let stereo = sc.belief().stereo;
     let m_d = sc.desired_features(&stereo);
     let q = sc.followers()[0].q0;
     let qdot = Vector2::new(0.1, -0.2);

@@ -52,7 +52,7 @@ impl StereoMatching {
     ) -> MeasurementSet {
         let noise = scenario.noise();
         let intr = *scenario.intrinsics();
-        let stereo = scenario.controller_stereo();
+        let stereo = scenario.belief().stereo;
         let r = scenario.marker().radius;
         let baseline = scenario.mount().baseline;
         let followers = (0..scenario.followers().len())

@@ -9,6 +9,7 @@
 //! The embedded `paper` scenario (`scenarios/paper.toml`) is the default
 //! and the schema's reference: every key's default is its value there.
 
+mod belief;
 pub mod keys;
 mod options;
 mod overrides;
@@ -31,6 +32,7 @@ use crate::vision::camera::{Intrinsics, RigCalibration};
 use crate::vision::lens::Distortion;
 use crate::vision::rolling::RollingShutter;
 
+pub use belief::Belief;
 pub use options::{
     BetweenFrames, Desired, Extraction, Feedback, MetricsWindow, NoiseParams, RenderOptions, VelocitySource,
 };
@@ -102,9 +104,8 @@ pub struct Scenario {
     intrinsics: Intrinsics,
     /// True lenses of the left and right cameras.
     lens: [Distortion; 2],
-    /// The lenses the extractor undistorts with (`[noise]
-    /// assumed_distortion`, default the true ones).
-    assumed_lens: [Distortion; 2],
+    /// What the followers believe of their cameras and arms.
+    belief: Belief,
     mount: StereoMount,
     camera_rate_hz: f64,
     /// `[camera] line_time_s` > 0: when each row is read.
@@ -274,26 +275,6 @@ impl Scenario {
         &self.lens
     }
 
-    /// The lenses the vision side believes, left and right.
-    pub fn assumed_lens(&self) -> &[Distortion; 2] {
-        &self.assumed_lens
-    }
-
-    /// The intrinsics the vision side and the controllers believe: the
-    /// true ones with f̂ = f × `[noise] focal_scale` (as in
-    /// [`Scenario::controller_stereo`]) and the principal point moved by
-    /// `principal_point_error`. The extractor undistorts and corrects the
-    /// sphere's projection bias with them.
-    pub fn assumed_intrinsics(&self) -> Intrinsics {
-        let [du, dv] = self.noise.principal_point_error;
-        Intrinsics {
-            focal_px: self.intrinsics.focal_px * self.noise.focal_scale,
-            cx: self.intrinsics.cx + du,
-            cy: self.intrinsics.cy + dv,
-            ..self.intrinsics
-        }
-    }
-
     /// Whether a camera has a lens or the calibration is off in its lens or
     /// principal point: the measurements then map pixels through the lenses
     /// ([`crate::vision::lens`]); otherwise they take the pinhole path, bit
@@ -308,9 +289,15 @@ impl Scenario {
         RigCalibration {
             intrinsics: self.intrinsics,
             lens: self.lens,
-            assumed: self.assumed_intrinsics(),
-            assumed_lens: self.assumed_lens,
+            assumed: self.belief.intrinsics,
+            assumed_lens: self.belief.lens,
         }
+    }
+
+    /// What the followers believe of their cameras and arms ([`Belief`]):
+    /// what every computation of theirs takes.
+    pub fn belief(&self) -> &Belief {
+        &self.belief
     }
 
     pub fn mount(&self) -> &StereoMount {
@@ -436,43 +423,19 @@ impl Scenario {
         (self.duration / self.dt).round() as usize
     }
 
-    /// The focal length and baseline the controllers believe:
-    /// the true ones times `[noise] focal_scale` and `baseline_scale`
-    /// (calibration error).
-    pub fn controller_stereo(&self) -> StereoParams {
-        StereoParams {
-            focal_px: self.assumed_intrinsics().focal_px,
-            baseline: self.believed_mount().baseline,
-        }
-    }
-
     /// Desired features m_d = (f (h − z_L)/Z_d, 0, f B/Z_d) of the
     /// follower's own marker in its own left camera (docs/design.md §2),
     /// with the given focal length and baseline: the `model` set-point
     /// with the controller's own, and where a `taught` one starts.
     pub fn desired_features(&self, stereo: &StereoParams) -> Vector3<f64> {
         let f = stereo.focal_px;
-        let mount = self.believed_mount();
+        let mount = &self.belief.mount;
         let zd = mount.behind_tip;
         Vector3::new(
             f * (self.marker.height - mount.height) / zd,
             0.0,
             f * stereo.baseline / zd,
         )
-    }
-
-    /// The arm as the followers believe it: the links × `[noise]
-    /// link_length_scale` (the truth without it). What a follower computes
-    /// its camera's pose and J_i with; the plant and the renderer keep
-    /// [`Scenario::arm`].
-    pub fn believed_arm(&self) -> ArmGeometry {
-        self.noise.believed_arm(&self.arm)
-    }
-
-    /// The camera mount as the followers believe it: Z_d and z_L offset
-    /// by `[noise] camera_offset_error_m`, B̂ = B × `baseline_scale`.
-    pub fn believed_mount(&self) -> StereoMount {
-        self.noise.believed_mount(&self.mount)
     }
 }
 

@@ -11,7 +11,7 @@ use super::raw::{
     RawArm, RawCamera, RawController, RawElbow, RawEstimatorTable, RawMarker, RawPlant, RawRbfCentres, RawRbfInput,
     RawScenario,
 };
-use super::{Follower, Leader, MarkerParams, Scenario};
+use super::{Belief, Follower, Leader, MarkerParams, Scenario};
 use crate::error::{Error, Result};
 use crate::estimate::{EstimatorKind, EstimatorParams, KalmanParams, MIN_PIXEL_SIGMA_PX};
 use crate::model::control::{BaselineGains, ControllerParams, Law, RbfInput};
@@ -468,7 +468,7 @@ impl Validator<'_> {
             arm,
             intrinsics: camera.intrinsics,
             lens: camera.lens,
-            assumed_lens,
+            belief: Belief::new(&camera.intrinsics, assumed_lens, &arm, &camera.mount, &raw.noise),
             mount: camera.mount,
             camera_rate_hz: camera.rate_hz,
             rolling_shutter: camera.rolling_shutter,

@@ -12,7 +12,7 @@ use super::{Event, EventKind, Measured, Measurement, SampleSink, Simulation, set
 use crate::error::Result;
 use crate::model::kinematics::{self, CameraPose};
 use crate::model::stereo::{image_jacobian, object_jacobian, robot_jacobian};
-use crate::scenario::{BetweenFrames, Desired, Feedback, Scenario};
+use crate::scenario::{Belief, BetweenFrames, Desired, Feedback, Scenario};
 use crate::world::{PeakSpeeds, WorldSnapshot};
 
 impl Simulation<'_> {
@@ -176,8 +176,7 @@ impl Simulation<'_> {
         if sc.between_frames() != BetweenFrames::Predict {
             return;
         }
-        let stereo = sc.controller_stereo();
-        let (arm, mount) = (sc.believed_arm(), sc.believed_mount());
+        let Belief { stereo, arm, mount, .. } = *sc.belief();
         for f in &mut self.followers {
             let (q, qdot) = f.sensed();
             if let Some(target) = f.tracker.target_mut() {
@@ -196,5 +195,5 @@ impl Simulation<'_> {
 /// joint angles `q`: through `[noise] link_length_scale` and
 /// `camera_offset_error_m` (the truth without them).
 fn believed_pose(sc: &Scenario, i: usize, q: &Vector2<f64>) -> CameraPose {
-    kinematics::left_camera_pose(&sc.believed_arm(), &sc.believed_mount(), &sc.followers()[i].base, q)
+    kinematics::left_camera_pose(&sc.belief().arm, &sc.belief().mount, &sc.followers()[i].base, q)
 }

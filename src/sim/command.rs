@@ -14,14 +14,14 @@ use crate::error::{Error, Result};
 use crate::model::dynamics::{NominalDynamics, Plant, actuate};
 use crate::model::kinematics;
 use crate::model::stereo::{image_jacobian, object_jacobian, robot_jacobian};
+use crate::scenario::Belief;
 
 impl Simulation<'_> {
     /// Stage 3: every follower's law, given what the follower has
     /// ([`Observation`]); its command through the actuators' limits.
     pub(super) fn control(&mut self, t: f64, new_frame: bool) -> Result<()> {
         let sc = self.scenario;
-        let stereo = sc.controller_stereo();
-        let (arm, mount) = (sc.believed_arm(), sc.believed_mount());
+        let Belief { stereo, arm, mount, .. } = *sc.belief();
         let (plant, model) = (&self.plant, &self.model);
         for (i, f) in self.followers.iter_mut().enumerate() {
             // The law has the encoders' (q, q̇); the oracle's ω is the

@@ -71,7 +71,7 @@ impl FollowerRun {
             }),
             set_point: SetPoint::new(
                 sc.desired(),
-                sc.desired_features(&sc.controller_stereo()),
+                sc.desired_features(&sc.belief().stereo),
                 setpoint::teach_frames(sc.camera_rate_hz()),
             ),
             applied: None,

@@ -188,7 +188,7 @@ impl Tracker {
         pose: &CameraPose,
         events: &mut Vec<Event>,
     ) {
-        let stereo = sc.controller_stereo();
+        let stereo = sc.belief().stereo;
         let pixel_sigma = sc.estimator_params().kalman.pixel_sigma_px;
         let event = |kind, detail| Event {
             t,
@@ -259,7 +259,7 @@ impl Tracker {
     /// with the controller's f̂ and B̂); with `feedback = "true"`, the same
     /// neighbours' true points through the true rig.
     fn update_target(&mut self, sc: &Scenario, id: &str, t: f64, events: &mut Vec<Event>) {
-        let stereo = sc.controller_stereo();
+        let stereo = sc.belief().stereo;
         let usable = || {
             self.tracks
                 .iter()

@@ -1,8 +1,6 @@
 //! One belief (issue 31): a follower computes with what it believes of its
-//! cameras and arm (`assumed_intrinsics`, `assumed_lens`,
-//! `controller_stereo`, `believed_arm`, `believed_mount`,
-//! `rig_calibration`'s believed half, its encoders' readings), never with
-//! the truth. The truth is read only to make the images and the plant's
+//! cameras and arm (`Scenario::belief`, `rig_calibration`'s believed half,
+//! its encoders' readings), never with the truth. The truth is read only to make the images and the plant's
 //! motion, to score and record a run, to validate, and where a key asks
 //! for it (`controller.desired` / `feedback` = "true"). This test lists
 //! every place in `src/` (outside the scenario module that defines the
@@ -209,8 +207,8 @@ fn the_truth_is_read_only_to_render_score_record_validate_or_where_asked() {
     }
     assert!(
         problems.is_empty(),
-        "a follower computes with what it believes (assumed_intrinsics, assumed_lens, controller_stereo, \
-         believed_arm, believed_mount, its encoders); the truth only renders, scores, records, validates, or \
+        "a follower computes with what it believes (Scenario::belief, its encoders); the truth only renders, \
+         scores, records, validates, or \
          answers a key that asks for it. Use the belief, or list the read here with its reason:\n{}",
         problems.join("\n")
     );
