@@ -387,6 +387,14 @@ struct RollingInstanceIn {
     @location(7) motion: vec4<f32>,
 };
 
+// Whether the view has a lens (view.lens_k3.y, set where it does): a
+// pinhole view read by a rolling shutter skips the lens functions, which
+// are the identity there (bit for bit), and draws its impostors on the
+// pinhole's smaller square.
+fn has_lens() -> bool {
+    return view.lens_k3.y > 0.5;
+}
+
 // The camera-frame velocity of a world point at `p` moving at `p_dot`.
 fn velocity_in_camera(p: vec3<f32>, p_dot: vec3<f32>) -> vec3<f32> {
     let relative = p_dot - view.camera_velocity.xyz - cross(view.camera_omega.xyz, p - view.camera_origin.xyz);
@@ -395,6 +403,9 @@ fn velocity_in_camera(p: vec3<f32>, p_dot: vec3<f32>) -> vec3<f32> {
 
 // The image row of a camera-frame point (through the lens).
 fn image_row(c: vec3<f32>) -> f32 {
+    if (!has_lens()) {
+        return view.intrinsics.z + view.intrinsics.x * (c.y / c.z);
+    }
     return view.intrinsics.z + view.intrinsics.x * distort(c.xy / c.z).y;
 }
 
@@ -437,7 +448,11 @@ fn vs_mesh_rolling(@location(0) position: vec3<f32>, @location(1) normal: vec3<f
     let c0 = (view.view * vec4<f32>(world, 1.0)).xyz;
     let c_dot = velocity_in_camera(world, p_dot);
     let c = c0 + c_dot * capture_time(c0, c_dot);
-    out.clip = view.proj * vec4<f32>(through_lens(c), 1.0);
+    if (has_lens()) {
+        out.clip = view.proj * vec4<f32>(through_lens(c), 1.0);
+    } else {
+        out.clip = view.proj * vec4<f32>(c, 1.0);
+    }
     return out;
 }
 
@@ -464,12 +479,14 @@ fn vs_marker_rolling(@builtin(vertex_index) corner: u32, inst: RollingInstanceIn
     out.colour = inst.colour.rgb;
     out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
     let tau = capture_time(out.centre, out.velocity);
-    var sq = marker_square_at(out.centre + out.velocity * tau, out.radius, MARKER_LENS_MARGIN_PX);
+    let lens = has_lens();
+    let margin = select(MARKER_MARGIN_PX, MARKER_LENS_MARGIN_PX, lens);
+    var sq = marker_square_at(out.centre + out.velocity * tau, out.radius, margin);
     if (!sq.visible) {
         return out;
     }
     let f = view.intrinsics.x;
-    let rows = sq.half * f / sq.front + MARKER_LENS_MARGIN_PX;
+    let rows = sq.half * f / sq.front + margin;
     sq.half += length(out.velocity) * 1.5 * rows * view.rolling.x;
     var lo = vec2<f32>(1e9, 1e9);
     var hi = vec2<f32>(-1e9, -1e9);
@@ -479,12 +496,16 @@ fn vs_marker_rolling(@builtin(vertex_index) corner: u32, inst: RollingInstanceIn
             if (p.z <= 0.0) {
                 return out;
             }
-            let d = distort(p.xy / p.z);
+            var d = p.xy / p.z;
+            if (lens) {
+                d = distort(d);
+            }
             lo = min(lo, d);
             hi = max(hi, d);
         }
     }
-    let pad = 2.0 / f;
+    // Through a lens 2 px more for the bend between the points.
+    let pad = select(0.0, 2.0 / f, lens);
     lo -= vec2<f32>(pad, pad);
     hi += vec2<f32>(pad, pad);
     var corners = array<vec2<f32>, 6>(
@@ -510,7 +531,11 @@ fn fs_marker_rolling(in: RollingMarkerOut) -> @location(0) vec4<f32> {
     let f = view.intrinsics.x;
     let row = in.clip.y - 0.5;
     let pd = vec2<f32>(in.clip.x - 0.5 - view.intrinsics.y, row - view.intrinsics.z) / f;
-    let p = undistort(pd);
+    let lens = has_lens();
+    var p = pd;
+    if (lens) {
+        p = undistort(pd);
+    }
     let d = vec3<f32>(p * f, f);
     let tau = (row - view.rolling.y) * view.rolling.x;
     let c = in.centre + in.velocity * tau;
@@ -518,9 +543,12 @@ fn fs_marker_rolling(in: RollingMarkerOut) -> @location(0) vec4<f32> {
     let cd = dot(c, d);
     let q = k * dot(d, d) - cd * cd;
     let grad_p = 2.0 * (k * d.xy - cd * c.xy);
-    let j = distort_jacobian(p);
-    let det = j[0].x * j[1].y - j[1].x * j[0].y;
-    var grad = vec2<f32>(j[1].y * grad_p.x - j[0].y * grad_p.y, -j[1].x * grad_p.x + j[0].x * grad_p.y) / det;
+    var grad = grad_p;
+    if (lens) {
+        let j = distort_jacobian(p);
+        let det = j[0].x * j[1].y - j[1].x * j[0].y;
+        grad = vec2<f32>(j[1].y * grad_p.x - j[0].y * grad_p.y, -j[1].x * grad_p.x + j[0].x * grad_p.y) / det;
+    }
     grad.y += view.rolling.x * 2.0 * (dot(c, in.velocity) * dot(d, d) - cd * dot(in.velocity, d));
     let s = q / max(length(grad), 1e-6);
     let coverage = clamp(0.5 - s, 0.0, 1.0);

@@ -8,7 +8,7 @@
 use nalgebra::{Matrix4, Vector2, Vector3, Vector4};
 
 use super::RollingView;
-use super::gpu_types::{Instance, MARKER_LENS_MARGIN_PX, MARKER_MARGIN_PX, MARKER_SQUARE_GROWTH};
+use super::gpu_types::{Instance, MARKER_MARGIN_PX, MARKER_SQUARE_GROWTH};
 use crate::model::hull::convex_hull;
 use crate::vision::camera::Intrinsics;
 use crate::vision::image::{Rect, pixels_centred_in};
@@ -382,10 +382,10 @@ pub fn marker_reach(centre: &Vector3<f64>, radius: f64, intr: &Intrinsics) -> Ma
 
 /// [`marker_reach`] in a pinhole view read by a rolling shutter, the
 /// marker's centre moving as `centre` (camera frame): the quad
-/// `vs_marker_rolling` draws, set up the same way in f64 (the square
-/// around the sphere at its centre row's read time, grown by its motion
-/// over the rows its image spans, its 3 × 3 corner and midpoint images
-/// boxed and grown by 2 px), grown by a pixel as [`marker_reach`] is.
+/// `vs_marker_rolling` draws there, set up the same way in f64 (the
+/// pinhole's square around the sphere at its centre row's read time,
+/// grown by its motion over the rows its image spans, its 3 × 3 corner and
+/// midpoint images boxed), grown by a pixel as [`marker_reach`] is.
 pub fn rolling_marker_reach(
     centre: &MovingPoint,
     radius: f64,
@@ -399,11 +399,11 @@ pub fn rolling_marker_reach(
             if x[2] > 0.0 { intr.project(&x)[1] } else { f64::NAN }
         })
         .clamp(first, last);
-    let mut sq = match ImpostorSquare::new(&centre.at(tau), radius, MARKER_LENS_MARGIN_PX, intr) {
+    let mut sq = match ImpostorSquare::new(&centre.at(tau), radius, MARKER_MARGIN_PX, intr) {
         Ok(sq) => sq,
         Err(reach) => return reach,
     };
-    let rows = sq.half * intr.focal_px / sq.front + MARKER_LENS_MARGIN_PX;
+    let rows = sq.half * intr.focal_px / sq.front + MARKER_MARGIN_PX;
     sq.half += centre.x_dot.norm() * 1.5 * rows * shutter.line_time_s;
     let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
     for i in [-1.0, 0.0, 1.0] {
@@ -416,7 +416,7 @@ pub fn rolling_marker_reach(
             b = [b[0].min(u), b[1].min(v), b[2].max(u), b[3].max(v)];
         }
     }
-    MarkerReach::Within([b[0] - 3.0, b[1] - 3.0, b[2] + 3.0, b[3] + 3.0])
+    MarkerReach::Within([b[0] - 1.0, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0])
 }
 
 /// The shader draws a marker when front and c.z − r are positive in f32;

@@ -54,7 +54,8 @@ pub struct ViewUniform {
     pub intrinsics: [f32; 4],
     /// The lens's k1, k2, p1, p2 (OpenCV's order) ...
     pub lens: [f32; 4],
-    /// ... and k3, then padding; all zero without a lens.
+    /// ... and k3, then 1 where the view has a lens (what the rolling
+    /// entry points branch on), then padding; all zero without a lens.
     pub lens_k3: [f32; 4],
     /// Rolling shutter (scene.wgsl's `_rolling` entry points): the line
     /// time ℓ (s), the row read at the stamp, (H − 1)/2, and the first

@@ -209,7 +209,12 @@ impl Renderer {
                     .pinhole
                     .map_or([0.0; 4], |i| [i.focal_px as f32, i.cx as f32, i.cy as f32, 1.0]),
                 lens: v.lens.map_or([0.0; 4], |d| [d.k1, d.k2, d.p1, d.p2].map(|c| c as f32)),
-                lens_k3: [v.lens.map_or(0.0, |d| d.k3 as f32), 0.0, 0.0, 0.0],
+                lens_k3: [
+                    v.lens.map_or(0.0, |d| d.k3 as f32),
+                    if v.lens.is_some() { 1.0 } else { 0.0 },
+                    0.0,
+                    0.0,
+                ],
                 rolling: v.rolling.map_or([0.0; 4], |r| {
                     let [first, last] = r.shutter.readout(self.height);
                     [r.shutter.line_time_s, r.shutter.centre_row, first, last].map(|x| x as f32)
