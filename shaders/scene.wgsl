@@ -277,24 +277,32 @@ fn through_lens(c: vec3<f32>) -> vec3<f32> {
     return vec3<f32>(d * c.z, c.z);
 }
 
+// vs_mesh's placing and lighting of a vertex, for the entry points that
+// move it further (an entry point cannot be called, and vs_mesh is left as
+// it is so that pinhole views render bit for bit as before).
+fn mesh_world(position: vec3<f32>, inst: InstanceIn) -> vec3<f32> {
+    let linear = mat3x3<f32>(inst.m0.xyz, inst.m1.xyz, inst.m2.xyz);
+    return linear * position + inst.m3.xyz;
+}
+
+fn mesh_colour(normal: vec3<f32>, inst: InstanceIn) -> vec3<f32> {
+    let n = normal.x * cross(inst.m1.xyz, inst.m2.xyz)
+          + normal.y * cross(inst.m2.xyz, inst.m0.xyz)
+          + normal.z * cross(inst.m0.xyz, inst.m1.xyz);
+    if (inst.colour.a > 0.5) {
+        return inst.colour.rgb;
+    }
+    return inst.colour.rgb * (AMBIENT + DIFFUSE * abs(dot(normalize(n), normalize(LIGHT_DIR))));
+}
+
 // Meshes through the lens: each vertex of the finely tessellated meshes
 // goes to its lens image, so edges follow the curved outline to within the
 // chord error of the tessellation.
 @vertex
 fn vs_mesh_lens(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>, inst: InstanceIn) -> MeshOut {
-    // vs_mesh's lighting (an entry point cannot be called, and vs_mesh is
-    // left as it is so that pinhole views render bit for bit as before).
-    let linear = mat3x3<f32>(inst.m0.xyz, inst.m1.xyz, inst.m2.xyz);
-    let world = linear * position + inst.m3.xyz;
-    let n = normal.x * cross(inst.m1.xyz, inst.m2.xyz)
-          + normal.y * cross(inst.m2.xyz, inst.m0.xyz)
-          + normal.z * cross(inst.m0.xyz, inst.m1.xyz);
+    let world = mesh_world(position, inst);
     var out: MeshOut;
-    if (inst.colour.a > 0.5) {
-        out.colour = inst.colour.rgb;
-    } else {
-        out.colour = inst.colour.rgb * (AMBIENT + DIFFUSE * abs(dot(normalize(n), normalize(LIGHT_DIR))));
-    }
+    out.colour = mesh_colour(normal, inst);
     let c = (view.view * vec4<f32>(world, 1.0)).xyz;
     out.clip = view.proj * vec4<f32>(through_lens(c), 1.0);
     return out;
@@ -429,20 +437,13 @@ fn capture_time(c: vec3<f32>, c_dot: vec3<f32>) -> f32 {
 
 // Each vertex where it was when its row was read (moving rigidly with
 // its instance: the translation's velocity plus the turn about the
-// vertical), lit as vs_mesh_lens lights it.
+// vertical), lit as vs_mesh lights it.
 @vertex
 fn vs_mesh_rolling(@location(0) position: vec3<f32>, @location(1) normal: vec3<f32>, inst: RollingInstanceIn) -> MeshOut {
-    let linear = mat3x3<f32>(inst.m0.xyz, inst.m1.xyz, inst.m2.xyz);
-    let world = linear * position + inst.m3.xyz;
-    let n = normal.x * cross(inst.m1.xyz, inst.m2.xyz)
-          + normal.y * cross(inst.m2.xyz, inst.m0.xyz)
-          + normal.z * cross(inst.m0.xyz, inst.m1.xyz);
+    let placed = InstanceIn(inst.m0, inst.m1, inst.m2, inst.m3, inst.colour);
+    let world = mesh_world(position, placed);
     var out: MeshOut;
-    if (inst.colour.a > 0.5) {
-        out.colour = inst.colour.rgb;
-    } else {
-        out.colour = inst.colour.rgb * (AMBIENT + DIFFUSE * abs(dot(normalize(n), normalize(LIGHT_DIR))));
-    }
+    out.colour = mesh_colour(normal, placed);
     let arm = world - inst.m3.xyz;
     let p_dot = inst.motion.xyz + inst.motion.w * vec3<f32>(-arm.y, arm.x, 0.0);
     let c0 = (view.view * vec4<f32>(world, 1.0)).xyz;

@@ -193,29 +193,26 @@ pub fn run_bench(params: &BenchParams, progress: &dyn Fn(&str)) -> Result<BenchR
         .collect();
     // As the loop draws them.
     let fidelity = crate::rendered::window_fidelity(&paper);
-    let views_per_s_roi = 1e3
-        / ms_per_view(frames, n, || {
-            renderer.draw_windows(&ctx, &scene, &views, &windows, fidelity)?;
-            renderer.start_readback(&ctx, n);
-            renderer.finish_window_readback(&ctx, |_| ())
-        })?;
-    let views_per_s_roi_no_readback = 1e3
-        / ms_per_view(frames, n, || {
-            renderer.draw_windows(&ctx, &scene, &views, &windows, fidelity)?;
-            ctx.wait(None)
-        })?;
-    let rolling_fidelity = crate::rendered::window_fidelity(&rolling);
-    let views_per_s_roi_rolling = 1e3
-        / ms_per_view(frames, n, || {
-            renderer.draw_windows(&ctx, &rolling_scene, &rolling_views, &windows, rolling_fidelity)?;
-            renderer.start_readback(&ctx, n);
-            renderer.finish_window_readback(&ctx, |_| ())
-        })?;
-    let views_per_s_roi_rolling_no_readback = 1e3
-        / ms_per_view(frames, n, || {
-            renderer.draw_windows(&ctx, &rolling_scene, &rolling_views, &windows, rolling_fidelity)?;
-            ctx.wait(None)
-        })?;
+    // Views per second of `scene` drawn as those windows, with the
+    // windows' readback and without.
+    let mut windows_per_s = |sc: &Scenario, scene: &crate::render::Scene, views: &[crate::render::ViewSpec]| {
+        let fidelity = crate::rendered::window_fidelity(sc);
+        let with = 1e3
+            / ms_per_view(frames, n, || {
+                renderer.draw_windows(&ctx, scene, views, &windows, fidelity)?;
+                renderer.start_readback(&ctx, n);
+                renderer.finish_window_readback(&ctx, |_| ())
+            })?;
+        let without = 1e3
+            / ms_per_view(frames, n, || {
+                renderer.draw_windows(&ctx, scene, views, &windows, fidelity)?;
+                ctx.wait(None)
+            })?;
+        Ok::<_, crate::error::Error>((with, without))
+    };
+    let (views_per_s_roi, views_per_s_roi_no_readback) = windows_per_s(&paper, &scene, &views)?;
+    let (views_per_s_roi_rolling, views_per_s_roi_rolling_no_readback) =
+        windows_per_s(&rolling, &rolling_scene, &rolling_views)?;
     renderer.draw_windows(&ctx, &scene, &views, &windows, fidelity)?;
     renderer.start_readback(&ctx, n);
     let owned: Vec<ViewWindows> =

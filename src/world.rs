@@ -167,7 +167,11 @@ impl WorldSnapshot {
         let r = &self.robots[robot];
         MovingPoint {
             x: pose.to_camera(&r.marker),
-            x_dot: pose.rotate_to_camera(&self.camera_motion[i].relative_velocity(left, &r.marker, &r.marker_velocity)),
+            x_dot: pose.rotate_to_camera(&self.camera_motion[i].relative_velocity(
+                &left.origin,
+                &r.marker,
+                &r.marker_velocity,
+            )),
         }
     }
 

@@ -169,14 +169,24 @@ pub struct CameraMotion {
 
 impl CameraMotion {
     /// The velocity of a world point at `p` moving at `p_dot` relative to
-    /// the rig whose left camera is `left`, in the world:
-    /// ṗ − ȯ − ω × (p − o). Its camera-frame velocity in either camera of
-    /// the pair is this rotated by that camera's R (the pair shares R,
-    /// and a point fixed to the rig has the same relative velocity seen
-    /// from any of its origins): d/dt R (p − o) = R (ṗ − ȯ − ω × (p − o))
-    /// for Ṙ = −R [ω]×.
-    pub fn relative_velocity(&self, left: &CameraPose, p: &Vector3<f64>, p_dot: &Vector3<f64>) -> Vector3<f64> {
-        p_dot - self.origin_velocity - self.angular_velocity.cross(&(p - left.origin))
+    /// the rig, `origin` being the camera centre whose velocity
+    /// `origin_velocity` is, in the world: ṗ − ȯ − ω × (p − o). Its
+    /// camera-frame velocity in either camera of the pair is this rotated
+    /// by that camera's R (the pair shares R, and a point fixed to the rig
+    /// has the same relative velocity seen from any of its origins):
+    /// d/dt R (p − o) = R (ṗ − ȯ − ω × (p − o)) for Ṙ = −R [ω]×.
+    pub fn relative_velocity(&self, origin: &Vector3<f64>, p: &Vector3<f64>, p_dot: &Vector3<f64>) -> Vector3<f64> {
+        p_dot - self.origin_velocity - self.angular_velocity.cross(&(p - origin))
+    }
+
+    /// The same motion with its origin velocity taken at the rig's point
+    /// `to` instead of `from` (the right camera's from the left's):
+    /// ȯ + ω × (to − from).
+    pub fn moved(&self, from: &Vector3<f64>, to: &Vector3<f64>) -> CameraMotion {
+        CameraMotion {
+            origin_velocity: self.origin_velocity + self.angular_velocity.cross(&(to - from)),
+            angular_velocity: self.angular_velocity,
+        }
     }
 }
 

@@ -103,7 +103,13 @@ pub(super) fn footprint(
             }
         }
     }
-    let images = &images[..len];
+    footprint_of(intr, lens, &images[..len], windows)
+}
+
+/// The footprint of points whose images are `images`: their box (through
+/// `lens`, where the view has one) and, in a pinhole view, their convex
+/// hull where the box meets one of `windows`; grown by a pixel.
+fn footprint_of(intr: &Intrinsics, lens: Option<&Distortion>, images: &[Vector2<f64>], windows: &[Rect]) -> Footprint {
     let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
     for p in images {
         b = [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])];
@@ -180,26 +186,7 @@ pub(super) fn swept_footprint(
             }
         }
     }
-    let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
-    for p in &images {
-        b = [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])];
-    }
-    match lens {
-        Some(lens) => Footprint {
-            bbox: lens_bounds(intr, lens, b),
-            hull: None,
-        },
-        None => {
-            let bbox = [b[0] - 1.0, b[1] - 1.0, b[2] + 1.0, b[3] + 1.0];
-            let boxed = Footprint { bbox, hull: None };
-            let hull = windows
-                .iter()
-                .any(|w| boxed.touches(w))
-                .then(|| convex_hull(&images))
-                .filter(|h| h.len() >= 3);
-            Footprint { bbox, hull }
-        }
-    }
+    footprint_of(intr, lens, &images, windows)
 }
 
 /// The point `p` of `instance`'s unit mesh moving in the camera frame of
@@ -216,7 +203,7 @@ pub(super) fn moving_point(
     let world = instance.to_world(p);
     let arm = world - instance.to_world([0.0; 3]);
     let p_dot = Vector3::new(m[0], m[1], m[2]) + m[3] * Vector3::new(-arm[1], arm[0], 0.0);
-    let relative = p_dot - rolling.velocity - rolling.angular_velocity.cross(&(world - rolling.origin));
+    let relative = rolling.motion.relative_velocity(&rolling.origin, &world, &p_dot);
     MovingPoint {
         x: (view * world.push(1.0)).xyz(),
         x_dot: view.fixed_view::<3, 3>(0, 0) * relative,
@@ -588,6 +575,7 @@ mod tests {
     /// held to the image's rows) lies in the swept footprint.
     #[test]
     fn a_swept_footprint_holds_every_point_a_rolling_shutter_draws() {
+        use crate::model::kinematics::CameraMotion;
         use crate::vision::rolling::{MovingPoint, RollingShutter};
         let intr = Intrinsics::default();
         let shutter = RollingShutter::new(60e-6, intr.height).unwrap();
@@ -600,8 +588,10 @@ mod tests {
             let rolling = RollingView {
                 shutter,
                 origin: Vector3::zeros(),
-                velocity: Vector3::new(s[0], s[1], 0.0),
-                angular_velocity: Vector3::new(0.0, 0.0, 2.0 * s[2]),
+                motion: CameraMotion {
+                    origin_velocity: Vector3::new(s[0], s[1], 0.0),
+                    angular_velocity: Vector3::new(0.0, 0.0, 2.0 * s[2]),
+                },
             };
             let instance = random_link(&mut rng).moving(&Vector3::new(s[3], s[4], 0.0), 3.0 * s[5]);
             let windows: Vec<Rect> = (0..4).map(|_| random_window(&mut rng, &intr, 80)).collect();
@@ -615,7 +605,7 @@ mod tests {
                 let p_dot = Vector3::new(m[0], m[1], m[2]) + m[3] * Vector3::new(-arm[1], arm[0], 0.0);
                 let moving = MovingPoint {
                     x,
-                    x_dot: p_dot - rolling.velocity - rolling.angular_velocity.cross(&(x - rolling.origin)),
+                    x_dot: rolling.motion.relative_velocity(&rolling.origin, &x, &p_dot),
                 };
                 let tau = shutter
                     .capture_time(|tau| intr.project(&moving.at(tau))[1])

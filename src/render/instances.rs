@@ -220,8 +220,8 @@ impl Renderer {
                     [r.shutter.line_time_s, r.shutter.centre_row, first, last].map(|x| x as f32)
                 }),
                 camera_origin: v.rolling.map_or([0.0; 4], |r| vec4(&r.origin)),
-                camera_velocity: v.rolling.map_or([0.0; 4], |r| vec4(&r.velocity)),
-                camera_omega: v.rolling.map_or([0.0; 4], |r| vec4(&r.angular_velocity)),
+                camera_velocity: v.rolling.map_or([0.0; 4], |r| vec4(&r.motion.origin_velocity)),
+                camera_omega: v.rolling.map_or([0.0; 4], |r| vec4(&r.motion.angular_velocity)),
             };
             let at = k * UNIFORM_STRIDE as usize;
             bytes[at..at + std::mem::size_of::<ViewUniform>()].copy_from_slice(bytemuck::bytes_of(&uniform));

@@ -30,6 +30,7 @@ pub use footprint::{MarkerReach, marker_reach, rolling_marker_reach};
 pub use scene::Scene;
 
 use crate::error::{Error, Result};
+use crate::model::kinematics::CameraMotion;
 use crate::scenario::{RenderOptions, Scenario};
 use crate::vision::image::{Image, Rect, copy_whole_views};
 use crate::vision::lens::Distortion;
@@ -72,10 +73,8 @@ pub struct RollingView {
     pub shutter: RollingShutter,
     /// The camera's optical centre in the world, m ...
     pub origin: Vector3<f64>,
-    /// ... its velocity, m/s ...
-    pub velocity: Vector3<f64>,
-    /// ... and its angular velocity, rad/s, both in the world.
-    pub angular_velocity: Vector3<f64>,
+    /// ... and how it moves (its own centre's velocity).
+    pub motion: CameraMotion,
 }
 
 /// Which pixels of a view rendered as windows must be those of the whole
@@ -256,8 +255,7 @@ pub fn stereo_frame(scenario: &Scenario, world: &WorldSnapshot) -> (Scene, Vec<V
             RollingView {
                 shutter,
                 origin,
-                velocity: motion.origin_velocity + motion.angular_velocity.cross(&(origin - left.origin)),
-                angular_velocity: motion.angular_velocity,
+                motion: motion.moved(&left.origin, &origin),
             }
         });
     }

@@ -254,32 +254,31 @@ impl ScenePipelines {
                 operation: wgpu::BlendOperation::Add,
             },
         };
-        let marker = pipeline(
-            "marker impostors",
-            "vs_marker",
-            "fs_marker",
-            &[None, Some(instance_layout.clone())],
-            Some(over),
-            None,
-            wgpu::CompareFunction::Less,
-        );
-        let marker_lens = pipeline(
+        // The impostors, pinhole, through a lens and read by a rolling
+        // shutter: quads from the vertex index, blended over what is drawn.
+        let markers = |label, vs, fs, instances: &wgpu::VertexBufferLayout| {
+            pipeline(
+                label,
+                vs,
+                fs,
+                &[None, Some(instances.clone())],
+                Some(over),
+                None,
+                wgpu::CompareFunction::Less,
+            )
+        };
+        let marker = markers("marker impostors", "vs_marker", "fs_marker", &instance_layout);
+        let marker_lens = markers(
             "marker impostors through a lens",
             "vs_marker_lens",
             "fs_marker_lens",
-            &[None, Some(instance_layout)],
-            Some(over),
-            None,
-            wgpu::CompareFunction::Less,
+            &instance_layout,
         );
-        let marker_rolling = pipeline(
+        let marker_rolling = markers(
             "marker impostors read by a rolling shutter",
             "vs_marker_rolling",
             "fs_marker_rolling",
-            &[None, Some(rolling_instance_layout)],
-            Some(over),
-            None,
-            wgpu::CompareFunction::Less,
+            &rolling_instance_layout,
         );
         // Writes its rectangles' colour and depth whatever was there, as a
         // clear does.

@@ -5,9 +5,9 @@
 //! centroid (`vision::rolling`) against the rendered one.
 
 use nalgebra::{Matrix3, Vector3};
-use stereoservo::model::kinematics::CameraPose;
+use stereoservo::model::kinematics::{CameraMotion, CameraPose};
 use stereoservo::render::camera::pinhole_view;
-use stereoservo::render::{Renderer, RollingView, Scene};
+use stereoservo::render::{Renderer, RollingView, Scene, ViewSpec};
 use stereoservo::scenario::RenderOptions;
 use stereoservo::vision::camera::{Intrinsics, sphere_image};
 use stereoservo::vision::rolling::{MovingPoint, RollingShutter, rolling_centre};
@@ -52,6 +52,25 @@ fn supersampled(
     [su / n as f64, sv / n as f64]
 }
 
+/// A camera standing still at the world origin, looking along +z (its
+/// frame is the world's), as a global-shutter view and read by `shutter`.
+fn still_camera(intr: &Intrinsics, shutter: RollingShutter) -> (ViewSpec, ViewSpec) {
+    let pose = CameraPose {
+        origin: Vector3::zeros(),
+        cam_from_world: Matrix3::identity(),
+    };
+    let global = pinhole_view(intr, &pose);
+    let rolling = ViewSpec {
+        rolling: Some(RollingView {
+            shutter,
+            origin: pose.origin,
+            motion: CameraMotion::default(),
+        }),
+        ..global
+    };
+    (global, rolling)
+}
+
 #[test]
 fn a_moving_marker_read_row_by_row_is_centred_where_the_rows_saw_it() {
     let Some(ctx) = common::gpu() else { return };
@@ -62,22 +81,7 @@ fn a_moving_marker_read_row_by_row_is_centred_where_the_rows_saw_it() {
         ..RenderOptions::default()
     };
     let mut renderer = Renderer::new(&ctx, intr.width, intr.height, 2, &opts).unwrap();
-    // The camera at the world origin looking along +z; the marker moving
-    // in front of it (camera frame = world frame).
-    let pose = CameraPose {
-        origin: Vector3::zeros(),
-        cam_from_world: Matrix3::identity(),
-    };
-    let global = pinhole_view(&intr, &pose);
-    let rolling = stereoservo::render::ViewSpec {
-        rolling: Some(RollingView {
-            shutter,
-            origin: pose.origin,
-            velocity: Vector3::zeros(),
-            angular_velocity: Vector3::zeros(),
-        }),
-        ..global
-    };
+    let (global, rolling) = still_camera(&intr, shutter);
     let r = 0.012;
     let cases = [
         // (centre, velocity): along u, along v, both, towards the camera,
@@ -222,19 +226,7 @@ fn a_moving_marker_read_row_by_row_changes_no_pixel_outside_its_reach() {
     let Some(ctx) = common::gpu() else { return };
     let intr = Intrinsics::centred(640, 640, 400.0);
     let shutter = RollingShutter::new(60e-6, intr.height).unwrap();
-    let pose = CameraPose {
-        origin: Vector3::zeros(),
-        cam_from_world: Matrix3::identity(),
-    };
-    let view = stereoservo::render::ViewSpec {
-        rolling: Some(RollingView {
-            shutter,
-            origin: pose.origin,
-            velocity: Vector3::zeros(),
-            angular_velocity: Vector3::zeros(),
-        }),
-        ..pinhole_view(&intr, &pose)
-    };
+    let (_, view) = still_camera(&intr, shutter);
     let mut renderer = Renderer::new(&ctx, intr.width, intr.height, 1, &RenderOptions::default()).unwrap();
     let background = renderer.render(&ctx, &Scene::default(), &[view]).unwrap()[0].clone();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(43);
