@@ -28,13 +28,15 @@ use crate::model::graph::Graph;
 use crate::model::kinematics::{ArmGeometry, StereoMount};
 use crate::model::leaders::LeaderTrajectory;
 use crate::model::stereo::StereoParams;
-use crate::vision::camera::{Intrinsics, RigCalibration};
+use crate::vision::camera::{Intrinsics, RigCalibration, sphere_image};
 use crate::vision::lens::Distortion;
+use crate::vision::noise::CentroidJitter;
 use crate::vision::rolling::RollingShutter;
 
 pub use belief::Belief;
 pub use options::{
-    BetweenFrames, Desired, Extraction, Feedback, MetricsWindow, NoiseParams, RenderOptions, VelocitySource,
+    BetweenFrames, CentroidSigmaModel, Desired, Extraction, Feedback, MetricsWindow, NoiseParams, RenderOptions,
+    VelocitySource,
 };
 pub use overrides::{Override, plain_value};
 
@@ -371,6 +373,31 @@ impl Scenario {
         &self.noise
     }
 
+    /// The centroid jitter the measurement adds to each view (`[noise]
+    /// centroid_sigma_px`, `centroid_sigma_model`): with the `area` model
+    /// σ is stated at the true image area of the marker
+    /// `centroid_sigma_distance_m` away on the optical axis. Noise is the
+    /// sensor's, so it is sized by the true camera.
+    pub fn centroid_jitter(&self) -> CentroidJitter {
+        let n = &self.noise;
+        let reference_area_px = match n.centroid_sigma_model {
+            CentroidSigmaModel::Constant => None,
+            CentroidSigmaModel::Area => Some(
+                sphere_image(
+                    &self.intrinsics,
+                    &nalgebra::Vector3::new(0.0, 0.0, n.centroid_sigma_distance_m),
+                    self.marker.radius,
+                )
+                .expect("validation puts the reference distance beyond the marker radius")
+                .area(),
+            ),
+        };
+        CentroidJitter {
+            sigma_px: n.centroid_sigma_px,
+            reference_area_px,
+        }
+    }
+
     pub fn render(&self) -> &RenderOptions {
         &self.render
     }
@@ -423,10 +450,27 @@ impl Scenario {
         (self.duration / self.dt).round() as usize
     }
 
+    /// The image areas (left, right; px²) the follower expects of its own
+    /// marker from its believed rig (f̂, B̂, Z_d, z_L): what a partly
+    /// hidden own marker is judged against before it has been taught.
+    pub fn expected_own_area(&self) -> [f64; 2] {
+        let b = &self.belief;
+        let x = self.marker.height - b.mount.height;
+        [x, x - b.mount.baseline].map(|x| {
+            sphere_image(
+                &b.intrinsics,
+                &Vector3::new(x, 0.0, b.mount.behind_tip),
+                self.marker.radius,
+            )
+            .map_or(0.0, |img| img.area())
+        })
+    }
+
     /// Desired features m_d = (f (h − z_L)/Z_d, 0, f B/Z_d) of the
     /// follower's own marker in its own left camera (docs/design.md §2),
     /// with the given focal length and baseline: the `model` set-point
-    /// with the controller's own, and where a `taught` one starts.
+    /// with the controller's own, and what a `taught` one holds until it
+    /// is taught.
     pub fn desired_features(&self, stereo: &StereoParams) -> Vector3<f64> {
         let f = stereo.focal_px;
         let mount = &self.belief.mount;

@@ -19,8 +19,15 @@ pub struct NoiseParams {
     /// Full-well capacity for Poisson shot noise, electrons at grey level
     /// 255 (a pixel at level g holds g/255 of it); 0 = no shot noise.
     pub full_well: f64,
-    /// Std of Gaussian jitter on every extracted centroid coordinate, px.
+    /// Std of Gaussian jitter on every view's centroid coordinates (u, v),
+    /// px, added before stereo matching; with the `area` model, at a marker
+    /// `centroid_sigma_distance_m` away.
     pub centroid_sigma_px: f64,
+    /// Whether the jitter depends on the blob's area. Default `constant`.
+    pub centroid_sigma_model: CentroidSigmaModel,
+    /// The distance (on the optical axis) of the marker whose image area
+    /// `centroid_sigma_px` is stated at, m (`area` model). Default 0.5.
+    pub centroid_sigma_distance_m: f64,
     /// Probability that a camera frame of a follower is lost (the
     /// controller keeps what it had).
     pub drop_prob: f64,
@@ -57,6 +64,8 @@ impl Default for NoiseParams {
             pixel_sigma: 0.0,
             full_well: 0.0,
             centroid_sigma_px: 0.0,
+            centroid_sigma_model: CentroidSigmaModel::Constant,
+            centroid_sigma_distance_m: 0.5,
             drop_prob: 0.0,
             latency_frames: 0,
             exposure_s: 0.0,
@@ -113,6 +122,7 @@ impl NoiseParams {
         use super::validate::{finite, non_negative, positive};
         non_negative("noise.pixel_sigma", self.pixel_sigma)?;
         non_negative("noise.centroid_sigma_px", self.centroid_sigma_px)?;
+        positive("noise.centroid_sigma_distance_m", self.centroid_sigma_distance_m)?;
         finite("noise.drop_prob", &[self.drop_prob])?;
         if !(0.0..=1.0).contains(&self.drop_prob) {
             return Err(format!("`noise.drop_prob` must be in [0, 1], got {}", self.drop_prob));
@@ -222,6 +232,20 @@ impl RenderOptions {
         }
         Ok(())
     }
+}
+
+/// How centroid jitter depends on the blob (`[noise] centroid_sigma_model`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CentroidSigmaModel {
+    /// `centroid_sigma_px` whatever the blob. Default.
+    #[default]
+    Constant,
+    /// σ √(A_ref / A): A the blob's area, A_ref the image area of the
+    /// marker `centroid_sigma_distance_m` away on the optical axis (a
+    /// centroid of N noisy pixels scatters as 1/√N, so σ grows with
+    /// distance).
+    Area,
 }
 
 /// Where the rendered measurement finds the marker blobs.

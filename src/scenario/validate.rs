@@ -416,6 +416,15 @@ impl Validator<'_> {
         let plant = self.table(PlantParams::try_from(&raw.plant))?;
         let controller = self.table(Controller::from_raw(&raw.controller, 1.0 / camera.rate_hz))?;
         self.table(raw.noise.check(1.0 / camera.rate_hz))?;
+        if raw.noise.centroid_sigma_distance_m <= marker.radius {
+            return Err(self.err(
+                None,
+                format!(
+                    "`noise.centroid_sigma_distance_m` ({} m) must be more than `marker.radius` ({} m): it is the distance of the marker whose image `centroid_sigma_px` is stated for",
+                    raw.noise.centroid_sigma_distance_m, marker.radius
+                ),
+            ));
+        }
         let believed = raw.noise.believed_mount(&camera.mount);
         if believed.behind_tip <= 0.0 || believed.height <= marker.height {
             let [dz_d, dz_l] = raw.noise.camera_offset_error_m;

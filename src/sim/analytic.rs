@@ -1,13 +1,16 @@
 //! The analytic measurement: exact pinhole projection of each marker
 //! centre into both cameras, with field-of-view and behind-camera checks,
-//! plus optional centroid jitter (`[noise] centroid_sigma_px`). With a
+//! plus each view's centroid jitter (`[noise] centroid_sigma_px`, drawn as
+//! the rendered measurement draws it, the area model's σ from the sphere's
+//! exact image area). With a
 //! lens or a calibration error in it (`Scenario::uses_lens_model`) the
 //! centre's image goes through the true lens and back through the
 //! believed one and principal point, as an exact centroid would. With a
 //! rolling shutter each camera sees the marker where it was when the rows
 //! holding its image were read (`vision::rolling`), the centroid the
-//! rendered rows give. The own marker is projected exactly (the set-point
-//! a follower is taught).
+//! rendered rows give. The own marker (the set-point a follower is
+//! taught) is measured with the same jitter, from a stream of its own as
+//! in rendered runs.
 
 use std::collections::VecDeque;
 
@@ -18,14 +21,18 @@ use rand_chacha::ChaCha8Rng;
 use super::measurement::{Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker};
 use crate::error::Result;
 use crate::scenario::Scenario;
+use crate::vision::camera::sphere_image;
 use crate::vision::camera::{project_stereo, project_stereo_through_lens, project_views, project_views_through_lens};
-use crate::vision::noise::jitter_observation;
+use crate::vision::noise::jittered;
 use crate::vision::rolling::rolling_centre;
 use crate::world::WorldSnapshot;
 
 /// Exact projection (see the module's doc).
 pub struct Analytic {
+    /// The neighbours' jitter.
     rng: ChaCha8Rng,
+    /// The own markers' jitter (the rendered measurement's stream 4).
+    own_rng: ChaCha8Rng,
     /// Frames submitted, measured when collected.
     submitted: VecDeque<WorldSnapshot>,
 }
@@ -34,8 +41,11 @@ impl Analytic {
     pub fn new(seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(1);
+        let mut own_rng = ChaCha8Rng::seed_from_u64(seed);
+        own_rng.set_stream(4);
         Self {
             rng,
+            own_rng,
             submitted: VecDeque::new(),
         }
     }
@@ -85,7 +95,26 @@ impl Measurement for Analytic {
                 }
             }
         };
-        let sigma = scenario.noise().centroid_sigma_px;
+        let jitter = scenario.centroid_jitter();
+        // The views' image areas of robot j's marker in follower i's
+        // cameras, which the area model sizes σ by.
+        let areas = |i: usize, j: usize| {
+            if jitter.reference_area_px.is_none() {
+                return [0.0; 2];
+            }
+            world.cameras[i].stereo_pair(baseline).map(|pose| {
+                sphere_image(intr, &pose.to_camera(&world.robots[j].marker), radius).map_or(0.0, |s| s.area())
+            })
+        };
+        let measure = |i: usize, j: usize, rng: &mut ChaCha8Rng| {
+            project(i, j).map(|o| {
+                if jitter.is_on() {
+                    jittered(&o, &jitter.draw(areas(i, j), rng))
+                } else {
+                    o
+                }
+            })
+        };
         let followers = (0..scenario.followers().len())
             .map(|i| {
                 scenario
@@ -93,7 +122,7 @@ impl Measurement for Analytic {
                     .neighbours(i)
                     .map(|(j, _)| NeighbourMeasurement {
                         robot: j,
-                        observation: project(i, j).map(|o| jitter_observation(&o, sigma, &mut self.rng)),
+                        observation: measure(i, j, &mut self.rng),
                         ground_truth: None,
                     })
                     .collect()
@@ -101,7 +130,7 @@ impl Measurement for Analytic {
             .collect();
         let own = (0..scenario.followers().len())
             .map(|i| {
-                project(i, i).ok().map(|observation| OwnMarker {
+                measure(i, i, &mut self.own_rng).ok().map(|observation| OwnMarker {
                     observation,
                     area_px: None,
                 })

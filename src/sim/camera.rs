@@ -128,16 +128,16 @@ impl Simulation<'_> {
             let detail = match f.set_point.update(set.own[i].as_ref()) {
                 setpoint::Taught::No => None,
                 setpoint::Taught::First => Some(format!(
-                    "from the own marker's first measurement (then the median of its first {} frames)",
-                    f.set_point.frames()
+                    "the median of the own marker's first {n} whole frames (the model m_d held until now), reached over {n} frames",
+                    n = f.set_point.frames()
                 )),
                 setpoint::Taught::Again { moved_px } => Some(format!(
-                    "again: the median of the own marker's view moved by {moved_px:.2} px for two blocks of {} frames",
-                    f.set_point.frames()
+                    "again: the median of the own marker's view moved by {moved_px:.2} px for two blocks of {n} frames, reached over {n} frames",
+                    n = f.set_point.frames()
                 )),
             };
             if let Some(detail) = detail {
-                let m_d = f.set_point.m_d();
+                let m_d = f.set_point.target();
                 self.events.push(Event {
                     t,
                     follower: sc.followers()[i].id.clone(),

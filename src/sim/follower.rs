@@ -73,6 +73,7 @@ impl FollowerRun {
                 sc.desired(),
                 sc.desired_features(&sc.belief().stereo),
                 setpoint::teach_frames(sc.camera_rate_hz()),
+                Some(sc.expected_own_area()),
             ),
             applied: None,
             was_damped: false,

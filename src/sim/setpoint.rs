@@ -17,25 +17,42 @@
 //! whatever the calibration.
 //!
 //! The set-point is the component-wise median of the own marker's
-//! measurements over the first [`TEACH_S`] of frames (refined frame by
-//! frame, so there is one from the first measurement): a median, because
-//! a neighbour's marker crossing the own one in the image shifts a few
-//! centroids by a pixel or more, and a second of frames, because with
-//! 1 px of centroid noise the mean of ten frames would itself be 0.3 px
-//! off. It is taught again only when the view has lastingly changed: the
-//! medians of two consecutive blocks of [`TEACH_S`] both lie more than
-//! [`RETEACH_PX`] from m_d and within [`RETEACH_PX`] of each other. A
-//! test frame by frame re-taught constantly: at 1 px of noise nearly
-//! every frame lies 0.5 px from m_d, and in the rendered `large` scenario
-//! passing neighbours held the own centroid 0.6–1.5 px off for tens of
-//! frames, re-teaching two followers about twenty times each in 20 s.
+//! measurements over the first [`TEACH_S`] of whole frames: a median,
+//! because a neighbour's marker crossing the own one in the image shifts
+//! a few centroids by a pixel or more, and a second of frames, because
+//! with 1 px of centroid noise the mean of ten frames would itself be
+//! 0.3 px off. Until it is taught the follower holds the `model` m_d of
+//! its believed rig (a running median from one frame had been 3.6 px off
+//! for F2), and it then goes to the taught value over one teaching's
+//! frames ([`SetPoint::frames`]), so the switch is no torque step: the
+//! model and taught values differ by what the calibration error makes of
+//! the rig (tenths of a pixel calibrated, a few pixels at f̂ = 1.05 f),
+//! and spread over 100 frames a frame's change of m_d is hundredths of a
+//! pixel. It is taught again only when the view has lastingly changed:
+//! the medians of two consecutive blocks of [`TEACH_S`] both lie more
+//! than [`RETEACH_PX`] from m_d and within [`RETEACH_PX`] of each other
+//! (and m_d goes there the same way). A test frame by frame re-taught
+//! constantly: at 1 px of noise nearly every frame lies 0.5 px from m_d,
+//! and in the rendered `large` scenario passing neighbours held the own
+//! centroid 0.6–1.5 px off for tens of frames, re-teaching two followers
+//! about twenty times each in 20 s.
 //!
-//! A frame in which the own marker shows less area than when it was
-//! taught is not taught from at all: the own marker is fixed to its
-//! cameras, so its area only changes when something passes in front of it,
-//! and a part hidden drags the centroid (in `large`, F2's marker covering
-//! a third of F1's moved F1's centroid 2.7 px; frames hidden less than the
-//! matcher's 25 % still moved the median 2.3 px over two seconds).
+//! A frame in which the own marker is partly hidden is not taught from
+//! at all: the own marker is fixed to its cameras, so its area only
+//! changes when something passes in front of it, and a part hidden drags
+//! the centroid (in `large`, F2's marker covering a third of F1's moved
+//! F1's centroid 2.7 px; frames hidden less than the matcher's 25 % still
+//! moved the median 2.3 px over two seconds). From the first frame a view
+//! showing less than [`MIN_OWN_AREA_RATIO`] of the area the believed rig
+//! expects is hidden (`Scenario::expected_own_area`; a tolerance that
+//! wide because a calibration error moves the expectation: f̂ = 1.05 f
+//! makes it 10 % large). While the first teaching gathers its frames, a
+//! frame more than [`OWN_AREA_TOLERANCE`] below the largest area seen so
+//! far is hidden, and a new largest area drops the frames already held
+//! that lie below it (F2 covers F1's marker at 0.96 s in `paper`, inside
+//! that first second); once taught, a frame more than
+//! [`OWN_AREA_TOLERANCE`] below the taught area is. The analytic
+//! measurement gives no areas: nothing hides its own marker.
 
 use nalgebra::Vector3;
 
@@ -50,12 +67,17 @@ pub const MIN_TEACH_FRAMES: usize = 10;
 /// How far (‖Δm‖, px) the median of a block must lie from m_d to count as
 /// a changed view.
 pub const RETEACH_PX: f64 = 0.5;
-/// How far (relative) either view's own-marker area may lie from its taught
-/// value before the frame is taken for a partly hidden marker. Under 8 grey
-/// levels of pixel noise the area of the own marker (`paper`, 5 s)
-/// scatters by 0.09 % (right view) and 0.15 % (left view), 1σ; a hidden
-/// sliver of 1 % of the area at the rim moves the centroid about 0.1 px.
+/// How far (relative) either view's own-marker area may lie below the
+/// largest of the teaching, then below its taught value, before the frame
+/// is taken for a partly hidden marker. Under 8 grey levels of pixel
+/// noise the area of the own marker (`paper`, 5 s) scatters by 0.09 %
+/// (right view) and 0.15 % (left view), 1σ; a hidden sliver of 1 % of the
+/// area at the rim moves the centroid about 0.1 px.
 pub const OWN_AREA_TOLERANCE: f64 = 0.01;
+/// The smallest fraction of its expected area (from the believed rig) a
+/// view of the own marker may show before it is taken for partly hidden,
+/// from the first frame on: the stereo matcher's own threshold.
+pub const MIN_OWN_AREA_RATIO: f64 = 0.75;
 
 /// Frames in a teaching at `camera_rate_hz`.
 pub fn teach_frames(camera_rate_hz: f64) -> usize {
@@ -66,19 +88,31 @@ pub fn teach_frames(camera_rate_hz: f64) -> usize {
 #[derive(Debug, Clone)]
 pub(super) struct SetPoint {
     mode: Desired,
+    /// What the controller is given now.
     m_d: Vector3<f64>,
-    /// Frames in a teaching ([`teach_frames`]).
+    /// Where m_d is going: the model value until taught, then the taught
+    /// one.
+    target: Vector3<f64>,
+    /// The way to `target` in progress: where it started and the frames
+    /// gone.
+    ramp: Option<(Vector3<f64>, usize)>,
+    /// Frames in a teaching ([`teach_frames`]), and in a ramp.
     frames: usize,
+    /// The own marker's areas the believed rig expects, left and right.
+    expected_area: Option<[f64; 2]>,
     /// Whether the first teaching is complete.
     taught: bool,
-    /// The measurements of the teaching or block in progress.
+    /// The first teaching's measurements and their areas.
+    teaching: Vec<(Vector3<f64>, Option<[f64; 2]>)>,
+    /// The largest areas of the first teaching so far.
+    peak_area: Option<[f64; 2]>,
+    /// The measurements of the block in progress (once taught).
     samples: Vec<Vector3<f64>>,
     /// The median of the last block, if it lay more than [`RETEACH_PX`]
     /// from m_d.
     moved: Option<Vector3<f64>>,
-    /// The own marker's left and right areas during the first teaching,
-    /// then their median (the reference a hidden marker is judged by).
-    areas: Vec<[f64; 2]>,
+    /// The median areas of the first teaching (the reference a hidden
+    /// marker is judged by once taught).
     area_taught: Option<[f64; 2]>,
     /// How many times m_d was taught (the first teaching included).
     pub teachings: usize,
@@ -91,32 +125,50 @@ pub(super) struct SetPoint {
 pub(super) enum Taught {
     /// Nothing new.
     No,
-    /// The first measurement set m_d.
+    /// The first teaching is complete.
     First,
     /// The view had changed: m_d taught again.
     Again { moved_px: f64 },
 }
 
+/// Whether `area` lies more than [`OWN_AREA_TOLERANCE`] below `reference`
+/// in either view.
+fn below(area: [f64; 2], reference: [f64; 2]) -> bool {
+    (0..2).any(|k| area[k] < (1.0 - OWN_AREA_TOLERANCE) * reference[k])
+}
+
 impl SetPoint {
-    /// Starts from `model` m_d; a taught set-point replaces it at the first
-    /// measurement of the own marker. `frames` is [`teach_frames`].
-    pub fn new(mode: Desired, model: Vector3<f64>, frames: usize) -> Self {
+    /// Holds `model` m_d until taught; `frames` is [`teach_frames`];
+    /// `expected_area` the own marker's areas the believed rig expects
+    /// (`Scenario::expected_own_area`).
+    pub fn new(mode: Desired, model: Vector3<f64>, frames: usize, expected_area: Option<[f64; 2]>) -> Self {
+        let frames = frames.max(1);
         Self {
             mode,
             m_d: model,
-            frames: frames.max(1),
+            target: model,
+            ramp: None,
+            frames,
+            expected_area,
             taught: false,
+            teaching: Vec::with_capacity(frames),
+            peak_area: None,
             samples: Vec::with_capacity(frames),
             moved: None,
-            areas: Vec::new(),
             area_taught: None,
             teachings: 0,
             hidden_frames: 0,
         }
     }
 
+    /// The set-point the controller is given now.
     pub fn m_d(&self) -> Vector3<f64> {
         self.m_d
+    }
+
+    /// The value m_d is going to (the taught one once taught).
+    pub fn target(&self) -> Vector3<f64> {
+        self.target
     }
 
     /// Frames in a teaching.
@@ -129,61 +181,109 @@ impl SetPoint {
     pub fn set_true(&mut self, exact: Vector3<f64>) {
         if self.mode == Desired::True {
             self.m_d = exact;
+            self.target = exact;
         }
     }
 
-    /// A frame's measurement of the own marker, if it was measured.
+    /// Starts m_d on its way to `to`, taking its first step.
+    fn go_to(&mut self, to: Vector3<f64>) {
+        self.ramp = Some((self.m_d, 0));
+        self.target = to;
+        self.step();
+    }
+
+    /// One frame further along the ramp.
+    fn step(&mut self) {
+        let Some((from, gone)) = self.ramp else {
+            return;
+        };
+        let gone = gone + 1;
+        if gone >= self.frames {
+            self.m_d = self.target;
+            self.ramp = None;
+        } else {
+            self.m_d = from + (self.target - from) * (gone as f64 / self.frames as f64);
+            self.ramp = Some((from, gone));
+        }
+    }
+
+    /// Whether `own` is partly hidden by the checks that hold at every
+    /// frame (against the expected area, then against the taught one).
+    fn hidden(&self, own: &OwnMarker) -> bool {
+        let Some(area) = own.area_px else {
+            return false;
+        };
+        let short_of_expected = self
+            .expected_area
+            .is_some_and(|e| (0..2).any(|k| area[k] < MIN_OWN_AREA_RATIO * e[k]));
+        short_of_expected || self.area_taught.is_some_and(|taught| below(area, taught))
+    }
+
+    /// A camera frame's measurement of the own marker, if it was measured.
     pub fn update(&mut self, own: Option<&OwnMarker>) -> Taught {
+        self.step();
         let (Desired::Taught, Some(own)) = (self.mode, own) else {
             return Taught::No;
         };
-        if let (Some(area), Some(taught)) = (own.area_px, self.area_taught) {
-            let hidden = (0..2).any(|k| area[k] < (1.0 - OWN_AREA_TOLERANCE) * taught[k]);
-            if hidden {
-                self.hidden_frames += 1;
-                return Taught::No;
-            }
-        }
-        self.samples.push(own.observation.features());
-        if !self.taught {
-            self.m_d = median(&self.samples);
-            if let Some(area) = own.area_px {
-                self.areas.push(area);
-            }
-            let first = self.samples.len() == 1;
-            if self.samples.len() == self.frames {
-                self.taught = true;
-                self.samples.clear();
-                if !self.areas.is_empty() {
-                    let view = |k: usize| median_of(&mut self.areas.iter().map(|a| a[k]).collect::<Vec<_>>());
-                    self.area_taught = Some([view(0), view(1)]);
-                }
-            }
-            if first {
-                self.teachings = 1;
-                return Taught::First;
-            }
+        if self.hidden(own) {
+            self.hidden_frames += 1;
             return Taught::No;
         }
+        if !self.taught {
+            return self.teach(own);
+        }
+        self.samples.push(own.observation.features());
         if self.samples.len() < self.frames {
             return Taught::No;
         }
         let block = median(&self.samples);
         self.samples.clear();
-        if (block - self.m_d).norm() <= RETEACH_PX {
+        if (block - self.target).norm() <= RETEACH_PX {
             self.moved = None;
             return Taught::No;
         }
         match self.moved.replace(block) {
             Some(previous) if (block - previous).norm() <= RETEACH_PX => {
-                let moved_px = (block - self.m_d).norm();
-                self.m_d = block;
+                let moved_px = (block - self.target).norm();
+                self.go_to(block);
                 self.moved = None;
                 self.teachings += 1;
                 Taught::Again { moved_px }
             }
             _ => Taught::No,
         }
+    }
+
+    /// A frame of the first teaching.
+    fn teach(&mut self, own: &OwnMarker) -> Taught {
+        if let Some(area) = own.area_px {
+            let peak = self.peak_area.map_or(area, |p| [p[0].max(area[0]), p[1].max(area[1])]);
+            if below(area, peak) {
+                self.hidden_frames += 1;
+                return Taught::No;
+            }
+            if self.peak_area != Some(peak) {
+                let held = self.teaching.len();
+                self.teaching.retain(|(_, a)| a.is_none_or(|a| !below(a, peak)));
+                self.hidden_frames += held - self.teaching.len();
+                self.peak_area = Some(peak);
+            }
+        }
+        self.teaching.push((own.observation.features(), own.area_px));
+        if self.teaching.len() < self.frames {
+            return Taught::No;
+        }
+        let samples: Vec<Vector3<f64>> = self.teaching.iter().map(|(m, _)| *m).collect();
+        let areas: Vec<[f64; 2]> = self.teaching.iter().filter_map(|(_, a)| *a).collect();
+        if !areas.is_empty() {
+            let view = |k: usize| median_of(&mut areas.iter().map(|a| a[k]).collect::<Vec<_>>());
+            self.area_taught = Some([view(0), view(1)]);
+        }
+        self.teaching.clear();
+        self.taught = true;
+        self.teachings = 1;
+        self.go_to(median(&samples));
+        Taught::First
     }
 }
 
@@ -228,10 +328,11 @@ mod tests {
     }
 
     fn taught(at: (f64, f64, f64)) -> SetPoint {
-        let mut sp = SetPoint::new(Desired::Taught, Vector3::zeros(), FRAMES);
-        for _ in 0..FRAMES {
+        let mut sp = SetPoint::new(Desired::Taught, Vector3::zeros(), FRAMES, None);
+        for _ in 0..2 * FRAMES {
             sp.update(Some(&obs(at.0, at.1, at.2)));
         }
+        assert_eq!(sp.m_d(), Vector3::new(at.0, at.1, at.2));
         sp
     }
 
@@ -245,28 +346,68 @@ mod tests {
     #[test]
     fn the_model_set_point_never_moves() {
         let model = Vector3::new(-120.0, 0.0, 80.0);
-        let mut sp = SetPoint::new(Desired::Model, model, FRAMES);
+        let mut sp = SetPoint::new(Desired::Model, model, FRAMES, None);
         assert_eq!(sp.update(Some(&obs(-126.0, 1.0, 84.0))), Taught::No);
         assert_eq!(sp.m_d(), model);
     }
 
+    /// Updates `sp` with `own` `n` times; the largest change of m_d in a
+    /// frame, and the events.
+    fn feed(sp: &mut SetPoint, own: &OwnMarker, n: usize) -> (f64, Vec<Taught>) {
+        let mut largest: f64 = 0.0;
+        let mut events = Vec::new();
+        for _ in 0..n {
+            let before = sp.m_d();
+            let t = sp.update(Some(own));
+            largest = largest.max((sp.m_d() - before).norm());
+            if t != Taught::No {
+                events.push(t);
+            }
+        }
+        (largest, events)
+    }
+
+    #[test]
+    fn until_taught_the_model_is_held_and_the_taught_value_is_reached_over_a_teaching() {
+        let model = Vector3::new(-120.0, 0.0, 80.0);
+        let mut sp = SetPoint::new(Desired::Taught, model, FRAMES, None);
+        assert_eq!(sp.update(None), Taught::No, "nothing measured, nothing taught");
+        let seen = obs(-126.0, 0.2, 84.0);
+        let (largest, events) = feed(&mut sp, &seen, FRAMES - 1);
+        assert!(
+            events.is_empty() && largest == 0.0,
+            "the model is held: {events:?}, {largest}"
+        );
+        assert_eq!(sp.m_d(), model);
+        assert_eq!(sp.update(Some(&seen)), Taught::First, "the hundredth frame teaches");
+        let taught = Vector3::new(-126.0, 0.2, 84.0);
+        assert!((sp.target() - taught).norm() < 1e-12);
+        let step = (taught - model).norm() / FRAMES as f64;
+        assert!(((sp.m_d() - model).norm() - step).abs() < 1e-12, "one step taken");
+        let (largest, events) = feed(&mut sp, &seen, FRAMES - 1);
+        assert!(events.is_empty());
+        assert!(
+            largest <= step + 1e-12,
+            "a frame's change {largest} px against the step {step} px"
+        );
+        assert_eq!(sp.m_d(), taught, "reached after one teaching's frames");
+    }
+
     #[test]
     fn a_taught_set_point_is_the_median_of_the_first_second_then_holds() {
-        let mut sp = SetPoint::new(Desired::Taught, Vector3::new(-120.0, 0.0, 80.0), FRAMES);
-        assert_eq!(sp.update(None), Taught::No, "nothing measured, nothing taught");
-        assert_eq!(sp.update(Some(&obs(-126.0, 0.2, 84.0))), Taught::First);
-        assert!((sp.m_d() - Vector3::new(-126.0, 0.2, 84.0)).norm() < 1e-12);
-        for k in 1..FRAMES {
+        let mut sp = SetPoint::new(Desired::Taught, Vector3::new(-120.0, 0.0, 80.0), FRAMES, None);
+        for k in 0..FRAMES {
             // A wobble, and a tenth of the frames shifted 1.5 px by a
             // neighbour's marker crossing the own one.
             let wobble = if k % 2 == 0 { 0.2 } else { -0.2 };
             let shift = if k % 10 == 5 { 1.5 } else { 0.0 };
-            assert_eq!(sp.update(Some(&obs(-126.0 + shift, wobble, 84.0))), Taught::No);
+            let t = sp.update(Some(&obs(-126.0 + shift, wobble, 84.0)));
+            assert_eq!(t == Taught::First, k == FRAMES - 1);
         }
         assert!(
-            (sp.m_d() - Vector3::new(-126.0, 0.0, 84.0)).norm() < 1e-12,
+            (sp.target() - Vector3::new(-126.0, 0.0, 84.0)).norm() < 1e-12,
             "{}",
-            sp.m_d()
+            sp.target()
         );
         // A block far off once (a neighbour parked on the own marker for a
         // second) moves nothing, nor does anything within 0.5 px.
@@ -278,6 +419,45 @@ mod tests {
         }
         assert!((sp.m_d() - Vector3::new(-126.0, 0.0, 84.0)).norm() < 1e-12);
         assert_eq!(sp.teachings, 1);
+    }
+
+    #[test]
+    fn an_own_marker_hidden_from_the_first_frame_teaches_nothing() {
+        let expected = Some([400.0, 400.0]);
+        let model = Vector3::new(-121.0, 0.0, 81.0);
+        let mut sp = SetPoint::new(Desired::Taught, model, FRAMES, expected);
+        // Half a second with a third of the left view covered: the
+        // centroid 3 px off.
+        let (_, events) = feed(&mut sp, &seen(-117.0, 0.0, 77.0, Some([260.0, 400.0])), 50);
+        assert!(events.is_empty());
+        assert_eq!(sp.hidden_frames, 50);
+        assert_eq!(sp.m_d(), model);
+        let (_, events) = feed(&mut sp, &seen(-120.0, 0.0, 80.0, Some([402.0, 401.0])), 2 * FRAMES);
+        assert_eq!(events, vec![Taught::First]);
+        assert_eq!(
+            sp.m_d(),
+            Vector3::new(-120.0, 0.0, 80.0),
+            "taught from whole frames alone"
+        );
+    }
+
+    #[test]
+    fn frames_of_the_first_teaching_below_its_largest_area_are_dropped_even_afterwards() {
+        let mut sp = SetPoint::new(Desired::Taught, Vector3::zeros(), FRAMES, Some([400.0, 400.0]));
+        // A sliver hidden from the start (within the expected area's 25 %),
+        // then the whole marker: the first frames are dropped when it
+        // shows.
+        feed(&mut sp, &seen(-119.0, 0.0, 79.0, Some([385.0, 400.0])), 30);
+        assert_eq!(sp.hidden_frames, 0, "not yet known to be hidden");
+        feed(&mut sp, &seen(-120.0, 0.0, 80.0, Some([400.0, 400.0])), FRAMES - 10);
+        assert_eq!(sp.hidden_frames, 30, "dropped when the larger area showed");
+        // A neighbour covering 5 % of the right view late in the second.
+        let (_, events) = feed(&mut sp, &seen(-118.0, 0.0, 82.0, Some([400.0, 380.0])), 20);
+        assert!(events.is_empty());
+        let (_, events) = feed(&mut sp, &seen(-120.0, 0.0, 80.0, Some([400.0, 400.0])), 10);
+        assert_eq!(events, vec![Taught::First]);
+        assert_eq!(sp.hidden_frames, 50);
+        assert_eq!(sp.target(), Vector3::new(-120.0, 0.0, 80.0));
     }
 
     #[test]
@@ -297,7 +477,7 @@ mod tests {
                 .sum::<f64>()
                 - 6.0
         };
-        let mut sp = SetPoint::new(Desired::Taught, Vector3::zeros(), FRAMES);
+        let mut sp = SetPoint::new(Desired::Taught, Vector3::zeros(), FRAMES, None);
         for _ in 0..60 * FRAMES {
             let x1 = -126.0 + noise();
             let x2 = x1 - 84.0 + noise();
@@ -325,6 +505,8 @@ mod tests {
             }
         }
         assert_eq!(events, vec![Taught::Again { moved_px: 1.0 }]);
+        let (largest, _) = feed(&mut sp, &obs(-121.0, 0.0, 80.0), FRAMES);
+        assert!(largest <= 1.0 / FRAMES as f64 + 1e-12, "{largest} px in a frame");
         assert!((sp.m_d() - Vector3::new(-121.0, 0.0, 80.0)).norm() < 1e-12);
         assert_eq!(sp.teachings, 2);
     }
@@ -332,7 +514,7 @@ mod tests {
     #[test]
     fn frames_with_the_own_marker_partly_hidden_teach_nothing() {
         let full = Some([370.0, 400.0]);
-        let mut sp = SetPoint::new(Desired::Taught, Vector3::zeros(), 100);
+        let mut sp = SetPoint::new(Desired::Taught, Vector3::zeros(), 100, None);
         for _ in 0..100 {
             sp.update(Some(&seen(-120.0, 0.0, 80.0, full)));
         }

@@ -1,25 +1,79 @@
-//! Sensor noise models (seeded, deterministic): centroid jitter on a
-//! stereo observation, and read and shot noise on 8-bit images. Their
-//! settings are the scenario's `[noise]` table
-//! (`scenario::NoiseParams`).
+//! Sensor noise models (seeded, deterministic): centroid jitter on each
+//! view's blob, and read and shot noise on 8-bit images. Their settings
+//! are the scenario's `[noise]` table (`scenario::NoiseParams`).
 
 use rand::Rng;
-use rand_distr::{Distribution, Normal};
+use rand_distr::{Distribution, StandardNormal};
 
 use crate::model::stereo::StereoObservation;
 
-/// Adds centroid jitter to one stereo observation: independent N(0, σ²) on
-/// the left and right columns, and σ/√2 on the row, which stereo matching
-/// takes as the mean of the left and right blob rows.
-pub fn jitter_observation<R: Rng + ?Sized>(obs: &StereoObservation, sigma_px: f64, rng: &mut R) -> StereoObservation {
-    if sigma_px <= 0.0 {
-        return *obs;
+/// Centroid jitter: independent N(0, σ²) on each view's blob centre (u, v),
+/// added where a real sensor's error is, before stereo matching, so that
+/// the row check and the area test see it. σ is `sigma_px` for a blob of
+/// `reference_area_px`, and with an area model σ √(A_ref / A) for a blob
+/// of area A: the centroid of N pixels each with independent noise
+/// scatters as 1/√N, so a marker twice as far (a quarter of the area)
+/// jitters twice as much.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CentroidJitter {
+    /// σ at the reference area, px.
+    pub sigma_px: f64,
+    /// The area σ is stated at, px²; `None`: σ whatever the area.
+    pub reference_area_px: Option<f64>,
+}
+
+/// The jitter one view's blob received, px.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewJitter {
+    pub du: f64,
+    pub dv: f64,
+    /// The σ it was drawn with.
+    pub sigma_px: f64,
+}
+
+impl CentroidJitter {
+    /// No jitter.
+    pub const NONE: Self = Self {
+        sigma_px: 0.0,
+        reference_area_px: None,
+    };
+
+    pub fn is_on(&self) -> bool {
+        self.sigma_px > 0.0
     }
-    let n = Normal::new(0.0, sigma_px).expect("sigma is finite and positive");
+
+    /// σ for a blob of `area_px` (px²). Areas under one pixel count as one.
+    pub fn sigma_at(&self, area_px: f64) -> f64 {
+        match self.reference_area_px {
+            None => self.sigma_px,
+            Some(reference) => self.sigma_px * (reference / area_px.max(1.0)).sqrt(),
+        }
+    }
+
+    /// The jitter of a left and a right blob of areas `areas` (px²): two
+    /// normals a view, (u, v), left first. Both modes draw them in this
+    /// order, so a seed gives analytic and rendered runs the same noise.
+    pub fn draw<R: Rng + ?Sized>(&self, areas: [f64; 2], rng: &mut R) -> [ViewJitter; 2] {
+        areas.map(|area| {
+            let sigma_px = self.sigma_at(area);
+            let du: f64 = StandardNormal.sample(rng);
+            let dv: f64 = StandardNormal.sample(rng);
+            ViewJitter {
+                du: sigma_px * du,
+                dv: sigma_px * dv,
+                sigma_px,
+            }
+        })
+    }
+}
+
+/// `obs` with the views' jitter added: x1 and x2 take their view's column
+/// error, y (the mean of the two rows) the mean of the row errors.
+pub fn jittered(obs: &StereoObservation, jitter: &[ViewJitter; 2]) -> StereoObservation {
     StereoObservation {
-        x1: obs.x1 + n.sample(rng),
-        x2: obs.x2 + n.sample(rng),
-        y: obs.y + n.sample(rng) / std::f64::consts::SQRT_2,
+        x1: obs.x1 + jitter[0].du,
+        x2: obs.x2 + jitter[1].du,
+        y: obs.y + 0.5 * (jitter[0].dv + jitter[1].dv),
     }
 }
 

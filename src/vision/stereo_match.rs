@@ -27,6 +27,24 @@ impl Default for MatchParams {
     }
 }
 
+/// How many σ of the rows' jitter the row check allows beyond
+/// [`MatchParams::row_tolerance_px`]: v_L − v_R then scatters as
+/// √(σ_L² + σ_R²), and 4σ refuses 6 in 10⁵ true pairs.
+pub const ROW_GATE_SIGMAS: f64 = 4.0;
+
+impl MatchParams {
+    /// These tolerances for blobs whose centres carry jitter of σ_L and
+    /// σ_R px (`vision::noise::CentroidJitter`): the row check widened by
+    /// [`ROW_GATE_SIGMAS`] × √(σ_L² + σ_R²). Without it, 1 px of jitter
+    /// would have refused half the pairs.
+    pub fn for_jitter(&self, sigma_left_px: f64, sigma_right_px: f64) -> Self {
+        Self {
+            row_tolerance_px: self.row_tolerance_px + ROW_GATE_SIGMAS * sigma_left_px.hypot(sigma_right_px),
+            ..*self
+        }
+    }
+}
+
 /// Pairs a robot's blobs. `stereo` is what the controller believes (f̂, B̂);
 /// `radius` the marker radius. The partial-occlusion test compares the
 /// blobs' areas with the area a sphere at the triangulated depth would

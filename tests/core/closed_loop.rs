@@ -48,14 +48,14 @@ fn paper_keeps_every_graph_edge_in_view_for_the_whole_run() {
     for f in &report.followers {
         assert_eq!(f.lost_measurements, 0, "{} lost a neighbour", f.id);
     }
-    // Nothing happens but each follower's set-point being taught at the
-    // first frame.
+    // Nothing happens but each follower's set-point being taught when its
+    // first second of frames (100, the last at t = 0.99 s) is in.
     assert_eq!(report.events.len(), report.followers.len(), "{:?}", report.events);
     assert!(
         report
             .events
             .iter()
-            .all(|e| e.kind == sim::EventKind::SetPointTaught && e.t == 0.0),
+            .all(|e| e.kind == sim::EventKind::SetPointTaught && (e.t - 0.99).abs() < 1e-9),
         "{:?}",
         report.events
     );

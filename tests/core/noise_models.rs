@@ -197,13 +197,18 @@ fn link_length_and_camera_offset_errors_are_believed_and_a_taught_set_point_abso
         let taught = worst(&[set], "\"taught\"");
         // The believed camera height shifts every believed pose along the
         // vertical, which the planar arms' J_i does not see and placing a
-        // point and taking it back cancels: only a model m_d feels it.
+        // point and taking it back cancels: only a model m_d feels it, and
+        // a taught one holds the model's for its first second (what is
+        // left of that by 15 s is under a micrometre).
         let vertical_only = set.1 == "[0.0, 0.03]";
-        assert_eq!(
-            taught == exact,
-            vertical_only,
-            "{set:?}: taught {taught} m against {exact} m"
-        );
+        if vertical_only {
+            assert!(
+                (taught - exact).abs() < 1e-6,
+                "{set:?}: taught {taught} m against {exact} m"
+            );
+        } else {
+            assert_ne!(taught, exact, "{set:?}: a believed link or Z_d error changes nothing");
+        }
         assert!(
             (taught - exact).abs() < 0.05e-3,
             "{set:?}: taught {taught} m against {exact} m"

@@ -98,9 +98,9 @@ const ALLOWED: &[Allowed] = &[
             (".stereo()", 1),
             (".mount()", 1),
             (".intrinsics()", 1),
-            ("world.cameras", 2),
+            ("world.cameras", 3),
         ],
-        "makes the image: the analytic measurement projects the truth",
+        "makes the image: the analytic measurement projects the truth, and sizes the area model's jitter by the true image",
     ),
     Allowed(
         "src/sim/bookkeeping.rs",

@@ -430,3 +430,85 @@ fn paper_read_by_a_30_us_rolling_shutter_stays_converged() {
     );
     assert!(rolling <= 1.5 * global, "{rolling} vs {global}");
 }
+
+/// Each follower's taught m_d at the end of a run (`summary.json`'s
+/// `desired_features_px`) and its own-marker frames not taught from.
+fn set_points(dir: &std::path::Path, name: &str, extra: &[&str]) -> Vec<([f64; 3], u64)> {
+    let s = run(&dir.join(name), extra);
+    followers(&s)
+        .iter()
+        .map(|f| {
+            let m: Vec<f64> = f["desired_features_px"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            ([m[0], m[1], m[2]], f["own_marker_hidden_frames"].as_u64().unwrap())
+        })
+        .collect()
+}
+
+/// Set-points are measured alike in both modes: at 1 px of jitter the
+/// taught σ_d of 10 seeds scatters about the noise-free one by the same
+/// amount in analytic and rendered runs (within 1.5×; the own marker is
+/// jittered in both, from the same stream).
+#[test]
+fn taught_set_points_scatter_alike_in_analytic_and_rendered_runs() {
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    // Taught at 0.99 s and reached over the next 100 frames.
+    let spread = |measure: &str| {
+        let base = ["--measure", measure, "--duration", "2.1"];
+        let clean = set_points(dir.path(), &format!("{measure}-clean"), &base);
+        let mut squares = Vec::new();
+        for seed in 0..10 {
+            let set = format!("seed={seed}");
+            let mut args = base.to_vec();
+            args.extend_from_slice(&["--noise-px", "1", "--set", &set]);
+            let noisy = set_points(dir.path(), &format!("{measure}-{seed}"), &args);
+            for (n, c) in noisy.iter().zip(&clean) {
+                squares.push((n.0[2] - c.0[2]).powi(2));
+            }
+        }
+        (squares.iter().sum::<f64>() / squares.len() as f64).sqrt()
+    };
+    let (analytic, rendered) = (spread("analytic"), spread("rendered"));
+    println!("taught σ_d's RMS scatter at 1 px over 10 seeds: analytic {analytic:.4} px, rendered {rendered:.4} px");
+    // The median of 100 frames of σ = x1 − x2 (each view's 1 px): about
+    // 1.25 × √2 / 10 = 0.18 px.
+    assert!((0.1..0.3).contains(&analytic), "analytic {analytic} px");
+    let ratio = rendered / analytic;
+    assert!((1.0 / 1.5..1.5).contains(&ratio), "rendered / analytic = {ratio}");
+}
+
+/// A partly hidden own marker teaches nothing in the first teaching: with
+/// 30 % of frames dropped `paper`'s first teaching runs past 1.03–1.14 s,
+/// when F2's marker covers a quarter of F1's in F1's cameras; F1 keeps
+/// those frames out and is taught what its uncovered peers are (every
+/// follower's own view is the same), not a dragged centroid.
+#[test]
+fn an_own_marker_covered_during_the_first_teaching_teaches_nothing() {
+    let Some(_ctx) = common::gpu() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let sp = set_points(
+        dir.path(),
+        "dropped",
+        &["--duration", "4", "--set", "noise.drop_prob=0.3"],
+    );
+    let (f1, peers) = (&sp[0], &sp[1..]);
+    println!("F1: m_d {:?}, {} frames hidden; F2 {:?}", f1.0, f1.1, peers[0].0);
+    assert!(f1.1 > 20, "F1's own marker is covered: {} frames", f1.1);
+    for (k, peer) in peers.iter().enumerate() {
+        assert_eq!(peer.1, 0, "F{}'s own marker is never covered", k + 2);
+        for c in 0..3 {
+            assert!(
+                (f1.0[c] - peer.0[c]).abs() < 0.005,
+                "F1 taught {:?}, F{} {:?}",
+                f1.0,
+                k + 2,
+                peer.0
+            );
+        }
+    }
+}

@@ -466,7 +466,23 @@ pub fn reference() -> Vec<Section> {
             literal(n.centroid_sigma_px),
             "px",
             "≥ 0",
-            "Std of Gaussian jitter on every centroid (x1 and x2; y gets σ/√2, the mean of two rows).",
+            "Std of Gaussian jitter on each view's centroid (u and v), added before stereo matching so the row check (widened by 4σ) and the area test see it; x1 and x2 get σ, y (the mean of the two rows) σ/√2. Analytic and rendered runs draw the same noise, the own marker included.",
+        )
+        .key(
+            "centroid_sigma_model",
+            "string",
+            literal(n.centroid_sigma_model),
+            "",
+            r#""constant" | "area""#,
+            "`area`: σ × √(A_ref / A) for a blob of area A, A_ref the marker's image area `centroid_sigma_distance_m` away on the optical axis (jitter that grows with distance).",
+        )
+        .key(
+            "centroid_sigma_distance_m",
+            "float",
+            literal(n.centroid_sigma_distance_m),
+            "m",
+            "> `marker.radius`",
+            "Where `centroid_sigma_px` is stated with the `area` model.",
         )
         .key(
             "drop_prob",
