@@ -56,8 +56,11 @@ impl StereoMatching {
     ) -> MeasurementSet {
         let intr = *scenario.intrinsics();
         let stereo = scenario.belief().stereo;
-        let r = scenario.marker().radius;
+        let radius = scenario.marker().radius;
         let baseline = scenario.mount().baseline;
+        let matcher = |left: Option<&Blob>, right: Option<&Blob>, params: &MatchParams| {
+            match_pair(left, right, believed, &stereo, radius, params)
+        };
         let followers = (0..scenario.followers().len())
             .map(|i| {
                 let find = |view: usize, j: usize| blobs[view].iter().find(|b| b.robot == j);
@@ -69,12 +72,12 @@ impl StereoMatching {
                             [find(2 * i, j), find(2 * i + 1, j)],
                             &self.jitter,
                             &mut self.jitter_rng,
-                            |l, r_, p| match_pair(l, r_, believed, &stereo, r, p),
+                            &matcher,
                             &self.params,
                         );
                         let ground_truth = observation
                             .is_err()
-                            .then(|| loss_cause(&intr, baseline, r, &world.cameras[i], &world.markers(), j));
+                            .then(|| loss_cause(&intr, baseline, radius, &world.cameras[i], &world.markers(), j));
                         NeighbourMeasurement {
                             robot: j,
                             observation,
@@ -92,7 +95,7 @@ impl StereoMatching {
                     [left, right],
                     &self.jitter,
                     &mut self.own_jitter_rng,
-                    |l, r_, p| match_pair(l, r_, believed, &stereo, r, p),
+                    &matcher,
                     &self.params,
                 )
                 .ok()?;
@@ -181,7 +184,7 @@ mod tests {
                     [Some(&left), Some(&right)],
                     &sc.centroid_jitter(),
                     &mut rng,
-                    |l, r_, p| match_pair(l, r_, &intr, &stereo, r, p),
+                    |left, right, params| match_pair(left, right, &intr, &stereo, r, params),
                     &MatchParams::default(),
                 )
                 .ok()
