@@ -4,11 +4,12 @@
 # holds it (scripts/summary-table.py over the sweep's sweep_summary.csv).
 #
 #   scripts/readme-numbers.sh [SECTION ...]
-#   sections: main rbf paths calibration jitter latency lens laws large
-#             (default: all; on 2 cores about 5 minutes for the analytic
+#   sections: main rbf paths calibration geometry encoders estimators
+#             jitter latency rolling lens laws large
+#             (default: all; on 2 cores about 6 minutes for the analytic
 #             ones together, and for the rendered ones: main 2, paths 30,
-#             calibration 4, jitter 5, latency 9, lens 2, laws 18, large 3
-#             minutes)
+#             calibration 4, geometry 4, jitter 5, latency 9, rolling 10,
+#             lens 2, laws 18, large 3 minutes)
 #
 # Every study runs 62 s and is judged over [20, 62] s, the window paper.toml
 # declares ([metrics] window = [20.0]): a whole period of both leaders (20.9
@@ -133,8 +134,40 @@ large() {
     steady "$out/large-rendered"
 }
 
+geometry() { # kinematic and hand-eye calibration rows, analytic (taught, model) and rendered (taught)
+    local geo=(--vary 'noise.link_length_scale=[1.1,1.0],[1.0,0.9],[1.0,1.0]' --vary 'noise.camera_offset_error_m=[0.0,0.0],[0.03,0.0],[0.0,0.03]')
+    sweep cal-geometry --measure analytic --seeds 1 "${geo[@]}" --vary controller.desired=taught,model
+    table "$out/cal-geometry"
+    sweep cal-rendered-geometry --seeds 1 "${geo[@]}"
+    table "$out/cal-rendered-geometry"
+}
+encoders() { # quantized and noisy joint encoders, analytic
+    sweep enc-counts --measure analytic --seeds 1 --vary plant.encoder_counts_per_rev=4096,16384,65536,1048576
+    table "$out/enc-counts" max_steady_containment_rms_m max_steady_containment_max_m max_peak_torque_nm torque_variation_nm
+    sweep enc-noise --measure analytic --seeds 3 --vary plant.encoder_noise_rad=0,1e-4,1e-3
+    table "$out/enc-noise" max_steady_containment_rms_m max_steady_containment_max_m max_peak_torque_nm torque_variation_nm
+}
+estimators() { # the neighbour estimators, analytic, 5 seeds; with latency
+    sweep est --measure analytic --seeds 5 --vary controller.estimator=window,kalman,exact --noise-px 0,1,2
+    table "$out/est" max_steady_containment_rms_m
+    sweep est-ca --measure analytic --seeds 5 --set controller.estimator=kalman \
+        --set estimator.motion=constant_acceleration --noise-px 0,1,2
+    table "$out/est-ca" max_steady_containment_rms_m
+    sweep est-latency0 --measure analytic --seeds 1 --set noise.latency_frames=5 --vary controller.estimator=window,kalman,exact
+    table "$out/est-latency0" max_steady_containment_rms_m
+    sweep est-latency --measure analytic --seeds 3 --noise-px 1 --set noise.latency_frames=5 --vary controller.estimator=window,kalman
+    table "$out/est-latency" max_steady_containment_rms_m
+}
+rolling() { # the rolling shutter through pixels, noise-free and at 1 px (5 seeds)
+    local lines=camera.line_time_s=0.0,15e-6,30e-6,60e-6
+    sweep rolling0 --seeds 1 --vary $lines
+    table "$out/rolling0" max_steady_containment_rms_m max_steady_containment_max_m
+    sweep rolling --seeds 5 --noise-px 1 --vary $lines
+    table "$out/rolling" max_steady_containment_rms_m max_steady_containment_max_m
+}
+
 sections=("$@")
-[ ${#sections[@]} -eq 0 ] && sections=(main rbf paths calibration jitter latency lens laws large)
+[ ${#sections[@]} -eq 0 ] && sections=(main rbf paths calibration geometry encoders estimators jitter latency rolling lens laws large)
 for s in "${sections[@]}"; do
     echo "== $s"
     "$s"

@@ -72,7 +72,7 @@ impl StereoMatching {
                             [find(2 * i, j), find(2 * i + 1, j)],
                             &self.jitter,
                             &mut self.jitter_rng,
-                            &matcher,
+                            matcher,
                             &self.params,
                         );
                         let ground_truth = observation
@@ -95,7 +95,7 @@ impl StereoMatching {
                     [left, right],
                     &self.jitter,
                     &mut self.own_jitter_rng,
-                    &matcher,
+                    matcher,
                     &self.params,
                 )
                 .ok()?;

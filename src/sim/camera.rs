@@ -131,6 +131,11 @@ impl Simulation<'_> {
                     "the median of the own marker's first {n} whole frames (the model m_d held until now), reached over {n} frames",
                     n = f.set_point.frames()
                 )),
+                setpoint::Taught::Covered { covered_frames } => Some(format!(
+                    "the median of the own marker's {n} least covered frames ({covered_frames} of them partly hidden) after {p} s of frames without {n} whole ones (the model m_d held until now), reached over {n} frames",
+                    n = f.set_point.frames(),
+                    p = setpoint::TEACH_PATIENCE as f64 * setpoint::TEACH_S,
+                )),
                 setpoint::Taught::Again { moved_px } => Some(format!(
                     "again: the median of the own marker's view moved by {moved_px:.2} px for two blocks of {n} frames, reached over {n} frames",
                     n = f.set_point.frames()

@@ -79,6 +79,15 @@ pub const OWN_AREA_TOLERANCE: f64 = 0.01;
 /// from the first frame on: the stereo matcher's own threshold.
 pub const MIN_OWN_AREA_RATIO: f64 = 0.75;
 
+/// How many teachings' worth of own-marker frames the first teaching waits
+/// for whole frames before it makes up the rest from the least covered
+/// ones. Holding the model m_d until taught can park a follower where a
+/// neighbour covers its own marker: in `paper` rendered with the believed
+/// cameras 3 cm high (ẑ_L = z_L + 3 cm, a model m_d 40 px off) F4 drove to
+/// where L3's marker covered its own and held the model for the whole run,
+/// 82 mm from its target.
+pub const TEACH_PATIENCE: usize = 3;
+
 /// Frames in a teaching at `camera_rate_hz`.
 pub fn teach_frames(camera_rate_hz: f64) -> usize {
     ((TEACH_S * camera_rate_hz).round() as usize).max(MIN_TEACH_FRAMES)
@@ -102,8 +111,12 @@ pub(super) struct SetPoint {
     expected_area: Option<[f64; 2]>,
     /// Whether the first teaching is complete.
     taught: bool,
-    /// The first teaching's measurements and their areas.
+    /// The first teaching's measurements of the whole own marker, and of
+    /// the covered one, with their areas.
     teaching: Vec<(Vector3<f64>, Option<[f64; 2]>)>,
+    covered: Vec<(Vector3<f64>, Option<[f64; 2]>)>,
+    /// Own-marker measurements seen in the first teaching, whole or not.
+    seen: usize,
     /// The largest areas of the first teaching so far.
     peak_area: Option<[f64; 2]>,
     /// The measurements of the block in progress (once taught).
@@ -127,6 +140,10 @@ pub(super) enum Taught {
     No,
     /// The first teaching is complete.
     First,
+    /// The first teaching ran out of patience ([`TEACH_PATIENCE`]) with the
+    /// own marker covered: taught from its whole frames and the
+    /// `covered_frames` least covered ones.
+    Covered { covered_frames: usize },
     /// The view had changed: m_d taught again.
     Again { moved_px: f64 },
 }
@@ -152,6 +169,8 @@ impl SetPoint {
             expected_area,
             taught: false,
             teaching: Vec::with_capacity(frames),
+            covered: Vec::new(),
+            seen: 0,
             peak_area: None,
             samples: Vec::with_capacity(frames),
             moved: None,
@@ -207,16 +226,11 @@ impl SetPoint {
         }
     }
 
-    /// Whether `own` is partly hidden by the checks that hold at every
-    /// frame (against the expected area, then against the taught one).
-    fn hidden(&self, own: &OwnMarker) -> bool {
-        let Some(area) = own.area_px else {
-            return false;
-        };
-        let short_of_expected = self
-            .expected_area
-            .is_some_and(|e| (0..2).any(|k| area[k] < MIN_OWN_AREA_RATIO * e[k]));
-        short_of_expected || self.area_taught.is_some_and(|taught| below(area, taught))
+    /// Whether `own`, a view of an own marker whose areas are `area`, shows
+    /// less than [`MIN_OWN_AREA_RATIO`] of the believed rig's expectation.
+    fn short_of_expected(&self, area: [f64; 2]) -> bool {
+        self.expected_area
+            .is_some_and(|e| (0..2).any(|k| area[k] < MIN_OWN_AREA_RATIO * e[k]))
     }
 
     /// A camera frame's measurement of the own marker, if it was measured.
@@ -225,12 +239,14 @@ impl SetPoint {
         let (Desired::Taught, Some(own)) = (self.mode, own) else {
             return Taught::No;
         };
-        if self.hidden(own) {
-            self.hidden_frames += 1;
-            return Taught::No;
-        }
         if !self.taught {
             return self.teach(own);
+        }
+        if let (Some(area), Some(taught)) = (own.area_px, self.area_taught)
+            && (self.short_of_expected(area) || below(area, taught))
+        {
+            self.hidden_frames += 1;
+            return Taught::No;
         }
         self.samples.push(own.observation.features());
         if self.samples.len() < self.frames {
@@ -256,34 +272,58 @@ impl SetPoint {
 
     /// A frame of the first teaching.
     fn teach(&mut self, own: &OwnMarker) -> Taught {
+        self.seen += 1;
+        let sample = (own.observation.features(), own.area_px);
+        let mut whole = true;
         if let Some(area) = own.area_px {
             let peak = self.peak_area.map_or(area, |p| [p[0].max(area[0]), p[1].max(area[1])]);
-            if below(area, peak) {
-                self.hidden_frames += 1;
-                return Taught::No;
-            }
-            if self.peak_area != Some(peak) {
-                let held = self.teaching.len();
-                self.teaching.retain(|(_, a)| a.is_none_or(|a| !below(a, peak)));
-                self.hidden_frames += held - self.teaching.len();
+            if self.short_of_expected(area) || below(area, peak) {
+                whole = false;
+            } else if self.peak_area != Some(peak) {
+                let (kept, dropped): (Vec<_>, Vec<_>) = self
+                    .teaching
+                    .drain(..)
+                    .partition(|(_, a)| a.is_none_or(|a| !below(a, peak)));
+                self.teaching = kept;
+                self.hidden_frames += dropped.len();
+                self.covered.extend(dropped);
                 self.peak_area = Some(peak);
             }
         }
-        self.teaching.push((own.observation.features(), own.area_px));
-        if self.teaching.len() < self.frames {
-            return Taught::No;
+        if whole {
+            self.teaching.push(sample);
+        } else {
+            self.hidden_frames += 1;
+            self.covered.push(sample);
         }
+        let taught = if self.teaching.len() >= self.frames {
+            Taught::First
+        } else if self.seen >= TEACH_PATIENCE * self.frames {
+            // Covered for most of the patience: the least covered frames
+            // make up the teaching rather than the model being held on.
+            let peak = self.peak_area.unwrap_or([1.0; 2]);
+            let shown = |a: &Option<[f64; 2]>| a.map_or(1.0, |a| (a[0] / peak[0]).min(a[1] / peak[1]));
+            self.covered.sort_by(|x, y| shown(&y.1).total_cmp(&shown(&x.1)));
+            let missing = self.frames - self.teaching.len();
+            let covered_frames = missing.min(self.covered.len());
+            let least_covered: Vec<_> = self.covered.drain(..covered_frames).collect();
+            self.teaching.extend(least_covered);
+            Taught::Covered { covered_frames }
+        } else {
+            return Taught::No;
+        };
         let samples: Vec<Vector3<f64>> = self.teaching.iter().map(|(m, _)| *m).collect();
         let areas: Vec<[f64; 2]> = self.teaching.iter().filter_map(|(_, a)| *a).collect();
         if !areas.is_empty() {
             let view = |k: usize| median_of(&mut areas.iter().map(|a| a[k]).collect::<Vec<_>>());
             self.area_taught = Some([view(0), view(1)]);
         }
-        self.teaching.clear();
+        self.teaching = Vec::new();
+        self.covered = Vec::new();
         self.taught = true;
         self.teachings = 1;
         self.go_to(median(&samples));
-        Taught::First
+        taught
     }
 }
 
@@ -458,6 +498,29 @@ mod tests {
         assert_eq!(events, vec![Taught::First]);
         assert_eq!(sp.hidden_frames, 50);
         assert_eq!(sp.target(), Vector3::new(-120.0, 0.0, 80.0));
+    }
+
+    #[test]
+    fn an_own_marker_covered_past_the_patience_is_taught_from_its_least_covered_frames() {
+        let model = Vector3::new(-160.0, 0.0, 80.0);
+        let mut sp = SetPoint::new(Desired::Taught, model, FRAMES, Some([400.0, 400.0]));
+        // Whole for 20 frames, then covered: a tenth of the left view for
+        // 130 frames, a fifth for the rest.
+        feed(&mut sp, &seen(-120.0, 0.0, 80.0, Some([400.0, 400.0])), 20);
+        feed(&mut sp, &seen(-119.0, 0.0, 79.0, Some([360.0, 400.0])), 130);
+        let (_, events) = feed(&mut sp, &seen(-118.0, 0.0, 78.0, Some([320.0, 400.0])), 149);
+        assert!(events.is_empty(), "the model is held until the patience is spent");
+        assert_eq!(sp.m_d(), model);
+        let (_, events) = feed(&mut sp, &seen(-118.0, 0.0, 78.0, Some([320.0, 400.0])), 1);
+        assert_eq!(events, vec![Taught::Covered { covered_frames: 80 }]);
+        // The 20 whole frames and the 80 least covered (a tenth hidden).
+        assert_eq!(sp.target(), Vector3::new(-119.0, 0.0, 79.0));
+        // Once taught, frames as covered as those taught from are taught
+        // from; the ones more covered are not.
+        let hidden = sp.hidden_frames;
+        feed(&mut sp, &seen(-119.0, 0.0, 79.0, Some([360.0, 400.0])), 10);
+        feed(&mut sp, &seen(-118.0, 0.0, 78.0, Some([320.0, 400.0])), 10);
+        assert_eq!(sp.hidden_frames, hidden + 10);
     }
 
     #[test]
