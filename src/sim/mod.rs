@@ -144,6 +144,10 @@ pub struct Simulation<'s> {
     camera_frames: usize,
     /// Control steps integrated: the state is at steps_done · dt.
     steps_done: usize,
+    /// Camera frames taken (submitted for measurement) so far.
+    frames_taken: usize,
+    /// Whether the last step (the frame at the final time) is done.
+    finished: bool,
     /// The faults the tests inject ([`Faults`]); none in a user's run.
     faults: Faults,
     /// Closest approaches and path crossings, updated at every frame.
@@ -186,6 +190,8 @@ impl<'s> Simulation<'s> {
             forwarded: 0,
             camera_frames: 0,
             steps_done: 0,
+            frames_taken: 0,
+            finished: false,
             faults: Faults::default(),
             separation: Separation::default(),
             crossings: Crossings::default(),
@@ -285,44 +291,56 @@ impl<'s> Simulation<'s> {
     }
 
     fn steps(&mut self, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<()> {
+        while self.advance(measurement, sink)? {}
+        Ok(())
+    }
+
+    /// Control step k = `steps_done`, its stages in order (the module's
+    /// doc), then the state at (k + 1) dt; at the last step only the
+    /// frame at the final time. `false` once the run is over: each call
+    /// is a step of the run, which an environment stepping it from
+    /// outside needs.
+    fn advance(&mut self, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<bool> {
         let sc = self.scenario;
         let steps = sc.control_steps();
-        let mut next_frame = 0usize;
-        for k in 0..=steps {
-            let t = k as f64 * sc.dt();
-            let frame_due = next_frame as f64 / sc.camera_rate_hz() <= t + 1e-6 * sc.dt();
-            self.read_joints();
-            if frame_due {
-                if sink.interrupted() {
-                    return Err(Error::Interrupted { t });
-                }
-                next_frame += 1;
-                self.camera_frame(t, measurement, sink)?;
-            } else {
-                self.predict_targets();
+        let k = self.steps_done;
+        if self.finished {
+            return Ok(false);
+        }
+        let t = k as f64 * sc.dt();
+        let frame_due = self.frames_taken as f64 / sc.camera_rate_hz() <= t + 1e-6 * sc.dt();
+        self.read_joints();
+        if frame_due {
+            if sink.interrupted() {
+                return Err(Error::Interrupted { t });
             }
-            if k == steps {
-                if frame_due {
-                    let (leader_tips, targets) = self.frame_metrics(t);
-                    self.sample(t, &leader_tips, &targets, sink)?;
-                }
-                break;
-            }
-            self.control(t, frame_due)?;
-            self.bookkeeping(t, k);
+            self.frames_taken += 1;
+            self.camera_frame(t, measurement, sink)?;
+        } else {
+            self.predict_targets();
+        }
+        if k == steps {
             if frame_due {
                 let (leader_tips, targets) = self.frame_metrics(t);
                 self.sample(t, &leader_tips, &targets, sink)?;
             }
-            for e in &self.events[self.forwarded..] {
-                sink.event(e)?;
-            }
-            self.forwarded = self.events.len();
-            self.integrate(t)?;
-            self.track_peak_speeds();
-            self.steps_done = k + 1;
+            self.finished = true;
+            return Ok(false);
         }
-        Ok(())
+        self.control(t, frame_due)?;
+        self.bookkeeping(t, k);
+        if frame_due {
+            let (leader_tips, targets) = self.frame_metrics(t);
+            self.sample(t, &leader_tips, &targets, sink)?;
+        }
+        for e in &self.events[self.forwarded..] {
+            sink.event(e)?;
+        }
+        self.forwarded = self.events.len();
+        self.integrate(t)?;
+        self.track_peak_speeds();
+        self.steps_done = k + 1;
+        Ok(true)
     }
 
     fn leader_tips(&self, t: f64) -> Vec<Vector2<f64>> {

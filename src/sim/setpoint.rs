@@ -51,7 +51,9 @@
 //! far is hidden, and a new largest area drops the frames already held
 //! that lie below it (F2 covers F1's marker at 0.96 s in `paper`, inside
 //! that first second); once taught, a frame more than
-//! [`OWN_AREA_TOLERANCE`] below the taught area is. The analytic
+//! [`OWN_AREA_TOLERANCE`] below the taught area is. A first teaching
+//! that has not gathered its whole frames after [`TEACH_PATIENCE`]
+//! teachings' worth is made up from the least covered ones. The analytic
 //! measurement gives no areas: nothing hides its own marker.
 
 use nalgebra::Vector3;
@@ -226,8 +228,9 @@ impl SetPoint {
         }
     }
 
-    /// Whether `own`, a view of an own marker whose areas are `area`, shows
-    /// less than [`MIN_OWN_AREA_RATIO`] of the believed rig's expectation.
+    /// Whether either view of the own marker, showing `area` (px², left
+    /// and right), has less than [`MIN_OWN_AREA_RATIO`] of the area the
+    /// believed rig expects.
     fn short_of_expected(&self, area: [f64; 2]) -> bool {
         self.expected_area
             .is_some_and(|e| (0..2).any(|k| area[k] < MIN_OWN_AREA_RATIO * e[k]))
