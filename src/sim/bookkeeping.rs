@@ -4,6 +4,8 @@
 //! closest approaches, path crossings) and time-series row, and the
 //! report at the end.
 
+use std::sync::Arc;
+
 use nalgebra::{Vector2, Vector3};
 
 use super::command::model_error;
@@ -17,10 +19,11 @@ use crate::error::Result;
 use crate::model::hull::{convex_hull, hull_contains};
 use crate::model::kinematics;
 
-impl Simulation<'_> {
+impl Simulation {
     /// Stage 4: statistics (image error, hull membership, Theorem 1).
     pub(super) fn bookkeeping(&mut self, t: f64, step: usize) {
-        let sc = self.scenario;
+        let sc = Arc::clone(&self.scenario);
+        let sc = &*sc;
         let hull = convex_hull(&self.leader_tips(t));
         let gains = Gains {
             kv: sc.controller().kv,
@@ -63,7 +66,8 @@ impl Simulation<'_> {
     /// closest-approach and path-crossing metrics. Returns the leaders'
     /// tips and the followers' containment targets then.
     pub(super) fn frame_metrics(&mut self, t: f64) -> (Vec<Vector2<f64>>, Vec<Vector2<f64>>) {
-        let sc = self.scenario;
+        let sc = Arc::clone(&self.scenario);
+        let sc = &*sc;
         let followers: Vec<Vector2<f64>> = sc
             .followers()
             .iter()
@@ -123,7 +127,8 @@ impl Simulation<'_> {
         targets: &[Vector2<f64>],
         sink: &mut dyn SampleSink,
     ) -> Result<()> {
-        let sc = self.scenario;
+        let sc = Arc::clone(&self.scenario);
+        let sc = &*sc;
         let followers: Vec<FollowerSample> = sc
             .followers()
             .iter()
@@ -140,7 +145,8 @@ impl Simulation<'_> {
     }
 
     pub(super) fn report(mut self, measurement: &dyn Measurement, wall_s: f64) -> RunReport {
-        let sc = self.scenario;
+        let sc = Arc::clone(&self.scenario);
+        let sc = &*sc;
         let t_end = self.steps_done as f64 * sc.dt();
         let final_world = self.snapshot(t_end);
         let leader_tips = self.leader_tips(t_end);

@@ -4,6 +4,8 @@
 //! tracks, target point and set-point; between frames, the target
 //! features held or predicted by (10).
 
+use std::sync::Arc;
+
 use nalgebra::Vector2;
 use rand::Rng;
 
@@ -15,9 +17,10 @@ use crate::model::stereo::{image_jacobian, object_jacobian, robot_jacobian};
 use crate::scenario::{Belief, BetweenFrames, Desired, Feedback, Scenario};
 use crate::world::{PeakSpeeds, WorldSnapshot};
 
-impl Simulation<'_> {
+impl Simulation {
     pub(super) fn snapshot(&mut self, t: f64) -> WorldSnapshot {
-        let sc = self.scenario;
+        let sc = Arc::clone(&self.scenario);
+        let sc = &*sc;
         for (l, q) in sc.leaders().iter().zip(self.leader_q.iter_mut()) {
             // The trajectory was checked against the arm's reach at
             // validation; between those samples keep the last solution.
@@ -65,7 +68,8 @@ impl Simulation<'_> {
         measurement: &mut dyn Measurement,
         sink: &mut dyn SampleSink,
     ) -> Result<()> {
-        let sc = self.scenario;
+        let sc = Arc::clone(&self.scenario);
+        let sc = &*sc;
         let latency = sc.noise().latency_frames as usize;
         let max = measurement.max_in_flight().max(1);
         let keep = if sc.render().pipelined { latency.min(max - 1) } else { 0 };
@@ -158,11 +162,12 @@ impl Simulation<'_> {
     /// its measurements for the latency model.
     pub(super) fn collect_frame(&mut self, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<()> {
         let Measured { world, set } = measurement
-            .collect(self.scenario)?
+            .collect(&self.scenario)?
             .expect("collect_frame with a frame in flight");
         sink.camera_frame(self.camera_frames, &world, &set, measurement.images())?;
         self.camera_frames += 1;
-        let sc = self.scenario;
+        let sc = Arc::clone(&self.scenario);
+        let sc = &*sc;
         let wanted = sc.feedback() == Feedback::True
             || sc.desired() == Desired::True
             || self.followers.iter().any(|f| f.tracker.needs_truth());
@@ -177,7 +182,8 @@ impl Simulation<'_> {
 
     /// Stage 2: between frames, hold or predict the target features.
     pub(super) fn predict_targets(&mut self) {
-        let sc = self.scenario;
+        let sc = Arc::clone(&self.scenario);
+        let sc = &*sc;
         if sc.between_frames() != BetweenFrames::Predict {
             return;
         }

@@ -5,6 +5,8 @@
 //! actuators' limits, with the events a saturation, the damping of a
 //! singular J_i or the weights' bound raise.
 
+use std::sync::Arc;
+
 use nalgebra::Vector2;
 
 use super::follower::Applied;
@@ -16,11 +18,12 @@ use crate::model::kinematics;
 use crate::model::stereo::{image_jacobian, object_jacobian, robot_jacobian};
 use crate::scenario::Belief;
 
-impl Simulation<'_> {
+impl Simulation {
     /// Stage 3: every follower's law, given what the follower has
     /// ([`Observation`]); its command through the actuators' limits.
     pub(super) fn control(&mut self, t: f64, new_frame: bool) -> Result<()> {
-        let sc = self.scenario;
+        let sc = Arc::clone(&self.scenario);
+        let sc = &*sc;
         let Belief { stereo, arm, mount, .. } = *sc.belief();
         let (plant, model) = (&self.plant, &self.model);
         for (i, f) in self.followers.iter_mut().enumerate() {

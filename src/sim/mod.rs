@@ -51,6 +51,7 @@ pub use report::{
 };
 
 use std::collections::VecDeque;
+use std::sync::Arc;
 use std::time::Instant;
 
 use nalgebra::{Vector2, Vector3};
@@ -113,8 +114,10 @@ pub fn run(scenario: &Scenario, measurement: &mut dyn Measurement, sink: &mut dy
 }
 
 /// The state of a run in progress.
-pub struct Simulation<'s> {
-    scenario: &'s Scenario,
+pub struct Simulation {
+    /// The scenario, shared so that a run can own it (an environment
+    /// stepping the run from outside keeps it beside the measurement).
+    scenario: Arc<Scenario>,
     model: NominalDynamics,
     plant: Plant,
     followers: Vec<FollowerRun>,
@@ -155,10 +158,15 @@ pub struct Simulation<'s> {
     crossings: Crossings,
 }
 
-impl<'s> Simulation<'s> {
-    pub fn new(scenario: &'s Scenario) -> Self {
+impl Simulation {
+    pub fn new(scenario: &Scenario) -> Self {
+        Self::shared(Arc::new(scenario.clone()))
+    }
+
+    /// A run of a scenario it shares.
+    pub fn shared(scenario: Arc<Scenario>) -> Self {
         let followers = (0..scenario.followers().len())
-            .map(|i| FollowerRun::new(scenario, i))
+            .map(|i| FollowerRun::new(&scenario, i))
             .collect();
         let leader_q = scenario
             .leaders()
@@ -172,7 +180,6 @@ impl<'s> Simulation<'s> {
         let mut drop_rng = ChaCha8Rng::seed_from_u64(scenario.seed());
         drop_rng.set_stream(2);
         Self {
-            scenario,
             model: NominalDynamics,
             plant: Plant {
                 params: *scenario.plant(),
@@ -195,6 +202,7 @@ impl<'s> Simulation<'s> {
             faults: Faults::default(),
             separation: Separation::default(),
             crossings: Crossings::default(),
+            scenario,
         }
     }
 
@@ -301,7 +309,8 @@ impl<'s> Simulation<'s> {
     /// is a step of the run, which an environment stepping it from
     /// outside needs.
     fn advance(&mut self, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<bool> {
-        let sc = self.scenario;
+        let sc = Arc::clone(&self.scenario);
+        let sc = &*sc;
         let steps = sc.control_steps();
         let k = self.steps_done;
         if self.finished {
@@ -357,7 +366,8 @@ impl<'s> Simulation<'s> {
 
     /// Stage 5: one RK4 step of every true plant, τ held.
     fn integrate(&mut self, t: f64) -> Result<()> {
-        let sc = self.scenario;
+        let sc = Arc::clone(&self.scenario);
+        let sc = &*sc;
         let dt = sc.dt();
         for (spec, f) in sc.followers().iter().zip(self.followers.iter_mut()) {
             let applied = f.applied.as_ref().expect("control ran this step");
