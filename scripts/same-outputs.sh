@@ -18,7 +18,11 @@
 # 1; `render` at t = 0 and t = 5 s; `check` of both built-ins; an analytic
 # sweep; every control law (an analytic sweep over `controller.law`) and
 # `smc_integral` rendered with its diagnostics in timeseries.csv and
-# run.mcap (bases before 6fd1597 know no `controller.law`); and the messages
+# run.mcap (bases before 6fd1597 know no `controller.law`); area-scaled
+# centroid jitter, analytic and rendered, and a first teaching made up
+# from covered frames (`camera_offset_error_m` 3 cm in ẑ_L; bases before
+# d0d4137 know no `centroid_sigma_model`, before 132a1c9 no teaching
+# patience); and the messages
 # and exit codes of refused scenario files (a bad value, an unknown robot,
 # an unknown key, a leader out of reach mid-run).
 # Exit 0 when everything matched, 1 otherwise.
@@ -91,6 +95,9 @@ cases=(
   "sweep|sweep --noise-px 0,1 --seeds 2 --measure analytic --duration 2 --jobs 2 --quiet --out OUT"
   "laws|sweep --vary controller.law=paper,smc_integral,computed_torque,pd_gravity,kinematic,oracle --seeds 1 --measure analytic --duration 20 --jobs 2 --quiet --out OUT"
   "smc_rendered|run --duration 1 --set follower.F2.law=smc_integral --quiet --out OUT"
+  "area_jitter_analytic|run --measure analytic --duration 5 --noise-px 1 --set noise.centroid_sigma_model=\"area\" --quiet --out OUT"
+  "area_jitter_rendered|run --duration 2 --noise-px 1 --set noise.centroid_sigma_model=\"area\" --quiet --out OUT"
+  "covered_teaching|run --duration 4 --set noise.camera_offset_error_m=[0.0,0.03] --quiet --out OUT"
   "bad_noise|check --scenario $work/bad_noise.toml"
   "bad_edge|check --scenario $work/bad_edge.toml"
   "bad_key|check --scenario $work/bad_key.toml"

@@ -159,11 +159,22 @@ impl WorldSnapshot {
         self.cameras[i].to_camera(&self.robots[robot].marker)
     }
 
+    /// Robot `robot`'s marker centre in camera `side` (0 left, 1 right) of
+    /// follower `i`, m.
+    pub fn marker_in_view(&self, scenario: &Scenario, i: usize, side: usize, robot: usize) -> Vector3<f64> {
+        self.view_pose(scenario, i, side).to_camera(&self.robots[robot].marker)
+    }
+
+    /// Camera `side` (0 left, 1 right) of follower `i`.
+    fn view_pose(&self, scenario: &Scenario, i: usize, side: usize) -> CameraPose {
+        self.cameras[i].stereo_pair(scenario.mount().baseline)[side]
+    }
+
     /// Robot `robot`'s marker in camera `side` (0 left, 1 right) of
     /// follower `i`, moving relative to it (a rolling shutter's view).
     pub fn moving_marker(&self, scenario: &Scenario, i: usize, side: usize, robot: usize) -> MovingPoint {
         let left = &self.cameras[i];
-        let pose = left.stereo_pair(scenario.mount().baseline)[side];
+        let pose = self.view_pose(scenario, i, side);
         let r = &self.robots[robot];
         MovingPoint {
             x: pose.to_camera(&r.marker),

@@ -13,7 +13,7 @@ use crate::scenario::Scenario;
 use crate::sim::{MeasurementSet, NeighbourMeasurement, OwnMarker};
 use crate::vision::camera::{Intrinsics, NotSeen};
 use crate::vision::extract::Blob;
-use crate::vision::noise::CentroidJitter;
+use crate::vision::noise::{CentroidJitter, ViewJitter};
 use crate::vision::stereo_match::{MatchParams, match_pair};
 use crate::vision::truth::loss_cause;
 use crate::world::WorldSnapshot;
@@ -130,7 +130,7 @@ fn jittered_match(
         return matcher(Some(left), Some(right), params);
     }
     let [jl, jr] = jitter.draw([left.area_px, right.area_px], rng);
-    let moved = |b: &Blob, j: crate::vision::noise::ViewJitter| Blob {
+    let moved = |b: &Blob, j: ViewJitter| Blob {
         u: b.u + j.du,
         v: b.v + j.dv,
         ..*b

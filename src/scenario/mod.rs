@@ -450,20 +450,21 @@ impl Scenario {
         (self.duration / self.dt).round() as usize
     }
 
+    /// Where the follower believes its own marker is in its left camera,
+    /// m: (h − ẑ_L, 0, Ẑ_d) (docs/design.md §2) with its believed mount.
+    fn believed_own_marker(&self) -> Vector3<f64> {
+        let mount = &self.belief.mount;
+        Vector3::new(self.marker.height - mount.height, 0.0, mount.behind_tip)
+    }
+
     /// The image areas (left, right; px²) the follower expects of its own
     /// marker from its believed rig (f̂, B̂, Z_d, z_L): what a partly
     /// hidden own marker is judged against before it has been taught.
     pub fn expected_own_area(&self) -> [f64; 2] {
         let b = &self.belief;
-        let x = self.marker.height - b.mount.height;
-        [x, x - b.mount.baseline].map(|x| {
-            sphere_image(
-                &b.intrinsics,
-                &Vector3::new(x, 0.0, b.mount.behind_tip),
-                self.marker.radius,
-            )
-            .map_or(0.0, |img| img.area())
-        })
+        let left = self.believed_own_marker();
+        let right = left - Vector3::new(b.mount.baseline, 0.0, 0.0);
+        [left, right].map(|x| sphere_image(&b.intrinsics, &x, self.marker.radius).map_or(0.0, |img| img.area()))
     }
 
     /// Desired features m_d = (f (h − z_L)/Z_d, 0, f B/Z_d) of the
@@ -473,13 +474,8 @@ impl Scenario {
     /// is taught.
     pub fn desired_features(&self, stereo: &StereoParams) -> Vector3<f64> {
         let f = stereo.focal_px;
-        let mount = &self.belief.mount;
-        let zd = mount.behind_tip;
-        Vector3::new(
-            f * (self.marker.height - mount.height) / zd,
-            0.0,
-            f * stereo.baseline / zd,
-        )
+        let own = self.believed_own_marker();
+        Vector3::new(f * own[0] / own[2], 0.0, f * stereo.baseline / own[2])
     }
 }
 

@@ -21,8 +21,9 @@ use rand_chacha::ChaCha8Rng;
 use super::measurement::{Measured, Measurement, MeasurementSet, NeighbourMeasurement, OwnMarker};
 use crate::error::Result;
 use crate::scenario::Scenario;
-use crate::vision::camera::sphere_image;
-use crate::vision::camera::{project_stereo, project_stereo_through_lens, project_views, project_views_through_lens};
+use crate::vision::camera::{
+    project_stereo, project_stereo_through_lens, project_views, project_views_through_lens, sphere_image,
+};
 use crate::vision::noise::jittered;
 use crate::vision::rolling::rolling_centre;
 use crate::world::WorldSnapshot;
@@ -102,8 +103,8 @@ impl Measurement for Analytic {
             if jitter.reference_area_px.is_none() {
                 return [0.0; 2];
             }
-            world.cameras[i].stereo_pair(baseline).map(|pose| {
-                sphere_image(intr, &pose.to_camera(&world.robots[j].marker), radius).map_or(0.0, |s| s.area())
+            [0, 1].map(|side| {
+                sphere_image(intr, &world.marker_in_view(scenario, i, side, j), radius).map_or(0.0, |s| s.area())
             })
         };
         let measure = |i: usize, j: usize, rng: &mut ChaCha8Rng| {

@@ -311,11 +311,11 @@ impl Simulation {
     fn advance(&mut self, measurement: &mut dyn Measurement, sink: &mut dyn SampleSink) -> Result<bool> {
         let sc = Arc::clone(&self.scenario);
         let sc = &*sc;
-        let steps = sc.control_steps();
-        let k = self.steps_done;
         if self.finished {
             return Ok(false);
         }
+        let steps = sc.control_steps();
+        let k = self.steps_done;
         let t = k as f64 * sc.dt();
         let frame_due = self.frames_taken as f64 / sc.camera_rate_hz() <= t + 1e-6 * sc.dt();
         self.read_joints();

@@ -43,8 +43,8 @@
 //! the centroid (in `large`, F2's marker covering a third of F1's moved
 //! F1's centroid 2.7 px; frames hidden less than the matcher's 25 % still
 //! moved the median 2.3 px over two seconds). From the first frame a view
-//! showing less than [`MIN_OWN_AREA_RATIO`] of the area the believed rig
-//! expects is hidden (`Scenario::expected_own_area`; a tolerance that
+//! showing less of the area the believed rig expects than the stereo
+//! matcher lets a neighbour show (`MatchParams::min_area_ratio`) is hidden (`Scenario::expected_own_area`; a tolerance that
 //! wide because a calibration error moves the expectation: f̂ = 1.05 f
 //! makes it 10 % large). While the first teaching gathers its frames, a
 //! frame more than [`OWN_AREA_TOLERANCE`] below the largest area seen so
@@ -60,6 +60,7 @@ use nalgebra::Vector3;
 
 use super::measurement::OwnMarker;
 use crate::scenario::Desired;
+use crate::vision::stereo_match::MatchParams;
 
 /// Seconds of frames a taught set-point is the median of, and the length
 /// of the blocks a lasting change of view is judged on.
@@ -76,10 +77,6 @@ pub const RETEACH_PX: f64 = 0.5;
 /// (right view) and 0.15 % (left view), 1σ; a hidden sliver of 1 % of the
 /// area at the rim moves the centroid about 0.1 px.
 pub const OWN_AREA_TOLERANCE: f64 = 0.01;
-/// The smallest fraction of its expected area (from the believed rig) a
-/// view of the own marker may show before it is taken for partly hidden,
-/// from the first frame on: the stereo matcher's own threshold.
-pub const MIN_OWN_AREA_RATIO: f64 = 0.75;
 
 /// How many teachings' worth of own-marker frames the first teaching waits
 /// for whole frames before it makes up the rest from the least covered
@@ -117,8 +114,6 @@ pub(super) struct SetPoint {
     /// the covered one, with their areas.
     teaching: Vec<(Vector3<f64>, Option<[f64; 2]>)>,
     covered: Vec<(Vector3<f64>, Option<[f64; 2]>)>,
-    /// Own-marker measurements seen in the first teaching, whole or not.
-    seen: usize,
     /// The largest areas of the first teaching so far.
     peak_area: Option<[f64; 2]>,
     /// The measurements of the block in progress (once taught).
@@ -172,7 +167,6 @@ impl SetPoint {
             taught: false,
             teaching: Vec::with_capacity(frames),
             covered: Vec::new(),
-            seen: 0,
             peak_area: None,
             samples: Vec::with_capacity(frames),
             moved: None,
@@ -229,11 +223,12 @@ impl SetPoint {
     }
 
     /// Whether either view of the own marker, showing `area` (px², left
-    /// and right), has less than [`MIN_OWN_AREA_RATIO`] of the area the
-    /// believed rig expects.
+    /// and right), has less of the area the believed rig expects than the
+    /// stereo matcher accepts of a neighbour's (`MatchParams::min_area_ratio`).
     fn short_of_expected(&self, area: [f64; 2]) -> bool {
+        let min_ratio = MatchParams::default().min_area_ratio;
         self.expected_area
-            .is_some_and(|e| (0..2).any(|k| area[k] < MIN_OWN_AREA_RATIO * e[k]))
+            .is_some_and(|e| (0..2).any(|k| area[k] < min_ratio * e[k]))
     }
 
     /// A camera frame's measurement of the own marker, if it was measured.
@@ -275,7 +270,6 @@ impl SetPoint {
 
     /// A frame of the first teaching.
     fn teach(&mut self, own: &OwnMarker) -> Taught {
-        self.seen += 1;
         let sample = (own.observation.features(), own.area_px);
         let mut whole = true;
         if let Some(area) = own.area_px {
@@ -301,7 +295,7 @@ impl SetPoint {
         }
         let taught = if self.teaching.len() >= self.frames {
             Taught::First
-        } else if self.seen >= TEACH_PATIENCE * self.frames {
+        } else if self.teaching.len() + self.covered.len() >= TEACH_PATIENCE * self.frames {
             // Covered for most of the patience: the least covered frames
             // make up the teaching rather than the model being held on.
             let peak = self.peak_area.unwrap_or([1.0; 2]);

@@ -32,12 +32,6 @@ pub struct ViewJitter {
 }
 
 impl CentroidJitter {
-    /// No jitter.
-    pub const NONE: Self = Self {
-        sigma_px: 0.0,
-        reference_area_px: None,
-    };
-
     pub fn is_on(&self) -> bool {
         self.sigma_px > 0.0
     }

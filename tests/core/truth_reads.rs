@@ -98,9 +98,9 @@ const ALLOWED: &[Allowed] = &[
             (".stereo()", 1),
             (".mount()", 1),
             (".intrinsics()", 1),
-            ("world.cameras", 3),
+            ("world.cameras", 2),
         ],
-        "makes the image: the analytic measurement projects the truth, and sizes the area model's jitter by the true image",
+        "makes the image: the analytic measurement projects the truth",
     ),
     Allowed(
         "src/sim/bookkeeping.rs",
